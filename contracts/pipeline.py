@@ -1,0 +1,453 @@
+"""Messages between the server's gates, and the command packet sent to robots.
+
+Data flow (DESIGN.md): sync → SyncedPacket (+ the synced frame) → scene →
+SceneInterpretation → geometry → GeometricScene → reasoner → Proposal → reach →
+Decision (per robot) → command → CommandPacket (per robot). Failures anywhere produce a
+FailureEvent carrying a conservative directive; the command service turns it into HOLD/STOP
+packets. Every message carries a LatencyTrace whose marks are clock readings taken
+where the work happened, so per-stage latency is measured, not estimated.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from contracts._base import Contract
+
+Point = tuple[float, float]
+Ring = list[Point]
+
+
+class Action(StrEnum):
+    """Symbolic vocabulary of the reasoner (paper eq. 7). Advisory only."""
+
+    PROCEED = "PROCEED"
+    AVOID_AND_PROCEED = "AVOID_AND_PROCEED"
+    REPLAN = "REPLAN"
+    HOLD = "HOLD"
+    STOP = "STOP"
+
+
+class Verdict(StrEnum):
+    """Reachability verdict of paper eq. 13."""
+
+    SAFE = "SAFE"
+    REPLAN = "REPLAN"
+    STOP = "STOP"
+
+
+class Sigma(StrEnum):
+    """Safety flag σ of the command packet (paper eq. 14)."""
+
+    SAFE = "SAFE"
+    UNSAFE = "UNSAFE"
+
+
+class DecisionLabel(StrEnum):
+    """Issued decision (paper Table 5). The first four move the robot, the rest do not.
+
+    PROCEED: the nominal candidate toward the goal was verified. AVOID_AND_PROCEED: a
+    candidate deviating around an obstacle was verified. TURN_LEFT / TURN_RIGHT: only a
+    turning candidate was verified. WAIT: motion withheld by a gate that expects to clear
+    (corridor exit, inter-robot overlap, stale or missing input). CAUTION: motion withheld
+    because an inflated obstacle intersects every candidate, or a model asked for STOP.
+    HOLD / STOP are directives from failure events (sync, schema, geometry, staleness).
+    """
+
+    PROCEED = "PROCEED"
+    AVOID_AND_PROCEED = "AVOID_AND_PROCEED"
+    TURN_LEFT = "TURN_LEFT"
+    TURN_RIGHT = "TURN_RIGHT"
+    WAIT = "WAIT"
+    CAUTION = "CAUTION"
+    HOLD = "HOLD"
+    STOP = "STOP"
+
+    @property
+    def moves(self) -> bool:
+        return self in _MOVING
+
+
+_MOVING = frozenset(
+    {DecisionLabel.PROCEED, DecisionLabel.AVOID_AND_PROCEED, DecisionLabel.TURN_LEFT,
+     DecisionLabel.TURN_RIGHT}
+)
+
+
+class LatencyTrace(Contract):
+    """Clock readings along one cycle's path, keyed by mark name.
+
+    Mark names used by the services: `sensor` (oldest robot stamp in the packet),
+    `sync_in` (sync received the newest stream), `sync_out`, `vlm_in`, `vlm_out`,
+    `geometry_in`, `geometry_out`, `llm_in`, `llm_out`, `reach_in`, `reach_out`,
+    `command_out`. Stage durations are differences of marks (see `stage_durations`).
+    """
+
+    schema_name = "latency_trace"
+    marks: dict[str, float] = Field(default_factory=dict)
+
+    def mark(self, name: str, t: float) -> LatencyTrace:
+        return LatencyTrace(marks={**self.marks, name: t})
+
+    def merge(self, other: LatencyTrace) -> LatencyTrace:
+        return LatencyTrace(marks={**other.marks, **self.marks})
+
+    def stage_durations(self) -> dict[str, float]:
+        """Seconds per pipeline stage (paper eq. 16), for the marks present."""
+        spans = {
+            "mqtt": ("sensor", "sync_in"),
+            "sync": ("sync_in", "sync_out"),
+            "vlm": ("vlm_in", "vlm_out"),
+            "geometry": ("geometry_in", "geometry_out"),
+            "llm": ("llm_in", "llm_out"),
+            "reach": ("reach_in", "reach_out"),
+            "command": ("reach_out", "command_out"),
+            "total": ("sensor", "command_out"),
+        }
+        m = self.marks
+        return {k: m[b] - m[a] for k, (a, b) in spans.items() if a in m and b in m}
+
+
+class Pose(Contract):
+    """Planar pose with one-sigma uncertainty, world frame."""
+
+    schema_name = "pose"
+    x: float
+    y: float
+    theta: float
+    sigma_xy: float = Field(default=0.0, ge=0.0)
+    sigma_theta: float = Field(default=0.0, ge=0.0)
+
+
+class StreamStamp(Contract):
+    schema_name = "stream_stamp"
+    stream: Literal["odom", "imu", "state", "camera"]
+    seq: int
+    stamp: float
+
+
+class SyncedRobotState(Contract):
+    """One robot's state in an admitted packet: q = (x, y, θ) plus v (paper eq. 1)."""
+
+    schema_name = "synced_robot_state"
+    robot_id: str
+    pose: Pose
+    v: float
+    omega: float
+    yaw_rate: float
+    mode: str
+    streams: list[StreamStamp]
+
+
+class FrameRef(Contract):
+    """Which camera frame a packet or scene refers to, and the camera robot's pose then."""
+
+    schema_name = "frame_ref"
+    robot_id: str
+    camera_id: str
+    seq: int
+    stamp: float
+    width: int
+    height: int
+    camera_pose: Pose
+
+
+class SyncedPacket(Contract):
+    """A snapshot admitted by gate 1: every required stamp within ε_t (paper eq. 2)."""
+
+    schema_name = "synced_packet"
+    cycle_id: int = Field(ge=0)
+    stamp: float
+    robots: dict[str, SyncedRobotState]
+    frame: FrameRef | None = None
+    #: Largest pairwise stamp difference in the packet, seconds.
+    skew: float = Field(ge=0.0)
+    trace: LatencyTrace = Field(default_factory=LatencyTrace)
+
+
+# --- gate 2: the VLM's output schema -------------------------------------------------
+
+
+class SceneObject(Contract):
+    """One detection s_j = (c_j, b_j, α_j) of paper eq. 3, in pixels of the frame."""
+
+    schema_name = "scene_object"
+    label: str = Field(min_length=1, max_length=48)
+    #: Axis-aligned image box [u_min, v_min, u_max, v_max] in pixels.
+    box: tuple[float, float, float, float]
+    #: Model confidence in [0, 1]; null when the model gave none (treated as maximum
+    #: perception uncertainty downstream, never dropped).
+    confidence: float | None = Field(default=None, ge=0.0, le=1.0)
+
+    @model_validator(mode="after")
+    def _box_ordered(self) -> SceneObject:
+        u0, v0, u1, v1 = self.box
+        if not (u0 < u1 and v0 < v1):
+            raise ValueError(f"box must be [u_min, v_min, u_max, v_max] with min < max, got {self.box}")
+        return self
+
+
+class ImageRegion(Contract):
+    """A labelled image polygon (traversable floor, or a non-traversable hazard)."""
+
+    schema_name = "image_region"
+    label: str = Field(min_length=1, max_length=48)
+    polygon: list[Point] = Field(min_length=3, max_length=64)
+    confidence: float | None = Field(default=None, ge=0.0, le=1.0)
+
+
+class GoalCue(Contract):
+    """A goal cue in the image: an open door, a waypoint marker."""
+
+    schema_name = "goal_cue"
+    kind: Literal["open_door", "waypoint", "marker"]
+    box: tuple[float, float, float, float]
+    confidence: float | None = Field(default=None, ge=0.0, le=1.0)
+
+    @model_validator(mode="after")
+    def _box_ordered(self) -> GoalCue:
+        u0, v0, u1, v1 = self.box
+        if not (u0 < u1 and v0 < v1):
+            raise ValueError(f"box must be [u_min, v_min, u_max, v_max] with min < max, got {self.box}")
+        return self
+
+
+class VlmScene(Contract):
+    """Exactly what the vision-language model must return for one frame (JSON)."""
+
+    schema_name = "vlm_scene"
+    objects: list[SceneObject] = Field(default_factory=list, max_length=64)
+    floor: list[ImageRegion] = Field(default_factory=list, max_length=16)
+    hazards: list[ImageRegion] = Field(default_factory=list, max_length=16)
+    goal: GoalCue | None = None
+    summary: str = Field(default="", max_length=400)
+
+
+class SceneInterpretation(Contract):
+    """Gate 2 output: a validated VlmScene for one synced frame."""
+
+    schema_name = "scene_interpretation"
+    cycle_id: int
+    frame: FrameRef
+    scene: VlmScene
+    backend: str
+    trace: LatencyTrace = Field(default_factory=LatencyTrace)
+
+
+# --- gate 3: metric sets in the world frame ------------------------------------------
+
+
+class Polygon(Contract):
+    """World-frame polygon: exterior ring and holes, metres (no closing vertex)."""
+
+    schema_name = "polygon"
+    exterior: Ring = Field(min_length=3)
+    holes: list[Ring] = Field(default_factory=list)
+
+
+class InflationTerms(Contract):
+    """The terms of r_safe (paper eq. 4), metres, each from its physical source."""
+
+    schema_name = "inflation_terms"
+    r_robot: float = Field(ge=0.0)
+    r_loc: float = Field(ge=0.0)
+    r_perc: float = Field(ge=0.0)
+    r_delay: float = Field(ge=0.0)
+    r_margin: float = Field(ge=0.0)
+    #: Possible motion of a dynamic obstacle over [t_observed, t_now + T] (rule 2).
+    r_motion: float = Field(default=0.0, ge=0.0)
+
+    @property
+    def r_safe(self) -> float:
+        return self.r_robot + self.r_loc + self.r_perc + self.r_delay + self.r_margin + self.r_motion
+
+
+class Obstacle(Contract):
+    """A raw footprint O_j and what its inflation is made of."""
+
+    schema_name = "obstacle"
+    obstacle_id: str
+    label: str
+    source: Literal["map", "perception"]
+    footprint: Polygon
+    dynamic: bool = False
+    confidence: float | None = None
+    reprojection_error_m: float = Field(default=0.0, ge=0.0)
+    range_m: float | None = None
+    #: Time the obstacle was observed (frame stamp); map obstacles use the scene stamp.
+    observed_at: float
+
+
+class RobotConstraints(Contract):
+    """Per-robot sets in centre-point space: O⁺ with this robot's r_safe, and the
+    corridor eroded by this robot's footprint (footprints differ between robots)."""
+
+    schema_name = "robot_constraints"
+    robot_id: str
+    inflated: dict[str, Polygon]
+    terms: dict[str, InflationTerms]
+    corridor: Polygon | list[Polygon] | None
+    candidate_path: list[Point] = Field(default_factory=list)
+
+
+class GoalRegion(Contract):
+    schema_name = "goal_region"
+    point: Point
+    region: Polygon
+    source: Literal["map", "perception"]
+
+
+class GeometricScene(Contract):
+    """Gate 3 output (paper eq. 5): {O, O⁺, C_safe, G_goal, π} in the world frame."""
+
+    schema_name = "geometric_scene"
+    cycle_id: int
+    #: When the underlying frame was taken (t_observed of rule 2).
+    observed_at: float
+    #: Past this time the reach gate must not use the scene.
+    expires_at: float
+    frame: FrameRef | None
+    obstacles: list[Obstacle]
+    hazards: list[Polygon] = Field(default_factory=list)
+    #: Traversable free space before footprint erosion.
+    free_space: Polygon | list[Polygon] | None
+    robots: dict[str, RobotConstraints]
+    goal: GoalRegion | None = None
+    trace: LatencyTrace = Field(default_factory=LatencyTrace)
+
+
+# --- reasoner ---------------------------------------------------------------------
+
+
+class Proposal(Contract):
+    """The reasoner's symbolic proposal d_k^LLM (paper eq. 7). No command authority."""
+
+    schema_name = "proposal"
+    cycle_id: int
+    stamp: float
+    action: Action
+    per_robot: dict[str, Action] = Field(default_factory=dict)
+    rationale: str = Field(default="", max_length=400)
+    backend: str
+    scene_cycle_id: int | None = None
+    trace: LatencyTrace = Field(default_factory=LatencyTrace)
+
+    def action_for(self, robot_id: str) -> Action:
+        return self.per_robot.get(robot_id, self.action)
+
+
+# --- gate 4 and 5 ------------------------------------------------------------------
+
+
+class VelocityCommand(Contract):
+    schema_name = "velocity_command"
+    v: float = 0.0
+    omega: float = 0.0
+
+
+ZERO_VELOCITY = VelocityCommand(v=0.0, omega=0.0)
+
+
+class StepSet(Contract):
+    """One 2-D time-interval set of a tube: zonotope ⟨center, generators⟩, metres."""
+
+    schema_name = "step_set"
+    t0: float
+    t1: float
+    center: Point
+    generators: list[Point]
+
+
+class Decision(Contract):
+    """Gate 4 output for one robot and one cycle, with its certificate."""
+
+    schema_name = "decision"
+    cycle_id: int
+    robot_id: str
+    stamp: float
+    label: DecisionLabel
+    sigma: Sigma
+    verdict: Verdict | None
+    reason: str
+    u_safe: VelocityCommand = ZERO_VELOCITY
+    proposal: Action | None = None
+    scene_cycle_id: int | None = None
+    #: Machine-readable account of the gate's work: which predicate failed, against
+    #: what, at which step and time; candidate verdicts; min clearance.
+    certificate: dict[str, object] = Field(default_factory=dict)
+    #: The verified tube of the chosen candidate (for logs, figures and replay).
+    tube: list[StepSet] = Field(default_factory=list)
+    #: Oldest robot stamp the decision depends on; T_total is measured from here.
+    sensor_stamp: float
+    #: End of the verified tube (s): no command may be executed past this time.
+    verified_until: float | None = None
+    #: The scene holds a dynamic obstacle (selects the longer T_valid default).
+    dynamic_scene: bool = False
+    risk: float = Field(default=0.0, ge=0.0, le=1.0)
+    #: Clearance (m) from the robot's body to the nearest perceived or mapped obstacle.
+    clearance_m: float | None = None
+    trace: LatencyTrace = Field(default_factory=LatencyTrace)
+
+    @model_validator(mode="after")
+    def _authority(self) -> Decision:
+        # Only a SAFE verdict may carry motion: the contract itself refuses the rest.
+        if self.sigma is Sigma.SAFE and self.verdict is not Verdict.SAFE:
+            raise ValueError("sigma SAFE requires verdict SAFE")
+        if self.sigma is not Sigma.SAFE and (self.u_safe.v != 0.0 or self.u_safe.omega != 0.0):
+            raise ValueError("a decision that is not SAFE must carry zero velocity")
+        return self
+
+
+class CommandPacket(Contract):
+    """Robot-specific command m_{i,k} = {u_safe, d, σ, t_k, T_valid} (paper eq. 14)."""
+
+    schema_name = "command_packet"
+    robot_id: str
+    seq: int = Field(ge=0)
+    cycle_id: int
+    t_k: float
+    T_valid: float = Field(gt=0.0)
+    u_safe: VelocityCommand
+    d: DecisionLabel
+    sigma: Sigma
+    reason: str
+    trace: LatencyTrace = Field(default_factory=LatencyTrace)
+
+    @model_validator(mode="after")
+    def _authority(self) -> CommandPacket:
+        if self.sigma is not Sigma.SAFE and (self.u_safe.v != 0.0 or self.u_safe.omega != 0.0):
+            raise ValueError("a command that is not SAFE must carry zero velocity")
+        return self
+
+
+Stage = Literal["sync", "scene", "geometry", "reasoner", "reach", "command", "agent", "runtime"]
+
+
+class FailureEvent(Contract):
+    """A gate refused its input. Carries the conservative directive it implies."""
+
+    schema_name = "failure_event"
+    stage: Stage
+    reason: str
+    detail: str = ""
+    directive: Literal["HOLD", "STOP"] = "HOLD"
+    stamp: float
+    cycle_id: int | None = None
+    #: Robots the directive applies to; empty means every robot.
+    robots: list[str] = Field(default_factory=list)
+    #: For scene/geometry failures: the frame stamp the failure is about.
+    frame_stamp: float | None = None
+
+
+class Health(Contract):
+    """Heartbeat of a service: liveness and its rejection counters by reason."""
+
+    schema_name = "health"
+    service: str
+    instance: str
+    stamp: float
+    status: Literal["starting", "ok", "degraded", "stopping", "offline"]
+    counters: dict[str, int] = Field(default_factory=dict)

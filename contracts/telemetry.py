@@ -1,0 +1,107 @@
+"""Robot-side telemetry: what the robot agents publish.
+
+Units: metres, radians, seconds, m/s, rad/s. `stamp` is the time the measurement was
+taken on the robot's clock (which the deployment keeps synchronised with the server,
+e.g. chrony); `seq` increases by one per message of the stream and lets the sync gate
+reject duplicates and out-of-order deliveries.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from contracts._base import Contract
+
+RobotId = str
+
+
+def _finite(value: float) -> float:
+    if not math.isfinite(value):
+        raise ValueError("must be a finite number")
+    return value
+
+
+class Odometry(Contract):
+    """Pose and body velocity estimate in the world frame."""
+
+    schema_name = "odometry"
+    robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
+    seq: int = Field(ge=0)
+    stamp: float
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+    #: One-sigma position and heading uncertainty of the localisation estimate.
+    sigma_xy: float = Field(default=0.02, ge=0.0)
+    sigma_theta: float = Field(default=0.01, ge=0.0)
+
+    _check = field_validator("stamp", "x", "y", "theta", "v", "omega")(_finite)
+
+
+class Imu(Contract):
+    """Planar IMU summary: yaw rate and body-frame accelerations."""
+
+    schema_name = "imu"
+    robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
+    seq: int = Field(ge=0)
+    stamp: float
+    yaw_rate: float
+    accel_x: float = 0.0
+    accel_y: float = 0.0
+
+    _check = field_validator("stamp", "yaw_rate", "accel_x", "accel_y")(_finite)
+
+
+class RobotState(Contract):
+    """Platform status: mode, battery, and the last command the robot applied."""
+
+    schema_name = "robot_state"
+    robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
+    seq: int = Field(ge=0)
+    stamp: float
+    platform: Literal["go2", "svea", "generic"] = "generic"
+    mode: Literal["idle", "active", "stopped", "estop"] = "active"
+    battery: float = Field(default=1.0, ge=0.0, le=1.0)
+    last_cmd_seq: int = Field(default=-1, ge=-1)
+    #: Velocity the robot is applying right now (after the agent's freshness checks).
+    applied_v: float = 0.0
+    applied_omega: float = 0.0
+
+    _check = field_validator("stamp")(_finite)
+
+
+class CameraFrameHeader(Contract):
+    """Header of one camera frame; the JPEG bytes travel next to it, never inside JSON.
+
+    On the wire a frame is `contracts.frames.encode_frame(header, jpeg)`.
+    """
+
+    schema_name = "camera_frame_header"
+    robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
+    camera_id: str = "front"
+    seq: int = Field(ge=0)
+    stamp: float
+    width: int = Field(gt=0, le=8192)
+    height: int = Field(gt=0, le=8192)
+    encoding: Literal["jpeg"] = "jpeg"
+    #: Set by the sync gate when it republishes the frame of an admitted packet.
+    cycle_id: int | None = None
+
+    _check = field_validator("stamp")(_finite)
+
+
+class AgentStatus(Contract):
+    """Robot agent liveness and what it is doing (also its MQTT Last Will)."""
+
+    schema_name = "agent_status"
+    robot_id: RobotId
+    stamp: float
+    online: bool
+    applying: Literal["command", "zero_velocity"] = "zero_velocity"
+    reason: str = ""
+    last_cmd_seq: int = -1

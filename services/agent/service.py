@@ -1,0 +1,136 @@
+"""Thin robot agent: publish telemetry, guard commands, stop on its own.
+
+Runs on the robot (or next to a simulated one). Publishes odometry, IMU, state and, for
+the camera robot, JPEG frames at the configured rates; applies a command only through
+`CommandGuard` (eq. 15); and a watchdog re-applies the guarded velocity at `watchdog_hz`,
+which is zero as soon as no fresh SAFE command is in force: a lost broker, a dead server
+or stale packets all end in zero velocity within T_valid.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+
+from contracts import AgentStatus, CameraFrameHeader, CommandPacket, Imu, Odometry, RobotState, encode_frame
+from contracts import topics as T
+from shared.bus import Message, Will
+from shared.runtime import Service, ServiceContext
+from services.agent.decide import CommandGuard, Outcome
+from services.agent.robot import RobotInterface
+from shared.settings import RobotConfig
+
+
+def agent_will(robot_id: str) -> Will:
+    status = AgentStatus(robot_id=robot_id, stamp=0.0, online=False, reason="connection_lost")
+    return Will(topic=T.agent_status(robot_id), payload=status.to_bytes(), retain=True)
+
+
+@dataclass
+class AppliedLog:
+    """What the agent applied, for tests and the simulated lab's soundness check."""
+
+    t: float
+    v: float
+    omega: float
+    reason: str
+    seq: int
+
+
+class RobotAgent(Service):
+    name = "agent"
+
+    def __init__(self, robot_id: str, robot: RobotInterface, config: RobotConfig, *,
+                 watchdog_hz: float = 20.0, keep_log: bool = False) -> None:
+        self.robot_id = robot_id
+        self.robot = robot
+        self.config = config
+        self.guard = CommandGuard(robot_id)
+        self.watchdog_hz = watchdog_hz
+        self.seq: Counter[str] = Counter()
+        self.applied = (0.0, 0.0)
+        self.reason = "no_command"
+        self.log: list[AppliedLog] | None = [] if keep_log else None
+
+    async def setup(self, ctx: ServiceContext) -> None:
+        await ctx.subscribe(T.command(self.robot_id), self.on_command, model=CommandPacket)
+
+    async def on_command(self, pkt: CommandPacket, raw: Message) -> None:
+        outcome = self.guard.on_packet(pkt, self.ctx.clock.now())
+        if not outcome.accepted:
+            self.ctx.count(f"rejected.{outcome.reason}")
+            self.ctx.log.info("command_refused", reason=outcome.reason, seq=pkt.seq, robot_id=self.robot_id)
+        self._apply(outcome, pkt.seq)
+
+    def _apply(self, outcome: Outcome, seq: int = -1) -> None:
+        if (outcome.v, outcome.omega) != self.applied or outcome.reason != self.reason:
+            if not outcome.moving and self.applied != (0.0, 0.0):
+                self.ctx.count(f"stops.{outcome.reason.split(':')[0]}")
+                self.ctx.log.info("zero_velocity", reason=outcome.reason, robot_id=self.robot_id)
+            if self.log is not None:
+                self.log.append(AppliedLog(self.ctx.clock.now(), outcome.v, outcome.omega, outcome.reason, seq))
+        self.applied = (outcome.v, outcome.omega)
+        self.reason = outcome.reason
+        self.robot.apply_velocity(outcome.v, outcome.omega)
+
+    async def run(self, ctx: ServiceContext) -> None:
+        self._apply(self.guard.on_tick(ctx.clock.now()))
+        rates = self.config.rates
+        ctx.spawn(self._every(1.0 / rates.odom, self._publish_odom), "odom")
+        ctx.spawn(self._every(1.0 / rates.imu, self._publish_imu), "imu")
+        ctx.spawn(self._every(1.0 / rates.state, self._publish_state), "state")
+        if self.config.camera:
+            ctx.spawn(self._every(1.0 / rates.camera, self._publish_frame), "camera")
+        ctx.spawn(self._every(1.0, self._publish_status), "status")
+        await self._every(1.0 / self.watchdog_hz, self._watchdog)
+
+    async def _every(self, period: float, step) -> None:  # type: ignore[no-untyped-def]
+        clock = self.ctx.clock
+        t = clock.now()
+        while True:
+            await step()
+            t += period
+            if t < clock.now():
+                t = clock.now()
+            await clock.sleep_until(t)
+
+    async def _watchdog(self) -> None:
+        self._apply(self.guard.on_tick(self.ctx.clock.now()))
+
+    def _next(self, stream: str) -> int:
+        n = self.seq[stream]
+        self.seq[stream] += 1
+        return n
+
+    async def _publish_odom(self) -> None:
+        r = self.robot.read_odometry()
+        await self.ctx.publish(T.odom(self.robot_id), Odometry(
+            robot_id=self.robot_id, seq=self._next("odom"), stamp=self.ctx.clock.now(), x=r.x, y=r.y,
+            theta=r.theta, v=r.v, omega=r.omega, sigma_xy=r.sigma_xy, sigma_theta=r.sigma_theta))
+
+    async def _publish_imu(self) -> None:
+        r = self.robot.read_imu()
+        await self.ctx.publish(T.imu(self.robot_id), Imu(
+            robot_id=self.robot_id, seq=self._next("imu"), stamp=self.ctx.clock.now(),
+            yaw_rate=r.yaw_rate, accel_x=r.accel_x, accel_y=r.accel_y))
+
+    async def _publish_state(self) -> None:
+        await self.ctx.publish(T.state(self.robot_id), RobotState(
+            robot_id=self.robot_id, seq=self._next("state"), stamp=self.ctx.clock.now(),
+            platform=self.config.platform, mode="active" if self.applied != (0.0, 0.0) else "stopped",
+            last_cmd_seq=self.guard.last_seq, applied_v=self.applied[0], applied_omega=self.applied[1]))
+
+    async def _publish_frame(self) -> None:
+        stamp = self.ctx.clock.now()
+        image = self.robot.capture_frame()
+        if image is None:
+            return
+        header = CameraFrameHeader(robot_id=self.robot_id, camera_id=image.camera_id, seq=self._next("camera"),
+                                   stamp=stamp, width=image.width, height=image.height)
+        await self.ctx.publish(T.camera(self.robot_id), encode_frame(header, image.jpeg))
+
+    async def _publish_status(self) -> None:
+        await self.ctx.publish(T.agent_status(self.robot_id), AgentStatus(
+            robot_id=self.robot_id, stamp=self.ctx.clock.now(), online=True,
+            applying="command" if self.applied != (0.0, 0.0) else "zero_velocity",
+            reason=self.reason, last_cmd_seq=self.guard.last_seq), retain=True)

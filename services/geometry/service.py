@@ -1,0 +1,82 @@
+"""Gate 3 wiring: the latest validated scene (+ current robot poses) → GeometricScene.
+
+Refusals of the conversion (implausible footprints, degenerate polygons, a corridor that
+does not contain a robot, an expired scene) become HOLD FailureEvents carrying the frame
+stamp; items dropped inside an accepted scene (a box above the horizon, say) are counted
+and logged by reason.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from contracts import SceneInterpretation, SyncedPacket
+from contracts import topics as T
+from shared.bus import Message
+from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert_with_report
+from shared.runtime import LatestOnly, Service, ServiceContext
+
+if TYPE_CHECKING:
+    from shared.settings import Settings
+
+
+class GeometryService(Service):
+    name = "geometry"
+
+    def __init__(self, settings: Settings) -> None:
+        self.settings = settings
+        self.cfg = settings.geometry
+        self.specs = {rid: RobotGeometrySpec(robot_id=rid, r_robot=c.footprint_radius, v_max=c.v_max)
+                      for rid, c in settings.robots.items()}
+        self.map_only = self.cfg.map_only if self.cfg.map_only is not None else settings.camera_robot is None
+        self.poses: SyncedPacket | None = None
+        self.cycle = 0
+
+    async def setup(self, ctx: ServiceContext) -> None:
+        self.inbox: LatestOnly[SceneInterpretation | None] = LatestOnly(ctx, "scene")
+
+        async def on_scene(interp: SceneInterpretation, raw: Message) -> None:
+            self.inbox.offer(interp)
+
+        async def on_states(packet: SyncedPacket, raw: Message) -> None:
+            self.poses = packet
+
+        await ctx.subscribe(T.SCENE, on_scene, model=SceneInterpretation)
+        await ctx.subscribe(T.SYNCED, on_states, model=SyncedPacket)
+
+    async def run(self, ctx: ServiceContext) -> None:
+        if self.map_only:
+            ctx.spawn(self._map_ticks(ctx), "map_only")
+        while True:
+            interp = await self.inbox.take()
+            await self.convert(ctx, interp)
+
+    async def _map_ticks(self, ctx: ServiceContext) -> None:
+        while True:
+            await ctx.clock.sleep(1.0 / self.cfg.map_rate_hz)
+            self.inbox.offer(None)
+
+    async def convert(self, ctx: ServiceContext, interp: SceneInterpretation | None) -> None:
+        if self.poses is None:
+            ctx.count("rejected.no_robot_states")
+            ctx.log.info("no_robot_states")
+            return
+        t_in = ctx.clock.now()
+        self.cycle += 1
+        frame_stamp = interp.frame.stamp if interp is not None else None
+        try:
+            result = convert_with_report(
+                interp, calibration=self.cfg.camera, robots=self.specs,
+                poses={r: s.pose for r, s in self.poses.robots.items()}, map_prior=self.cfg.map,
+                settings=self.cfg.conversion, now=t_in,
+                cycle_id=interp.cycle_id if interp is not None else self.cycle)
+        except GeometryRejection as exc:
+            await ctx.fail(exc.reason, detail=exc.detail, robots=list(exc.robots),
+                           cycle_id=interp.cycle_id if interp else None, frame_stamp=frame_stamp or t_in)
+            return
+        for item in result.rejections:
+            ctx.count(f"dropped_item.{item.reason}")
+            ctx.log.info("item_dropped", reason=item.reason, detail=str(item))
+        base = interp.trace if interp is not None else self.poses.trace
+        trace = base.mark("geometry_in", t_in).mark("geometry_out", ctx.clock.now())
+        await ctx.publish(T.GEOMETRY, result.scene.model_copy(update={"trace": trace}))

@@ -1,0 +1,29 @@
+"""Settings of gate 4 (zonotope reachability)."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class ReachSettings(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    #: Δt (s) and N of the tube (paper: 0.1 s × 15 = 1.5 s).
+    dt: float = Field(0.1, gt=0)
+    steps: int = Field(15, gt=0)
+    #: Candidate arcs per robot per cycle (paper: 9).
+    n_candidates: int = Field(9, gt=0)
+    #: Girard reduction order of the 3-D sets.
+    max_order: int = Field(20, ge=3)
+    #: Initial-set half-width = k_sigma · σ (localisation) + motion during the latency.
+    k_sigma: float = Field(3.0, gt=0)
+    #: Allowance (s) for command delivery after the gate decides; together with the
+    #: measured sensor-to-gate age it bounds how long the robot keeps its previous input.
+    delivery_allowance_s: float = Field(0.05, ge=0)
+    #: A proposal older than this (s) is not used: the robot waits (fail closed).
+    proposal_max_age_s: float = Field(3.0, gt=0)
+    #: Risk score: clearance scale (m) of the obstacle term and of the corridor term.
+    risk_obstacle_scale_m: float = Field(1.0, gt=0)
+    risk_corridor_scale_m: float = Field(0.4, gt=0)
+    #: A SAFE arc whose |ω| exceeds this (rad/s) is labelled TURN_LEFT / TURN_RIGHT.
+    turn_label_omega: float = Field(0.35, ge=0)

@@ -1,0 +1,46 @@
+"""Reasoner output validation, pure: raw model output → the proposal's vocabulary.
+
+Anything outside the vocabulary of paper eq. 7 is refused; the service then proposes
+HOLD explicitly, so a confused model can only make the team more conservative.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import orjson
+
+from contracts import Action
+
+
+@dataclass(frozen=True)
+class ParsedProposal:
+    action: Action
+    per_robot: dict[str, Action]
+    rationale: str
+
+
+@dataclass(frozen=True)
+class Refusal:
+    reason: str
+    detail: str
+
+
+def parse_proposal(raw: str | bytes | dict[str, Any], robots: list[str]) -> ParsedProposal | Refusal:
+    if isinstance(raw, str | bytes):
+        try:
+            raw = orjson.loads(raw)
+        except orjson.JSONDecodeError as exc:
+            return Refusal("malformed_json", str(exc)[:200])
+    if not isinstance(raw, dict) or "action" not in raw:
+        return Refusal("schema_invalid", "expected an object with an 'action' field")
+    try:
+        action = Action(str(raw["action"]).upper())
+        per_robot = {str(k): Action(str(v).upper()) for k, v in (raw.get("per_robot") or {}).items()}
+    except ValueError as exc:
+        return Refusal("unknown_action", f"{exc}; expected one of {[a.value for a in Action]}")
+    unknown = sorted(set(per_robot) - set(robots))
+    if unknown:
+        return Refusal("unknown_robot", f"per_robot names unknown robots {unknown}")
+    return ParsedProposal(action, per_robot, str(raw.get("rationale", ""))[:400])

@@ -1,0 +1,89 @@
+"""Reasoner wiring: latest geometric scene + robot states → Proposal (advisory only).
+
+A failed or invalid model answer becomes an explicit HOLD proposal and a FailureEvent;
+the proposal never carries velocities, and the reach gate decides motion regardless.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from contracts import Action, GeometricScene, Proposal, SyncedPacket
+from contracts import topics as T
+from shared.bus import Message
+from shared.runtime import LatestOnly, Service, ServiceContext
+from services.reasoner.backends.base import BackendError, ReasonerBackend, ReasonerContext
+from services.reasoner.decide import Refusal, parse_proposal
+
+if TYPE_CHECKING:
+    from shared.settings import Settings
+
+
+def make_backend(settings: Settings) -> ReasonerBackend:
+    cfg = settings.reasoner
+    if cfg.backend == "ollama":
+        from services.reasoner.backends.ollama import OllamaReasonerBackend
+
+        return OllamaReasonerBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s)
+    from services.reasoner.backends.rules import RuleReasoner
+
+    return RuleReasoner(lookahead_m=cfg.lookahead_m, goal_tolerance_m=cfg.goal_tolerance_m)
+
+
+class ReasonerService(Service):
+    name = "reasoner"
+
+    def __init__(self, settings: Settings, backend: ReasonerBackend | None = None) -> None:
+        self.settings = settings
+        self.cfg = settings.reasoner
+        self.backend = backend if backend is not None else make_backend(settings)
+        self.states: SyncedPacket | None = None
+        self.goals = {r: c.goal for r, c in settings.robots.items() if c.goal is not None}
+
+    async def setup(self, ctx: ServiceContext) -> None:
+        self.inbox: LatestOnly[GeometricScene] = LatestOnly(ctx, "scene")
+
+        async def on_scene(scene: GeometricScene, raw: Message) -> None:
+            self.inbox.offer(scene)
+
+        async def on_states(packet: SyncedPacket, raw: Message) -> None:
+            self.states = packet
+
+        await ctx.subscribe(T.GEOMETRY, on_scene, model=GeometricScene)
+        await ctx.subscribe(T.SYNCED, on_states, model=SyncedPacket)
+
+    async def run(self, ctx: ServiceContext) -> None:
+        while True:
+            scene = await self.inbox.take()
+            await self.propose(ctx, scene)
+
+    async def propose(self, ctx: ServiceContext, scene: GeometricScene) -> None:
+        if self.states is None:
+            await self._hold(ctx, scene, "no_robot_states", "no synced packet received yet")
+            return
+        goals = dict(self.goals)
+        if scene.goal is not None:
+            goals = {r: goals.get(r, scene.goal.point) for r in self.settings.robots}
+        context = ReasonerContext(scene=scene, robots=dict(self.states.robots), goals=goals)
+        t_in = ctx.clock.now()
+        try:
+            raw = await self.backend.propose(context)
+        except BackendError as exc:
+            await self._hold(ctx, scene, exc.reason, exc.detail)
+            return
+        if self.cfg.extra_latency_s:
+            await ctx.clock.sleep(self.cfg.extra_latency_s)
+        parsed = parse_proposal(raw, list(self.settings.robots))
+        if isinstance(parsed, Refusal):
+            await self._hold(ctx, scene, parsed.reason, parsed.detail)
+            return
+        trace = scene.trace.mark("llm_in", t_in).mark("llm_out", ctx.clock.now())
+        await ctx.publish(T.PROPOSAL, Proposal(
+            cycle_id=scene.cycle_id, stamp=ctx.clock.now(), action=parsed.action, per_robot=parsed.per_robot,
+            rationale=parsed.rationale, backend=self.backend.name, scene_cycle_id=scene.cycle_id, trace=trace))
+
+    async def _hold(self, ctx: ServiceContext, scene: GeometricScene, reason: str, detail: str) -> None:
+        await ctx.fail(reason, detail=detail, cycle_id=scene.cycle_id)
+        await ctx.publish(T.PROPOSAL, Proposal(
+            cycle_id=scene.cycle_id, stamp=ctx.clock.now(), action=Action.HOLD, rationale=f"{reason}: {detail}"[:400],
+            backend=self.backend.name, scene_cycle_id=scene.cycle_id, trace=scene.trace))

@@ -1,0 +1,101 @@
+"""Gate 1 decisions (paper eq. 2), pure: no I/O, no clock reads (`now` is an argument).
+
+`StreamBuffers.ingest` rejects duplicates, out-of-order deliveries and future stamps;
+`assemble` picks, for each required stream, the message closest to a reference time and
+admits the set only if every pair satisfies |t_a − t_b| ≤ max(ε_a, ε_b) and the oldest
+stamp is not older than `max_age`. Everything refused comes back with a reason.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from itertools import combinations
+from typing import Any
+
+from services.sync.settings import SyncSettings
+
+StreamKey = tuple[str, str]  # (robot_id, stream)
+
+
+@dataclass(frozen=True)
+class Sample:
+    seq: int
+    stamp: float
+    value: Any
+
+
+@dataclass(frozen=True)
+class Refusal:
+    reason: str
+    detail: str
+
+
+@dataclass
+class StreamBuffers:
+    settings: SyncSettings
+    _streams: dict[StreamKey, deque[Sample]] = field(default_factory=dict)
+
+    def ingest(self, key: StreamKey, seq: int, stamp: float, value: Any, now: float) -> Refusal | None:
+        """Store a sample; a refusal says why it was not stored."""
+        if stamp > now + self.settings.max_future:
+            return Refusal("future_stamp", f"{key[0]}/{key[1]} stamp {stamp:.3f} is {stamp - now:.3f}s ahead")
+        buf = self._streams.setdefault(key, deque(maxlen=self.settings.buffer))
+        if buf:
+            last = buf[-1]
+            if seq == last.seq and stamp == last.stamp:
+                return Refusal("duplicate", f"{key[0]}/{key[1]} seq {seq} seen")
+            if stamp <= last.stamp:
+                return Refusal("out_of_order", f"{key[0]}/{key[1]} stamp {stamp:.3f} ≤ last {last.stamp:.3f}")
+            # A newer stamp with a lower seq is a restarted publisher: accept it.
+        buf.append(Sample(seq, stamp, value))
+        return None
+
+    def latest(self, key: StreamKey) -> Sample | None:
+        buf = self._streams.get(key)
+        return buf[-1] if buf else None
+
+    def closest(self, key: StreamKey, t: float) -> Sample | None:
+        buf = self._streams.get(key)
+        if not buf:
+            return None
+        return min(buf, key=lambda s: (abs(s.stamp - t), -s.stamp))
+
+
+@dataclass(frozen=True)
+class Alignment:
+    samples: dict[StreamKey, Sample]
+    skew: float
+    oldest: float
+    newest: float
+
+
+def assemble(
+    buffers: StreamBuffers,
+    required: list[StreamKey],
+    now: float,
+    *,
+    reference: float | None = None,
+) -> Alignment | Refusal:
+    """Align the required streams around `reference` (default: the slowest latest stamp)."""
+    s = buffers.settings
+    latest = {}
+    for key in required:
+        sample = buffers.latest(key)
+        if sample is None:
+            return Refusal("missing_stream", f"no {key[1]} from {key[0]}")
+        latest[key] = sample
+    t_ref = min(x.stamp for x in latest.values()) if reference is None else reference
+    picked = {key: buffers.closest(key, t_ref) or latest[key] for key in required}
+    for (ka, a), (kb, b) in combinations(picked.items(), 2):
+        eps = max(s.tolerance.get(ka[1], 0.05), s.tolerance.get(kb[1], 0.05))
+        if abs(a.stamp - b.stamp) > eps:
+            return Refusal(
+                "sync_violation",
+                f"|t({ka[0]}/{ka[1]}) - t({kb[0]}/{kb[1]})| = {abs(a.stamp - b.stamp):.3f}s > ε={eps:.3f}s",
+            )
+    stamps = [x.stamp for x in picked.values()]
+    oldest, newest = min(stamps), max(stamps)
+    if now - oldest > s.max_age:
+        return Refusal("stale_input", f"oldest stamp is {now - oldest:.3f}s old > max_age {s.max_age}s")
+    return Alignment(picked, newest - oldest, oldest, newest)

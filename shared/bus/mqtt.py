@@ -1,0 +1,144 @@
+"""MQTT v5 bus over aiomqtt: the only server-side module that imports an MQTT client.
+
+Behaviour a deployment relies on:
+- explicit client ids (`reachgate-<service>-<instance>`), protocol v5, a Last Will;
+- reconnect with exponential backoff (capped) and re-subscribe of every filter;
+- publish while disconnected raises `NotConnected` (the caller counts and logs it; a
+  safety message is never queued for later, because later it would be stale);
+- client-side size check before publishing (camera frames).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from dataclasses import dataclass
+from urllib.parse import urlparse
+
+import aiomqtt
+
+from contracts.topics import matches
+from shared.bus import Handler, Message, NotConnected, Will, check_size
+
+log = logging.getLogger("reachgate.bus.mqtt")
+
+
+@dataclass(frozen=True)
+class BrokerAddress:
+    host: str
+    port: int
+
+    @classmethod
+    def parse(cls, url: str) -> BrokerAddress:
+        """`mqtt://host:port` (or `host:port`) → address; errors name the expected form."""
+        parsed = urlparse(url if "://" in url else f"mqtt://{url}")
+        if parsed.scheme not in ("mqtt", "tcp") or not parsed.hostname:
+            raise ValueError(f"broker_url: expected mqtt://HOST:PORT, got {url!r}")
+        return cls(parsed.hostname, parsed.port or 1883)
+
+
+class MqttBus:
+    def __init__(
+        self,
+        *,
+        url: str,
+        client_id: str,
+        will: Will | None = None,
+        username: str | None = None,
+        password: str | None = None,
+        max_payload: int = 2 * 1024 * 1024,
+        keepalive: int = 5,
+        backoff_min: float = 0.2,
+        backoff_max: float = 5.0,
+    ) -> None:
+        self.address = BrokerAddress.parse(url)
+        self.client_id = client_id
+        self._will = will
+        self._username = username
+        self._password = password
+        self.max_payload = max_payload
+        self._keepalive = keepalive
+        self._backoff = (backoff_min, backoff_max)
+        self._subs: list[tuple[str, Handler, int]] = []
+        self._client: aiomqtt.Client | None = None
+        self._connected = asyncio.Event()
+        self._task: asyncio.Task[None] | None = None
+        self.reconnects = 0
+
+    @property
+    def connected(self) -> bool:
+        return self._connected.is_set()
+
+    async def start(self) -> None:
+        self._task = asyncio.create_task(self._run(), name=f"mqttbus[{self.client_id}].background")
+
+    async def wait_connected(self, timeout: float | None = None) -> None:
+        await asyncio.wait_for(self._connected.wait(), timeout)
+
+    async def close(self) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._task
+            self._task = None
+        self._connected.clear()
+
+    async def publish(self, topic: str, payload: bytes, *, retain: bool = False, qos: int = 0) -> None:
+        check_size(topic, payload, self.max_payload)
+        client = self._client
+        if client is None or not self._connected.is_set():
+            raise NotConnected(topic)
+        try:
+            await client.publish(topic, payload, qos=qos, retain=retain)
+        except aiomqtt.MqttError as exc:
+            raise NotConnected(topic) from exc
+
+    async def subscribe(self, topic_filter: str, handler: Handler, *, qos: int = 0) -> None:
+        self._subs.append((topic_filter, handler, qos))
+        client = self._client
+        if client is not None and self._connected.is_set():
+            with contextlib.suppress(aiomqtt.MqttError):  # re-subscribed on reconnect
+                await client.subscribe(topic_filter, qos=qos)
+
+    async def _run(self) -> None:
+        delay = self._backoff[0]
+        will = None
+        if self._will is not None:
+            will = aiomqtt.Will(self._will.topic, self._will.payload, qos=1, retain=self._will.retain)
+        while True:
+            try:
+                async with aiomqtt.Client(
+                    self.address.host,
+                    self.address.port,
+                    identifier=self.client_id,
+                    protocol=aiomqtt.ProtocolVersion.V5,
+                    will=will,
+                    username=self._username,
+                    password=self._password,
+                    keepalive=self._keepalive,
+                    timeout=5.0,
+                ) as client:
+                    self._client = client
+                    for topic_filter, _, qos in self._subs:
+                        await client.subscribe(topic_filter, qos=qos)
+                    self._connected.set()
+                    delay = self._backoff[0]
+                    log.info("connected to %s:%s as %s", self.address.host, self.address.port, self.client_id)
+                    async for m in client.messages:
+                        payload = m.payload if isinstance(m.payload, bytes | bytearray) else str(m.payload).encode()
+                        msg = Message(m.topic.value, bytes(payload), bool(m.retain))
+                        for topic_filter, handler, _ in list(self._subs):
+                            if matches(topic_filter, msg.topic):
+                                try:
+                                    await handler(msg)
+                                except Exception:  # a handler bug must not drop the connection
+                                    log.exception("handler for %s failed on %s", topic_filter, msg.topic)
+            except aiomqtt.MqttError as exc:
+                log.warning("broker connection lost (%s); reconnecting in %.1fs", exc, delay)
+            finally:
+                self._connected.clear()
+                self._client = None
+            self.reconnects += 1
+            await asyncio.sleep(delay)
+            delay = min(delay * 2, self._backoff[1])

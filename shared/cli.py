@@ -1,0 +1,168 @@
+"""`reachgate` command line.
+
+    reachgate up        Mosquitto + every service + both agents, as separate processes
+    reachgate run       every service and simulated agents in one process (in-memory bus)
+    reachgate sim       a paper scenario in simulated time, with report and figures
+    reachgate serve X   one service (sync|scene|geometry|reasoner|reach|command) over MQTT
+    reachgate agent     a robot agent (paho-mqtt); --sim drives a simulated robot
+    reachgate tube      print one candidate's reachable tube as JSON
+    reachgate bench     benchmarks: `bench reach`, `bench geometry`
+    reachgate schemas   check or rewrite the committed JSON Schemas
+
+Bad arguments exit with status 2 and a message naming the argument.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+from shared.stack import SERVICES
+
+
+def _settings(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    from pydantic import ValidationError
+
+    from shared.settings import load_settings
+
+    overrides = {}
+    if getattr(args, "broker", None):
+        overrides["broker_url"] = args.broker
+    try:
+        return load_settings(getattr(args, "config", None), **overrides)
+    except (ValidationError, ValueError, FileNotFoundError) as exc:
+        print(f"reachgate: invalid configuration:\n{exc}", file=sys.stderr)
+        raise SystemExit(2) from exc
+
+
+def cmd_serve(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(prog="reachgate serve", description="Run one service over MQTT.")
+    p.add_argument("service", choices=SERVICES)
+    p.add_argument("--config", help="YAML settings file (else REACHGATE_CONFIG)")
+    p.add_argument("--broker", help="mqtt://HOST:PORT (else REACHGATE_BROKER_URL)")
+    p.add_argument("--instance", default="0", help="instance id when scaling a service out")
+    args = p.parse_args(argv)
+    from shared.process import serve_service
+
+    return serve_service(args.service, _settings(args), instance=args.instance)
+
+
+def cmd_agent(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(prog="reachgate agent", description="Run a robot agent (paho-mqtt).")
+    p.add_argument("--robot", required=True, help="robot id from the settings (e.g. go2, svea)")
+    p.add_argument("--config")
+    p.add_argument("--broker")
+    p.add_argument("--sim", action="store_true", help="drive a simulated robot instead of hardware")
+    p.add_argument("--scenario", default="S1", help="scenario the simulated robot lives in (with --sim)")
+    args = p.parse_args(argv)
+    settings = _settings(args)
+    if args.robot not in settings.robots:
+        p.error(f"--robot: expected one of {', '.join(settings.robots)}, got {args.robot!r}")
+    if not args.sim:
+        p.error("--robot: no hardware adapter is built into reachgate; implement "
+                "services.agent.robot.RobotInterface for your platform, or use --sim")
+    from shared.process import serve_agent
+
+    return serve_agent(args.robot, settings, scenario=args.scenario)
+
+
+def cmd_up(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(prog="reachgate up",
+                                description="Start Mosquitto, every service and both agents as processes.")
+    p.add_argument("--broker", help="use this broker instead of starting Mosquitto")
+    p.add_argument("--config")
+    p.add_argument("--log-dir", default="runs/up", help="where each process writes its log")
+    p.add_argument("--scenario", default="S1", help="scenario of the simulated robots")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    args = p.parse_args(argv)
+    if args.duration is not None and args.duration <= 0:
+        p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
+    from shared.process import up
+
+    return up(broker=args.broker, config=args.config, log_dir=args.log_dir, scenario=args.scenario,
+              duration=args.duration)
+
+
+def cmd_run(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(prog="reachgate run",
+                                description="All services and simulated agents in one process (in-memory bus).")
+    p.add_argument("--scenario", default="S3")
+    p.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--config")
+    args = p.parse_args(argv)
+    if args.duration <= 0:
+        p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
+    from shared.sim.runner import run_main
+
+    return run_main(args)
+
+
+def cmd_sim(argv: Sequence[str]) -> int:
+    from shared.sim.runner import sim_main
+
+    return sim_main(list(argv))
+
+
+def cmd_tube(argv: Sequence[str]) -> int:
+    from shared.reach.cli import tube_main
+
+    return tube_main(list(argv))
+
+
+def cmd_bench(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(prog="reachgate bench", description="Benchmarks that print numbers.")
+    p.add_argument("what", choices=("reach", "geometry"))
+    args, rest = p.parse_known_args(argv)
+    if args.what == "reach":
+        from shared.reach.cli import bench_main
+    else:
+        from shared.geometry.bench import bench_main
+    return bench_main(rest)
+
+
+def cmd_schemas(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(prog="reachgate schemas", description="Committed JSON Schemas of the contracts.")
+    p.add_argument("--write", action="store_true", help="rewrite contracts/schemas/")
+    args = p.parse_args(argv)
+    from contracts.export import drifted, write_schemas
+
+    if args.write:
+        for path in write_schemas():
+            print(path)
+        return 0
+    bad = drifted()
+    if bad:
+        print("schemas drifted from the models (run `reachgate schemas --write`): " + ", ".join(bad))
+        return 1
+    print("schemas up to date")
+    return 0
+
+
+SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
+    "agent": cmd_agent,
+    "bench": cmd_bench,
+    "run": cmd_run,
+    "schemas": cmd_schemas,
+    "serve": cmd_serve,
+    "sim": cmd_sim,
+    "tube": cmd_tube,
+    "up": cmd_up,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0
+    cmd = SUBCOMMANDS.get(argv[0])
+    if cmd is None:
+        print(f"reachgate: unknown command {argv[0]!r}; expected one of {', '.join(SUBCOMMANDS)}", file=sys.stderr)
+        return 2
+    return cmd(argv[1:])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

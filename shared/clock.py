@@ -1,0 +1,80 @@
+"""The one clock every service and agent reads.
+
+No service calls `time.time()` or `asyncio.sleep()` directly: they take a `Clock`. The
+deployment uses `SystemClock`; the simulated lab and replays use `SimClock`, which a
+driver advances, so the same service code runs faster than real time and
+deterministically (timers fire in deadline order, ties in the order they were set).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import time
+from typing import Protocol, runtime_checkable
+
+
+@runtime_checkable
+class Clock(Protocol):
+    def now(self) -> float:
+        """Seconds on the deployment clock."""
+        ...
+
+    async def sleep(self, seconds: float) -> None: ...
+
+    async def sleep_until(self, t: float) -> None: ...
+
+
+class SystemClock:
+    """Wall-clock time (epoch seconds) and asyncio sleeps."""
+
+    def now(self) -> float:
+        return time.time()
+
+    async def sleep(self, seconds: float) -> None:
+        await asyncio.sleep(max(0.0, seconds))
+
+    async def sleep_until(self, t: float) -> None:
+        await asyncio.sleep(max(0.0, t - time.time()))
+
+
+class SimClock:
+    """Simulated time. `advance_to` wakes the sleepers whose deadline has come."""
+
+    def __init__(self, start: float = 0.0) -> None:
+        self._now = float(start)
+        self._timers: list[tuple[float, int, asyncio.Future[None]]] = []
+        self._seq = itertools.count()
+
+    def now(self) -> float:
+        return self._now
+
+    async def sleep(self, seconds: float) -> None:
+        await self.sleep_until(self._now + max(0.0, seconds))
+
+    async def sleep_until(self, t: float) -> None:
+        if t <= self._now:
+            await asyncio.sleep(0)
+            return
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._timers, (t, next(self._seq), fut))
+        await fut
+
+    def next_deadline(self) -> float | None:
+        while self._timers and self._timers[0][2].done():  # cancelled sleepers
+            heapq.heappop(self._timers)
+        return self._timers[0][0] if self._timers else None
+
+    def advance_to(self, t: float) -> int:
+        """Move time forward to `t` and wake every sleeper due by then; returns how many."""
+        if t < self._now:
+            raise ValueError(f"time cannot go backwards: now={self._now}, requested {t}")
+        self._now = t
+        woken = 0
+        while self._timers and self._timers[0][0] <= t:
+            _, _, fut = heapq.heappop(self._timers)
+            if not fut.done():
+                fut.set_result(None)
+                woken += 1
+        return woken

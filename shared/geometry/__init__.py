@@ -1,0 +1,1 @@
+"""Semantic-to-geometric conversion (gate 3): camera model, projection, inflation."""

@@ -1,0 +1,45 @@
+"""Traversable free space and each robot's safe corridor C_safe (centre-point space).
+
+    free = base − hazards − footprints − (visible floor − floor seen)      (world frame)
+    C_safe(robot) = free ⊖ B(r_robot)                                        (inner approx.)
+
+`base` is the map workspace when one is configured, else the union of the projected
+traversable-floor regions (paper: "derived from the union of traversable-floor regions
+… reduced by the robot footprint"). Inside the camera's visible floor area, floor that
+perception did not label traversable is removed when the scene labels any floor: the
+camera said "not floor here". Free space only ever shrinks here, and the erosion is an
+inner approximation, so every corridor point has the robot's circumscribed disc free.
+The result may be non-convex, with holes, or split into parts.
+"""
+
+from __future__ import annotations
+
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from shared.geometry.inflation import QUAD_SEGS, erode_polygon
+
+
+def free_space(
+    base: BaseGeometry,
+    *,
+    hazards: list[BaseGeometry] = (),  # type: ignore[assignment]
+    footprints: list[BaseGeometry] = (),  # type: ignore[assignment]
+    visible: BaseGeometry | None = None,
+    floor_seen: BaseGeometry | None = None,
+) -> BaseGeometry:
+    """Free space before erosion. `visible`/`floor_seen` apply only together."""
+    removed = [g for g in (*hazards, *footprints) if not g.is_empty]
+    if visible is not None and floor_seen is not None and not visible.is_empty:
+        not_floor = visible.difference(floor_seen)
+        if not not_floor.is_empty:
+            removed.append(not_floor)
+    if not removed:
+        return base
+    blocked = removed[0] if len(removed) == 1 else shapely.unary_union(removed)
+    return base.difference(blocked)
+
+
+def robot_corridor(free: BaseGeometry, r_robot: float, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
+    """C_safe for a robot of circumscribed radius r_robot (inner approximation)."""
+    return erode_polygon(free, r_robot, quad_segs)

@@ -1,0 +1,314 @@
+"""Image-space detections and regions → metric floor sets in the world frame.
+
+Obstacles (ground-contact assumption): the two bottom corners of a detection's box are
+the points where the object meets the floor; projected through H_fp they give the near
+edge of the footprint (its width). The depth is not observable from one frame and comes
+from the class prior: the near edge is extruded away from the camera by `depth_m`.
+A box cut off by the image bottom stands partly in the camera's blind zone, so its near
+edge is also pulled toward the camera by `truncation_extension_m`; a near edge narrower
+than the class's typical minimum (partial occlusion) is widened to it. The footprint is
+built in the body frame of the camera robot and moved to the world with the camera
+robot's pose at frame time (FrameRef.camera_pose, DESIGN rule 5).
+
+Regions (traversable floor, hazards): the image polygon is undistorted, clipped to the
+part of the image that sees the floor (below the horizon, within range), mapped through
+H_fp (a homography maps segments that do not cross the horizon to segments) and moved
+to the world frame.
+
+Nothing is dropped silently: every item that is not projected, or is only partly
+projected, yields an ItemRejection with a machine-readable reason; `fatal` ones make
+the conversion inconsistent (the caller raises GeometryRejection).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import shapely
+from pydantic import BaseModel, ConfigDict, Field
+from shapely import affinity
+
+from contracts.pipeline import ImageRegion, Pose, SceneObject
+from shared.geometry.camera import CameraModel
+from shared.geometry.polygons import DegeneratePolygon, Region, checked_region, polygons_of
+from shared.geometry.priors import ClassPrior, ClassPriors
+from shared.geometry.reprojection import ReprojectionSettings, reprojection_error_m
+
+ItemKind = Literal["object", "floor", "hazard", "goal"]
+
+
+class ProjectionSettings(BaseModel):
+    """How image items become floor sets."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    priors: ClassPriors = Field(default_factory=ClassPriors)
+    reprojection: ReprojectionSettings = Field(default_factory=ReprojectionSettings)
+    #: A box edge this close to the image border counts as cut off by it, pixels.
+    truncation_margin_px: float = Field(2.0, ge=0.0)
+    #: Pull of the near edge toward the camera for a box cut off by the image bottom, m.
+    truncation_extension_m: float = Field(0.3, ge=0.0)
+    #: Rows this close to the horizon are treated as above it (ray too shallow), pixels.
+    horizon_margin_px: float = Field(1.0, ge=0.0)
+    #: Smallest footprint / region area accepted, m².
+    min_polygon_area_m2: float = Field(1e-4, ge=0.0)
+    #: Largest footprint area accepted, m² (larger is inconsistent).
+    max_footprint_area_m2: float = Field(40.0, gt=0.0)
+    #: Smallest image polygon area accepted, px².
+    min_image_area_px2: float = Field(1.0, ge=0.0)
+
+
+@dataclass(frozen=True)
+class ItemRejection:
+    """One scene item not (fully) used, and why. Counted by the caller, never hidden."""
+
+    kind: ItemKind
+    index: int
+    label: str
+    reason: str
+    detail: str
+    #: True when the item makes the whole conversion inconsistent.
+    fatal: bool = False
+
+
+@dataclass(frozen=True)
+class ProjectedObstacle:
+    index: int
+    label: str
+    #: Canonical class from the prior table.
+    cls: str
+    prior: ClassPrior
+    footprint: shapely.Polygon  # world frame
+    near_edge: np.ndarray  # (2, 2) world frame, as measured (before widening)
+    width_m: float  # measured near-edge width
+    confidence: float | None
+    reprojection_error_m: float
+    #: Nearest footprint distance from the camera robot at frame time, m.
+    range_m: float
+    #: Farthest footprint vertex from the camera robot at frame time (heading lever arm), m.
+    lever_arm_m: float
+    truncated: bool
+
+
+@dataclass(frozen=True)
+class ProjectedRegion:
+    index: int
+    label: str
+    region: Region  # world frame
+    confidence: float | None
+    #: Farthest vertex from the camera robot at frame time, m.
+    lever_arm_m: float
+
+
+@dataclass
+class ProjectionResult:
+    obstacles: list[ProjectedObstacle] = field(default_factory=list)
+    floor: list[ProjectedRegion] = field(default_factory=list)
+    hazards: list[ProjectedRegion] = field(default_factory=list)
+    rejections: list[ItemRejection] = field(default_factory=list)
+
+
+def pose_tuple(p: Pose) -> tuple[float, float, float]:
+    return (p.x, p.y, p.theta)
+
+
+def body_to_world_geom(geom: shapely.geometry.base.BaseGeometry, pose: Pose) -> shapely.geometry.base.BaseGeometry:
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    return affinity.affine_transform(geom, [c, -s, s, c, pose.x, pose.y])
+
+
+def world_to_body_geom(geom: shapely.geometry.base.BaseGeometry, pose: Pose) -> shapely.geometry.base.BaseGeometry:
+    c, s = math.cos(pose.theta), math.sin(pose.theta)
+    return affinity.affine_transform(geom, [c, s, -s, c, -(c * pose.x + s * pose.y), s * pose.x - c * pose.y])
+
+
+def _horizon_value(model: CameraModel, uv_ideal: np.ndarray) -> np.ndarray:
+    a, b, c = model.horizon_line
+    return uv_ideal[:, 0] * a + uv_ideal[:, 1] * b + c
+
+
+# -- obstacles --------------------------------------------------------------------------
+
+
+def project_object(
+    model: CameraModel, obj: SceneObject, index: int, camera_pose: Pose, s: ProjectionSettings
+) -> ProjectedObstacle | ItemRejection:
+    """Footprint of one detection (see the module docstring), or why there is none."""
+    return project_objects(model, [obj], camera_pose, s, first_index=index)[0]
+
+
+def project_objects(
+    model: CameraModel, objects: list[SceneObject], camera_pose: Pose, s: ProjectionSettings, *, first_index: int = 0
+) -> list[ProjectedObstacle | ItemRejection]:
+    """Footprints of a frame's detections, one result per detection, in order.
+
+    The pixel work (undistortion, horizon test, floor projection, reprojection bounds)
+    is done for all detections at once.
+    """
+    n = len(objects)
+    if n == 0:
+        return []
+    cal = model.calibration
+    boxes = np.array([o.box for o in objects], dtype=float).reshape(n, 4)
+    finite = np.isfinite(boxes).all(axis=1)
+    safe = np.where(finite[:, None], boxes, 0.0)
+    v_contact = np.minimum(safe[:, 3], cal.height - 0.5)  # a box may extend past the last row
+    contact = np.stack([np.column_stack([safe[:, 0], v_contact]), np.column_stack([safe[:, 2], v_contact])], axis=1)
+    flat = contact.reshape(-1, 2)
+    ideal = model.undistort_pixels(flat)
+    above = (_horizon_value(model, ideal) <= s.horizon_margin_px).reshape(n, 2).any(axis=1)
+    pts, ok = model.ideal_pixels_to_floor_body(ideal)
+    pts = pts.reshape(n, 2, 2)
+    ok = ok.reshape(n, 2).all(axis=1)
+    err = reprojection_error_m(model, flat, s.reprojection).reshape(n, 2).max(axis=1)
+    pose = pose_tuple(camera_pose)
+    c, sn = math.cos(pose[2]), math.sin(pose[2])
+    cam_x, cam_y = float(model.t_body_cam[0]), float(model.t_body_cam[1])
+    fwd = model.forward_axis_body
+    m = s.truncation_margin_px
+    out: list[ProjectedObstacle | ItemRejection] = []
+    for k, obj in enumerate(objects):
+        index = first_index + k
+        label = obj.label
+
+        def reject(reason: str, detail: str, fatal: bool = False, index: int = index, label: str = label) -> ItemRejection:
+            return ItemRejection("object", index, label, reason, detail, fatal)
+
+        u0, v0, u1, v1 = obj.box
+        if not finite[k]:
+            out.append(reject("degenerate_polygon", f"box {obj.box} is not finite", fatal=True))
+            continue
+        if above[k]:
+            out.append(reject("above_horizon", f"bottom edge v={v1:.1f} is at or above the horizon (v≈{model.horizon_v((u0 + u1) / 2):.1f})"))
+            continue
+        if not ok[k]:
+            out.append(reject("beyond_max_range", f"bottom edge meets the floor beyond {cal.max_range_m} m"))
+            continue
+        e = float(err[k])
+        if not math.isfinite(e):
+            out.append(reject("beyond_max_range", "pixel uncertainty reaches the horizon or the range limit"))
+            continue
+        cls, prior = s.priors.lookup(label)
+        cut_bottom = v1 >= cal.height - m
+        cut_side = u0 <= m or u1 >= cal.width - m
+        # Image left is body +y: the first contact point is the left one.
+        (ax, ay), (bx, by) = pts[k].tolist()
+        width = math.hypot(bx - ax, by - ay)
+        lo, hi = prior.plausible_width_m
+        if width > hi or (width < lo and not cut_side):
+            out.append(reject(
+                "footprint_implausible",
+                f"{cls} near edge {width:.2f} m is outside the plausible width [{lo}, {hi}] m",
+                fatal=True,
+            ))
+            continue
+        mx, my = 0.5 * (ax + bx), 0.5 * (ay + by)
+        dx, dy = mx - cam_x, my - cam_y
+        dn = math.hypot(dx, dy)
+        dx, dy = (dx / dn, dy / dn) if dn > 1e-9 else (float(fwd[0]), float(fwd[1]))
+        ex, ey = ((bx - ax) / width, (by - ay) / width) if width > 1e-9 else (-dy, dx)
+        half = 0.5 * max(width, prior.typical_width_m[0])
+        near = s.truncation_extension_m if cut_bottom else 0.0
+        far = prior.depth_m
+        quad = (
+            (mx - half * ex - near * dx, my - half * ey - near * dy),
+            (mx + half * ex - near * dx, my + half * ey - near * dy),
+            (mx + half * ex + far * dx, my + half * ey + far * dy),
+            (mx - half * ex + far * dx, my - half * ey + far * dy),
+        )
+        world = [(pose[0] + c * x - sn * y, pose[1] + sn * x + c * y) for x, y in quad]
+        poly = shapely.Polygon(world)
+        area = poly.area
+        if not poly.is_valid or not (s.min_polygon_area_m2 < area <= s.max_footprint_area_m2):
+            out.append(reject(
+                "degenerate_polygon" if area <= s.max_footprint_area_m2 else "footprint_implausible",
+                f"footprint area {area:.3g} m² outside ({s.min_polygon_area_m2}, {s.max_footprint_area_m2}]",
+                fatal=True,
+            ))
+            continue
+        here = shapely.Point(camera_pose.x, camera_pose.y)
+        rng = 0.0 if poly.covers(here) else float(poly.exterior.distance(here))
+        lever = max(math.hypot(x - camera_pose.x, y - camera_pose.y) for x, y in world)
+        near_edge = np.array([[pose[0] + c * ax - sn * ay, pose[1] + sn * ax + c * ay],
+                              [pose[0] + c * bx - sn * by, pose[1] + sn * bx + c * by]])
+        out.append(ProjectedObstacle(
+            index=index, label=label, cls=cls, prior=prior, footprint=poly, near_edge=near_edge,
+            width_m=width, confidence=obj.confidence, reprojection_error_m=e, range_m=rng,
+            lever_arm_m=lever, truncated=bool(cut_bottom or cut_side),
+        ))
+    return out
+
+
+# -- regions ----------------------------------------------------------------------------
+
+
+def project_region(
+    model: CameraModel, region: ImageRegion, index: int, kind: ItemKind, camera_pose: Pose, s: ProjectionSettings
+) -> tuple[ProjectedRegion | None, list[ItemRejection]]:
+    """Floor set of one image region; partial clipping is reported, not hidden."""
+    label = region.label
+    out: list[ItemRejection] = []
+    verts = np.asarray(region.polygon, dtype=float)
+    if not np.all(np.isfinite(verts)):
+        return None, [ItemRejection(kind, index, label, "degenerate_polygon", "a vertex is not finite", True)]
+    ideal = model.undistort_pixels(verts)
+    try:
+        img = checked_region(shapely.Polygon(ideal), f"{kind}[{index}]", s.min_image_area_px2, grow=(kind == "hazard"))
+    except DegeneratePolygon as exc:
+        return None, [ItemRejection(kind, index, label, "degenerate_polygon", str(exc), True)]
+    hv = _horizon_value(model, ideal)
+    above = int(np.count_nonzero(hv <= s.horizon_margin_px))
+    clip = model.floor_clip_region_ideal(s.horizon_margin_px)
+    if above == len(verts):
+        return None, [ItemRejection(kind, index, label, "above_horizon", "every vertex is at or above the horizon")]
+    clipped = img.intersection(clip)
+    if clipped.is_empty or clipped.area <= s.min_image_area_px2:
+        return None, [ItemRejection(kind, index, label, "beyond_max_range", "no part lies within the projection range")]
+    if above:
+        out.append(ItemRejection(kind, index, label, "above_horizon_clipped", f"{above} of {len(verts)} vertices above the horizon were clipped"))
+    elif clipped.area < img.area * (1.0 - 1e-9) - 1e-6:
+        out.append(ItemRejection(kind, index, label, "beyond_max_range_clipped", "the part beyond the projection range or image was clipped"))
+
+    def to_floor(coords: np.ndarray) -> np.ndarray:
+        return model.ideal_to_floor_body_unchecked(coords)
+
+    body = shapely.transform(clipped, to_floor)
+    if not body.is_valid:
+        body = shapely.make_valid(body)
+    body = body.intersection(model.visible_floor_body)
+    parts = [p for p in polygons_of(body) if p.area > s.min_polygon_area_m2]
+    if not parts:
+        out.append(ItemRejection(kind, index, label, "beyond_max_range", "no floor area within the projection range"))
+        return None, out
+    body_region: Region = parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
+    world = body_to_world_geom(body_region, camera_pose)
+    coords = shapely.get_coordinates(world)
+    lever = float(np.hypot(coords[:, 0] - camera_pose.x, coords[:, 1] - camera_pose.y).max())
+    return ProjectedRegion(index, label, world, region.confidence, lever), out
+
+
+def project_scene_items(
+    model: CameraModel,
+    objects: list[SceneObject],
+    floor: list[ImageRegion],
+    hazards: list[ImageRegion],
+    camera_pose: Pose,
+    s: ProjectionSettings,
+) -> ProjectionResult:
+    """Project every object and region of one frame; collect rejections."""
+    res = ProjectionResult()
+    for r in project_objects(model, objects, camera_pose, s):
+        if isinstance(r, ItemRejection):
+            res.rejections.append(r)
+        else:
+            res.obstacles.append(r)
+    for kind, items, sink in (("floor", floor, res.floor), ("hazard", hazards, res.hazards)):
+        for i, reg in enumerate(items):
+            pr, rej = project_region(model, reg, i, kind, camera_pose, s)  # type: ignore[arg-type]
+            res.rejections.extend(rej)
+            if pr is not None:
+                sink.append(pr)
+    return res

@@ -1,0 +1,176 @@
+"""Process entry points: one service or agent per OS process, and `reachgate up`.
+
+`up` is the lab without Docker: it starts Mosquitto from `mosquitto/dev.conf` on a free
+loopback port (unless a broker is given), then every service and both agents as child
+processes with their logs in one folder, and stops them all - children first, broker
+last - on Ctrl-C, SIGTERM, or when `--duration` elapses.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from shared.bus.mqtt import MqttBus
+from shared.clock import SystemClock
+from shared.logs import configure_logging
+from shared.runtime import offline_will, serve_forever
+from shared.settings import Settings
+from shared.stack import SERVICES, build_service
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _password(settings: Settings) -> str | None:
+    return settings.mqtt_password.get_secret_value() if settings.mqtt_password else None
+
+
+def serve_service(name: str, settings: Settings, *, instance: str = "0") -> int:
+    configure_logging(settings.log_level)
+    service = build_service(name, settings)
+    bus = MqttBus(url=settings.broker_url, client_id=f"reachgate-{name}-{instance}",
+                  will=offline_will(name, instance), username=settings.mqtt_username,
+                  password=_password(settings), max_payload=settings.max_payload)
+    asyncio.run(serve_forever([(service, bus)], SystemClock()))
+    return 0
+
+
+def serve_agent(robot_id: str, settings: Settings, *, scenario: str) -> int:
+    from services.agent.service import RobotAgent, agent_will
+    from services.agent.transport import PahoBus
+    from shared.sim.standalone import StandaloneSimRobot
+
+    configure_logging(settings.log_level)
+    clock = SystemClock()
+    robot = StandaloneSimRobot(scenario, robot_id, clock)
+    agent = RobotAgent(robot_id, robot, settings.robots[robot_id])
+    bus = PahoBus(url=settings.broker_url, client_id=f"reachgate-agent-{robot_id}", will=agent_will(robot_id),
+                  username=settings.mqtt_username or None, password=_password(settings),
+                  max_payload=settings.max_payload)
+
+    async def main() -> None:
+        stepper = asyncio.create_task(robot.run())
+        try:
+            await serve_forever([(agent, bus)], clock)
+        finally:
+            stepper.cancel()
+
+    asyncio.run(main())
+    return 0
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_for_port(port: int, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), timeout=0.2):
+            return
+        time.sleep(0.05)
+    raise TimeoutError(f"nothing listens on 127.0.0.1:{port} after {timeout}s")
+
+
+def mosquitto_binary() -> str:
+    found = shutil.which("mosquitto") or next(
+        (p for p in ("/usr/sbin/mosquitto", "/usr/local/sbin/mosquitto") if os.access(p, os.X_OK)), None)
+    if found is None:
+        raise FileNotFoundError("mosquitto is not installed: `apt-get install -y mosquitto` "
+                                "(or pass --broker mqtt://HOST:PORT)")
+    return found
+
+
+def start_mosquitto(port: int, workdir: Path) -> subprocess.Popen[bytes]:
+    """Mosquitto on 127.0.0.1:`port` with the dev config; logs to `workdir/mosquitto.log`."""
+    conf = (ROOT / "mosquitto" / "dev.conf").read_text()
+    if "listener 1883 127.0.0.1" not in conf:
+        raise ValueError("mosquitto/dev.conf: expected the line 'listener 1883 127.0.0.1'")
+    workdir.mkdir(parents=True, exist_ok=True)
+    path = workdir / "mosquitto.conf"
+    path.write_text(conf.replace("listener 1883 127.0.0.1", f"listener {port} 127.0.0.1"))
+    log = open(workdir / "mosquitto.log", "wb")  # noqa: SIM115 - owned by the process
+    proc = subprocess.Popen([mosquitto_binary(), "-c", str(path)], stdout=log, stderr=subprocess.STDOUT)
+    try:
+        wait_for_port(port)
+    except TimeoutError:
+        proc.kill()
+        raise
+    return proc
+
+
+def stop_processes(procs: list[subprocess.Popen[bytes]], timeout: float = 5.0) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(max(0.0, deadline - time.monotonic()))
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None) -> int:
+    logs = Path(log_dir).resolve()
+    logs.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    if config:
+        env["REACHGATE_CONFIG"] = str(Path(config).resolve())
+    broker_proc = None
+    if broker is None:
+        port = free_port()
+        broker_proc = start_mosquitto(port, logs)
+        broker = f"mqtt://127.0.0.1:{port}"
+    env["REACHGATE_BROKER_URL"] = broker
+    env.setdefault("REACHGATE_LOG_LEVEL", "info")
+    from shared.settings import load_settings
+
+    robots = list(load_settings(config).robots)
+    commands = {name: ["serve", name] for name in SERVICES}
+    commands.update({f"agent-{r}": ["agent", "--robot", r, "--sim", "--scenario", scenario] for r in robots})
+    children: list[subprocess.Popen[bytes]] = []
+    print(f"reachgate up: broker {broker}" + (" (started here)" if broker_proc else ""))
+    for name, args in commands.items():
+        log = open(logs / f"{name}.log", "wb")  # noqa: SIM115 - owned by the child
+        children.append(subprocess.Popen([sys.executable, "-m", "shared.cli", *args], env=env, cwd=ROOT,
+                                         stdout=log, stderr=subprocess.STDOUT))
+        print(f"  {name:<14} pid {children[-1].pid:<7} log {logs / f'{name}.log'}")
+    print("Ctrl-C stops everything." if duration is None else f"Stopping after {duration:.0f} s.")
+    stop = {"flag": False}
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop["flag"] = True
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    started = time.monotonic()
+    rc = 0
+    try:
+        while not stop["flag"] and (duration is None or time.monotonic() - started < duration):
+            dead = [(n, p.returncode) for n, p in zip(commands, children, strict=True) if p.poll() is not None]
+            if dead:
+                print(f"reachgate up: {dead[0][0]} exited with status {dead[0][1]}; stopping "
+                      f"(see {logs / (dead[0][0] + '.log')})", file=sys.stderr)
+                rc = 1
+                break
+            time.sleep(0.2)
+    finally:
+        print("reachgate up: stopping …")
+        stop_processes(children)
+        if broker_proc is not None:
+            stop_processes([broker_proc])
+        for s, h in old.items():
+            signal.signal(s, h)
+    print(f"reachgate up: stopped; logs in {logs}")
+    return rc

@@ -1,0 +1,552 @@
+"""Safety predicates η_obs, η_cor, η_int of paper eq. 12 on reachable tubes.
+
+Frame: world frame, metres, seconds.  Inputs are the 2-D position+footprint
+step sets of a :class:`~shared.reach.tube.Tube`: centers (B, N, 2),
+generators (B, N, 2, m).  Constraints are compiled once per scene
+(:func:`compile_obstacles`, :func:`compile_corridor`) into segment arrays.
+
+Every test is exact up to a tolerance ``TOL`` that is applied on the
+conservative side: a set within ``TOL`` metres of an obstacle counts as
+intersecting, a set within ``TOL`` of the corridor boundary counts as leaving
+it.  The predicates are therefore never optimistic.
+
+Method (exact for convex 2-D zonotopes Z and arbitrary polygons P with holes):
+
+* point in zonotope: p ∈ ⟨c, G⟩ iff |nᵢ·(p − c)| ≤ Σⱼ |nᵢ·gⱼ| for every unit
+  normal nᵢ ⊥ gᵢ (the facet normals of a 2-D zonotope) and the two axes (which
+  make the test exact for degenerate, segment-like sets);
+* segment [a, b] meets Z iff the midpoint lies in Z ⊕ ⟨0, (b − a)/2⟩ (a point
+  test with one extra generator);
+* Z ∩ P ≠ ∅ iff some boundary segment of P (exterior and holes) meets Z, or
+  the center of Z lies in P (Z is connected: if no boundary segment meets it,
+  it lies wholly in the interior or wholly in the exterior);
+* Z ⊆ C iff no boundary segment of C meets Z and the center of Z is in C;
+* Z₁ ∩ Z₂ ≠ ∅ iff c₂ − c₁ ∈ ⟨0, [G₁, G₂]⟩ (Althoff 2010 thesis, Sec. 2.2).
+
+Axis-aligned bounding boxes are used as an exact prefilter (the box test is
+the axis-direction part of the point test); the exact test runs on the
+surviving (set, segment) pairs only, vectorised over pairs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import shapely
+from numpy.typing import NDArray
+from shapely.geometry import MultiPolygon, Polygon
+
+from ._errors import ReachInputError
+from .tube import Tube
+
+__all__ = [
+    "TOL",
+    "CompiledCorridor",
+    "CompiledObstacles",
+    "PredicateResult",
+    "compile_corridor",
+    "compile_obstacles",
+    "eta_cor",
+    "eta_int",
+    "eta_obs",
+    "sets_intersect_sets",
+]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+TOL = 1e-9
+"""Metres; applied on the conservative side of every comparison."""
+
+
+# --------------------------------------------------------------------------
+# compiled constraints
+# --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class _Segments:
+    """Boundary segments: midpoints, half vectors, unit normals, bounding boxes, owner index."""
+
+    mid: FloatArray  # (S, 2)
+    half: FloatArray  # (S, 2)
+    normal: FloatArray  # (S, 2) unit, zero for degenerate segments
+    lo: FloatArray  # (S, 2)
+    hi: FloatArray  # (S, 2)
+    a: FloatArray  # (S, 2) start points (for point-in-polygon)
+    b: FloatArray  # (S, 2) end points
+    owner: IntArray  # (S,)
+
+
+def _make_segments(a: FloatArray, b: FloatArray, owner: IntArray) -> _Segments:
+    half = 0.5 * (b - a)
+    n = np.stack([-half[:, 1], half[:, 0]], axis=-1)
+    ln = np.sqrt((n * n).sum(axis=-1, keepdims=True))
+    n = np.where(ln > 0, n / np.where(ln > 0, ln, 1.0), 0.0)
+    return _Segments(
+        mid=0.5 * (a + b),
+        half=half,
+        normal=n,
+        lo=np.minimum(a, b),
+        hi=np.maximum(a, b),
+        a=a,
+        b=b,
+        owner=owner,
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledObstacles:
+    """K obstacle regions (polygons with holes allowed) as boundary segments.
+
+    Attributes:
+        count: K.
+        seg: all boundary segments; ``seg.owner`` is the obstacle index.
+        lo, hi: (K, 2) obstacle bounding boxes.
+        seg_start: (K + 1,) offsets: obstacle i owns segments seg_start[i]:seg_start[i+1].
+    """
+
+    count: int
+    seg: _Segments
+    lo: FloatArray
+    hi: FloatArray
+    seg_start: IntArray
+
+
+@dataclass(frozen=True, eq=False)
+class CompiledCorridor:
+    """Admissible region (Polygon or MultiPolygon, non-convex, holes allowed) as boundary segments."""
+
+    seg: _Segments
+    lo: FloatArray  # (2,)
+    hi: FloatArray  # (2,)
+    area: float
+
+
+def _rings_of(geom: Any, argument: str) -> list[FloatArray]:
+    """Closed rings (k, 2) (first vertex not repeated) of a Polygon/MultiPolygon/(k,2) array."""
+    if isinstance(geom, (Polygon, MultiPolygon)):
+        if geom.is_empty:
+            raise ReachInputError(argument, "a non-empty polygon", "an empty geometry")
+        if not geom.is_valid:
+            raise ReachInputError(argument, "a valid polygon (shapely is_valid)", shapely.is_valid_reason(geom))
+        if geom.area <= 0:
+            raise ReachInputError(argument, "a polygon with positive area", "zero area")
+        polys = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
+        rings: list[FloatArray] = []
+        for p in polys:
+            for ring in [p.exterior, *p.interiors]:
+                xy = np.asarray(ring.coords, dtype=np.float64)[:-1, :2]
+                rings.append(xy)
+        return rings
+    try:
+        arr = np.asarray(geom, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ReachInputError(argument, "a shapely Polygon or a (k, 2) vertex array", type(geom).__name__) from exc
+    if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3:
+        raise ReachInputError(argument, "a (k, 2) vertex array with k >= 3", f"shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ReachInputError(argument, "finite vertex coordinates", "NaN or inf")
+    poly = Polygon(arr)
+    if not poly.is_valid or poly.area <= 0:
+        raise ReachInputError(argument, "a simple polygon with positive area", "invalid or degenerate vertices")
+    if np.allclose(arr[0], arr[-1]):
+        arr = arr[:-1]
+    return [arr]
+
+
+def _ring_segments(rings: Iterable[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    a = np.concatenate([r for r in rings], axis=0)
+    b = np.concatenate([np.roll(r, -1, axis=0) for r in rings], axis=0)
+    keep = np.any(a != b, axis=1)
+    return a[keep], b[keep]
+
+
+def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
+    """Compile obstacles once per scene.
+
+    Args:
+        polygons: sequence of shapely ``Polygon``/``MultiPolygon`` (convex or not,
+            holes allowed; a point inside a hole is *not* in the obstacle) or
+            (k, 2) vertex arrays.  May be empty (no obstacles).
+    """
+    if isinstance(polygons, (Polygon, MultiPolygon, np.ndarray)):
+        raise ReachInputError("polygons", "a sequence of polygons", type(polygons).__name__)
+    a_all, b_all, owner = [], [], []
+    lo, hi = [], []
+    starts = [0]
+    for i, geom in enumerate(polygons):
+        rings = _rings_of(geom, f"polygons[{i}]")
+        a, b = _ring_segments(rings)
+        a_all.append(a)
+        b_all.append(b)
+        owner.append(np.full(a.shape[0], i, dtype=np.int64))
+        pts = np.concatenate(rings, axis=0)
+        lo.append(pts.min(axis=0))
+        hi.append(pts.max(axis=0))
+        starts.append(starts[-1] + a.shape[0])
+    K = len(lo)
+    if K == 0:
+        empty = np.zeros((0, 2))
+        seg = _make_segments(empty, empty, np.zeros(0, dtype=np.int64))
+        return CompiledObstacles(0, seg, empty, empty, np.zeros(1, dtype=np.int64))
+    seg = _make_segments(np.concatenate(a_all), np.concatenate(b_all), np.concatenate(owner))
+    return CompiledObstacles(K, seg, np.array(lo), np.array(hi), np.array(starts, dtype=np.int64))
+
+
+def compile_corridor(geom: Any) -> CompiledCorridor:
+    """Compile the safe corridor (shapely Polygon/MultiPolygon or (k, 2) vertices) once per scene."""
+    if geom is None:
+        raise ReachInputError("geom", "a Polygon or MultiPolygon (use corridor=None in the gate for 'unknown')", None)
+    rings = _rings_of(geom, "geom")
+    a, b = _ring_segments(rings)
+    pts = np.concatenate(rings, axis=0)
+    area = float(geom.area) if isinstance(geom, (Polygon, MultiPolygon)) else float(Polygon(rings[0]).area)
+    return CompiledCorridor(_make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), pts.min(0), pts.max(0), area)
+
+
+# --------------------------------------------------------------------------
+# kernels
+# --------------------------------------------------------------------------
+
+
+def _unit_perp(G: FloatArray) -> FloatArray:
+    """(..., 2, m) generators -> (..., m, 2) unit normals (zero for zero generators)."""
+    n = np.stack([-G[..., 1, :], G[..., 0, :]], axis=-1)
+    ln = np.sqrt((n * n).sum(axis=-1, keepdims=True))
+    return np.where(ln > 0, n / np.where(ln > 0, ln, 1.0), 0.0)
+
+
+@dataclass(frozen=True, eq=False)
+class _SetData:
+    """Flattened 2-D sets with precomputed facet data."""
+
+    c: FloatArray  # (P, 2)
+    G: FloatArray  # (P, 2, m)
+    N: FloatArray  # (P, m, 2) unit facet normals
+    h: FloatArray  # (P, m) support of ⟨0, G⟩ along N
+    r: FloatArray  # (P, 2) interval-hull radius
+
+
+def _set_data(c: FloatArray, G: FloatArray) -> _SetData:
+    N = _unit_perp(G)
+    h = np.abs(N @ G).sum(axis=-1)
+    return _SetData(c=c, G=G, N=N, h=h, r=np.abs(G).sum(axis=-1))
+
+
+def _segment_hits(sd: _SetData, seg: _Segments) -> tuple[BoolArray, IntArray, IntArray]:
+    """Exact (set, segment) intersection for all pairs; returns (hit, pair_set, pair_seg)."""
+    P, S = sd.c.shape[0], seg.mid.shape[0]
+    if P == 0 or S == 0:
+        e = np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.bool_), e, e
+    # bounding-box prefilter (exact necessary condition = the axis-direction tests)
+    slo, shi = sd.c - sd.r - TOL, sd.c + sd.r + TOL
+    ov = (
+        (slo[:, None, 0] <= seg.hi[None, :, 0])
+        & (seg.lo[None, :, 0] <= shi[:, None, 0])
+        & (slo[:, None, 1] <= seg.hi[None, :, 1])
+        & (seg.lo[None, :, 1] <= shi[:, None, 1])
+    )
+    pi, si = np.nonzero(ov)
+    if pi.size == 0:
+        return np.zeros(0, dtype=np.bool_), pi, si
+    d = seg.mid[si] - sd.c[pi]  # (Q, 2)
+    hv = seg.half[si]  # (Q, 2)
+    Np = sd.N[pi]  # (Q, m, 2)
+    dn = np.einsum("qmk,qk->qm", Np, d)
+    hn = np.abs(np.einsum("qmk,qk->qm", Np, hv))
+    ok1 = np.all(np.abs(dn) <= sd.h[pi] + hn + TOL, axis=-1)
+    ns = seg.normal[si]  # (Q, 2)
+    ds = np.abs((ns * d).sum(axis=-1))
+    hs = np.abs(np.einsum("qk,qkm->qm", ns, sd.G[pi])).sum(axis=-1)
+    ok2 = ds <= hs + TOL
+    return ok1 & ok2, pi, si
+
+
+def _points_in_rings(p: FloatArray, seg: _Segments) -> BoolArray:
+    """Even-odd rule: (P, S) crossing flags of a horizontal ray from p to +x."""
+    ay, by = seg.a[None, :, 1], seg.b[None, :, 1]
+    ax, bx = seg.a[None, :, 0], seg.b[None, :, 0]
+    py, px = p[:, None, 1], p[:, None, 0]
+    straddle = (ay > py) != (by > py)
+    dy = np.where(straddle, by - ay, 1.0)
+    xint = ax + (py - ay) * (bx - ax) / dy
+    return straddle & (px < xint)
+
+
+@dataclass(frozen=True, eq=False)
+class PredicateResult:
+    """Outcome of one predicate for B candidates over N steps.
+
+    Attributes:
+        ok: (B,) True where the predicate holds at every step.
+        violated: (B, N) True at steps found to fail; exact up to and including
+            the first violating step (η_int prunes tests after it, so later
+            steps may be missing there).
+        step: (B,) first violating step (time order) or -1.
+        index: (B,) obstacle index / position in ``others`` of that violation, or -1.
+        t0, t1: (B,) time interval of that step (NaN if none).
+        robot_id: per candidate, the other robot's id for η_int (None otherwise).
+    """
+
+    ok: BoolArray
+    violated: BoolArray
+    step: IntArray
+    index: IntArray
+    t0: FloatArray
+    t1: FloatArray
+    robot_id: tuple[str | None, ...]
+
+
+def _result(tube: Tube, viol_idx: IntArray, ids: Sequence[str] | None = None) -> PredicateResult:
+    """From (B, N) array of the smallest violated index per step (-1 = none)."""
+    violated = viol_idx >= 0
+    ok = ~violated.any(axis=1)
+    step = np.where(ok, -1, np.argmax(violated, axis=1)).astype(np.int64)
+    B = violated.shape[0]
+    idx = np.where(ok, -1, viol_idx[np.arange(B), np.maximum(step, 0)]).astype(np.int64)
+    t0 = np.where(ok, np.nan, tube.t0[np.maximum(step, 0)])
+    t1 = np.where(ok, np.nan, tube.t1[np.maximum(step, 0)])
+    rid: tuple[str | None, ...] = (
+        tuple(None if i < 0 else ids[int(i)] for i in idx) if ids is not None else (None,) * B
+    )
+    return PredicateResult(ok=ok, violated=violated, step=step, index=idx, t0=t0, t1=t1, robot_id=rid)
+
+
+def _slice_result(r: PredicateResult, sl: slice) -> PredicateResult:
+    """Candidates ``sl`` of a result (for batched multi-robot evaluation)."""
+    return PredicateResult(
+        ok=r.ok[sl],
+        violated=r.violated[sl],
+        step=r.step[sl],
+        index=r.index[sl],
+        t0=r.t0[sl],
+        t1=r.t1[sl],
+        robot_id=r.robot_id[sl],
+    )
+
+
+def _require_tube(tube: Any) -> Tube:
+    if not isinstance(tube, Tube):
+        raise ReachInputError("tube", "a Tube (from reach_tube)", type(tube).__name__)
+    return tube
+
+
+def eta_obs(tube: Tube, obstacles: CompiledObstacles) -> PredicateResult:
+    """η_obs: every step set (with footprint) misses every obstacle (paper eq. 12, first line)."""
+    tube = _require_tube(tube)
+    if not isinstance(obstacles, CompiledObstacles):
+        raise ReachInputError("obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__)
+    B, N = tube.pos_centers.shape[:2]
+    P = B * N
+    K = obstacles.count
+    first = np.full(P, K, dtype=np.int64)
+    if K > 0:
+        c = tube.pos_centers.reshape(P, 2)
+        G = tube.pos_generators.reshape(P, 2, -1)
+        r = np.abs(G).sum(axis=-1)
+        slo = c[:, None, :] - r[:, None, :] - TOL
+        shi = c[:, None, :] + r[:, None, :] + TOL
+        ov = np.all((slo <= obstacles.hi[None]) & (obstacles.lo[None] <= shi), axis=-1)  # (P, K)
+        sets = np.nonzero(ov.any(axis=1))[0]
+        if sets.size:
+            sd = _set_data(c[sets], G[sets])
+            hit, pi, si = _segment_hits(sd, obstacles.seg)
+            hit_obs = np.zeros((sets.size, K), dtype=np.bool_)
+            hit_obs[pi[hit], obstacles.seg.owner[si[hit]]] = True
+            cross = _points_in_rings(sd.c, obstacles.seg)  # (P', S)
+            counts = np.add.reduceat(cross.astype(np.int64), obstacles.seg_start[:-1], axis=1)
+            inside = (counts % 2 == 1) & ov[sets]
+            bad = hit_obs | inside
+            first_sub = np.where(bad.any(axis=1), np.argmax(bad, axis=1), K)
+            first[sets] = first_sub
+    viol = np.where(first < K, first, -1).reshape(B, N)
+    return _result(tube, viol)
+
+
+def eta_cor(tube: Tube, corridor: CompiledCorridor) -> PredicateResult:
+    """η_cor: every step set (with footprint) lies inside the corridor (paper eq. 12, second line)."""
+    tube = _require_tube(tube)
+    if not isinstance(corridor, CompiledCorridor):
+        raise ReachInputError("corridor", "CompiledCorridor (from compile_corridor)", type(corridor).__name__)
+    B, N = tube.pos_centers.shape[:2]
+    P = B * N
+    c = tube.pos_centers.reshape(P, 2)
+    G = tube.pos_generators.reshape(P, 2, -1)
+    sd = _set_data(c, G)
+    hit, pi, _ = _segment_hits(sd, corridor.seg)
+    touches = np.zeros(P, dtype=np.bool_)
+    touches[pi[hit]] = True
+    inside = _points_in_rings(c, corridor.seg).sum(axis=1) % 2 == 1
+    outside_box = np.any((c - sd.r < corridor.lo) | (c + sd.r > corridor.hi), axis=-1)
+    bad = touches | ~inside | outside_box
+    viol = np.where(bad, 0, -1).reshape(B, N)
+    return _result(tube, viol)
+
+
+_DIRS = np.stack([np.cos(np.arange(8) * np.pi / 8), np.sin(np.arange(8) * np.pi / 8)], axis=-1)  # (8, 2)
+
+
+@dataclass(frozen=True, eq=False)
+class _ZonoData:
+    """2-D sets with facet normals and supports precomputed (for set–set tests)."""
+
+    c: FloatArray  # (P, 2)
+    G: FloatArray  # (P, 2, m)
+    N: FloatArray  # (P, m, 2) unit facet normals
+    h: FloatArray  # (P, m) support of ⟨0, G⟩ along N
+    s: FloatArray  # (P, 8) support of ⟨0, G⟩ along _DIRS (includes the axes)
+    rin: FloatArray  # (P,) radius of a disc around c inside the set (0 if degenerate)
+
+
+def _zono_data(c: FloatArray, G: FloatArray) -> _ZonoData:
+    N = _unit_perp(G)
+    h = np.abs(N @ G).sum(axis=-1)
+    nz = np.any(N != 0.0, axis=-1)
+    # For a full-dimensional 2-D zonotope the facet supports h_i bound the
+    # largest disc centred at c; zero normals (zero generators) do not count.
+    rin = np.where(nz, h, np.inf).min(axis=-1)
+    rin = np.where(np.isfinite(rin), rin, 0.0) * (1.0 - 1e-9)
+    return _ZonoData(c=c, G=G, N=N, h=h, s=np.abs(_DIRS @ G).sum(axis=-1), rin=rin)
+
+
+def _abs_dot_sum(N: FloatArray, G: FloatArray) -> FloatArray:
+    """Σ_j |n_i · g_j| for batches N (Q, m1, 2), G (Q, 2, m2) -> (Q, m1)."""
+    return np.abs(N[:, :, 0, None] * G[:, None, 0, :] + N[:, :, 1, None] * G[:, None, 1, :]).sum(axis=-1)
+
+
+def _pairs_intersect(z1: _ZonoData, z2: _ZonoData, p: IntArray, q: IntArray) -> BoolArray:
+    """Exact Z1[p] ∩ Z2[q] ≠ ∅ for index pairs, conservative by TOL.
+
+    c2 − c1 ∈ ⟨0, [G1, G2]⟩ is tested along the 8 fixed directions first (a
+    cheap necessary condition that includes the axes), then along the unit
+    facet normals of G1 and of G2: h_{[G1,G2]}(n) = h_{G1}(n) + h_{G2}(n).
+    """
+    out = np.zeros(p.shape[0], dtype=np.bool_)
+    if p.size == 0:
+        return out
+    d = z2.c[q] - z1.c[p]
+    pre = np.all(np.abs(d @ _DIRS.T) <= z1.s[p] + z2.s[q] + TOL, axis=-1)
+    idx = np.nonzero(pre)[0]
+    if idx.size == 0:
+        return out
+    pp, qq, dd = p[idx], q[idx], d[idx]
+    N1, G1, N2, G2 = z1.N[pp], z1.G[pp], z2.N[qq], z2.G[qq]
+    ok1 = np.all(np.abs(np.einsum("qmk,qk->qm", N1, dd)) <= z1.h[pp] + _abs_dot_sum(N1, G2) + TOL, axis=-1)
+    ok2 = np.all(np.abs(np.einsum("qmk,qk->qm", N2, dd)) <= z2.h[qq] + _abs_dot_sum(N2, G1) + TOL, axis=-1)
+    out[idx] = ok1 & ok2
+    return out
+
+
+def sets_intersect_sets(c1: FloatArray, G1: FloatArray, c2: FloatArray, G2: FloatArray) -> BoolArray:
+    """Exact pairwise test Z1 ∩ Z2 ≠ ∅ for aligned batches (Q, 2)/(Q, 2, m1) and (Q, 2)/(Q, 2, m2).
+
+    Z1 ∩ Z2 ≠ ∅ ⇔ c2 − c1 ∈ ⟨0, [G1, G2]⟩ (Althoff 2010, Sec. 2.2), tested
+    with the facet normals of [G1, G2] (their perps) and fixed directions
+    including the axes (exact also for degenerate sets); conservative by ``TOL``.
+    """
+    c1a = np.asarray(c1, np.float64)
+    c2a = np.asarray(c2, np.float64)
+    if c1a.ndim != 2 or c1a.shape[1] != 2 or c2a.shape != c1a.shape:
+        raise ReachInputError("c2", f"shape {c1a.shape} matching c1 of shape (Q, 2)", c2a.shape)
+    G1a = np.asarray(G1, np.float64)
+    G2a = np.asarray(G2, np.float64)
+    if G1a.ndim != 3 or G1a.shape[:2] != c1a.shape or G2a.ndim != 3 or G2a.shape[:2] != c2a.shape:
+        raise ReachInputError("G1", "shapes (Q, 2, m1) and (Q, 2, m2) matching the centers", (G1a.shape, G2a.shape))
+    ar = np.arange(c1a.shape[0])
+    return _pairs_intersect(_zono_data(c1a, G1a), _zono_data(c2a, G2a), ar, ar)
+
+
+def eta_int(
+    tube: Tube,
+    others: Sequence[tuple[str, Tube]],
+    *,
+    time_agnostic: bool = False,
+    time_tol: float = 1e-9,
+) -> PredicateResult:
+    """η_int: no step set meets another robot's step set over overlapping time intervals.
+
+    Args:
+        tube: this robot's candidates (B, N).
+        others: (robot_id, tube) pairs; every candidate of an other tube is
+            treated as a set that robot may occupy.
+        time_agnostic: compare against every step of every other tube regardless of time.
+        time_tol: closed intervals [t0, t1] overlap when t0 ≤ t1' + tol and t0' ≤ t1 + tol.
+
+    The reported ``index`` is the position in ``others``; ``robot_id`` its id.
+    """
+    tube = _require_tube(tube)
+    for j, item in enumerate(others):
+        if not (isinstance(item, tuple) and len(item) == 2 and isinstance(item[1], Tube)):
+            raise ReachInputError(f"others[{j}]", "a (robot_id, Tube) pair", type(item).__name__)
+    return _eta_int(tube, others, time_agnostic=time_agnostic, time_tol=time_tol)
+
+
+def _eta_int(
+    tube: Tube,
+    others: Sequence[tuple[str, Tube]],
+    *,
+    time_agnostic: bool = False,
+    time_tol: float = 1e-9,
+    self_ids: Sequence[str] | None = None,
+) -> PredicateResult:
+    """Kernel of :func:`eta_int`; ``self_ids`` (one per candidate) skips a robot's own entries."""
+    ids = [str(rid) for rid, _ in others]
+    B, N = tube.pos_centers.shape[:2]
+    if not others:
+        return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
+    oc_l, oG_l, ot0_l, ot1_l, oown_l = [], [], [], [], []
+    m_max = max(int(t.pos_generators.shape[-1]) for _, t in others)
+    for j, (_, ot) in enumerate(others):
+        Bo, No = ot.pos_centers.shape[:2]
+        G = ot.pos_generators
+        if G.shape[-1] < m_max:
+            G = np.concatenate([G, np.zeros(G.shape[:-1] + (m_max - G.shape[-1],))], axis=-1)
+        oc_l.append(ot.pos_centers.reshape(-1, 2))
+        oG_l.append(G.reshape(-1, 2, m_max))
+        ot0_l.append(np.tile(ot.t0, Bo))
+        ot1_l.append(np.tile(ot.t1, Bo))
+        oown_l.append(np.full(Bo * No, j, dtype=np.int64))
+    oc = np.concatenate(oc_l)
+    oG = np.concatenate(oG_l)
+    ot0 = np.concatenate(ot0_l)
+    ot1 = np.concatenate(ot1_l)
+    oown = np.concatenate(oown_l)
+    z_self = _zono_data(tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1))
+    z_oth = _zono_data(oc, oG)
+    # time structure first (N × O, small), then expand to the B candidates
+    if time_agnostic:
+        tmask = np.ones((N, oc.shape[0]), dtype=np.bool_)
+    else:
+        tmask = (tube.t0[:, None] <= ot1[None, :] + time_tol) & (ot0[None, :] <= tube.t1[:, None] + time_tol)
+    kk, ll = np.nonzero(tmask)
+    p = (np.arange(B)[:, None] * N + kk[None, :]).reshape(-1)
+    q = np.broadcast_to(ll, (B, ll.size)).reshape(-1)
+    if self_ids is not None:
+        uniq = sorted(set(ids) | set(self_ids))
+        code = {k: i for i, k in enumerate(uniq)}
+        mine = np.array([code[s] for s in self_ids], dtype=np.int64)
+        theirs = np.array([code[k] for k in ids], dtype=np.int64)[oown]
+        keep = mine[p // N] != theirs[q]
+        p, q = p[keep], q[keep]
+    K = len(others)
+    first = np.full(B * N, K, dtype=np.int64)
+    if p.size:
+        # 1) definite hits: the inscribed discs around the centers overlap
+        d = z_oth.c[q] - z_self.c[p]
+        sure = np.sqrt((d * d).sum(axis=-1)) <= z_self.rin[p] + z_oth.rin[q]
+        np.minimum.at(first, p[sure], oown[q[sure]])
+        # 2) exact tests only where they can still change the result: steps up
+        #    to the candidate's first sure hit, robots before the sure hit's index
+        fstep = np.where((first < K).reshape(B, N).any(axis=1), np.argmax((first < K).reshape(B, N), axis=1), N)
+        rest = ~sure & (p % N <= fstep[p // N]) & (oown[q] < first[p])
+        pr, qr = p[rest], q[rest]
+        hit = _pairs_intersect(z_self, z_oth, pr, qr)
+        np.minimum.at(first, pr[hit], oown[qr[hit]])
+    viol = np.where(first < len(others), first, -1).reshape(B, N)
+    return _result(tube, viol, ids)

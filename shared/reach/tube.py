@@ -1,0 +1,228 @@
+"""Reachable tubes: per-step time-interval sets of B candidate inputs.
+
+Frame: world frame; units: metres, radians, seconds (absolute times, from
+``t_start``).  Shapes (CORA convention, generators as columns):
+
+* ``t0``, ``t1``: (N,) start/end of step k's time interval [t0_k, t1_k];
+* ``centers`` (B, N, 3), ``generators`` (B, N, 3, m): 3-D time-interval sets
+  that contain q(t) for every t ∈ [t0_k, t1_k] (see :mod:`.unicycle`), reduced
+  to ``max_order`` generators with Girard (2005) reduction (or unreduced);
+* ``pos_centers`` (B, N, 2), ``pos_generators`` (B, N, 2, m2): their 2-D
+  position projection, reduced to ``pos_generators`` columns, Minkowski-summed
+  with the robot footprint (:mod:`.footprint`).  These are the sets the
+  predicates test.
+
+A tube never claims less than the true system can reach: it is built only by
+operations that enlarge (projection, Girard reduction, Minkowski sums).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._checks import as_float_array, nonnegative, positive_float, positive_int
+from ._errors import ReachInputError
+from .footprint import Disc, Footprint, Rectangle, footprint_generators
+from .unicycle import unicycle_sets
+from .zonotope import _k_reduce_girard
+
+__all__ = ["DEFAULT_DISTURBANCE", "Tube", "reach_tube"]
+
+FloatArray = NDArray[np.float64]
+
+DEFAULT_DISTURBANCE: tuple[float, float, float] = (0.06, 0.05, 0.08)
+"""Disturbance rate bounds W (m/s, m/s, rad/s), the paper's W read as rates."""
+
+
+@dataclass(frozen=True, eq=False)
+class Tube:
+    """Time-interval reachable sets of B candidates over N steps (see module docstring)."""
+
+    t0: FloatArray
+    t1: FloatArray
+    centers: FloatArray
+    generators: FloatArray
+    pos_centers: FloatArray
+    pos_generators: FloatArray
+    inputs: FloatArray
+
+    @property
+    def n_candidates(self) -> int:
+        """B."""
+        return int(self.centers.shape[0])
+
+    @property
+    def n_steps(self) -> int:
+        """N."""
+        return int(self.t0.shape[0])
+
+    def candidate(self, index: int) -> Tube:
+        """The tube of one candidate (B = 1)."""
+        if not 0 <= index < self.n_candidates:
+            raise ReachInputError("index", f"an integer in [0, {self.n_candidates})", index)
+        s = slice(index, index + 1)
+        return Tube(
+            t0=self.t0,
+            t1=self.t1,
+            centers=self.centers[s],
+            generators=self.generators[s],
+            pos_centers=self.pos_centers[s],
+            pos_generators=self.pos_generators[s],
+            inputs=self.inputs[s],
+        )
+
+    def to_dict(self, index: int = 0) -> dict[str, Any]:
+        """JSON-friendly dict of one candidate's 2-D position (+footprint) sets, in time order."""
+        one = self.candidate(index)
+        return {
+            "input": [float(x) for x in one.inputs[0]],
+            "steps": [
+                {
+                    "t0": float(self.t0[k]),
+                    "t1": float(self.t1[k]),
+                    "center": [float(x) for x in one.pos_centers[0, k]],
+                    "generators": [[float(x) for x in col] for col in one.pos_generators[0, k].T],
+                }
+                for k in range(self.n_steps)
+            ],
+        }
+
+
+def _vec(value: ArrayLike, argument: str, n: int, batch: int | None = None) -> FloatArray:
+    arr = as_float_array(value, argument, shape=(n,), min_ndim=1)
+    if arr.ndim > 2 or (arr.ndim == 2 and batch is not None and arr.shape[0] not in (1, batch)):
+        raise ReachInputError(argument, f"shape ({n},) or (B, {n})", f"shape {arr.shape}")
+    if arr.ndim == 2 and batch is None:
+        raise ReachInputError(argument, f"shape ({n},)", f"shape {arr.shape}")
+    return arr
+
+
+def reach_tube(
+    x0: ArrayLike,
+    u: ArrayLike,
+    *,
+    x_radius: ArrayLike,
+    du: ArrayLike,
+    disturbance: ArrayLike | Sequence[float] = DEFAULT_DISTURBANCE,
+    dt: float,
+    steps: int,
+    footprint: Footprint | None = None,
+    max_order: int | None = 20,
+    pos_generators: int = 6,
+    t_start: float = 0.0,
+) -> Tube:
+    """Reachable tube of the uncertain unicycle for B candidate inputs.
+
+    Args:
+        x0: (3,) initial state (p_x, p_y, θ), world frame.
+        u: (2,) or (B, 2) nominal inputs (v̄ [m/s], ω̄ [rad/s]) held over the horizon.
+        x_radius: (3,) half-widths of the initial box (localisation uncertainty), >= 0.
+        du: (2,) or (B, 2) half-widths (δv, δω) >= 0 of the time-varying input intervals.
+        disturbance: (3,) disturbance rate bounds W >= 0.
+        dt: step length Δt > 0 [s].
+        steps: N >= 1.
+        footprint: :class:`Disc` or :class:`Rectangle`; ``None`` means a point robot.
+        max_order: generator count (>= 3) of the stored 3-D sets (Girard reduction);
+            None stores them unreduced (2N + 5 generators).  Propagation itself
+            is closed-form and never needs reduction (see :mod:`.unicycle`).
+        pos_generators: generator count (>= 2) of the 2-D position sets before the footprint is added.
+        t_start: absolute time of the initial state [s].
+
+    Returns:
+        :class:`Tube` with B candidates and N time-interval sets each.  Soundness
+        argument: :mod:`.unicycle` (Althoff 2008 conservative linearisation with
+        Lagrange remainder, CORA ``enclose`` for time intervals), Girard 2005.
+    """
+    x0_a = as_float_array(x0, "x0", shape=(3,), min_ndim=1)
+    if x0_a.ndim != 1:
+        raise ReachInputError("x0", "shape (3,)", f"shape {x0_a.shape}")
+    u_a = as_float_array(u, "u", shape=(2,), min_ndim=1)
+    if u_a.ndim == 1:
+        u_a = u_a[None, :]
+    if u_a.ndim != 2 or u_a.shape[0] < 1:
+        raise ReachInputError("u", "shape (2,) or (B, 2) with B >= 1", f"shape {u_a.shape}")
+    B = u_a.shape[0]
+    xr = nonnegative(_vec(x_radius, "x_radius", 3), "x_radius")
+    du_a = nonnegative(_vec(du, "du", 2, B), "du")
+    W = nonnegative(_vec(disturbance, "disturbance", 3), "disturbance")
+    dt_f = positive_float(dt, "dt")
+    n = positive_int(steps, "steps")
+    order = None if max_order is None else positive_int(max_order, "max_order")
+    if order is not None and order < 3:
+        raise ReachInputError("max_order", "an integer >= 3 or None", order)
+    pg = positive_int(pos_generators, "pos_generators")
+    if pg < 2:
+        raise ReachInputError("pos_generators", "an integer >= 2", pg)
+    if footprint is not None and not isinstance(footprint, (Disc, Rectangle)):
+        raise ReachInputError("footprint", "a Disc, a Rectangle or None", type(footprint).__name__)
+    try:
+        ts = float(t_start)
+    except (TypeError, ValueError) as exc:
+        raise ReachInputError("t_start", "a finite number of seconds", repr(t_start)) from exc
+    if not np.isfinite(ts):
+        raise ReachInputError("t_start", "a finite number of seconds", repr(t_start))
+    return _reach_tube(x0_a, u_a, xr, du_a, W, dt_f, n, footprint, order, pg, ts)
+
+
+def _reach_tube(
+    x0: FloatArray,
+    u: FloatArray,
+    x_radius: FloatArray,
+    du: FloatArray,
+    W: FloatArray,
+    dt: float,
+    steps: int,
+    footprint: Footprint | None | Sequence[tuple[int, Footprint | None]],
+    max_order: int | None,
+    pos_generators: int,
+    t_start: float,
+) -> Tube:
+    """Kernel of :func:`reach_tube` (inputs already validated; u is (B, 2)).
+
+    x0, x_radius, du, W may be per candidate ((B, k) arrays).  ``footprint`` is
+    one footprint for all candidates or a sequence of (count, footprint)
+    groups covering the B candidates in order (several robots in one batch);
+    footprint generator blocks of different widths are zero-padded.
+    ``max_order=None`` stores the unreduced 3-D interval sets.
+    """
+    sets = unicycle_sets(x0, u, du, x_radius, W, dt, steps, point_sets=False)
+    ic, iG = sets.interval_c, sets.interval_G
+    if max_order is None:
+        c3, G3 = ic, iG
+    else:
+        c3, G3 = _k_reduce_girard(ic, iG, max_order)
+    pc = ic[..., :2]
+    _, pG = _k_reduce_girard(pc, iG[..., :2, :], pos_generators)
+    groups = [(u.shape[0], footprint)] if not isinstance(footprint, Sequence) else list(footprint)
+    if any(fp is not None for _, fp in groups):
+        th_c = ic[..., 2]
+        th_rad = np.abs(iG[..., 2, :]).sum(axis=-1)
+        blocks = []
+        start = 0
+        for count, fp in groups:
+            sl = slice(start, start + count)
+            start += count
+            if fp is None:
+                blocks.append(np.zeros((count, steps, 2, 0)))
+            else:
+                blocks.append(footprint_generators(fp, th_c[sl], th_rad[sl]))
+        width = max(b.shape[-1] for b in blocks)
+        fG = np.concatenate(
+            [np.concatenate([b, np.zeros(b.shape[:-1] + (width - b.shape[-1],))], axis=-1) for b in blocks], axis=0
+        )
+        pG = np.concatenate([pG, fG], axis=-1)
+    k = np.arange(steps, dtype=np.float64)
+    return Tube(
+        t0=t_start + k * dt,
+        t1=t_start + (k + 1.0) * dt,
+        centers=c3,
+        generators=G3,
+        pos_centers=np.ascontiguousarray(pc),
+        pos_generators=pG,
+        inputs=u.copy(),
+    )

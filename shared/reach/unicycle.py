@@ -1,0 +1,242 @@
+r"""Sound reachable sets of the uncertain continuous-time unicycle.
+
+System (DESIGN.md, "Reachability: the system the tubes must contain"), world
+frame, metres / radians / seconds, state q = (p_x, p_y, θ):
+
+    ṗ = v(t)·e(θ) + w_p(t),   θ̇ = ω(t) + w_θ(t),   e(θ) = (cos θ, sin θ)
+
+with measurable v(t) ∈ [v̄ − δv, v̄ + δv], ω(t) ∈ [ω̄ − δω, ω̄ + δω],
+|w_i(t)| ≤ W_i and q(0) ∈ box(x0, x_radius).  Batch: B candidates, inputs
+(B, 2), N steps of Δt.
+
+Method: conservative linearisation (Althoff, Stursberg, Buss 2008, CDC,
+"Reachability analysis of nonlinear systems with uncertain parameters using
+conservative linearization"), done for the *continuous-time* flow over each
+step with a Lagrange remainder bounded by interval arithmetic over the
+θ-range of the step; time-interval sets with CORA's ``enclose`` (Girard 2005)
+plus a bound on the curvature between samples.
+
+Derivation (one step from R_k = ⟨c, G⟩, local time τ ∈ [0, Δt]):
+
+Write θ̂ = c_θ (center heading), ρ = Σ_j |G_θj| (θ-radius of R_k), ε = δω + W_θ,
+θ*(s) = θ̂ + ω̄s (center heading trajectory), δθ₀ = θ_k − θ̂ ∈ [−ρ, ρ],
+e_θ(s) = ∫₀ˢ (ω + w_θ − ω̄) ∈ [−εs, εs], Δθ(s) = θ(s) − θ*(s) = δθ₀ + e_θ(s),
+|Δθ(s)| ≤ ρ + εs, δ_v(s) = v(s) − v̄ ∈ [−δv, δv], θ_m = θ̂ + ω̄Δt/2 and
+
+    Θ = [θ̂ − ρ + min(0, ω̄Δt) − εΔt,  θ̂ + ρ + max(0, ω̄Δt) + εΔt],
+
+which contains θ(s), θ*(s), θ_m and every point between them for s ∈ [0, Δt].
+C = sup_Θ |cos|, S = sup_Θ |sin| (interval cos/sin, :mod:`.interval`);
+sup|e_x| = sup|e_x''| = C, sup|e_y| = sup|e_y''| = S, sup|e_x'| = S, sup|e_y'| = C.
+Exactly, θ(τ) = θ_k + ω̄τ + e_θ(τ) and, adding and subtracting,
+
+    v e(θ) = v̄ e(θ*) + v̄ J(θ*) Δθ + v̄ r + δ_v e(θ_m) + δ_v [e(θ*) − e(θ_m)] + δ_v [e(θ) − e(θ*)]
+
+with J = e' and r = e(θ) − e(θ*) − J(θ*)Δθ.  Integrating over [0, τ]:
+
+  T1 = v̄∫e(θ*) = a(τ) = v̄ τ sinc(ω̄τ/2) e(θ̂ + ω̄τ/2)                (deterministic)
+  T2 = v̄∫J(θ*) · δθ₀ = b(τ) δθ₀,  b = ∂a/∂θ̂ = R₉₀ a(τ)              (linear in the set)
+  T3 = v̄∫J(θ*) e_θ:             |T3_i| ≤ |v̄| ε τ²/2 · sup|e_i'|
+  T4 = v̄∫r (Taylor, ξ ∈ Θ):    |T4_i| ≤ |v̄| sup|e_i''| · ∫₀^τ ½(ρ + εs)² ds
+  T5 = (∫δ_v) e(θ_m) ∈ ⟨0, δv Δt e(θ_m)⟩  for every τ ≤ Δt          (one generator)
+  T6: |e_i(θ*(s)) − e_i(θ_m)| ≤ sup|e_i'| |ω̄||s − Δt/2|  ⇒ |T6_i| ≤ δv sup|e_i'| |ω̄| Δt²/4
+  T7: mean value theorem        ⇒ |T7_i| ≤ δv sup|e_i'| (ρτ + ετ²/2)
+  T8 = ∫w_p ∈ [−W_p τ, W_p τ]
+
+Every bound T3..T8 is non-decreasing in τ, so the box β_k of their values at
+τ = Δt (plus the θ term e_θ ∈ [−εΔt, εΔt]) bounds the remainder uniformly on
+the whole step.  Hence, with g = (a(Δt), ω̄Δt) and the shear
+A = I + (b(Δt), 0) e₃ᵀ,
+
+    R_{k+1} = A R_k ⊕ g ⊕ ⟨0, (δv Δt e(θ_m), 0)⟩ ⊕ box(β_k)               (point set)
+
+For the time-interval set write λ = τ/Δt.  a(0) = 0, |a_i''| ≤ |v̄ω̄| sup|e_i'|,
+|b_i''| ≤ |v̄ω̄| sup|e_i''|, so linear interpolation between τ = 0 and Δt errs
+by at most M Δt²/8 (M the second-derivative bound): a(τ) = λa(Δt) + O₁,
+b(τ)δθ₀ = λb(Δt)δθ₀ + O₂ with |O₁_i| + |O₂_i| ≤ |v̄ω̄| Δt²/8 (sup|e_i'| + ρ sup|e_i''|).
+The deterministic-plus-linear part is (1 − λ) q_k + λ (A q_k + g) for the same
+q_k = c + Gβ, which lies in enclose(R_k, A R_k + g) (Girard 2005; CORA
+``enclose``).  Therefore for every τ ∈ [0, Δt]
+
+    q(t_k + τ) ∈ I_k = enclose(R_k, A R_k + g) ⊕ ⟨0, (δv Δt e(θ_m), 0)⟩ ⊕ box(β_k + interp_k).
+
+Closed form.  Centers evolve deterministically (θ̂_k = θ₀ + kω̄Δt) and the
+θ-row of G is never sheared, so θ̂_k, ρ_k = r_θ + kεΔt, Θ_k, a_k, b_k and β_k
+are known for all k without iterating; products of shears are shears
+(A_j A_i = I + (b_i + b_j) e₃ᵀ, since e₃ᵀb = 0).  So R_k has the generators
+
+    (X_k, 0, 0), (0, Y_k, 0)                       X_k = r_x + Σ_{j<k} β_j,x (boxes of collinear terms add)
+    (δv Δt e(θ_m,j), 0)              j < k         speed generators
+    ((S_k − S_i) τ_i, τ_i)           i ≤ k         θ generators, S_k = Σ_{j<k} b_j, τ_0 = r_θ, τ_i = εΔt
+
+and I_k is, after merging the collinear (G1−G2)/2 columns of ``enclose``
+(they are all multiples of (b_k, 0), total length ρ_k/2), the zonotope with
+center c_k + g_k/2 and generators (X_k + β_k,x + interp_k,x) e₁,
+(Y_k + β_k,y + interp_k,y) e₂, the speed generators j ≤ k,
+((S_k − S_i + b_k/2) τ_i, τ_i) for i ≤ k, (0, 0, εΔt), −g_k/2 and (ρ_k b_k/2, 0).
+No reduction is applied during propagation (it would not change the
+remainder bounds: Girard reduction keeps centers and interval hulls), so the
+sets are as tight as the linearisation allows; callers reduce once.
+
+A floating-point pad of ``FP_PAD`` is added to every box radius.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .interval import Interval, interval_abs_max, interval_cos, interval_sin
+
+__all__ = ["FP_PAD", "UnicycleSets", "unicycle_sets"]
+
+FloatArray = NDArray[np.float64]
+
+FP_PAD = 1e-9
+"""Absolute pad (m, rad) added to every box radius against rounding."""
+
+
+@dataclass(frozen=True, eq=False)
+class UnicycleSets:
+    """Unreduced 3-D sets of one propagation.
+
+    Attributes:
+        point_c: (B, N+1, 3) centers of R_0..R_N (sets at t_k).
+        point_G: (B, N+1, 3, 2N+3) generators of R_0..R_N.
+        interval_c: (B, N, 3) centers of I_0..I_{N-1} (sets over [t_k, t_{k+1}]).
+        interval_G: (B, N, 3, 2N+5) generators of I_k.
+    """
+
+    point_c: FloatArray
+    point_G: FloatArray
+    interval_c: FloatArray
+    interval_G: FloatArray
+
+
+def unicycle_sets(
+    x0: FloatArray,
+    u: FloatArray,
+    du: FloatArray,
+    x_radius: FloatArray,
+    disturbance: FloatArray,
+    dt: float,
+    steps: int,
+    *,
+    point_sets: bool = True,
+) -> UnicycleSets:
+    """Kernel (no validation): closed-form sound sets, see the module docstring.
+
+    Shapes: x0 (3,) or (B, 3); u (B, 2) nominal (v̄, ω̄); du (B, 2) half-widths
+    (δv, δω) >= 0; x_radius (3,) or (B, 3); disturbance (3,) or (B, 3) rates W.
+    """
+    u = np.asarray(u, np.float64)
+    B = u.shape[0]
+    N = int(steps)
+    x0 = np.broadcast_to(np.asarray(x0, np.float64), (B, 3))
+    xr = np.broadcast_to(np.asarray(x_radius, np.float64), (B, 3))
+    du = np.broadcast_to(np.asarray(du, np.float64), (B, 2))
+    W = np.broadcast_to(np.asarray(disturbance, np.float64), (B, 3))
+
+    v = u[:, 0:1]  # (B, 1)
+    w = u[:, 1:2]
+    dv = du[:, 0:1]
+    eps = du[:, 1:2] + W[:, 2:3]
+    wdt = w * dt
+    k = np.arange(N, dtype=np.float64)  # step index of the interval sets
+
+    th = x0[:, 2:3] + wdt * k  # θ̂_k, (B, N)
+    # ρ_k = Σ_{i<=k} τ_i: θ-radius of R_k including the floating-point pads
+    tau = np.concatenate([xr[:, 2:3], np.broadcast_to(eps * dt + FP_PAD, (B, N))], axis=1)  # (B, N+1)
+    rho = np.cumsum(tau, axis=1)[:, :N]
+    lo = th - rho + np.minimum(wdt, 0.0) - eps * dt
+    hi = th + rho + np.maximum(wdt, 0.0) + eps * dt
+    Theta = Interval(lo, hi)
+    Csup = interval_abs_max(interval_cos(Theta))
+    Ssup = interval_abs_max(interval_sin(Theta))
+    # sup|e_i'| per axis (x: |sin|, y: |cos|) and sup|e_i| = sup|e_i''| (x: |cos|, y: |sin|)
+    Jsup = np.stack([Ssup, Csup], axis=-1)  # (B, N, 2)
+    Esup = np.stack([Csup, Ssup], axis=-1)
+
+    thm = th + 0.5 * wdt
+    em = np.stack([np.cos(thm), np.sin(thm)], axis=-1)  # e(θ_m), (B, N, 2)
+    chord = v * dt * np.sinc(wdt / (2.0 * np.pi))  # |a| / e(θ_m) scaling, (B, 1)
+    a = chord[..., None] * em  # (B, N, 2)
+    b = np.stack([-a[..., 1], a[..., 0]], axis=-1)
+
+    absv = np.abs(v)[..., None]
+    eps3 = eps[..., None]
+    dv3 = dv[..., None]
+    rho3 = rho[..., None]
+    absw = np.abs(w)[..., None]
+    rem = (
+        absv * eps3 * (0.5 * dt * dt) * Jsup  # T3
+        + absv * Esup * 0.5 * (rho3 * rho3 * dt + rho3 * eps3 * dt * dt + eps3 * eps3 * dt**3 / 3.0)  # T4
+        + dv3 * absw * (0.25 * dt * dt) * Jsup  # T6
+        + dv3 * Jsup * (rho3 * dt + 0.5 * eps3 * dt * dt)  # T7
+        + W[:, None, :2] * dt  # T8
+        + FP_PAD
+    )  # β_k position radii, (B, N, 2)
+    interp = (np.abs(v * w)[..., None] * (dt * dt / 8.0)) * (Jsup + rho3 * Esup)
+    speed = (dv * dt)[..., None] * em  # (B, N, 2)
+
+    # cumulative quantities at k = 0..N
+    zeros2 = np.zeros((B, 1, 2))
+    pos_c = x0[:, None, :2] + np.concatenate([zeros2, np.cumsum(a, axis=1)], axis=1)  # (B, N+1, 2)
+    S = np.concatenate([zeros2, np.cumsum(b, axis=1)], axis=1)  # S_k, (B, N+1, 2)
+    XY = xr[:, None, :2] + np.concatenate([zeros2, np.cumsum(rem, axis=1)], axis=1)  # (B, N+1, 2)
+    kk = np.arange(N + 1, dtype=np.float64)
+    th_all = x0[:, 2:3] + wdt * kk  # (B, N+1)
+
+    ki = np.arange(N + 1)
+    if point_sets:
+        pc, pG = _point_sets(B, N, XY, speed, S, tau, pos_c, th_all, ki)
+    else:
+        pc, pG = np.zeros((B, 0, 3)), np.zeros((B, 0, 3, 0))
+
+    # ---- time-interval sets I_0..I_{N-1} -------------------------------------
+    g = np.concatenate([a, wdt[:, :, None] * np.ones((B, N, 1))], axis=-1)  # (B, N, 3)
+    ic = np.concatenate([pos_c[:, :N], th_all[:, :N, None]], axis=-1) + 0.5 * g
+    iG = np.zeros((B, N, 3, 2 * N + 5))
+    iG[:, :, 0, 0] = XY[:, :N, 0] + rem[..., 0] + interp[..., 0]
+    iG[:, :, 1, 1] = XY[:, :N, 1] + rem[..., 1] + interp[..., 1]
+    kN = np.arange(N)
+    smask_i = (np.arange(N)[None, :] <= kN[:, None]).astype(np.float64)  # j <= k
+    iG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(speed[:, None, :, :] * smask_i[None, :, :, None], -1, -2)
+    sheared = (ki[None, :] <= kN[:, None]).astype(np.float64)  # i <= k, (N, N+1)
+    present = (ki[None, :] <= kN[:, None] + 1).astype(np.float64)  # i <= k + 1
+    Sk_half = S[:, :N, None, :] + 0.5 * b[:, :, None, :]  # (B, N, 1, 2)
+    ishear = (Sk_half - S[:, None, :, :]) * (tau[:, None, :] * sheared[None])[..., None]
+    iG[:, :, 0:2, 2 + N : 3 + 2 * N] = np.moveaxis(ishear, -1, -2)
+    iG[:, :, 2, 2 + N : 3 + 2 * N] = tau[:, None, :] * present[None]
+    iG[:, :, :, 3 + 2 * N] = -0.5 * g
+    iG[:, :, 0:2, 4 + 2 * N] = 0.5 * rho3 * b
+    return UnicycleSets(point_c=pc, point_G=pG, interval_c=ic, interval_G=iG)
+
+
+def _point_sets(
+    B: int,
+    N: int,
+    XY: FloatArray,
+    speed: FloatArray,
+    S: FloatArray,
+    tau: FloatArray,
+    pos_c: FloatArray,
+    th_all: FloatArray,
+    ki: NDArray[np.int64],
+) -> tuple[FloatArray, FloatArray]:
+    """Point sets R_0..R_N in closed form (module docstring)."""
+    speed_mask = (np.arange(N)[None, :] < ki[:, None]).astype(np.float64)  # (N+1, N): j < k
+    theta_mask = (ki[None, :] <= ki[:, None]).astype(np.float64)  # (N+1, N+1): i <= k
+    pG = np.zeros((B, N + 1, 3, 2 * N + 3))
+    pG[:, :, 0, 0] = XY[..., 0]
+    pG[:, :, 1, 1] = XY[..., 1]
+    pG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(speed[:, None, :, :] * speed_mask[None, :, :, None], -1, -2)
+    tm = tau[:, None, :] * theta_mask[None]  # (B, N+1, N+1)
+    shear = (S[:, :, None, :] - S[:, None, :, :]) * tm[..., None]  # (B, k, i, 2)
+    pG[:, :, 0:2, 2 + N :] = np.moveaxis(shear, -1, -2)
+    pG[:, :, 2, 2 + N :] = tm
+    pc = np.concatenate([pos_c, th_all[..., None]], axis=-1)
+
+    return pc, pG

@@ -1,0 +1,242 @@
+"""Service runtime: what every gate shares so that each gate is only its decision.
+
+A service subclasses `Service`, declares its subscriptions in `setup`, and may run a
+loop in `run`. The runtime gives it a `ServiceContext` with:
+- `subscribe(filter, handler, model=...)`: payloads are validated against the contract
+  at the boundary; an invalid payload or a handler exception is logged, counted by
+  reason and isolated (one bad message never kills a service);
+- `publish(topic, contract)`: counted; a failed publish is logged and counted;
+- `fail(...)`: the fail-closed path: a FailureEvent with a conservative directive, a log
+  line and a counter, every time;
+- a heartbeat on `reachgate/health/<service>` with the counters (retained; the Last
+  Will marks the service offline).
+Shutdown: SIGTERM/SIGINT cancel the services, which publish a final `stopping` health.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import signal
+from collections import Counter
+from collections.abc import Awaitable, Callable, Sequence
+from typing import Any, ClassVar, Generic, Literal, TypeVar
+
+from pydantic import ValidationError
+
+from contracts import Contract, FailureEvent, Health
+from contracts import topics as T
+from shared.bus import Bus, BusError, Message, Will
+from shared.clock import Clock
+from shared.logs import get_logger
+
+C = TypeVar("C", bound=Contract)
+T_item = TypeVar("T_item")
+
+
+class ServiceContext:
+    def __init__(self, *, name: str, instance: str, bus: Bus, clock: Clock) -> None:
+        self.name = name
+        self.instance = instance
+        self.bus = bus
+        self.clock = clock
+        self.counters: Counter[str] = Counter()
+        self.log = get_logger(f"reachgate.{name}", service=name, instance=instance)
+        self._tasks: list[asyncio.Task[Any]] = []
+
+    def count(self, key: str, n: int = 1) -> None:
+        self.counters[key] += n
+
+    async def subscribe(
+        self,
+        topic_filter: str,
+        handler: Callable[[Any, Message], Awaitable[None]],
+        *,
+        model: type[Contract] | None = None,
+        decode: Callable[[bytes], Any] | None = None,
+    ) -> None:
+        """Validate each payload with `model` (or `decode`), then call handler(value, msg)."""
+
+        async def on_message(msg: Message) -> None:
+            try:
+                if model is not None:
+                    value: Any = model.from_bytes(msg.payload)
+                elif decode is not None:
+                    value = decode(msg.payload)
+                else:
+                    value = msg.payload
+            except (ValidationError, ValueError) as exc:
+                self.count("rejected.invalid_payload")
+                self.log.warning("invalid_payload", topic=msg.topic, error=_short(exc))
+                return
+            try:
+                await handler(value, msg)
+            except asyncio.CancelledError:
+                raise
+            except Exception as exc:
+                self.count("rejected.handler_error")
+                self.log.exception("handler_error", topic=msg.topic, error=_short(exc))
+
+        await self.bus.subscribe(topic_filter, on_message)
+
+    async def publish(self, topic: str, message: Contract | bytes, *, retain: bool = False) -> bool:
+        payload = message if isinstance(message, bytes) else message.to_bytes()
+        try:
+            await self.bus.publish(topic, payload, retain=retain)
+        except BusError as exc:
+            self.count("publish_failed")
+            self.log.warning("publish_failed", topic=topic, error=str(exc))
+            return False
+        self.count(f"published.{T.kind_of(topic)}")
+        return True
+
+    async def fail(
+        self,
+        reason: str,
+        *,
+        detail: str = "",
+        directive: Literal["HOLD", "STOP"] = "HOLD",
+        cycle_id: int | None = None,
+        robots: Sequence[str] = (),
+        frame_stamp: float | None = None,
+        log: bool = True,
+    ) -> FailureEvent:
+        """Fail closed: publish the directive, count it, and log it.
+
+        `log=False` is for a caller that rate-limits repeats of a reason it already logged;
+        the event and the counter are never skipped.
+        """
+        event = FailureEvent(
+            stage=self.name if self.name in _STAGES else "runtime",  # type: ignore[arg-type]
+            reason=reason,
+            detail=detail[:500],
+            directive=directive,
+            stamp=self.clock.now(),
+            cycle_id=cycle_id,
+            robots=list(robots),
+            frame_stamp=frame_stamp,
+        )
+        self.count(f"rejected.{reason}")
+        if log:
+            self.log.warning("gate_failure", reason=reason, directive=directive, detail=detail[:200],
+                             cycle_id=cycle_id, robots=list(robots))
+        await self.publish(T.events(event.stage), event)
+        return event
+
+    def spawn(self, coro: Awaitable[Any], name: str) -> asyncio.Task[Any]:
+        task = asyncio.ensure_future(coro)
+        task.set_name(f"{self.name}[{self.instance}].{name}")
+        self._tasks.append(task)
+        return task
+
+    def health(self, status: Literal["starting", "ok", "degraded", "stopping", "offline"]) -> Health:
+        return Health(service=self.name, instance=self.instance, stamp=self.clock.now(),
+                      status=status, counters=dict(self.counters))
+
+    async def cancel_tasks(self) -> None:
+        for t in self._tasks:
+            t.cancel()
+        for t in self._tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await t
+        self._tasks.clear()
+
+
+_STAGES = {"sync", "scene", "geometry", "reasoner", "reach", "command", "agent"}
+
+
+def _short(exc: BaseException) -> str:
+    text = str(exc).replace("\n", " | ")
+    return text[:300]
+
+
+class Service:
+    """Base of every gate. Subclasses set `name` and implement `setup` (and maybe `run`)."""
+
+    name: ClassVar[str] = "service"
+    heartbeat_s: ClassVar[float] = 1.0
+    #: Set by the runtime before `setup`; handlers use it for clock, bus, log, counters.
+    ctx: ServiceContext
+
+    async def setup(self, ctx: ServiceContext) -> None:
+        """Subscribe to inputs. Called once after the bus is connected."""
+
+    async def run(self, ctx: ServiceContext) -> None:
+        """Main loop, if the service has one (periodic gates). Default: nothing."""
+        await asyncio.Event().wait()
+
+
+def offline_will(name: str, instance: str) -> Will:
+    h = Health(service=name, instance=instance, stamp=0.0, status="offline")
+    return Will(topic=T.health(name), payload=h.to_bytes(), retain=True)
+
+
+async def _heartbeat(ctx: ServiceContext, period: float) -> None:
+    while True:
+        await ctx.publish(T.health(ctx.name), ctx.health("ok"), retain=True)
+        await ctx.clock.sleep(period)
+
+
+async def start_service(service: Service, *, bus: Bus, clock: Clock, instance: str = "0",
+                        heartbeat: bool = True) -> ServiceContext:
+    """Connect, set up and launch one service's tasks; returns its context."""
+    ctx = ServiceContext(name=service.name, instance=instance, bus=bus, clock=clock)
+    service.ctx = ctx
+    await bus.start()
+    await service.setup(ctx)
+    if heartbeat:
+        ctx.spawn(_heartbeat(ctx, service.heartbeat_s), "heartbeat")
+    ctx.spawn(service.run(ctx), "run")
+    ctx.log.info("service_started")
+    return ctx
+
+
+async def stop_service(ctx: ServiceContext) -> None:
+    await ctx.cancel_tasks()
+    with contextlib.suppress(BusError, Exception):
+        await ctx.bus.publish(T.health(ctx.name), ctx.health("stopping").to_bytes(), retain=True)
+    await ctx.bus.close()
+    ctx.log.info("service_stopped", counters=dict(ctx.counters))
+
+
+async def serve_forever(services: Sequence[tuple[Service, Bus]], clock: Clock) -> None:
+    """Run services until SIGTERM/SIGINT, then stop them cleanly (process entry points)."""
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        with contextlib.suppress(NotImplementedError, RuntimeError):
+            loop.add_signal_handler(sig, stop.set)
+    ctxs = [await start_service(s, bus=b, clock=clock) for s, b in services]
+    try:
+        await stop.wait()
+    finally:
+        for ctx in ctxs:
+            await stop_service(ctx)
+
+
+class LatestOnly(Generic[T_item]):
+    """A one-item mailbox for model workers: a newer item replaces an older one.
+
+    Model services consume the latest input only (DESIGN rule 2): an item replaced before
+    the worker took it is counted as `dropped.<name>_superseded`, so no backlog builds up
+    behind a slow model and no drop goes unrecorded.
+    """
+
+    def __init__(self, ctx: ServiceContext, name: str) -> None:
+        self._ctx = ctx
+        self._name = name
+        self._item: T_item | None = None
+        self._ready = asyncio.Event()
+
+    def offer(self, item: T_item) -> None:
+        if self._item is not None:
+            self._ctx.count(f"dropped.{self._name}_superseded")
+        self._item = item
+        self._ready.set()
+
+    async def take(self) -> T_item:
+        await self._ready.wait()
+        self._ready.clear()
+        item, self._item = self._item, None
+        assert item is not None
+        return item

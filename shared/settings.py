@@ -1,0 +1,128 @@
+"""Deployment settings: environment (REACHGATE_*, nested with `__`) over a YAML file.
+
+Precedence: constructor arguments > environment > YAML file named by REACHGATE_CONFIG
+(or `--config`) > defaults. Every field has a default that runs the lab of the paper;
+`config/reachgate.example.yaml` lists them all. Invalid values fail at start-up with the
+field's path and what was expected.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, model_validator
+from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict, YamlConfigSettingsSource
+
+from services.command.settings import CommandSettings
+from services.geometry.settings import GeometryServiceSettings
+from services.reach.settings import ReachSettings
+from services.reasoner.settings import ReasonerSettings
+from services.scene.settings import SceneSettings
+from services.sync.settings import SyncSettings
+
+
+class PublishRates(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    odom: float = Field(50.0, gt=0)
+    imu: float = Field(100.0, gt=0)
+    state: float = Field(10.0, gt=0)
+    camera: float = Field(10.0, gt=0)
+
+
+class RobotConfig(BaseModel):
+    """One robot: what the gates need to verify it with its own state and envelope."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    platform: Literal["go2", "svea", "generic"] = "generic"
+    camera: bool = False
+    #: Circumscribed footprint radius (m): r_robot of eq. 4, and the inter-robot body.
+    footprint_radius: float = Field(0.3, gt=0)
+    v_max: float = Field(1.0, gt=0)
+    omega_max: float = Field(1.0, gt=0)
+    #: Nominal forward speed of PROCEED candidates (m/s).
+    v_cruise: float = Field(0.4, gt=0)
+    #: Input tracking uncertainty: v(t) ∈ [v ± dv], ω(t) ∈ [ω ± domega].
+    dv: float = Field(0.05, ge=0)
+    domega: float = Field(0.05, ge=0)
+    #: Disturbance rate bounds W (m/s, m/s, rad/s); paper W = diag(0.06, 0.05, 0.08).
+    disturbance: tuple[float, float, float] = (0.06, 0.05, 0.08)
+    #: Goal point in the world frame, if the robot has a navigation goal.
+    goal: tuple[float, float] | None = None
+    rates: PublishRates = PublishRates()
+
+    @model_validator(mode="after")
+    def _cruise(self) -> RobotConfig:
+        if self.v_cruise > self.v_max:
+            raise ValueError(f"v_cruise ({self.v_cruise}) must not exceed v_max ({self.v_max})")
+        if min(self.disturbance) < 0:
+            raise ValueError(f"disturbance: expected three non-negative rates, got {self.disturbance}")
+        return self
+
+
+def default_robots() -> dict[str, RobotConfig]:
+    return {
+        "go2": RobotConfig(platform="go2", camera=True, footprint_radius=0.35, v_max=1.0,
+                           omega_max=1.0, v_cruise=0.4),
+        "svea": RobotConfig(platform="svea", camera=False, footprint_radius=0.32, v_max=1.0,
+                            omega_max=0.8, v_cruise=0.4),
+    }
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="REACHGATE_", env_nested_delimiter="__",
+                                      extra="forbid", frozen=True)
+
+    broker_url: str = "mqtt://127.0.0.1:1883"
+    mqtt_username: str | None = None
+    mqtt_password: SecretStr | None = None
+    log_level: str = "info"
+    log_dir: Path | None = None
+    #: Largest payload a client publishes (camera frames), bytes.
+    max_payload: int = Field(2 * 1024 * 1024, gt=0)
+    robots: dict[str, RobotConfig] = Field(default_factory=default_robots)
+    sync: SyncSettings = SyncSettings()
+    scene: SceneSettings = SceneSettings()
+    geometry: GeometryServiceSettings = GeometryServiceSettings()
+    reasoner: ReasonerSettings = ReasonerSettings()
+    reach: ReachSettings = ReachSettings()
+    command: CommandSettings = CommandSettings()
+
+    @model_validator(mode="after")
+    def _one_camera_robot(self) -> Settings:
+        if not self.robots:
+            raise ValueError("robots: at least one robot must be configured")
+        cams = [r for r, c in self.robots.items() if c.camera]
+        if len(cams) > 1:
+            raise ValueError(f"robots: exactly one camera robot is supported, got {cams}")
+        return self
+
+    @property
+    def camera_robot(self) -> str | None:
+        return next((r for r, c in self.robots.items() if c.camera), None)
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
+        path = os.environ.get("REACHGATE_CONFIG")
+        if path:
+            if not Path(path).is_file():
+                raise FileNotFoundError(f"REACHGATE_CONFIG: no such file {path!r}")
+            sources.append(YamlConfigSettingsSource(settings_cls, yaml_file=path))
+        return tuple(sources)
+
+
+def load_settings(config: str | Path | None = None, **overrides: Any) -> Settings:
+    """Settings from the environment and an optional YAML file (`config` wins over env var)."""
+    if config is not None:
+        os.environ["REACHGATE_CONFIG"] = str(config)
+    return Settings(**overrides)

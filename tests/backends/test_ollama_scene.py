@@ -1,0 +1,216 @@
+"""OllamaSceneBackend against the fake Ollama server: request shape and error mapping."""
+
+from __future__ import annotations
+
+import json
+import socket
+import time
+
+import pytest
+
+from contracts import FrameRef, Pose, VlmScene
+from services.scene.backends.base import BackendError
+from services.scene.backends.ollama import OBJECT_LABELS, OllamaSceneBackend, scene_system_prompt
+from tests.fakes.ollama_server import FakeOllama, delay, malformed, reply, status
+
+# Not a decodable picture: the backend must pass bytes through untouched, not decode them.
+JPEG = b"\xff\xd8\xff\xe0" + bytes(range(256)) * 4 + b"\xff\xd9"
+
+FRAME = FrameRef(
+    robot_id="go2",
+    camera_id="front",
+    seq=7,
+    stamp=12.5,
+    width=640,
+    height=480,
+    camera_pose=Pose(x=0.0, y=0.0, theta=0.0),
+)
+
+SCENE = json.dumps(
+    {
+        "objects": [{"label": "person", "box": [10, 20, 110, 400], "confidence": None}],
+        "summary": "a person",
+    }
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+async def test_request_carries_model_image_schema_and_temperature(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(reply(SCENE))
+    backend = OllamaSceneBackend(fake_ollama.url)
+    try:
+        out = await backend.interpret(JPEG, FRAME)
+    finally:
+        await backend.aclose()
+
+    assert out == SCENE  # raw content, untouched
+    body = fake_ollama.last_chat.body
+    assert body is not None
+    assert body["model"] == "qwen2.5vl:7b"
+    assert body["stream"] is False
+    assert body["format"] == VlmScene.model_json_schema()
+    assert body["options"]["temperature"] == 0.0
+    assert "think" not in body  # qwen2.5vl is not a thinking model
+    assert fake_ollama.last_chat.images == [JPEG]
+    system = body["messages"][0]
+    assert system["role"] == "system"
+    assert "640 pixels wide and 480 pixels high" in system["content"]
+    assert all(label in system["content"] for label in OBJECT_LABELS)
+
+
+async def test_configured_model_and_temperature_are_sent() -> None:
+    with FakeOllama(models=["llava:13b"]) as server:
+        server.script(reply("{}"))
+        backend = OllamaSceneBackend(server.url, model="llava:13b", temperature=0.2)
+        try:
+            await backend.interpret(JPEG, FRAME)
+        finally:
+            await backend.aclose()
+        body = server.last_chat.body
+        assert body is not None
+        assert body["model"] == "llava:13b"
+        assert body["options"]["temperature"] == 0.2
+
+
+async def test_invalid_model_output_passes_through_for_the_gate(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(reply("not json at all"))
+    backend = OllamaSceneBackend(fake_ollama.url)
+    try:
+        assert await backend.interpret(JPEG, FRAME) == "not json at all"
+    finally:
+        await backend.aclose()
+
+
+async def test_streamed_server_reply_is_also_understood_by_the_fake() -> None:
+    # The fake answers NDJSON when asked to stream, like Ollama does.
+    import httpx
+
+    with FakeOllama() as server:
+        server.script(reply(SCENE))
+        async with httpx.AsyncClient(base_url=server.url) as client:
+            r = await client.post("/api/chat", json={"model": "qwen3:8b", "messages": []})
+        lines = [json.loads(line) for line in r.text.splitlines()]
+        assert r.headers["content-type"] == "application/x-ndjson"
+        assert "".join(c["message"]["content"] for c in lines) == SCENE
+        assert lines[-1]["done"] is True and all(not c["done"] for c in lines[:-1])
+
+
+async def test_slow_model_is_a_timeout_within_about_the_timeout(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(delay(5.0, SCENE))
+    backend = OllamaSceneBackend(fake_ollama.url, timeout_s=0.3)
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(BackendError) as err:
+            await backend.interpret(JPEG, FRAME)
+    finally:
+        await backend.aclose()
+    elapsed = time.monotonic() - t0
+    assert err.value.reason == "timeout"
+    assert 0.25 <= elapsed < 0.8
+
+
+async def test_missing_model_is_model_not_found_with_pull_hint(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(status(404, {"error": "model 'qwen2.5vl:7b' not found"}))
+    backend = OllamaSceneBackend(fake_ollama.url)
+    try:
+        with pytest.raises(BackendError) as err:
+            await backend.interpret(JPEG, FRAME)
+    finally:
+        await backend.aclose()
+    assert err.value.reason == "model_not_found"
+    assert "qwen2.5vl:7b" in err.value.detail
+    assert "ollama pull qwen2.5vl:7b" in err.value.detail
+
+
+async def test_model_not_pulled_on_server_is_model_not_found() -> None:
+    with FakeOllama(models=["qwen3:8b"]) as server:
+        backend = OllamaSceneBackend(server.url)
+        try:
+            with pytest.raises(BackendError) as err:
+                await backend.interpret(JPEG, FRAME)
+            assert err.value.reason == "model_not_found"
+            with pytest.raises(BackendError) as err_check:
+                await backend.check()
+            assert err_check.value.reason == "model_not_found"
+        finally:
+            await backend.aclose()
+        assert not any(r.path == "/api/pull" for r in server.requests)  # never downloads
+
+
+async def test_check_passes_when_model_is_listed(fake_ollama: FakeOllama) -> None:
+    backend = OllamaSceneBackend(fake_ollama.url)
+    try:
+        await backend.check()
+    finally:
+        await backend.aclose()
+    assert [r.path for r in fake_ollama.requests] == ["/api/tags"]
+
+
+@pytest.mark.parametrize("code", [400, 500, 503])
+async def test_other_http_errors_are_backend_error(fake_ollama: FakeOllama, code: int) -> None:
+    fake_ollama.script(status(code, {"error": "boom"}))
+    backend = OllamaSceneBackend(fake_ollama.url)
+    try:
+        with pytest.raises(BackendError) as err:
+            await backend.interpret(JPEG, FRAME)
+    finally:
+        await backend.aclose()
+    assert err.value.reason == "backend_error"
+    assert str(code) in err.value.detail and "boom" in err.value.detail
+
+
+async def test_malformed_reply_is_backend_error(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(malformed())
+    backend = OllamaSceneBackend(fake_ollama.url)
+    try:
+        with pytest.raises(BackendError) as err:
+            await backend.interpret(JPEG, FRAME)
+    finally:
+        await backend.aclose()
+    assert err.value.reason == "backend_error"
+
+
+async def test_closed_port_is_backend_unreachable() -> None:
+    backend = OllamaSceneBackend(f"http://127.0.0.1:{_free_port()}", timeout_s=1.0)
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(BackendError) as err:
+            await backend.interpret(JPEG, FRAME)
+    finally:
+        await backend.aclose()
+    assert err.value.reason == "backend_unreachable"
+    assert time.monotonic() - t0 < 1.0
+
+
+async def test_backend_recovers_after_a_timeout(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(delay(2.0, "{}"), reply(SCENE))
+    backend = OllamaSceneBackend(fake_ollama.url, timeout_s=0.3)
+    try:
+        with pytest.raises(BackendError):
+            await backend.interpret(JPEG, FRAME)
+        assert await backend.interpret(JPEG, FRAME) == SCENE
+    finally:
+        await backend.aclose()
+
+
+def test_prompt_states_box_convention_and_null_confidence() -> None:
+    text = scene_system_prompt(1280, 720)
+    assert "[u_min, v_min, u_max, v_max]" in text
+    assert "1280 pixels wide and 720 pixels high" in text
+    assert "null" in text and "hazards" in text and "goal" in text
+
+
+async def test_empty_frame_is_refused_before_any_request(fake_ollama: FakeOllama) -> None:
+    backend = OllamaSceneBackend(fake_ollama.url)
+    try:
+        with pytest.raises(BackendError) as err:
+            await backend.interpret(b"", FRAME)
+    finally:
+        await backend.aclose()
+    assert err.value.reason == "empty_frame"
+    assert fake_ollama.requests == []

@@ -1,0 +1,1 @@
+"""Fakes for the outside world (an Ollama server), used by the tests."""
