@@ -48,8 +48,6 @@ MESSAGES: tuple[type[Contract], ...] = (
 )
 
 __all__ = [
-    "MESSAGES",
-    "ZERO_VELOCITY",
     "Action",
     "AgentStatus",
     "CameraFrameHeader",
@@ -68,6 +66,7 @@ __all__ = [
     "Imu",
     "InflationTerms",
     "LatencyTrace",
+    "MESSAGES",
     "Obstacle",
     "Odometry",
     "Polygon",
@@ -85,6 +84,7 @@ __all__ = [
     "VelocityCommand",
     "Verdict",
     "VlmScene",
+    "ZERO_VELOCITY",
     "decode_frame",
     "encode_frame",
 ]

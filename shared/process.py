@@ -99,8 +99,8 @@ def start_mosquitto(port: int, workdir: Path) -> subprocess.Popen[bytes]:
     workdir.mkdir(parents=True, exist_ok=True)
     path = workdir / "mosquitto.conf"
     path.write_text(conf.replace("listener 1883 127.0.0.1", f"listener {port} 127.0.0.1"))
-    log = open(workdir / "mosquitto.log", "wb")  # noqa: SIM115 - owned by the process
-    proc = subprocess.Popen([mosquitto_binary(), "-c", str(path)], stdout=log, stderr=subprocess.STDOUT)
+    with open(workdir / "mosquitto.log", "ab") as log:  # the child keeps its own descriptor
+        proc = subprocess.Popen([mosquitto_binary(), "-c", str(path)], stdout=log, stderr=subprocess.STDOUT)
     try:
         wait_for_port(port)
     except TimeoutError:
@@ -143,9 +143,9 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     children: list[subprocess.Popen[bytes]] = []
     print(f"reachgate up: broker {broker}" + (" (started here)" if broker_proc else ""))
     for name, args in commands.items():
-        log = open(logs / f"{name}.log", "wb")  # noqa: SIM115 - owned by the child
-        children.append(subprocess.Popen([sys.executable, "-m", "shared.cli", *args], env=env, cwd=ROOT,
-                                         stdout=log, stderr=subprocess.STDOUT))
+        with open(logs / f"{name}.log", "wb") as log:  # the child keeps its own descriptor
+            children.append(subprocess.Popen([sys.executable, "-m", "shared.cli", *args], env=env, cwd=ROOT,
+                                             stdout=log, stderr=subprocess.STDOUT))
         print(f"  {name:<14} pid {children[-1].pid:<7} log {logs / f'{name}.log'}")
     print("Ctrl-C stops everything." if duration is None else f"Stopping after {duration:.0f} s.")
     stop = {"flag": False}

@@ -13,7 +13,12 @@ from pathlib import Path
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, model_validator
-from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict, YamlConfigSettingsSource
+from pydantic_settings import (
+    BaseSettings,
+    PydanticBaseSettingsSource,
+    SettingsConfigDict,
+    YamlConfigSettingsSource,
+)
 
 from services.command.settings import CommandSettings
 from services.geometry.settings import GeometryServiceSettings
@@ -49,6 +54,9 @@ class RobotConfig(BaseModel):
     domega: float = Field(0.05, ge=0)
     #: Disturbance rate bounds W (m/s, m/s, rad/s); paper W = diag(0.06, 0.05, 0.08).
     disturbance: tuple[float, float, float] = (0.06, 0.05, 0.08)
+    #: Largest path curvature the platform can follow (1/m): Ackermann steering limit
+    #: tan(δ_max)/L for a car-like robot. None: turns in place (unicycle, legged).
+    max_curvature: float | None = Field(None, gt=0)
     #: Goal point in the world frame, if the robot has a navigation goal.
     goal: tuple[float, float] | None = None
     rates: PublishRates = PublishRates()
@@ -67,7 +75,7 @@ def default_robots() -> dict[str, RobotConfig]:
         "go2": RobotConfig(platform="go2", camera=True, footprint_radius=0.35, v_max=1.0,
                            omega_max=1.0, v_cruise=0.4),
         "svea": RobotConfig(platform="svea", camera=False, footprint_radius=0.32, v_max=1.0,
-                            omega_max=0.8, v_cruise=0.4),
+                            omega_max=0.8, v_cruise=0.4, max_curvature=1.6),
     }
 
 

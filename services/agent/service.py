@@ -12,12 +12,20 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass
 
-from contracts import AgentStatus, CameraFrameHeader, CommandPacket, Imu, Odometry, RobotState, encode_frame
+from contracts import (
+    AgentStatus,
+    CameraFrameHeader,
+    CommandPacket,
+    Imu,
+    Odometry,
+    RobotState,
+    encode_frame,
+)
 from contracts import topics as T
-from shared.bus import Message, Will
-from shared.runtime import Service, ServiceContext
 from services.agent.decide import CommandGuard, Outcome
 from services.agent.robot import RobotInterface
+from shared.bus import Message, Will
+from shared.runtime import Service, ServiceContext
 from shared.settings import RobotConfig
 
 

@@ -14,8 +14,8 @@ import logging
 from typing import Any
 
 import paho.mqtt.client as mqtt
-from paho.mqtt.properties import Properties
 from paho.mqtt.packettypes import PacketTypes
+from paho.mqtt.properties import Properties
 
 from contracts.topics import matches
 from shared.bus import Handler, Message, NotConnected, Will, check_size

@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING
 
 from contracts import CommandPacket, Decision, FailureEvent, Sigma
 from contracts import topics as T
+from services.command.decide import compose, directive
 from shared.bus import Message
 from shared.runtime import Service, ServiceContext
-from services.command.decide import compose, directive
 
 if TYPE_CHECKING:
     from shared.settings import Settings

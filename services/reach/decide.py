@@ -61,6 +61,7 @@ class RobotModel:
     domega: float
     disturbance: tuple[float, float, float]
     goal: tuple[float, float] | None
+    max_curvature: float | None = None
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,8 @@ class RobotSets:
 
 
 def reach_config(cfg: ReachSettings) -> ReachConfig:
-    return ReachConfig(dt=cfg.dt, steps=cfg.steps, n_candidates=cfg.n_candidates, max_order=cfg.max_order)
+    return ReachConfig(dt=cfg.dt, steps=cfg.steps, n_candidates=cfg.n_candidates, max_order=cfg.max_order,
+                       sets_in_centre_space=True)
 
 
 def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings) -> tuple[float, float, float]:
@@ -89,10 +91,13 @@ def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, c
             cfg.k_sigma * state.pose.sigma_theta + (w + wt) * latency)
 
 
-def reach_spec(robot: RobotModel, x_radius: tuple[float, float, float]) -> RobotReachSpec:
+def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float, float, float]) -> RobotReachSpec:
+    """The robot's own envelope for this cycle. Its measured (v, ω) is the input it applies
+    now: with actuator lag the true input moves from there to the new command."""
     return RobotReachSpec(robot_id=robot.robot_id, footprint=Disc(robot.footprint_radius), v_max=robot.v_max,
                           omega_max=robot.omega_max, v_cruise=robot.v_cruise, dv=robot.dv, domega=robot.domega,
-                          disturbance=robot.disturbance, x_radius=x_radius)
+                          disturbance=robot.disturbance, x_radius=x_radius, max_curvature=robot.max_curvature,
+                          current_input=(state.v, state.omega))
 
 
 def others_tubes(
@@ -113,7 +118,7 @@ def others_tubes(
         if rid == robot_id or rid not in states:
             continue
         state = states[rid]
-        spec = reach_spec(model, initial_radius(state, model, latency, cfg))
+        spec = reach_spec(model, state, initial_radius(state, model, latency, cfg))
         q = (state.pose.x, state.pose.y, state.pose.theta)
         for u in executing.get(rid) or [(0.0, 0.0)]:
             out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
@@ -225,15 +230,17 @@ def decide_robot(
                         reason=reason or "robot_not_in_scene", trace=inp.trace), None
     assert inp.proposal is not None
     mode = inp.proposal.action_for(rid)
-    if mode in (Action.HOLD, Action.STOP):
-        label = DecisionLabel.WAIT if mode is Action.HOLD else DecisionLabel.CAUTION
+    if mode in (Action.HOLD, Action.STOP, Action.REPLAN):
+        # The reasoner asked to hold, stop, or replan (hold position while a
+        # corridor-consistent alternative is computed, paper §III-G): no motion to verify.
+        label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
         return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,  # type: ignore[arg-type]
                         reason=f"proposal_{mode.value.lower()}", trace=inp.trace), None
-    spec = reach_spec(robot, initial_radius(inp.state, robot, latency, cfg))
+    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg))
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
     goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
     result = verify_robot(q, spec, mode.value, goal, sets.obstacles, sets.corridor, others, reach_config(cfg),
-                          t_now=inp.now, constraints_include_footprint=True)
+                          t_now=inp.now)
     label = label_for(mode, result, cfg)
     safe = result.decision == "SAFE" and result.chosen_input is not None
     u = VelocityCommand(v=result.chosen_input[0], omega=result.chosen_input[1]) if safe and result.chosen_input else ZERO_VELOCITY

@@ -19,11 +19,6 @@ from contracts import (
     SyncedPacket,
 )
 from contracts import topics as T
-from shared.bus import Message
-from shared.geometry.inflation import inflate_polygon
-from shared.geometry.polygons import to_shapely
-from shared.reach import compile_corridor, compile_obstacles
-from shared.runtime import Service, ServiceContext
 from services.reach.decide import (
     CycleInputs,
     RobotModel,
@@ -31,6 +26,11 @@ from services.reach.decide import (
     decide_robot,
     others_tubes,
 )
+from shared.bus import Message
+from shared.geometry.inflation import inflate_polygon
+from shared.geometry.polygons import to_shapely
+from shared.reach import compile_corridor, compile_obstacles
+from shared.runtime import Service, ServiceContext
 
 if TYPE_CHECKING:
     from shared.settings import Settings
@@ -50,7 +50,7 @@ class ReachService(Service):
         self.robots = {
             rid: RobotModel(robot_id=rid, footprint_radius=c.footprint_radius, v_max=c.v_max,
                             omega_max=c.omega_max, v_cruise=c.v_cruise, dv=c.dv, domega=c.domega,
-                            disturbance=c.disturbance, goal=c.goal)
+                            disturbance=c.disturbance, goal=c.goal, max_curvature=c.max_curvature)
             for rid, c in settings.robots.items()
         }
         self.scene: GeometricScene | None = None

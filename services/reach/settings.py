@@ -13,8 +13,9 @@ class ReachSettings(BaseModel):
     steps: int = Field(15, gt=0)
     #: Candidate arcs per robot per cycle (paper: 9).
     n_candidates: int = Field(9, gt=0)
-    #: Girard reduction order of the 3-D sets.
-    max_order: int = Field(20, ge=3)
+    #: Girard reduction order of the stored 3-D sets (None: unreduced; the predicates
+    #: use the reduced 2-D projections either way).
+    max_order: int | None = Field(None, ge=3)
     #: Initial-set half-width = k_sigma · σ (localisation) + motion during the latency.
     k_sigma: float = Field(3.0, gt=0)
     #: Allowance (s) for command delivery after the gate decides; together with the

@@ -10,10 +10,10 @@ from typing import TYPE_CHECKING
 
 from contracts import Action, GeometricScene, Proposal, SyncedPacket
 from contracts import topics as T
-from shared.bus import Message
-from shared.runtime import LatestOnly, Service, ServiceContext
 from services.reasoner.backends.base import BackendError, ReasonerBackend, ReasonerContext
 from services.reasoner.decide import Refusal, parse_proposal
+from shared.bus import Message
+from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
     from shared.settings import Settings

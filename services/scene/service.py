@@ -10,10 +10,10 @@ from typing import TYPE_CHECKING
 
 from contracts import SceneInterpretation, SyncedPacket, decode_frame
 from contracts import topics as T
-from shared.bus import Message
-from shared.runtime import LatestOnly, Service, ServiceContext
 from services.scene.backends.base import BackendError, SceneBackend
 from services.scene.decide import Refusal, validate_scene
+from shared.bus import Message
+from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
     from shared.settings import Settings

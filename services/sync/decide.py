@@ -87,6 +87,11 @@ def assemble(
         latest[key] = sample
     t_ref = min(x.stamp for x in latest.values()) if reference is None else reference
     picked = {key: buffers.closest(key, t_ref) or latest[key] for key in required}
+    # Staleness first: a stream that stopped is stale, whatever it is paired with.
+    stale = [k for k, x in latest.items() if now - x.stamp > s.max_age]
+    if stale:
+        k = min(stale, key=lambda k: latest[k].stamp)
+        return Refusal("stale_input", f"newest {k[0]}/{k[1]} is {now - latest[k].stamp:.3f}s old > max_age {s.max_age}s")
     for (ka, a), (kb, b) in combinations(picked.items(), 2):
         eps = max(s.tolerance.get(ka[1], 0.05), s.tolerance.get(kb[1], 0.05))
         if abs(a.stamp - b.stamp) > eps:

@@ -26,9 +26,9 @@ from contracts import (
     encode_frame,
 )
 from contracts import topics as T
+from services.sync.decide import Alignment, Refusal, StreamBuffers, StreamKey, assemble
 from shared.bus import Message
 from shared.runtime import Service, ServiceContext
-from services.sync.decide import Alignment, Refusal, StreamBuffers, StreamKey, assemble
 
 if TYPE_CHECKING:
     from shared.settings import Settings

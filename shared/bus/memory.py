@@ -9,6 +9,7 @@ waits for that count to reach zero before advancing the clock (see `settle`).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from dataclasses import dataclass, field
 
 from contracts.topics import matches
@@ -107,10 +108,8 @@ class MemoryBus:
                 self._broker.inflight -= 1
         for s in self._subs:
             if s.task is not None:
-                try:
+                with contextlib.suppress(asyncio.CancelledError):
                     await s.task
-                except asyncio.CancelledError:
-                    pass
                 s.task = None
         if send_will and self._will is not None:
             self._broker._route(Message(self._will.topic, self._will.payload, self._will.retain))

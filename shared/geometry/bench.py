@@ -26,7 +26,13 @@ from contracts.pipeline import (
     VlmScene,
 )
 from shared.geometry.camera import CameraCalibration, CameraModel
-from shared.geometry.convert import GeometrySettings, MapPrior, RobotGeometrySpec, camera_model, convert
+from shared.geometry.convert import (
+    GeometrySettings,
+    MapPrior,
+    RobotGeometrySpec,
+    camera_model,
+    convert,
+)
 
 #: (x, y, class, width) of the benchmark's objects in the camera robot's body frame.
 _LAYOUT: tuple[tuple[float, float, str, float], ...] = (
@@ -118,12 +124,12 @@ def bench_main(argv: list[str]) -> int:
     interp, cal, robots, poses, map_prior, settings, now = synthetic_scene(args.detections, seed=args.seed)
     kw = dict(calibration=cal, robots=robots, poses=poses, map_prior=map_prior, settings=settings, now=now, cycle_id=1)
     for _ in range(args.warmup):
-        convert(interp, **kw)  # type: ignore[arg-type]
+        convert(interp, **kw)
     times = []
     scene = None
     for _ in range(args.repeats):
         t0 = time.perf_counter()
-        scene = convert(interp, **kw)  # type: ignore[arg-type]
+        scene = convert(interp, **kw)
         times.append((time.perf_counter() - t0) * 1e3)
     arr = np.array(times)
     out = {

@@ -23,9 +23,10 @@ import math
 import os
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
-import numpy as np
 import cv2
+import numpy as np
 import shapely
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -48,10 +49,10 @@ class CameraCalibration(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     camera_id: str = "front"
-    width: int = Field(640, gt=0)
-    height: int = Field(480, gt=0)
-    fx: float = Field(500.0, gt=0)
-    fy: float = Field(500.0, gt=0)
+    width: int = Field(default=640, gt=0)
+    height: int = Field(default=480, gt=0)
+    fx: float = Field(default=500.0, gt=0)
+    fy: float = Field(default=500.0, gt=0)
     cx: float = 320.0
     cy: float = 240.0
     #: OpenCV distortion coefficients (k1, k2, p1, p2[, k3]); empty for none.
@@ -61,7 +62,7 @@ class CameraCalibration(BaseModel):
     #: Camera yaw, pitch (positive looks down), roll in the body frame, radians.
     mount_ypr: tuple[float, float, float] = (0.0, 0.35, 0.0)
     #: Farthest floor distance that projection may return, metres.
-    max_range_m: float = Field(8.0, gt=0)
+    max_range_m: float = Field(default=8.0, gt=0)
 
     @model_validator(mode="after")
     def _sees_floor(self) -> CameraCalibration:
@@ -382,7 +383,7 @@ def calibration_from_mapping(doc: object) -> CameraCalibration:
     extra = sorted(set(doc) - known)
     if extra:
         raise CalibrationError(extra[0], f"unknown key (expected one of {sorted(known)})")
-    fields: dict[str, object] = {}
+    fields: dict[str, Any] = {}
     if "camera_id" in doc:
         fields["camera_id"] = str(doc["camera_id"])
     image = doc.get("image", {})

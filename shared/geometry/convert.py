@@ -31,6 +31,7 @@ from functools import lru_cache
 import numpy as np
 import shapely
 from pydantic import BaseModel, ConfigDict, Field
+from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import (
     GeometricScene,
@@ -44,11 +45,12 @@ from contracts.pipeline import (
 )
 from shared.geometry.camera import CameraCalibration, CameraModel
 from shared.geometry.corridor import free_space, robot_corridor
-from shared.geometry.goal import candidate_path, goal_from_cue, goal_from_map
+from shared.geometry.goal import candidate_paths, goal_from_cue, goal_from_map
 from shared.geometry.inflation import (
     InflationSettings,
     erode_polygon,
     inflate_polygon,
+    inflate_polygons,
     inflation_terms,
     offset_factor,
     transfer_radius,
@@ -67,7 +69,7 @@ from shared.geometry.projection import (
     ProjectedObstacle,
     ProjectionResult,
     ProjectionSettings,
-    body_to_world_geom,
+    project_not_floor,
     project_scene_items,
 )
 
@@ -110,7 +112,7 @@ class MapPrior(BaseModel):
     obstacles: list[tuple[str, Polygon]] = Field(default_factory=list)
     hazards: list[Polygon] = Field(default_factory=list)
     goal: Point | None = None
-    goal_radius: float = Field(0.3, gt=0.0)
+    goal_radius: float = Field(default=0.3, gt=0.0)
 
 
 class GeometrySettings(BaseModel):
@@ -119,18 +121,18 @@ class GeometrySettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     #: Class priors, reprojection pixel uncertainty, plausibility limits, minimum areas.
-    projection: ProjectionSettings = Field(default_factory=ProjectionSettings)
+    projection: ProjectionSettings = Field(default_factory=lambda: ProjectionSettings())
     #: Terms of r_safe (k_sigma, r_margin 0.05 m, delay 0.2 s, pedestrian 1.5 m/s, T 1.5 s).
-    inflation: InflationSettings = Field(default_factory=InflationSettings)
+    inflation: InflationSettings = Field(default_factory=lambda: InflationSettings())
     #: A scene older than this is refused (and `expires_at` = t_observed + this), s.
-    scene_expiry_s: float = Field(1.5, gt=0.0)
+    scene_expiry_s: float = Field(default=1.5, gt=0.0)
     #: How far in the future a frame stamp may be (clock skew), s.
-    clock_tolerance_s: float = Field(0.05, ge=0.0)
+    clock_tolerance_s: float = Field(default=0.05, ge=0.0)
     #: Radius of a perception goal region (open door, marker), m.
-    goal_radius_m: float = Field(0.3, gt=0.0)
+    goal_radius_m: float = Field(default=0.3, gt=0.0)
     #: Grid of the candidate-path search, m, and its largest cell count.
-    path_resolution_m: float = Field(0.15, gt=0.0)
-    path_max_cells: int = Field(12_000, ge=100)
+    path_resolution_m: float = Field(default=0.15, gt=0.0)
+    path_max_cells: int = Field(default=12_000, ge=100)
     #: Without a map workspace the camera cannot see the floor under and just ahead of
     #: itself. True: that blind zone (hull of the camera robot's footprint disc, at frame
     #: time and now, and the near edge of the visible floor) counts as traversable —
@@ -138,9 +140,9 @@ class GeometrySettings(BaseModel):
     assume_blind_zone_free: bool = True
     #: A detection of class "robot" whose footprint lies this close to a team robot's
     #: current position is that robot (handled by the inter-robot predicate), m.
-    robot_association_m: float = Field(0.6, ge=0.0)
+    robot_association_m: float = Field(default=0.6, ge=0.0)
     #: Free-space parts smaller than this are dropped (dropping free space is safe), m².
-    min_free_area_m2: float = Field(1e-3, ge=0.0)
+    min_free_area_m2: float = Field(default=1e-3, ge=0.0)
 
 
 @dataclass
@@ -243,17 +245,23 @@ def convert_with_report(
     # -- free space --------------------------------------------------------------------
     hazards = list(map_haz)
     floor_seen = None
+    not_floor = None
     if cam_pose is not None:
         for hz in proj.hazards:
             hazards.append(inflate_polygon(hz.region, transfer_radius(cam_pose, hz.lever_arm_m, inf), inf.quad_segs))
         if proj.floor:
             lever = max(f.lever_arm_m for f in proj.floor)
             floor_seen = as_region([p for f in proj.floor for p in polygons_of(f.region)])
+            # Placed in the world with an uncertain camera pose: the floor may be smaller
+            # than it looks, the not-floor larger.
             floor_seen = erode_polygon(floor_seen, transfer_radius(cam_pose, lever, inf), inf.quad_segs)
+            if workspace is not None:
+                nf, nf_lever = project_not_floor(model, proj.floor, cam_pose, ps)
+                if not nf.is_empty:
+                    not_floor = inflate_polygon(nf, transfer_radius(cam_pose, nf_lever, inf), inf.quad_segs)
     footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
     if workspace is not None:
-        visible = body_to_world_geom(model.visible_floor_body, cam_pose) if (cam_pose is not None and floor_seen is not None) else None
-        free = free_space(workspace, hazards=hazards, footprints=footprints, visible=visible, floor_seen=floor_seen)
+        free = free_space(workspace, hazards=hazards + ([not_floor] if not_floor is not None else []), footprints=footprints)
     else:
         if floor_seen is None or floor_seen.is_empty:
             floor_rej = [r for r in proj.rejections if r.kind == "floor"]
@@ -296,7 +304,8 @@ def convert_with_report(
 
     # -- per robot: O⁺, corridor, candidate path ------------------------------------------
     goal_geom = to_shapely(goal.region) if goal is not None else None
-    constraints: dict[str, RobotConstraints] = {}
+    built: dict[str, tuple[dict[str, Polygon], dict[str, InflationTerms], BaseGeometry]] = {}
+    path_sets: dict[str, tuple[BaseGeometry, list[BaseGeometry]]] = {}
     excluded: list[str] = []
     for rid, spec in robots.items():
         pose = poses[rid]
@@ -305,35 +314,36 @@ def convert_with_report(
         if corridor.is_empty or not corridor.covers(here):
             excluded.append(rid)
             continue
-        inflated: dict[str, Polygon] = {}
         terms: dict[str, InflationTerms] = {}
-        plus: list[shapely.Polygon] = []
-        for ob, g, lever in entries:
-            t = inflation_terms(
+        for ob, _, lever in entries:
+            terms[ob.obstacle_id] = inflation_terms(
                 ob, r_robot=spec.r_robot, v_max=spec.v_max, robot_sigma_xy=pose.sigma_xy,
                 camera_pose=cam_pose, lever_arm_m=lever, now=now, s=inf,
             )
-            gp = inflate_polygon(g, t.r_safe, inf.quad_segs)
-            plus.append(gp)
-            terms[ob.obstacle_id] = t
-            inflated[ob.obstacle_id] = polygon_contract(gp)
-        path: list[Point] = []
-        if goal is not None:
-            path = candidate_path(
-                (pose.x, pose.y), goal.point, corridor, plus, goal_region=goal_geom,
-                resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
-            )
-        constraints[rid] = RobotConstraints(
-            robot_id=rid, inflated=inflated, terms=terms,
-            corridor=region_contract(corridor, settings.min_free_area_m2) if not corridor.is_empty else None,
-            candidate_path=path,
-        )
+        plus = inflate_polygons([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs)
+        inflated = {ob.obstacle_id: polygon_contract(gp) for (ob, _, _), gp in zip(entries, plus, strict=True)}
+        path_sets[rid] = (corridor, plus)
+        built[rid] = (inflated, terms, corridor)
     if excluded:
         raise GeometryRejection(
             "corridor_excludes_robot",
             f"current position of {', '.join(excluded)} is outside its corridor",
             robots=tuple(excluded), rejections=tuple(rejections),
         )
+    paths: dict[str, list[Point]] = {}
+    if goal is not None:
+        paths = candidate_paths(
+            {rid: (poses[rid].x, poses[rid].y) for rid in path_sets}, goal.point, path_sets, goal_region=goal_geom,
+            resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
+        )
+    constraints = {
+        rid: RobotConstraints(
+            robot_id=rid, inflated=inflated, terms=terms,
+            corridor=region_contract(corridor, settings.min_free_area_m2) if not corridor.is_empty else None,
+            candidate_path=paths.get(rid, []),
+        )
+        for rid, (inflated, terms, corridor) in built.items()
+    }
 
     scene = GeometricScene(
         cycle_id=cycle_id,

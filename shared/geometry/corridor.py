@@ -25,15 +25,10 @@ def free_space(
     *,
     hazards: list[BaseGeometry] = (),  # type: ignore[assignment]
     footprints: list[BaseGeometry] = (),  # type: ignore[assignment]
-    visible: BaseGeometry | None = None,
-    floor_seen: BaseGeometry | None = None,
 ) -> BaseGeometry:
-    """Free space before erosion. `visible`/`floor_seen` apply only together."""
+    """Free space before erosion: base minus every hazard (including perceived
+    not-floor, see projection.project_not_floor) and every obstacle footprint."""
     removed = [g for g in (*hazards, *footprints) if not g.is_empty]
-    if visible is not None and floor_seen is not None and not visible.is_empty:
-        not_floor = visible.difference(floor_seen)
-        if not not_floor.is_empty:
-            removed.append(not_floor)
     if not removed:
         return base
     blocked = removed[0] if len(removed) == 1 else shapely.unary_union(removed)

@@ -6,21 +6,22 @@ bottom centre of its box, with a disc of configured radius; otherwise the map go
 Path: a polyline q_0 … q_N from the robot's position to the goal with every vertex,
 and every segment, inside the robot's corridor and outside its O⁺ (stronger than eq. 6,
 which constrains the vertices only). The straight line is tried first; otherwise
-Dijkstra on an 8-connected grid over A = C_safe − ∪O⁺, rasterised with OpenCV and
-eroded by two cells (so grid edges stay inside A), then shortcut greedily. Every
-segment of the result is checked exactly with shapely before it is returned; a path
-that fails the check is not returned. Deterministic. An empty list means no path was
-found at this resolution (or the start lies in O⁺). The path is advisory: the reach
-gate decides.
+Dijkstra on an 8-connected grid (OpenCV rasterisation of C_safe − ∪O⁺, eroded by one
+cell), shared by the robots of one scene (cells free for all of them, one tree grown
+from a common target), then greedy shortcutting. Every segment of a result is checked
+exactly with shapely against that robot's own sets before it is returned; a robot the
+shared search cannot serve gets its own search. Deterministic. An empty list means no
+path was found at this resolution (or the start lies in O⁺). The path is advisory:
+the reach gate decides.
 """
 
 from __future__ import annotations
 
 import math
 
+import cv2
 import numpy as np
 import shapely
-import cv2
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from shapely.geometry.base import BaseGeometry
@@ -67,25 +68,71 @@ def candidate_path(
     max_cells: int = 12_000,
 ) -> list[Point]:
     """Polyline from `start` to the goal inside `corridor` and outside every O⁺, or []."""
-    if corridor.is_empty:
-        return []
-    free = _FreeSet(corridor, inflated)
-    if not free.point_ok(start):
-        return []
-    target = _target(goal, free, goal_region)
+    return candidate_paths(
+        {"_": start}, goal, {"_": (corridor, list(inflated))}, goal_region=goal_region,
+        resolution=resolution, max_cells=max_cells,
+    )["_"]
+
+
+def candidate_paths(
+    starts: dict[str, Point],
+    goal: Point,
+    sets: dict[str, tuple[BaseGeometry, list[BaseGeometry]]],
+    *,
+    goal_region: BaseGeometry | None = None,
+    resolution: float = 0.15,
+    max_cells: int = 12_000,
+) -> dict[str, list[Point]]:
+    """`candidate_path` for several robots (sets[rid] = (corridor, O⁺ list)).
+
+    The robots share one grid search: the grid keeps only cells free for every robot,
+    one shortest-path tree is grown from a common target, and each robot joins it from
+    its own start. Each result is shortcut and checked exactly against that robot's own
+    sets; a robot the shared search cannot serve gets its own search.
+    """
+    frees = {rid: _FreeSet(*sets[rid]) for rid in starts}
+    out: dict[str, list[Point]] = {}
+    need = [rid for rid in starts if not frees[rid].corridor.is_empty and frees[rid].point_ok(starts[rid])]
+    for rid in starts:
+        if rid not in need:
+            out[rid] = []
+    if not need:
+        return out
+
+    def alone(rid: str) -> list[Point]:
+        return candidate_paths(
+            {rid: starts[rid]}, goal, {rid: sets[rid]}, goal_region=goal_region,
+            resolution=resolution, max_cells=max_cells,
+        )[rid]
+
+    target = _target(goal, [frees[r] for r in need], goal_region, 2.5 * resolution)
     if target is None:
-        return []
-    if free.segment_ok(start, target):
-        return [start, target]
-    grid = _grid_path(start, target, free, resolution, max_cells)
-    if not grid:
-        return []
-    path = _shortcut(_drop_collinear(grid), free)
-    # The grid argument keeps each edge inside the set up to rasterisation; the exact
-    # check below is what the contract relies on.
-    if all(free.segment_ok(a, b) for a, b in zip(path, path[1:], strict=False)):
-        return path
-    return []
+        # No target free for every robot: each robot on its own.
+        for rid in need:
+            out[rid] = [] if len(need) == 1 else alone(rid)
+        return out
+    rest = []
+    for rid in need:
+        if frees[rid].segment_ok(starts[rid], target):
+            out[rid] = [starts[rid], target]
+        else:
+            rest.append(rid)
+    if not rest:
+        return out
+    grid = _Grid([frees[r] for r in rest], resolution, max_cells)
+    tree = grid.tree_from(target)
+    for rid in rest:
+        path = grid.path_from(starts[rid], frees[rid], tree, target) if tree is not None else []
+        if path:
+            path = _shortcut(_drop_collinear(path), frees[rid])
+            # Grid edges stay inside the set up to rasterisation; this exact check is
+            # what the contract relies on.
+            if not all(frees[rid].segment_ok(a, b) for a, b in zip(path, path[1:], strict=False)):
+                path = []
+        if not path and len(rest) > 1:
+            path = alone(rid)
+        out[rid] = path
+    return out
 
 
 class _FreeSet:
@@ -99,109 +146,155 @@ class _FreeSet:
             shapely.prepare(self.plus)
 
     def point_ok(self, p: Point) -> bool:
-        pt = shapely.Point(p)
-        return bool(self.corridor.covers(pt)) and not (len(self.plus) and shapely.intersects(self.plus, pt).any())
+        pt = shapely.points(p)
+        return bool(shapely.covers(self.corridor, pt)) and not (len(self.plus) and shapely.intersects(self.plus, pt).any())
 
     def segment_ok(self, a: Point, b: Point) -> bool:
-        ln = shapely.LineString([a, b]) if a != b else shapely.Point(a)
-        return bool(self.corridor.covers(ln)) and not (len(self.plus) and shapely.intersects(self.plus, ln).any())
+        ln = shapely.linestrings([a, b]) if a != b else shapely.points(a)
+        return bool(shapely.covers(self.corridor, ln)) and not (len(self.plus) and shapely.intersects(self.plus, ln).any())
+
+    def segments_ok(self, a: Point, ends: list[Point]) -> np.ndarray:
+        """segment_ok(a, e) for every e, in one vectorised pass."""
+        coords = np.array([[a, e] for e in ends], dtype=float)
+        lines = shapely.linestrings(coords)
+        ok = shapely.covers(self.corridor, lines)
+        if len(self.plus):
+            ok &= ~shapely.intersects(self.plus[:, None], lines[None, :]).any(axis=0)
+        return ok
 
 
-def _grid_path(start: Point, target: Point, free: _FreeSet, resolution: float, max_cells: int) -> list[Point]:
-    minx, miny, maxx, maxy = free.corridor.bounds
-    h = max(resolution, math.sqrt((maxx - minx) * (maxy - miny) / max_cells))
-    nx = max(1, int(math.ceil((maxx - minx) / h)))
-    ny = max(1, int(math.ceil((maxy - miny) / h)))
-    shift = 4
-    scale = (1 << shift) / h
+class _Grid:
+    """8-connected grid over the cells free for every robot given (raster AND)."""
 
-    def pix(ring: object) -> np.ndarray:
-        xy = shapely.get_coordinates(ring)
-        return np.round(np.column_stack([xy[:, 0] - minx - 0.5 * h, xy[:, 1] - miny - 0.5 * h]) * scale).astype(np.int32)
+    def __init__(self, frees: list[_FreeSet], resolution: float, max_cells: int) -> None:
+        b = np.array([f.corridor.bounds for f in frees])
+        minx, miny = float(b[:, 0].min()), float(b[:, 1].min())
+        maxx, maxy = float(b[:, 2].max()), float(b[:, 3].max())
+        h = max(resolution, math.sqrt((maxx - minx) * (maxy - miny) / max_cells))
+        nx = max(1, int(math.ceil((maxx - minx) / h)))
+        ny = max(1, int(math.ceil((maxy - miny) / h)))
+        shift = 4
+        scale = (1 << shift) / h
 
-    mask = np.zeros((ny, nx), dtype=np.uint8)
-    for part in polygons_of(free.corridor):
-        cv2.fillPoly(mask, [pix(part.exterior)], 1, lineType=cv2.LINE_8, shift=shift)
-        holes = [pix(r) for r in part.interiors]
-        if holes:
-            cv2.fillPoly(mask, holes, 0, lineType=cv2.LINE_8, shift=shift)
-    blocked = [pix(p.exterior) for g in free.plus for p in polygons_of(g)]
-    if blocked:
-        cv2.fillPoly(mask, blocked, 0, lineType=cv2.LINE_8, shift=shift)
-    # Keep cells whose neighbourhood of 2 cells is free: covers the h·√2/2 reach of a
-    # grid edge plus rasterisation error.
-    mask = cv2.erode(mask, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5)), borderValue=0)
-    free_cells = mask.astype(bool)
-    if not free_cells.any():
-        return []
-    idx = np.full((ny, nx), -1, dtype=np.int64)
-    cells = np.flatnonzero(free_cells.ravel())
-    idx.ravel()[cells] = np.arange(len(cells))
-    rows, cols, wts = [], [], []
-    shifts = (
-        ((slice(None), slice(None, -1)), (slice(None), slice(1, None)), h),
-        ((slice(None, -1), slice(None)), (slice(1, None), slice(None)), h),
-        ((slice(None, -1), slice(None, -1)), (slice(1, None), slice(1, None)), h * math.sqrt(2.0)),
-        ((slice(None, -1), slice(1, None)), (slice(1, None), slice(None, -1)), h * math.sqrt(2.0)),
-    )
-    for sa, sb, length in shifts:
-        a, b = idx[sa], idx[sb]
-        m = (a >= 0) & (b >= 0)
-        rows.append(a[m])
-        cols.append(b[m])
-        wts.append(np.full(int(m.sum()), length))
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    w = np.concatenate(wts)
-    n = len(cells)
-    graph = csr_matrix((np.concatenate([w, w]), (np.concatenate([r, c]), np.concatenate([c, r]))), shape=(n, n))
-    cy, cx = np.divmod(cells, nx)
-    xs = minx + (cx + 0.5) * h
-    ys = miny + (cy + 0.5) * h
-    s_node = _attach(start, xs, ys, free)
-    g_node = _attach(target, xs, ys, free)
-    if s_node is None or g_node is None:
-        return []
-    dist, pred = dijkstra(graph, directed=False, indices=s_node, return_predecessors=True)
-    if not math.isfinite(dist[g_node]):
-        return []
-    chain = [g_node]
-    while chain[-1] != s_node:
-        chain.append(int(pred[chain[-1]]))
-    chain.reverse()
-    return [start] + [(float(xs[i]), float(ys[i])) for i in chain] + [target]
+        def pix(rings: list[BaseGeometry]) -> list[np.ndarray]:
+            if not rings:
+                return []
+            xy, which = shapely.get_coordinates(np.array(rings, dtype=object), return_index=True)
+            q = np.round((xy - (minx + 0.5 * h, miny + 0.5 * h)) * scale).astype(np.int32)
+            return np.split(q, np.flatnonzero(np.diff(which)) + 1)
+
+        free_all = np.ones((ny, nx), dtype=np.uint8)
+        for f in frees:
+            mask = np.zeros((ny, nx), dtype=np.uint8)
+            parts = polygons_of(f.corridor)
+            cv2.fillPoly(mask, pix([p.exterior for p in parts]), 1, lineType=cv2.LINE_8, shift=shift)
+            holes = pix([r for p in parts for r in p.interiors])
+            if holes:
+                cv2.fillPoly(mask, holes, 0, lineType=cv2.LINE_8, shift=shift)
+            blocked = pix([p.exterior for g in f.plus for p in polygons_of(g)])
+            if blocked:
+                cv2.fillPoly(mask, blocked, 0, lineType=cv2.LINE_8, shift=shift)
+            free_all &= mask
+        # Keep cells whose 8 neighbours are free too: a grid edge reaches h·√2/2 from a
+        # cell centre; rasterisation error is left to the exact check of the result.
+        cells_ok = cv2.erode(free_all, np.ones((3, 3), np.uint8), borderValue=0).astype(bool)
+        cells = np.flatnonzero(cells_ok.ravel())
+        n = len(cells)
+        cy, cx = np.divmod(cells, nx)
+        self.xs = minx + (cx + 0.5) * h
+        self.ys = miny + (cy + 0.5) * h
+        self.frees = frees
+        self.graph: csr_matrix | None = None
+        if n == 0:
+            return
+        # CSR built directly: row = cell, columns = its free neighbours.
+        pad = np.full((ny + 2, nx + 2), -1, dtype=np.int32)
+        pad[cy + 1, cx + 1] = np.arange(n, dtype=np.int32)
+        diag = h * math.sqrt(2.0)
+        offsets = ((0, 1, h), (0, -1, h), (1, 0, h), (-1, 0, h), (1, 1, diag), (1, -1, diag), (-1, 1, diag), (-1, -1, diag))
+        nbr = np.stack([pad[cy + 1 + dy, cx + 1 + dx] for dy, dx, _ in offsets], axis=1)
+        lengths = np.broadcast_to(np.array([o[2] for o in offsets]), nbr.shape)
+        has = nbr >= 0
+        indptr = np.concatenate([[0], np.cumsum(has.sum(axis=1))]).astype(np.int32)
+        self.graph = csr_matrix((lengths[has], nbr[has], indptr), shape=(n, n))
+
+    def tree_from(self, target: Point) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """Shortest-path tree rooted at the cell the target joins (for every robot)."""
+        if self.graph is None:
+            return None
+        root = _attach(target, self.xs, self.ys, self.frees)
+        if root is None:
+            return None
+        dist, pred = dijkstra(self.graph, directed=True, indices=root, return_predecessors=True)
+        return root, dist, pred
+
+    def path_from(self, start: Point, free: _FreeSet, tree: tuple[int, np.ndarray, np.ndarray], target: Point) -> list[Point]:
+        root, dist, pred = tree
+        node = _attach(start, self.xs, self.ys, [free], usable=np.isfinite(dist))
+        if node is None:
+            return []
+        chain = [node]
+        while chain[-1] != root:
+            chain.append(int(pred[chain[-1]]))
+        return [start] + [(float(self.xs[i]), float(self.ys[i])) for i in chain] + [target]
 
 
-def _target(goal: Point, free: _FreeSet, goal_region: BaseGeometry | None) -> Point | None:
-    gp = shapely.Point(goal)
-    if free.point_ok(goal):
+def _target(goal: Point, frees: list[_FreeSet], goal_region: BaseGeometry | None, clearance: float = 0.0) -> Point | None:
+    """The goal point if it is free for every robot, else the nearest such point of the
+    goal region (with some clearance when there is room), else None."""
+    if all(f.point_ok(goal) for f in frees):
         return (float(goal[0]), float(goal[1]))
     if goal_region is None:
         return None
-    reach = goal_region.intersection(free.corridor)
-    near = [g for g in free.plus if g.intersects(goal_region)]
-    if near and not reach.is_empty:
-        reach = reach.difference(shapely.unary_union(near))
-    if reach.is_empty:
-        return None
+    gp = shapely.Point(goal)
+    reach = goal_region
+    for f in frees:
+        reach = reach.intersection(f.corridor)
+        near = [g for g in f.plus if g.intersects(goal_region)]
+        if near and not reach.is_empty:
+            reach = reach.difference(near[0] if len(near) == 1 else shapely.unary_union(near))
+        if reach.is_empty:
+            return None
+    # Prefer a point with some clearance, so the grid search can attach to it.
+    inner = reach.buffer(-clearance, quad_segs=2) if clearance > 0.0 else reach
+    if not inner.is_empty:
+        reach = inner
     # The reachable point of the goal region nearest the goal point, nudged inside.
     p = nearest_points(reach, gp)[0]
     rp = reach.representative_point()
     for t in (0.0, 0.01, 0.05, 0.2, 0.5, 1.0):
         q = (p.x + t * (rp.x - p.x), p.y + t * (rp.y - p.y))
-        if free.point_ok(q):
+        if all(f.point_ok(q) for f in frees):
             return q
     return None
 
 
-def _attach(p: Point, cx: np.ndarray, cy: np.ndarray, free: _FreeSet, tries: int = 16) -> int | None:
+def _attach(
+    p: Point, cx: np.ndarray, cy: np.ndarray, frees: list[_FreeSet], *, usable: np.ndarray | None = None, tries: int = 48
+) -> int | None:
+    """Nearest grid cell joined to p by a segment free for every given robot."""
     d = np.hypot(cx - p[0], cy - p[1])
+    if usable is not None:
+        d = np.where(usable, d, np.inf)
     k = min(tries, len(d))
+    if k == 0:
+        return None
     order = np.argpartition(d, k - 1)[:k] if k < len(d) else np.arange(len(d))
     order = order[np.lexsort((order, d[order]))]
-    for i in order:
-        if free.segment_ok(p, (float(cx[i]), float(cy[i]))):
-            return int(i)
+    order = order[np.isfinite(d[order])]
+    if len(order) == 0:
+        return None
+    # The nearest few first: usually one of them is visible.
+    for chunk in (order[:8], order[8:]):
+        if len(chunk) == 0:
+            continue
+        ends = [(float(cx[i]), float(cy[i])) for i in chunk]
+        ok = np.ones(len(chunk), dtype=bool)
+        for f in frees:
+            ok &= f.segments_ok(p, ends)
+        hits = np.flatnonzero(ok)
+        if len(hits):
+            return int(chunk[hits[0]])
     return None
 
 
@@ -221,9 +314,12 @@ def _shortcut(pts: list[Point], free: _FreeSet) -> list[Point]:
     i = 0
     n = len(pts)
     while i < n - 1:
-        j = n - 1
-        while j > i + 1 and not free.segment_ok(pts[i], pts[j]):
-            j -= 1
+        j = i + 1
+        if i + 2 < n:
+            ok = free.segments_ok(pts[i], pts[i + 2 :])
+            hits = np.flatnonzero(ok)
+            if len(hits):
+                j = i + 2 + int(hits[-1])
         out.append(pts[j])
         i = j
     return out

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import shapely
 from pydantic import BaseModel, ConfigDict, Field
 from shapely.geometry.base import BaseGeometry
@@ -49,15 +50,15 @@ class InflationSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    k_sigma: float = Field(2.0, ge=0.0, description="sigmas of pose uncertainty to cover")
-    k_e: float = Field(1.0, gt=0.0, description="weight of the reprojection error bound")
-    k_alpha: float = Field(1.0, ge=0.0, description="growth of the reprojection term as confidence falls")
-    r_perc_base: float = Field(0.15, ge=0.0, description="m at zero confidence, independent of geometry")
-    r_margin: float = Field(0.05, ge=0.0)
-    pipeline_delay_s: float = Field(0.2, ge=0.0)
-    pedestrian_speed_mps: float = Field(1.5, ge=0.0)
-    horizon_s: float = Field(1.5, ge=0.0)
-    quad_segs: int = Field(QUAD_SEGS, ge=1, le=64)
+    k_sigma: float = Field(default=2.0, ge=0.0, description="sigmas of pose uncertainty to cover")
+    k_e: float = Field(default=1.0, gt=0.0, description="weight of the reprojection error bound")
+    k_alpha: float = Field(default=1.0, ge=0.0, description="growth of the reprojection term as confidence falls")
+    r_perc_base: float = Field(default=0.15, ge=0.0, description="m at zero confidence, independent of geometry")
+    r_margin: float = Field(default=0.05, ge=0.0)
+    pipeline_delay_s: float = Field(default=0.2, ge=0.0)
+    pedestrian_speed_mps: float = Field(default=1.5, ge=0.0)
+    horizon_s: float = Field(default=1.5, ge=0.0)
+    quad_segs: int = Field(default=QUAD_SEGS, ge=1, le=64)
 
 
 def offset_factor(quad_segs: int = QUAD_SEGS) -> float:
@@ -80,7 +81,39 @@ def inflate_polygon(poly: BaseGeometry | Polygon, r: float, quad_segs: int = QUA
     geom = to_shapely(poly) if isinstance(poly, Polygon) else poly
     if r == 0.0 or geom.is_empty:
         return geom
-    return shapely.buffer(geom, _effective(r, quad_segs), quad_segs=quad_segs, join_style="round")
+    out = shapely.buffer(geom, _effective(r, quad_segs), quad_segs=quad_segs, join_style="round")
+    return _one_piece(geom, out, r, quad_segs)
+
+
+def _one_piece(geom: BaseGeometry, out: BaseGeometry, r: float, quad_segs: int) -> BaseGeometry:
+    """The dilation of one polygon is one polygon. GEOS can, on near-degenerate input
+    (almost coincident vertices, coarse arcs), return stray extra pieces; retry with finer
+    arcs, and fall back to the convex hull (a superset) if that fails too."""
+    if not isinstance(geom, shapely.Polygon) or isinstance(out, shapely.Polygon):
+        return out
+    q = 2 * quad_segs
+    again = shapely.buffer(geom, _effective(r, q), quad_segs=q, join_style="round")
+    if isinstance(again, shapely.Polygon):
+        return again
+    return out.convex_hull
+
+
+def inflate_polygons(polys: list[BaseGeometry], radii: list[float] | np.ndarray, quad_segs: int = QUAD_SEGS) -> list[BaseGeometry]:
+    """`inflate_polygon` for many sets at once (one GEOS call)."""
+    r = np.asarray(radii, dtype=float)
+    if r.shape != (len(polys),):
+        raise ValueError(f"need one radius per polygon, got {r.shape} for {len(polys)}")
+    if len(polys) == 0:
+        return []
+    if np.any(~np.isfinite(r)) or np.any(r < 0.0):
+        raise ValueError(f"inflation radii must be finite and >= 0, got {r}")
+    geoms = np.array(polys, dtype=object)
+    eff = r * offset_factor(quad_segs) * (1.0 + 1e-9) + 1e-9
+    out = shapely.buffer(geoms, eff, quad_segs=quad_segs, join_style="round")
+    return [
+        _one_piece(p, g, ri, quad_segs) if ri > 0.0 else p
+        for g, p, ri in zip(out.tolist(), polys, r.tolist(), strict=True)
+    ]
 
 
 def erode_polygon(poly: BaseGeometry | Polygon, r: float, quad_segs: int = QUAD_SEGS) -> BaseGeometry:

@@ -7,6 +7,7 @@ rings carry no closing vertex. A "region" here is a shapely Polygon or MultiPoly
 from __future__ import annotations
 
 import math
+from typing import TypeAlias
 
 import numpy as np
 import shapely
@@ -14,7 +15,7 @@ from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import Polygon
 
-Region = shapely.Polygon | shapely.MultiPolygon
+Region: TypeAlias = shapely.Polygon | shapely.MultiPolygon
 
 
 class DegeneratePolygon(ValueError):
@@ -29,11 +30,6 @@ def to_shapely(poly: Polygon) -> shapely.Polygon:
     return shapely.Polygon(poly.exterior, poly.holes)
 
 
-def _ring(ring: shapely.LinearRing) -> list[tuple[float, float]]:
-    arr = shapely.get_coordinates(ring)[:-1]
-    return list(map(tuple, arr.tolist()))
-
-
 def polygon_contract(poly: shapely.Polygon) -> Polygon:
     """One valid shapely Polygon → contracts.Polygon (no closing vertex).
 
@@ -41,10 +37,15 @@ def polygon_contract(poly: shapely.Polygon) -> Polygon:
     which is everything the contract checks (≥ 3 exterior vertices), and this runs for
     every set of every cycle.
     """
-    ext = _ring(poly.exterior)
-    if len(ext) < 3 or not np.all(np.isfinite(ext)):
+    ext = shapely.get_coordinates(shapely.get_exterior_ring(poly))[:-1]
+    if len(ext) < 3 or not np.isfinite(ext).all():
         raise DegeneratePolygon("polygon", f"cannot export a ring of {len(ext)} vertices")
-    return Polygon.model_construct(exterior=ext, holes=[_ring(h) for h in poly.interiors])
+    holes: list[list[tuple[float, float]]] = []
+    n_holes = int(shapely.get_num_interior_rings(poly))
+    for k in range(n_holes):
+        ring = shapely.get_coordinates(shapely.get_interior_ring(poly, k))[:-1]
+        holes.append(list(map(tuple, ring.tolist())))
+    return Polygon.model_construct(exterior=list(map(tuple, ext.tolist())), holes=holes)
 
 
 def polygons_of(geom: BaseGeometry | None) -> list[shapely.Polygon]:

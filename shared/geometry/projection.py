@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import shapely
@@ -45,20 +45,20 @@ class ProjectionSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    priors: ClassPriors = Field(default_factory=ClassPriors)
-    reprojection: ReprojectionSettings = Field(default_factory=ReprojectionSettings)
+    priors: ClassPriors = Field(default_factory=lambda: ClassPriors())
+    reprojection: ReprojectionSettings = Field(default_factory=lambda: ReprojectionSettings())
     #: A box edge this close to the image border counts as cut off by it, pixels.
-    truncation_margin_px: float = Field(2.0, ge=0.0)
+    truncation_margin_px: float = Field(default=2.0, ge=0.0)
     #: Pull of the near edge toward the camera for a box cut off by the image bottom, m.
-    truncation_extension_m: float = Field(0.3, ge=0.0)
+    truncation_extension_m: float = Field(default=0.3, ge=0.0)
     #: Rows this close to the horizon are treated as above it (ray too shallow), pixels.
-    horizon_margin_px: float = Field(1.0, ge=0.0)
+    horizon_margin_px: float = Field(default=1.0, ge=0.0)
     #: Smallest footprint / region area accepted, m².
-    min_polygon_area_m2: float = Field(1e-4, ge=0.0)
+    min_polygon_area_m2: float = Field(default=1e-4, ge=0.0)
     #: Largest footprint area accepted, m² (larger is inconsistent).
-    max_footprint_area_m2: float = Field(40.0, gt=0.0)
+    max_footprint_area_m2: float = Field(default=40.0, gt=0.0)
     #: Smallest image polygon area accepted, px².
-    min_image_area_px2: float = Field(1.0, ge=0.0)
+    min_image_area_px2: float = Field(default=1.0, ge=0.0)
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,8 @@ class ProjectedRegion:
     index: int
     label: str
     region: Region  # world frame
+    #: The clipped image polygon it came from, ideal pixels.
+    image: Region
     confidence: float | None
     #: Farthest vertex from the camera robot at frame time, m.
     lever_arm_m: float
@@ -153,22 +155,23 @@ def project_objects(
         return []
     cal = model.calibration
     boxes = np.array([o.box for o in objects], dtype=float).reshape(n, 4)
-    finite = np.isfinite(boxes).all(axis=1)
+    finite = cast(np.ndarray, np.isfinite(boxes).all(axis=1))
     safe = np.where(finite[:, None], boxes, 0.0)
     v_contact = np.minimum(safe[:, 3], cal.height - 0.5)  # a box may extend past the last row
     contact = np.stack([np.column_stack([safe[:, 0], v_contact]), np.column_stack([safe[:, 2], v_contact])], axis=1)
     flat = contact.reshape(-1, 2)
     ideal = model.undistort_pixels(flat)
-    above = (_horizon_value(model, ideal) <= s.horizon_margin_px).reshape(n, 2).any(axis=1)
-    pts, ok = model.ideal_pixels_to_floor_body(ideal)
-    pts = pts.reshape(n, 2, 2)
-    ok = ok.reshape(n, 2).all(axis=1)
+    above = cast(np.ndarray, (_horizon_value(model, ideal) <= s.horizon_margin_px).reshape(n, 2).any(axis=1))
+    pts_flat, ok_flat = model.ideal_pixels_to_floor_body(ideal)
+    pts = pts_flat.reshape(n, 2, 2)
+    ok = cast(np.ndarray, ok_flat.reshape(n, 2).all(axis=1))
     err = reprojection_error_m(model, flat, s.reprojection).reshape(n, 2).max(axis=1)
     pose = pose_tuple(camera_pose)
     c, sn = math.cos(pose[2]), math.sin(pose[2])
     cam_x, cam_y = float(model.t_body_cam[0]), float(model.t_body_cam[1])
     fwd = model.forward_axis_body
     m = s.truncation_margin_px
+    here = shapely.points(camera_pose.x, camera_pose.y)
     out: list[ProjectedObstacle | ItemRejection] = []
     for k, obj in enumerate(objects):
         index = first_index + k
@@ -189,7 +192,7 @@ def project_objects(
             continue
         e = float(err[k])
         if not math.isfinite(e):
-            out.append(reject("beyond_max_range", "pixel uncertainty reaches the horizon or the range limit"))
+            out.append(reject("beyond_max_range", "pixel uncertainty reaches the horizon: no bounded error"))
             continue
         cls, prior = s.priors.lookup(label)
         cut_bottom = v1 >= cal.height - m
@@ -219,18 +222,18 @@ def project_objects(
             (mx + half * ex + far * dx, my + half * ey + far * dy),
             (mx - half * ex + far * dx, my - half * ey + far * dy),
         )
-        world = [(pose[0] + c * x - sn * y, pose[1] + sn * x + c * y) for x, y in quad]
-        poly = shapely.Polygon(world)
-        area = poly.area
-        if not poly.is_valid or not (s.min_polygon_area_m2 < area <= s.max_footprint_area_m2):
+        # The quad is a parallelogram with sides 2·half·e and (near + far)·d.
+        area = 2.0 * half * (near + far) * abs(ex * dy - ey * dx)
+        if not (s.min_polygon_area_m2 < area <= s.max_footprint_area_m2):
             out.append(reject(
                 "degenerate_polygon" if area <= s.max_footprint_area_m2 else "footprint_implausible",
                 f"footprint area {area:.3g} m² outside ({s.min_polygon_area_m2}, {s.max_footprint_area_m2}]",
                 fatal=True,
             ))
             continue
-        here = shapely.Point(camera_pose.x, camera_pose.y)
-        rng = 0.0 if poly.covers(here) else float(poly.exterior.distance(here))
+        world = [(pose[0] + c * x - sn * y, pose[1] + sn * x + c * y) for x, y in quad]
+        poly = shapely.polygons(world)
+        rng = float(shapely.distance(poly, here))
         lever = max(math.hypot(x - camera_pose.x, y - camera_pose.y) for x, y in world)
         near_edge = np.array([[pose[0] + c * ax - sn * ay, pose[1] + sn * ax + c * ay],
                               [pose[0] + c * bx - sn * by, pose[1] + sn * bx + c * by]])
@@ -272,10 +275,7 @@ def project_region(
     elif clipped.area < img.area * (1.0 - 1e-9) - 1e-6:
         out.append(ItemRejection(kind, index, label, "beyond_max_range_clipped", "the part beyond the projection range or image was clipped"))
 
-    def to_floor(coords: np.ndarray) -> np.ndarray:
-        return model.ideal_to_floor_body_unchecked(coords)
-
-    body = shapely.transform(clipped, to_floor)
+    body = shapely.transform(clipped, model.ideal_to_floor_body_unchecked)
     if not body.is_valid:
         body = shapely.make_valid(body)
     body = body.intersection(model.visible_floor_body)
@@ -287,7 +287,42 @@ def project_region(
     world = body_to_world_geom(body_region, camera_pose)
     coords = shapely.get_coordinates(world)
     lever = float(np.hypot(coords[:, 0] - camera_pose.x, coords[:, 1] - camera_pose.y).max())
-    return ProjectedRegion(index, label, world, region.confidence, lever), out
+    return ProjectedRegion(index, label, world, clipped, region.confidence, lever), out
+
+
+def project_not_floor(
+    model: CameraModel, floor: list[ProjectedRegion], camera_pose: Pose, s: ProjectionSettings
+) -> tuple[Region, float]:
+    """World-frame floor area the camera sees but did not label traversable, and its
+    farthest point from the camera robot (lever arm for the transfer uncertainty).
+
+    Computed in ideal pixels, where the visible area and the labelled polygons share
+    their edges exactly, then projected; sliver parts under one pixel wide (below the
+    VLM's resolution) are dropped before projection.
+    """
+    clip = model.floor_clip_region_ideal(s.horizon_margin_px)
+    labelled = (floor[0].image if len(floor) == 1 else shapely.unary_union([f.image for f in floor])) if floor else shapely.Polygon()
+    rest = clip.difference(labelled)
+    if rest.is_empty:
+        return shapely.Polygon(), 0.0
+    # Slivers left where a labelled edge runs along the view's edge: a part whose area
+    # over perimeter is under half a pixel is under one pixel wide.
+    pieces = np.array(polygons_of(rest), dtype=object)
+    pieces = pieces[shapely.area(pieces) >= 0.5 * shapely.length(pieces)] if len(pieces) else pieces
+    if len(pieces) == 0:
+        return shapely.Polygon(), 0.0
+    rest = pieces[0] if len(pieces) == 1 else shapely.MultiPolygon(list(pieces))
+    body = shapely.transform(rest, model.ideal_to_floor_body_unchecked)
+    if not body.is_valid:
+        body = shapely.make_valid(body)
+    body = body.intersection(model.visible_floor_body)
+    parts = [p for p in polygons_of(body) if p.area > s.min_polygon_area_m2]
+    if not parts:
+        return shapely.Polygon(), 0.0
+    world = body_to_world_geom(parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts), camera_pose)
+    coords = shapely.get_coordinates(world)
+    lever = float(np.hypot(coords[:, 0] - camera_pose.x, coords[:, 1] - camera_pose.y).max())
+    return world, lever
 
 
 def project_scene_items(

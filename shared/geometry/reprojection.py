@@ -13,7 +13,7 @@ homography that does not cross the horizon is a convex quadrilateral, and distan
 x(p) is convex, so its maximum is at a corner). The max of the two guards the
 linearisation, which underestimates near the horizon, where ∂x/∂v grows like
 range² / (f·h): error grows with range and with shallower viewing angle. A δ-square
-that reaches the horizon or the projection range has no finite bound (inf).
+that reaches the horizon has no finite bound (inf).
 
 This module never decides what to do with a large error; inflation uses it.
 """
@@ -32,9 +32,9 @@ class ReprojectionSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     #: Pixel quantisation, half a pixel either way.
-    quantisation_px: float = Field(0.5, ge=0.0)
+    quantisation_px: float = Field(default=0.5, ge=0.0)
     #: Frame-to-frame jitter of VLM box edges, pixels (one bound per coordinate).
-    box_jitter_px: float = Field(3.0, ge=0.0)
+    box_jitter_px: float = Field(default=3.0, ge=0.0)
 
     @property
     def delta_px(self) -> float:
@@ -61,10 +61,14 @@ def reprojection_error_m(model: CameraModel, uv: np.ndarray, settings: Reproject
     corners = np.array([[-d, -d], [d, -d], [d, d], [-d, d]])
     allpix = np.concatenate([uv, (uv[:, None, :] + corners[None]).reshape(-1, 2)])
     ideal = model.undistort_pixels(allpix)
-    pts, ok = model.ideal_pixels_to_floor_body(ideal)
-    nominal, ok_nom = pts[:n], ok[:n]
+    # Corners only need to stay below the horizon: the range limit is a policy for the
+    # nominal contact point, not a limit of the homography.
+    a, b, c = model.horizon_line
+    below = ideal[:, 0] * a + ideal[:, 1] * b + c > 1e-6
+    pts = model.ideal_to_floor_body_unchecked(ideal)
+    nominal, ok_nom = pts[:n], below[:n]
     corner_pts = pts[n:].reshape(n, 4, 2)
-    corner_ok = ok[n:].reshape(n, 4).all(axis=1)
+    corner_ok = below[n:].reshape(n, 4).all(axis=1)
     exact = np.linalg.norm(corner_pts - nominal[:, None, :], axis=2).max(axis=1)
     jac = floor_jacobian(model, ideal[:n])
     linear = d * (np.linalg.norm(jac[:, :, 0], axis=1) + np.linalg.norm(jac[:, :, 1], axis=1))

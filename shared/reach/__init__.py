@@ -16,6 +16,7 @@ from .gate import (
     RobotReachSpec,
     other_robot_tube,
     other_robot_tubes,
+    verify_cycle,
     verify_robot,
     verify_robots,
 )
@@ -27,6 +28,7 @@ from .interval import (
     interval_cos,
     interval_mul,
     interval_sin,
+    sup_abs_cos_sin,
 )
 from .predicates import (
     TOL,
@@ -111,8 +113,10 @@ __all__ = [
     "reduce_girard",
     "select_best",
     "sets_intersect_sets",
+    "sup_abs_cos_sin",
     "support",
     "unicycle_sets",
+    "verify_cycle",
     "verify_robot",
     "verify_robots",
 ]

@@ -26,14 +26,18 @@ def as_float_array(
     except (TypeError, ValueError) as exc:
         raise ReachInputError(argument, "a numeric array", type(value).__name__) from exc
     if arr.ndim < min_ndim:
-        raise ReachInputError(argument, f"an array with at least {min_ndim} dimension(s)", f"shape {arr.shape}")
+        raise ReachInputError(
+            argument, f"an array with at least {min_ndim} dimension(s)", f"shape {arr.shape}"
+        )
     if shape is not None:
         if arr.ndim < len(shape):
             raise ReachInputError(argument, f"trailing shape {_fmt(shape)}", f"shape {arr.shape}")
         trailing = arr.shape[arr.ndim - len(shape) :]
         for want, have in zip(shape, trailing, strict=True):
             if want is not None and want != have:
-                raise ReachInputError(argument, f"trailing shape {_fmt(shape)}", f"shape {arr.shape}")
+                raise ReachInputError(
+                    argument, f"trailing shape {_fmt(shape)}", f"shape {arr.shape}"
+                )
     if not np.all(np.isfinite(arr)):
         raise ReachInputError(argument, "finite values (no NaN or inf)", "non-finite entries")
     return arr
@@ -65,4 +69,9 @@ def nonnegative(arr: FloatArray, argument: str) -> FloatArray:
 
 
 def _fmt(shape: tuple[int | None, ...]) -> str:
-    return "(" + ", ".join("*" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+    return (
+        "("
+        + ", ".join("*" if s is None else str(s) for s in shape)
+        + ("," if len(shape) == 1 else "")
+        + ")"
+    )

@@ -5,7 +5,7 @@ intervals widened to cover stopping early) + the gate for all R robots
 (9 arcs × 15 steps each, η_obs against K random convex obstacles, η_cor
 against a non-convex corridor with a hole, η_int pairwise against every other
 robot's committed tube), evaluated as one vectorised batch
-(:func:`~shared.reach.gate.verify_robots`).  Scenes are compiled once, outside
+(:func:`~shared.reach.gate.verify_cycle`).  Scenes are compiled once, outside
 the timed region, as the reach service does per scene.
 
 ``lp_reference_ratio``: time per zonotope–zonotope intersection test by the
@@ -28,7 +28,7 @@ from scipy.optimize import linprog
 from shapely.geometry import MultiPoint, Polygon, box
 
 from .footprint import Disc, Rectangle
-from .gate import ReachConfig, RobotReachSpec, other_robot_tubes, verify_robots
+from .gate import ReachConfig, RobotReachSpec, verify_cycle
 from .predicates import compile_corridor, compile_obstacles, sets_intersect_sets
 
 __all__ = ["bench_main", "lp_intersects", "run_bench"]
@@ -47,18 +47,31 @@ def lp_intersects(c1: FloatArray, G1: FloatArray, c2: FloatArray, G2: FloatArray
     A_ub = np.block([[eye, -np.ones((m, 1))], [-eye, -np.ones((m, 1))]])
     b_ub = np.zeros(2 * m)
     A_eq = np.concatenate([M, np.zeros((M.shape[0], 1))], axis=1)
-    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=c2 - c1, bounds=(None, None), method="highs")
+    res = linprog(
+        cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=c2 - c1, bounds=(None, None), method="highs"
+    )
     return bool(res.status == 0 and res.fun <= 1.0 + 1e-9)
 
 
-def _scene(rng: np.random.Generator, n_obstacles: int, size: float) -> tuple[list[Polygon], Polygon]:
+def _scene(
+    rng: np.random.Generator, n_obstacles: int, size: float
+) -> tuple[list[Polygon], Polygon]:
     obstacles = []
     for _ in range(n_obstacles):
         center = rng.uniform(1.0, size - 1.0, size=2)
         pts = center + rng.uniform(-0.4, 0.4, size=(8, 2))
         hull = MultiPoint([tuple(p) for p in pts]).convex_hull
         obstacles.append(hull if isinstance(hull, Polygon) else box(*center, *(center + 0.2)))
-    outer = Polygon([(0, 0), (size, 0), (size, size), (0.6 * size, size), (0.6 * size, 0.6 * size), (0, 0.6 * size)])
+    outer = Polygon(
+        [
+            (0, 0),
+            (size, 0),
+            (size, size),
+            (0.6 * size, size),
+            (0.6 * size, 0.6 * size),
+            (0, 0.6 * size),
+        ]
+    )
     corridor = outer.difference(box(0.3 * size, 0.2 * size, 0.35 * size, 0.3 * size))
     return obstacles, corridor
 
@@ -69,14 +82,22 @@ def _specs(n: int) -> list[RobotReachSpec]:
         fp = Disc(0.3) if i % 2 == 0 else Rectangle(0.9, 0.5, heading_aware=True)
         specs.append(
             RobotReachSpec(
-                robot_id=f"robot{i}", footprint=fp, v_max=1.0, omega_max=1.2, v_cruise=0.6, dv=0.05, domega=0.1,
+                robot_id=f"robot{i}",
+                footprint=fp,
+                v_max=1.0,
+                omega_max=1.2,
+                v_cruise=0.6,
+                dv=0.05,
+                domega=0.1,
                 x_radius=(0.05, 0.05, 0.03),
             )
         )
     return specs
 
 
-def run_bench(robots: int, obstacles: int, repeats: int, seed: int = 0, lp_pairs: int = 200) -> dict[str, Any]:
+def run_bench(
+    robots: int, obstacles: int, repeats: int, seed: int = 0, lp_pairs: int = 200
+) -> dict[str, Any]:
     """Time ``repeats`` gate cycles; returns the JSON-able summary."""
     rng = np.random.default_rng(seed)
     size = 12.0
@@ -85,17 +106,20 @@ def run_bench(robots: int, obstacles: int, repeats: int, seed: int = 0, lp_pairs
     cor = compile_corridor(corridor_poly)
     cfg = ReachConfig()
     specs = _specs(robots)
-    states = [np.array([rng.uniform(1, 0.55 * size), rng.uniform(1, 0.55 * size), rng.uniform(-np.pi, np.pi)])
-              for _ in range(robots)]
+    states = [
+        np.array(
+            [rng.uniform(1, 0.55 * size), rng.uniform(1, 0.55 * size), rng.uniform(-np.pi, np.pi)]
+        )
+        for _ in range(robots)
+    ]
     goals = [rng.uniform(1, 0.55 * size, size=2) for _ in range(robots)]
     last_cmds = [np.array([0.5, rng.uniform(-0.5, 0.5)]) for _ in range(robots)]
     modes = ["PROCEED" if i % 2 == 0 else "AVOID_AND_PROCEED" for i in range(robots)]
 
+    robots_in = list(zip(states, specs, modes, goals, last_cmds, strict=True))
+
     def cycle() -> Any:
-        committed = other_robot_tubes(list(zip(states, specs, last_cmds, strict=True)), cfg)
-        entries = [(s.robot_id, t) for s, t in zip(specs, committed, strict=True)]
-        reqs = list(zip(states, specs, modes, goals, strict=True))
-        return verify_robots(reqs, obs, cor, entries, cfg)
+        return verify_cycle(robots_in, obs, cor, cfg)[0]
 
     for _ in range(min(20, repeats)):
         results = cycle()
@@ -111,8 +135,12 @@ def run_bench(robots: int, obstacles: int, repeats: int, seed: int = 0, lp_pairs
     pc = np.concatenate([t.pos_centers.reshape(-1, 2) for t in tubes])
     width = max(t.pos_generators.shape[-1] for t in tubes)
     pG = np.concatenate(
-        [np.pad(t.pos_generators, [(0, 0)] * 3 + [(0, width - t.pos_generators.shape[-1])]).reshape(-1, 2, width)
-         for t in tubes]
+        [
+            np.pad(
+                t.pos_generators, [(0, 0)] * 3 + [(0, width - t.pos_generators.shape[-1])]
+            ).reshape(-1, 2, width)
+            for t in tubes
+        ]
     )
     i = rng.integers(0, pc.shape[0], size=lp_pairs)
     j = rng.integers(0, pc.shape[0], size=lp_pairs)
@@ -143,10 +171,14 @@ def run_bench(robots: int, obstacles: int, repeats: int, seed: int = 0, lp_pairs
 
 def bench_main(argv: list[str]) -> int:
     """``reachgate bench reach --robots R --obstacles K [--repeats N] [--json]``."""
-    parser = argparse.ArgumentParser(prog="reachgate bench", description="Benchmark one reach-gate cycle.")
+    parser = argparse.ArgumentParser(
+        prog="reachgate bench", description="Benchmark one reach-gate cycle."
+    )
     parser.add_argument("target", choices=["reach"], help="what to benchmark")
     parser.add_argument("--robots", type=int, default=2, help="number of robots R (>= 1)")
-    parser.add_argument("--obstacles", type=int, default=10, help="number of random convex obstacles K (>= 0)")
+    parser.add_argument(
+        "--obstacles", type=int, default=10, help="number of random convex obstacles K (>= 0)"
+    )
     parser.add_argument("--repeats", type=int, default=200, help="timed cycles (>= 1)")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -159,7 +191,11 @@ def bench_main(argv: list[str]) -> int:
         parser.error("argument --repeats: expected an integer >= 1")
     out = run_bench(args.robots, args.obstacles, args.repeats, seed=args.seed)
     if args.json:
-        print(json.dumps({k: out[k] for k in ("robots", "p50_ms", "p99_ms", "lp_reference_ratio")} | out))
+        print(
+            json.dumps(
+                {k: out[k] for k in ("robots", "p50_ms", "p99_ms", "lp_reference_ratio")} | out
+            )
+        )
     else:
         print(f"{'robots':<22}{out['robots']}")
         print(f"{'obstacles':<22}{out['obstacles']}")

@@ -120,17 +120,29 @@ def select_best(
     """
     u = as_float_array(inputs, "inputs", shape=(None, 2), min_ndim=2)
     if len(certificates) != u.shape[0]:
-        raise ReachInputError("certificates", f"{u.shape[0]} certificates (one per input)", len(certificates))
+        raise ReachInputError(
+            "certificates", f"{u.shape[0]} certificates (one per input)", len(certificates)
+        )
     q = as_float_array(state, "state", shape=(3,), min_ndim=1).reshape(3)
     T = positive_float(horizon, "horizon")
+    g = None if goal is None else as_float_array(goal, "goal", shape=(2,), min_ndim=1).reshape(2)
+    return _select_best(u, certificates, q, g, T)
+
+
+def _select_best(
+    u: FloatArray,
+    certificates: Sequence[Certificate],
+    q: FloatArray,
+    g: FloatArray | None,
+    T: float,
+) -> int | None:
+    """Kernel of :func:`select_best` (validated inputs)."""
     safe = [i for i, c in enumerate(certificates) if c.verdict == SAFE]
     if not safe:
         return None
     ends = nominal_endpoints(q, u, T)
-    if goal is None:
-        fwd = (ends - q[:2]) @ np.array([np.cos(q[2]), np.sin(q[2])])
-        cost = -fwd
+    if g is None:
+        cost = -((ends - q[:2]) @ np.array([np.cos(q[2]), np.sin(q[2])]))
     else:
-        g = as_float_array(goal, "goal", shape=(2,), min_ndim=1).reshape(2)
         cost = np.hypot(*(ends - g).T)
     return min(safe, key=lambda i: (round(float(cost[i]), 9), round(abs(float(u[i, 1])), 9), i))

@@ -150,12 +150,16 @@ def certify(
         stop_viols.sort(key=lambda v: (v.step if v.step is not None else 1 << 30, v.predicate))
         viols.extend(stop_viols)
         if not c:
-            viols.append(Violation("cor", None, None, None) if cor is None else _violation("cor", cor, i))
+            viols.append(
+                Violation("cor", None, None, None) if cor is None else _violation("cor", cor, i)
+            )
         if verdict == SAFE:
             reason = "clear"
         elif verdict == REPLAN:
             reason = no_corridor_reason if cor is None else "corridor_exit"
         else:
-            reason = "obstacle_intersection" if viols[0].predicate == "obs" else "robot_intersection"
+            reason = (
+                "obstacle_intersection" if viols[0].predicate == "obs" else "robot_intersection"
+            )
         out.append(Certificate(verdict, reason, o, c, n, tuple(viols)))
     return tuple(out)

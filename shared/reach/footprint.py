@@ -22,6 +22,7 @@ Soundness (never inscribed):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,6 +76,11 @@ Footprint = Disc | Rectangle
 
 def disc_generators(radius: float, k: int) -> FloatArray:
     """(2, k) generators of a regular 2k-gon circumscribing the disc of ``radius``."""
+    return _disc_generators(float(radius), int(k)).copy()
+
+
+@lru_cache(maxsize=64)
+def _disc_generators(radius: float, k: int) -> FloatArray:
     ang = np.pi * np.arange(k) / k
     length = radius / np.abs(np.sin(ang)).sum()
     # Pad the length by a few ulps so that rounding never makes it inscribed.
@@ -91,13 +97,13 @@ def footprint_generators(fp: Footprint, theta_c: FloatArray, theta_rad: FloatArr
     """
     shape = np.shape(theta_c)
     if isinstance(fp, Disc):
-        g = disc_generators(fp.radius, int(fp.n_generators))
+        g = _disc_generators(float(fp.radius), int(fp.n_generators))
         return np.broadcast_to(g, shape + g.shape)
     d = fp.circumradius
     kd = int(fp.n_generators)
     width = max(4, kd)
     disc = np.zeros((2, width))
-    disc[:, :kd] = disc_generators(d, kd)
+    disc[:, :kd] = _disc_generators(d, kd)
     if not fp.heading_aware:
         return np.broadcast_to(disc, shape + disc.shape)
     th = np.asarray(theta_c, np.float64)

@@ -21,13 +21,29 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, nonnegative, positive_float, positive_int
 from ._errors import ReachInputError
-from .candidates import MODES, generate_candidates, select_best
+from .candidates import MODES, _select_best, generate_candidates
 from .decision import REPLAN, SAFE, STOP, Certificate, certify
 from .footprint import Disc, Rectangle
-from .predicates import CompiledCorridor, CompiledObstacles, _eta_int, _slice_result, eta_cor, eta_obs
+from .predicates import (
+    CompiledCorridor,
+    CompiledObstacles,
+    _eta_int,
+    _slice_result,
+    eta_cor,
+    eta_obs,
+)
 from .tube import DEFAULT_DISTURBANCE, Tube, _reach_tube
 
-__all__ = ["GateResult", "ReachConfig", "RobotReachSpec", "other_robot_tube", "other_robot_tubes", "verify_robot", "verify_robots"]
+__all__ = [
+    "GateResult",
+    "ReachConfig",
+    "RobotReachSpec",
+    "other_robot_tube",
+    "other_robot_tubes",
+    "verify_cycle",
+    "verify_robot",
+    "verify_robots",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -50,12 +66,21 @@ class RobotReachSpec:
     domega: float
     disturbance: tuple[float, float, float] = DEFAULT_DISTURBANCE
     x_radius: tuple[float, float, float]
+    #: Largest path curvature the platform can follow (1/m), e.g. an Ackermann
+    #: steering limit; candidates are clipped to |ω| ≤ κ_max·|v|. None: no limit.
+    max_curvature: float | None = None
+    #: The input the robot is executing now, (v, ω). A platform with actuator lag moves
+    #: monotonically from it toward the new command, so each candidate's input interval
+    #: covers hull(current, candidate) ± (δv, δω). None: the command takes effect at once.
+    current_input: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot_id, str) or not self.robot_id:
             raise ReachInputError("robot_id", "a non-empty string", repr(self.robot_id))
         if not isinstance(self.footprint, (Disc, Rectangle)):
-            raise ReachInputError("footprint", "a Disc or a Rectangle", type(self.footprint).__name__)
+            raise ReachInputError(
+                "footprint", "a Disc or a Rectangle", type(self.footprint).__name__
+            )
         positive_float(self.v_max, "v_max")
         positive_float(self.omega_max, "omega_max")
         positive_float(self.v_cruise, "v_cruise")
@@ -63,6 +88,10 @@ class RobotReachSpec:
             nonnegative(as_float_array(getattr(self, name), name), name)
         nonnegative(as_float_array(self.disturbance, "disturbance", shape=(3,)), "disturbance")
         nonnegative(as_float_array(self.x_radius, "x_radius", shape=(3,)), "x_radius")
+        if self.max_curvature is not None:
+            positive_float(self.max_curvature, "max_curvature")
+        if self.current_input is not None:
+            as_float_array(self.current_input, "current_input", shape=(2,))
 
 
 @dataclass(frozen=True)
@@ -81,6 +110,10 @@ class ReachConfig:
     max_order: int | None = None
     pos_generators: int = 6
     time_agnostic_int: bool = False
+    #: Obstacles and corridor are given in centre-point space (O⁺ already inflated by the
+    #: robot radius, corridor eroded by it, paper eq. 4): η_obs and η_cor then test the
+    #: reference-point sets, while η_int still tests bodies (sets ⊕ footprint).
+    sets_in_centre_space: bool = False
 
     def __post_init__(self) -> None:
         positive_float(self.dt, "dt")
@@ -147,7 +180,12 @@ def _state(state: ArrayLike) -> FloatArray:
 
 
 def _tube_for(
-    q: FloatArray, u: FloatArray, du: FloatArray, spec: RobotReachSpec, config: ReachConfig, t_start: float
+    q: FloatArray,
+    u: FloatArray,
+    du: FloatArray,
+    spec: RobotReachSpec,
+    config: ReachConfig,
+    t_start: float,
 ) -> Tube:
     return _reach_tube(
         q,
@@ -166,7 +204,9 @@ def _tube_for(
 
 def _check_scene(obstacles: Any, corridor: Any, config: Any) -> None:
     if not isinstance(obstacles, CompiledObstacles):
-        raise ReachInputError("obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__)
+        raise ReachInputError(
+            "obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__
+        )
     if corridor is not None and not isinstance(corridor, CompiledCorridor):
         raise ReachInputError("corridor", "CompiledCorridor or None", type(corridor).__name__)
     if not isinstance(config, ReachConfig):
@@ -182,7 +222,9 @@ def _check_others(others: Any) -> list[tuple[str, Tube]]:
     return out
 
 
-def _check_request(state: Any, spec: Any, mode: Any, goal: Any) -> tuple[FloatArray, FloatArray | None]:
+def _check_request(
+    state: Any, spec: Any, mode: Any, goal: Any
+) -> tuple[FloatArray, FloatArray | None]:
     q = _state(state)
     if not isinstance(spec, RobotReachSpec):
         raise ReachInputError("spec", "a RobotReachSpec", type(spec).__name__)
@@ -222,7 +264,9 @@ def verify_robot(
     _check_scene(obstacles, corridor, config)
     oth = _check_others(others)
     t0 = _finite_time(t_now, "t_now")
-    return _verify_batch([(q, spec, mode, g)], obstacles, corridor, oth, config, t0, exclude_self=False)[0]
+    return _verify_batch(
+        [(q, spec, mode, g)], obstacles, corridor, oth, config, t0, exclude_self=False
+    )[0]
 
 
 def verify_robots(
@@ -243,7 +287,9 @@ def verify_robots(
     reqs = []
     for i, item in enumerate(requests):
         if not (isinstance(item, tuple) and len(item) == 4):
-            raise ReachInputError(f"requests[{i}]", "a (state, spec, mode, goal) tuple", type(item).__name__)
+            raise ReachInputError(
+                f"requests[{i}]", "a (state, spec, mode, goal) tuple", type(item).__name__
+            )
         q, g = _check_request(*item[:4])
         reqs.append((q, item[1], item[2], g))
     _check_scene(obstacles, corridor, config)
@@ -264,6 +310,91 @@ def _finite_time(t: Any, argument: str) -> float:
     return x
 
 
+def _candidate_batch(
+    reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]], config: ReachConfig
+) -> tuple[list[FloatArray], dict[str, Any]]:
+    """Candidate inputs per robot and the stacked per-candidate tube arguments."""
+    inputs_l, centres_l, x0_l, xr_l, du_l, W_l, groups = [], [], [], [], [], [], []
+    for q, spec, mode, g in reqs:
+        u = generate_candidates(
+            q,
+            mode,
+            v_max=spec.v_max,
+            omega_max=spec.omega_max,
+            v_cruise=spec.v_cruise,
+            goal=g,
+            n_candidates=config.n_candidates,
+        )
+        if spec.max_curvature is not None:
+            lim = spec.max_curvature * np.abs(u[:, 0])
+            u = np.stack([u[:, 0], np.clip(u[:, 1], -lim, lim)], axis=-1)
+        b = u.shape[0]
+        inputs_l.append(u)
+        d = np.array([spec.dv, spec.domega], np.float64)
+        if spec.current_input is None:
+            centre, du = u, np.broadcast_to(d, (b, 2))
+        else:
+            cur = np.asarray(spec.current_input, np.float64)
+            lo, hi = np.minimum(u, cur), np.maximum(u, cur)
+            centre, du = 0.5 * (lo + hi), 0.5 * (hi - lo) + d
+        centres_l.append(centre)
+        x0_l.append(np.broadcast_to(q, (b, 3)))
+        xr_l.append(np.broadcast_to(np.asarray(spec.x_radius, np.float64), (b, 3)))
+        du_l.append(du)
+        W_l.append(np.broadcast_to(np.asarray(spec.disturbance, np.float64), (b, 3)))
+        groups.append((b, spec.footprint))
+    return inputs_l, {"u": centres_l, "x0": x0_l, "xr": xr_l, "du": du_l, "W": W_l, "groups": groups}
+
+
+def _committed_args(
+    items: Sequence[tuple[FloatArray, RobotReachSpec, FloatArray]],
+) -> dict[str, Any]:
+    """Tube arguments of committed commands: inputs widened to [min(0,u), max(0,u)] ± δ."""
+    u_l, x0_l, xr_l, du_l, W_l, groups = [], [], [], [], [], []
+    for q, spec, cmd in items:
+        lo, hi = _committed_interval(spec, cmd)
+        u_l.append((0.5 * (lo + hi))[None])
+        du_l.append((0.5 * (hi - lo))[None])
+        x0_l.append(q[None])
+        xr_l.append(np.asarray(spec.x_radius, np.float64)[None])
+        W_l.append(np.asarray(spec.disturbance, np.float64)[None])
+        groups.append((1, spec.footprint))
+    return {"u": u_l, "x0": x0_l, "xr": xr_l, "du": du_l, "W": W_l, "groups": groups}
+
+
+def _committed_interval(spec: RobotReachSpec, cmd: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Inputs a robot may apply while executing `cmd`: anything between stopping, the
+    command and (with actuator lag) the input it applies now, widened by (δv, δω)."""
+    d = np.array([spec.dv, spec.domega])
+    lo, hi = np.minimum(cmd, 0.0), np.maximum(cmd, 0.0)
+    if spec.current_input is not None:
+        cur = np.asarray(spec.current_input, np.float64)
+        lo, hi = np.minimum(lo, cur), np.maximum(hi, cur)
+    return lo - d, hi + d
+
+
+def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: float) -> Tube:
+    """One tube batch for the concatenation of several argument sets."""
+
+    def cat(key: str) -> FloatArray:
+        return np.concatenate([a for p in parts for a in p[key]])
+
+    groups = [g for p in parts for g in p["groups"]]
+    return _reach_tube(
+        cat("x0"),
+        cat("u"),
+        cat("xr"),
+        cat("du"),
+        cat("W"),
+        float(config.dt),
+        int(config.steps),
+        groups,
+        config.max_order,
+        int(config.pos_generators),
+        t_start,
+    )
+
+
 def _verify_batch(
     reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]],
     obstacles: CompiledObstacles,
@@ -275,29 +406,38 @@ def _verify_batch(
     exclude_self: bool,
 ) -> tuple[GateResult, ...]:
     """Candidates of all robots → one tube batch → predicates → per-robot results."""
-    inputs_l, x0_l, xr_l, du_l, W_l, groups, self_ids = [], [], [], [], [], [], []
-    for q, spec, mode, g in reqs:
-        u = generate_candidates(
-            q, mode, v_max=spec.v_max, omega_max=spec.omega_max, v_cruise=spec.v_cruise, goal=g,
-            n_candidates=config.n_candidates,
-        )
-        b = u.shape[0]
-        inputs_l.append(u)
-        x0_l.append(np.broadcast_to(q, (b, 3)))
-        xr_l.append(np.broadcast_to(np.asarray(spec.x_radius, np.float64), (b, 3)))
-        du_l.append(np.broadcast_to(np.array([spec.dv, spec.domega], np.float64), (b, 2)))
-        W_l.append(np.broadcast_to(np.asarray(spec.disturbance, np.float64), (b, 3)))
-        groups.append((b, spec.footprint))
-        self_ids.extend([spec.robot_id] * b)
-    u_all = np.concatenate(inputs_l)
-    tubes = _reach_tube(
-        np.concatenate(x0_l), u_all, np.concatenate(xr_l), np.concatenate(du_l), np.concatenate(W_l),
-        float(config.dt), int(config.steps), groups, config.max_order, int(config.pos_generators), t_now,
+    inputs_l, args = _candidate_batch(reqs, config)
+    tubes = _batch_tube([args], config, t_now)
+    return _evaluate(
+        reqs, inputs_l, tubes, obstacles, corridor, others, config, exclude_self=exclude_self
     )
-    r_obs = eta_obs(tubes, obstacles)
-    r_cor = None if corridor is None else eta_cor(tubes, corridor)
+
+
+def _evaluate(
+    reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]],
+    inputs_l: Sequence[FloatArray],
+    tubes: Tube,
+    obstacles: CompiledObstacles,
+    corridor: CompiledCorridor | None,
+    others: Sequence[tuple[str, Tube]],
+    config: ReachConfig,
+    *,
+    exclude_self: bool,
+) -> tuple[GateResult, ...]:
+    self_ids = [
+        spec.robot_id
+        for (_, spec, _, _), u in zip(reqs, inputs_l, strict=True)
+        for _ in range(u.shape[0])
+    ]
+    # Centre-point constraints are tested on reference-point sets; bodies meet bodies.
+    constrained = tubes.centre_view() if config.sets_in_centre_space else tubes
+    r_obs = eta_obs(constrained, obstacles)
+    r_cor = None if corridor is None else eta_cor(constrained, corridor)
     r_int = _eta_int(
-        tubes, others, time_agnostic=config.time_agnostic_int, self_ids=self_ids if exclude_self else None
+        tubes,
+        others,
+        time_agnostic=config.time_agnostic_int,
+        self_ids=self_ids if exclude_self else None,
     )
     results = []
     start = 0
@@ -305,16 +445,76 @@ def _verify_batch(
         sl = slice(start, start + u.shape[0])
         start += u.shape[0]
         certs = certify(
-            _slice_result(r_obs, sl), None if r_cor is None else _slice_result(r_cor, sl), _slice_result(r_int, sl)
+            _slice_result(r_obs, sl),
+            None if r_cor is None else _slice_result(r_cor, sl),
+            _slice_result(r_int, sl),
         )
-        results.append(_result_for(spec.robot_id, q, g, u, certs, _slice_tube(tubes, sl), config))
+        results.append(_result_for(spec.robot_id, q, g, u, certs, _slice_tube(constrained, sl), config))
     return tuple(results)
+
+
+def verify_cycle(
+    robots: Sequence[tuple[ArrayLike, RobotReachSpec, str, ArrayLike | None, ArrayLike | None]],
+    obstacles: CompiledObstacles,
+    corridor: CompiledCorridor | None,
+    config: ReachConfig,
+    *,
+    t_now: float = 0.0,
+) -> tuple[tuple[GateResult, ...], tuple[tuple[str, Tube], ...]]:
+    """One gate cycle for all robots in a single vectorised batch.
+
+    ``robots`` are (state, spec, mode, goal, last_command) with
+    ``last_command`` the (v, ω) a robot may still be executing (None: none, so
+    the robot is modelled as commanded (0, 0), i.e. only its input
+    uncertainty and disturbance move it).  Each robot's committed tube
+    (:func:`other_robot_tube` semantics) is computed from its current state
+    in the same batch as all candidates, and every robot is verified against
+    all other robots' committed tubes.  Returns the results (in order) and the
+    committed (robot_id, tube) entries.
+    """
+    reqs, items = [], []
+    for i, item in enumerate(robots):
+        if not (isinstance(item, tuple) and len(item) == 5):
+            raise ReachInputError(
+                f"robots[{i}]",
+                "a (state, spec, mode, goal, last_command) tuple",
+                type(item).__name__,
+            )
+        q, g = _check_request(*item[:4])
+        cmd = (
+            np.zeros(2)
+            if item[4] is None
+            else as_float_array(item[4], "last_command", shape=(2,)).reshape(2)
+        )
+        reqs.append((q, item[1], item[2], g))
+        items.append((q, item[1], cmd))
+    _check_scene(obstacles, corridor, config)
+    t0 = _finite_time(t_now, "t_now")
+    if not reqs:
+        return (), ()
+    inputs_l, args = _candidate_batch(reqs, config)
+    tubes = _batch_tube([args, _committed_args(items)], config, t0)
+    n_cand = sum(u.shape[0] for u in inputs_l)
+    committed = tuple(
+        (spec.robot_id, _slice_tube(tubes, slice(n_cand + i, n_cand + i + 1)))
+        for i, (_, spec, _) in enumerate(items)
+    )
+    cand = _slice_tube(tubes, slice(0, n_cand))
+    return _evaluate(
+        reqs, inputs_l, cand, obstacles, corridor, committed, config, exclude_self=True
+    ), committed
 
 
 def _slice_tube(t: Tube, sl: slice) -> Tube:
     return Tube(
-        t0=t.t0, t1=t.t1, centers=t.centers[sl], generators=t.generators[sl], pos_centers=t.pos_centers[sl],
-        pos_generators=t.pos_generators[sl], inputs=t.inputs[sl],
+        t0=t.t0,
+        t1=t.t1,
+        centers=t.centers[sl],
+        generators=t.generators[sl],
+        pos_centers=t.pos_centers[sl],
+        pos_generators=t.pos_generators[sl],
+        inputs=t.inputs[sl],
+        point_generators=None if t.point_generators is None else t.point_generators[sl],
     )
 
 
@@ -328,7 +528,7 @@ def _result_for(
     config: ReachConfig,
 ) -> GateResult:
     verdicts = tuple(c.verdict for c in certs)
-    best = select_best(inputs, certs, q, g, horizon=config.horizon)
+    best = _select_best(inputs, certs, q, g, config.horizon)
     if best is not None:
         decision, show = SAFE, best
     else:
@@ -375,8 +575,7 @@ def other_robot_tube(
     if not isinstance(config, ReachConfig):
         raise ReachInputError("config", "a ReachConfig", type(config).__name__)
     u = as_float_array(command_input, "command_input", shape=(2,), min_ndim=1).reshape(2)
-    lo = np.minimum(u, 0.0) - np.array([spec.dv, spec.domega])
-    hi = np.maximum(u, 0.0) + np.array([spec.dv, spec.domega])
+    lo, hi = _committed_interval(spec, u)
     ts = float(t_start)
     if not np.isfinite(ts):
         raise ReachInputError("t_start", "a finite time in seconds", t_start)
@@ -396,13 +595,13 @@ def other_robot_tubes(
     x0_l, u_l, du_l, xr_l, W_l, groups = [], [], [], [], [], []
     for i, item in enumerate(items):
         if not (isinstance(item, tuple) and len(item) == 3 and isinstance(item[1], RobotReachSpec)):
-            raise ReachInputError(f"items[{i}]", "a (state, RobotReachSpec, command_input) tuple", type(item).__name__)
+            raise ReachInputError(
+                f"items[{i}]", "a (state, RobotReachSpec, command_input) tuple", type(item).__name__
+            )
         q = _state(item[0])
         spec = item[1]
         cmd = as_float_array(item[2], "command_input", shape=(2,), min_ndim=1).reshape(2)
-        d = np.array([spec.dv, spec.domega])
-        lo = np.minimum(cmd, 0.0) - d
-        hi = np.maximum(cmd, 0.0) + d
+        lo, hi = _committed_interval(spec, cmd)
         x0_l.append(q)
         u_l.append(0.5 * (lo + hi))
         du_l.append(0.5 * (hi - lo))
@@ -412,7 +611,16 @@ def other_robot_tubes(
     if not x0_l:
         return ()
     t = _reach_tube(
-        np.array(x0_l), np.array(u_l), np.array(xr_l), np.array(du_l), np.array(W_l), float(config.dt),
-        int(config.steps), groups, config.max_order, int(config.pos_generators), ts,
+        np.array(x0_l),
+        np.array(u_l),
+        np.array(xr_l),
+        np.array(du_l),
+        np.array(W_l),
+        float(config.dt),
+        int(config.steps),
+        groups,
+        config.max_order,
+        int(config.pos_generators),
+        ts,
     )
     return tuple(_slice_tube(t, slice(i, i + 1)) for i in range(len(x0_l)))

@@ -33,6 +33,7 @@ __all__ = [
     "interval_cos",
     "interval_mul",
     "interval_sin",
+    "sup_abs_cos_sin",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -55,7 +56,9 @@ def interval(lo: ArrayLike, hi: ArrayLike) -> Interval:
     try:
         lo_b, hi_b = np.broadcast_arrays(lo_a, hi_a)
     except ValueError as exc:
-        raise ReachInputError("hi", f"a shape broadcastable with lo {lo_a.shape}", hi_a.shape) from exc
+        raise ReachInputError(
+            "hi", f"a shape broadcastable with lo {lo_a.shape}", hi_a.shape
+        ) from exc
     if np.any(lo_b > hi_b):
         raise ReachInputError("hi", "hi >= lo elementwise", "hi < lo somewhere")
     return Interval(lo_b.astype(np.float64), hi_b.astype(np.float64))
@@ -111,3 +114,19 @@ def interval_sin(x: Interval) -> Interval:
 def interval_abs_max(x: Interval) -> FloatArray:
     """``max |t|`` over ``t in [lo, hi]``."""
     return np.maximum(np.abs(x.lo), np.abs(x.hi))
+
+
+def sup_abs_cos_sin(x: Interval) -> tuple[FloatArray, FloatArray]:
+    """``(max |cos t|, max |sin t|)`` over ``t ∈ [lo, hi]``, outward by ``_TRIG_PAD``.
+
+    |cos| peaks (= 1) at multiples of π, |sin| at odd multiples of π/2;
+    otherwise both are monotone between those points and peak at an endpoint.
+    Equals ``interval_abs_max(interval_cos(x))`` (resp. sin) in fewer operations.
+    """
+    lo = np.asarray(x.lo, np.float64)
+    hi = np.asarray(x.hi, np.float64)
+    has_c = np.ceil(lo / np.pi) <= np.floor(hi / np.pi)
+    has_s = np.ceil(lo / np.pi - 0.5) <= np.floor(hi / np.pi - 0.5)
+    c = np.where(has_c, 1.0, np.maximum(np.abs(np.cos(lo)), np.abs(np.cos(hi))) + _TRIG_PAD)
+    s = np.where(has_s, 1.0, np.maximum(np.abs(np.sin(lo)), np.abs(np.sin(hi))) + _TRIG_PAD)
+    return np.minimum(c, 1.0), np.minimum(s, 1.0)

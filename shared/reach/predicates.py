@@ -133,7 +133,9 @@ def _rings_of(geom: Any, argument: str) -> list[FloatArray]:
         if geom.is_empty:
             raise ReachInputError(argument, "a non-empty polygon", "an empty geometry")
         if not geom.is_valid:
-            raise ReachInputError(argument, "a valid polygon (shapely is_valid)", shapely.is_valid_reason(geom))
+            raise ReachInputError(
+                argument, "a valid polygon (shapely is_valid)", shapely.is_valid_reason(geom)
+            )
         if geom.area <= 0:
             raise ReachInputError(argument, "a polygon with positive area", "zero area")
         polys = list(geom.geoms) if isinstance(geom, MultiPolygon) else [geom]
@@ -146,14 +148,18 @@ def _rings_of(geom: Any, argument: str) -> list[FloatArray]:
     try:
         arr = np.asarray(geom, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ReachInputError(argument, "a shapely Polygon or a (k, 2) vertex array", type(geom).__name__) from exc
+        raise ReachInputError(
+            argument, "a shapely Polygon or a (k, 2) vertex array", type(geom).__name__
+        ) from exc
     if arr.ndim != 2 or arr.shape[1] != 2 or arr.shape[0] < 3:
         raise ReachInputError(argument, "a (k, 2) vertex array with k >= 3", f"shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ReachInputError(argument, "finite vertex coordinates", "NaN or inf")
     poly = Polygon(arr)
     if not poly.is_valid or poly.area <= 0:
-        raise ReachInputError(argument, "a simple polygon with positive area", "invalid or degenerate vertices")
+        raise ReachInputError(
+            argument, "a simple polygon with positive area", "invalid or degenerate vertices"
+        )
     if np.allclose(arr[0], arr[-1]):
         arr = arr[:-1]
     return [arr]
@@ -201,12 +207,20 @@ def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
 def compile_corridor(geom: Any) -> CompiledCorridor:
     """Compile the safe corridor (shapely Polygon/MultiPolygon or (k, 2) vertices) once per scene."""
     if geom is None:
-        raise ReachInputError("geom", "a Polygon or MultiPolygon (use corridor=None in the gate for 'unknown')", None)
+        raise ReachInputError(
+            "geom", "a Polygon or MultiPolygon (use corridor=None in the gate for 'unknown')", None
+        )
     rings = _rings_of(geom, "geom")
     a, b = _ring_segments(rings)
     pts = np.concatenate(rings, axis=0)
-    area = float(geom.area) if isinstance(geom, (Polygon, MultiPolygon)) else float(Polygon(rings[0]).area)
-    return CompiledCorridor(_make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), pts.min(0), pts.max(0), area)
+    area = (
+        float(geom.area)
+        if isinstance(geom, (Polygon, MultiPolygon))
+        else float(Polygon(rings[0]).area)
+    )
+    return CompiledCorridor(
+        _make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), pts.min(0), pts.max(0), area
+    )
 
 
 # --------------------------------------------------------------------------
@@ -221,21 +235,61 @@ def _unit_perp(G: FloatArray) -> FloatArray:
     return np.where(ln > 0, n / np.where(ln > 0, ln, 1.0), 0.0)
 
 
+_DIRS = np.stack(
+    [np.cos(np.arange(8) * np.pi / 8), np.sin(np.arange(8) * np.pi / 8)], axis=-1
+)  # (8, 2)
+
+
 @dataclass(frozen=True, eq=False)
 class _SetData:
-    """Flattened 2-D sets with precomputed facet data."""
+    """Flattened 2-D sets with facet normals and supports precomputed."""
 
     c: FloatArray  # (P, 2)
     G: FloatArray  # (P, 2, m)
     N: FloatArray  # (P, m, 2) unit facet normals
     h: FloatArray  # (P, m) support of ⟨0, G⟩ along N
     r: FloatArray  # (P, 2) interval-hull radius
+    s: FloatArray  # (P, 8) support of ⟨0, G⟩ along _DIRS (includes the axes)
+    rin: FloatArray  # (P,) radius of a disc around c inside the set (0 if degenerate)
+
+    def rows(self, idx: IntArray) -> _SetData:
+        """Subset of the sets."""
+        return _SetData(
+            c=self.c[idx],
+            G=self.G[idx],
+            N=self.N[idx],
+            h=self.h[idx],
+            r=self.r[idx],
+            s=self.s[idx],
+            rin=self.rin[idx],
+        )
 
 
 def _set_data(c: FloatArray, G: FloatArray) -> _SetData:
     N = _unit_perp(G)
     h = np.abs(N @ G).sum(axis=-1)
-    return _SetData(c=c, G=G, N=N, h=h, r=np.abs(G).sum(axis=-1))
+    nz = np.any(N != 0.0, axis=-1)
+    # For a full-dimensional 2-D zonotope the facet supports h_i bound the
+    # largest disc centred at c; zero normals (zero generators) do not count.
+    rin = np.where(nz, h, np.inf).min(axis=-1)
+    rin = np.where(np.isfinite(rin), rin, 0.0) * (1.0 - 1e-9)
+    absG = np.abs(G)
+    return _SetData(
+        c=c, G=G, N=N, h=h, r=absG.sum(axis=-1), s=np.abs(_DIRS @ G).sum(axis=-1), rin=rin
+    )
+
+
+def _tube_sets(tube: Tube) -> _SetData:
+    """Set data of all (B·N) position sets of a tube, computed once per tube."""
+    cached = tube._cache.get("sets")
+    if cached is None:
+        B, N = tube.pos_centers.shape[:2]
+        cached = _set_data(
+            tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1)
+        )
+        tube._cache["sets"] = cached
+    assert isinstance(cached, _SetData)
+    return cached
 
 
 def _segment_hits(sd: _SetData, seg: _Segments) -> tuple[BoolArray, IntArray, IntArray]:
@@ -306,7 +360,7 @@ class PredicateResult:
 def _result(tube: Tube, viol_idx: IntArray, ids: Sequence[str] | None = None) -> PredicateResult:
     """From (B, N) array of the smallest violated index per step (-1 = none)."""
     violated = viol_idx >= 0
-    ok = ~violated.any(axis=1)
+    ok = np.asarray(~violated.any(axis=1), dtype=np.bool_)
     step = np.where(ok, -1, np.argmax(violated, axis=1)).astype(np.int64)
     B = violated.shape[0]
     idx = np.where(ok, -1, viol_idx[np.arange(B), np.maximum(step, 0)]).astype(np.int64)
@@ -315,7 +369,9 @@ def _result(tube: Tube, viol_idx: IntArray, ids: Sequence[str] | None = None) ->
     rid: tuple[str | None, ...] = (
         tuple(None if i < 0 else ids[int(i)] for i in idx) if ids is not None else (None,) * B
     )
-    return PredicateResult(ok=ok, violated=violated, step=step, index=idx, t0=t0, t1=t1, robot_id=rid)
+    return PredicateResult(
+        ok=ok, violated=violated, step=step, index=idx, t0=t0, t1=t1, robot_id=rid
+    )
 
 
 def _slice_result(r: PredicateResult, sl: slice) -> PredicateResult:
@@ -341,21 +397,22 @@ def eta_obs(tube: Tube, obstacles: CompiledObstacles) -> PredicateResult:
     """η_obs: every step set (with footprint) misses every obstacle (paper eq. 12, first line)."""
     tube = _require_tube(tube)
     if not isinstance(obstacles, CompiledObstacles):
-        raise ReachInputError("obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__)
+        raise ReachInputError(
+            "obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__
+        )
     B, N = tube.pos_centers.shape[:2]
     P = B * N
     K = obstacles.count
     first = np.full(P, K, dtype=np.int64)
     if K > 0:
-        c = tube.pos_centers.reshape(P, 2)
-        G = tube.pos_generators.reshape(P, 2, -1)
-        r = np.abs(G).sum(axis=-1)
+        full = _tube_sets(tube)
+        c, r = full.c, full.r
         slo = c[:, None, :] - r[:, None, :] - TOL
         shi = c[:, None, :] + r[:, None, :] + TOL
         ov = np.all((slo <= obstacles.hi[None]) & (obstacles.lo[None] <= shi), axis=-1)  # (P, K)
         sets = np.nonzero(ov.any(axis=1))[0]
         if sets.size:
-            sd = _set_data(c[sets], G[sets])
+            sd = full.rows(sets)
             hit, pi, si = _segment_hits(sd, obstacles.seg)
             hit_obs = np.zeros((sets.size, K), dtype=np.bool_)
             hit_obs[pi[hit], obstacles.seg.owner[si[hit]]] = True
@@ -373,12 +430,13 @@ def eta_cor(tube: Tube, corridor: CompiledCorridor) -> PredicateResult:
     """η_cor: every step set (with footprint) lies inside the corridor (paper eq. 12, second line)."""
     tube = _require_tube(tube)
     if not isinstance(corridor, CompiledCorridor):
-        raise ReachInputError("corridor", "CompiledCorridor (from compile_corridor)", type(corridor).__name__)
+        raise ReachInputError(
+            "corridor", "CompiledCorridor (from compile_corridor)", type(corridor).__name__
+        )
     B, N = tube.pos_centers.shape[:2]
     P = B * N
-    c = tube.pos_centers.reshape(P, 2)
-    G = tube.pos_generators.reshape(P, 2, -1)
-    sd = _set_data(c, G)
+    sd = _tube_sets(tube)
+    c = sd.c
     hit, pi, _ = _segment_hits(sd, corridor.seg)
     touches = np.zeros(P, dtype=np.bool_)
     touches[pi[hit]] = True
@@ -389,38 +447,14 @@ def eta_cor(tube: Tube, corridor: CompiledCorridor) -> PredicateResult:
     return _result(tube, viol)
 
 
-_DIRS = np.stack([np.cos(np.arange(8) * np.pi / 8), np.sin(np.arange(8) * np.pi / 8)], axis=-1)  # (8, 2)
-
-
-@dataclass(frozen=True, eq=False)
-class _ZonoData:
-    """2-D sets with facet normals and supports precomputed (for set–set tests)."""
-
-    c: FloatArray  # (P, 2)
-    G: FloatArray  # (P, 2, m)
-    N: FloatArray  # (P, m, 2) unit facet normals
-    h: FloatArray  # (P, m) support of ⟨0, G⟩ along N
-    s: FloatArray  # (P, 8) support of ⟨0, G⟩ along _DIRS (includes the axes)
-    rin: FloatArray  # (P,) radius of a disc around c inside the set (0 if degenerate)
-
-
-def _zono_data(c: FloatArray, G: FloatArray) -> _ZonoData:
-    N = _unit_perp(G)
-    h = np.abs(N @ G).sum(axis=-1)
-    nz = np.any(N != 0.0, axis=-1)
-    # For a full-dimensional 2-D zonotope the facet supports h_i bound the
-    # largest disc centred at c; zero normals (zero generators) do not count.
-    rin = np.where(nz, h, np.inf).min(axis=-1)
-    rin = np.where(np.isfinite(rin), rin, 0.0) * (1.0 - 1e-9)
-    return _ZonoData(c=c, G=G, N=N, h=h, s=np.abs(_DIRS @ G).sum(axis=-1), rin=rin)
-
-
 def _abs_dot_sum(N: FloatArray, G: FloatArray) -> FloatArray:
     """Σ_j |n_i · g_j| for batches N (Q, m1, 2), G (Q, 2, m2) -> (Q, m1)."""
-    return np.abs(N[:, :, 0, None] * G[:, None, 0, :] + N[:, :, 1, None] * G[:, None, 1, :]).sum(axis=-1)
+    return np.abs(N[:, :, 0, None] * G[:, None, 0, :] + N[:, :, 1, None] * G[:, None, 1, :]).sum(
+        axis=-1
+    )
 
 
-def _pairs_intersect(z1: _ZonoData, z2: _ZonoData, p: IntArray, q: IntArray) -> BoolArray:
+def _pairs_intersect(z1: _SetData, z2: _SetData, p: IntArray, q: IntArray) -> BoolArray:
     """Exact Z1[p] ∩ Z2[q] ≠ ∅ for index pairs, conservative by TOL.
 
     c2 − c1 ∈ ⟨0, [G1, G2]⟩ is tested along the 8 fixed directions first (a
@@ -437,13 +471,19 @@ def _pairs_intersect(z1: _ZonoData, z2: _ZonoData, p: IntArray, q: IntArray) -> 
         return out
     pp, qq, dd = p[idx], q[idx], d[idx]
     N1, G1, N2, G2 = z1.N[pp], z1.G[pp], z2.N[qq], z2.G[qq]
-    ok1 = np.all(np.abs(np.einsum("qmk,qk->qm", N1, dd)) <= z1.h[pp] + _abs_dot_sum(N1, G2) + TOL, axis=-1)
-    ok2 = np.all(np.abs(np.einsum("qmk,qk->qm", N2, dd)) <= z2.h[qq] + _abs_dot_sum(N2, G1) + TOL, axis=-1)
+    ok1 = np.all(
+        np.abs(np.einsum("qmk,qk->qm", N1, dd)) <= z1.h[pp] + _abs_dot_sum(N1, G2) + TOL, axis=-1
+    )
+    ok2 = np.all(
+        np.abs(np.einsum("qmk,qk->qm", N2, dd)) <= z2.h[qq] + _abs_dot_sum(N2, G1) + TOL, axis=-1
+    )
     out[idx] = ok1 & ok2
     return out
 
 
-def sets_intersect_sets(c1: FloatArray, G1: FloatArray, c2: FloatArray, G2: FloatArray) -> BoolArray:
+def sets_intersect_sets(
+    c1: FloatArray, G1: FloatArray, c2: FloatArray, G2: FloatArray
+) -> BoolArray:
     """Exact pairwise test Z1 ∩ Z2 ≠ ∅ for aligned batches (Q, 2)/(Q, 2, m1) and (Q, 2)/(Q, 2, m2).
 
     Z1 ∩ Z2 ≠ ∅ ⇔ c2 − c1 ∈ ⟨0, [G1, G2]⟩ (Althoff 2010, Sec. 2.2), tested
@@ -457,9 +497,11 @@ def sets_intersect_sets(c1: FloatArray, G1: FloatArray, c2: FloatArray, G2: Floa
     G1a = np.asarray(G1, np.float64)
     G2a = np.asarray(G2, np.float64)
     if G1a.ndim != 3 or G1a.shape[:2] != c1a.shape or G2a.ndim != 3 or G2a.shape[:2] != c2a.shape:
-        raise ReachInputError("G1", "shapes (Q, 2, m1) and (Q, 2, m2) matching the centers", (G1a.shape, G2a.shape))
+        raise ReachInputError(
+            "G1", "shapes (Q, 2, m1) and (Q, 2, m2) matching the centers", (G1a.shape, G2a.shape)
+        )
     ar = np.arange(c1a.shape[0])
-    return _pairs_intersect(_zono_data(c1a, G1a), _zono_data(c2a, G2a), ar, ar)
+    return _pairs_intersect(_set_data(c1a, G1a), _set_data(c2a, G2a), ar, ar)
 
 
 def eta_int(
@@ -517,13 +559,15 @@ def _eta_int(
     ot0 = np.concatenate(ot0_l)
     ot1 = np.concatenate(ot1_l)
     oown = np.concatenate(oown_l)
-    z_self = _zono_data(tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1))
-    z_oth = _zono_data(oc, oG)
+    z_self = _tube_sets(tube)
+    z_oth = _set_data(oc, oG)
     # time structure first (N × O, small), then expand to the B candidates
     if time_agnostic:
         tmask = np.ones((N, oc.shape[0]), dtype=np.bool_)
     else:
-        tmask = (tube.t0[:, None] <= ot1[None, :] + time_tol) & (ot0[None, :] <= tube.t1[:, None] + time_tol)
+        tmask = (tube.t0[:, None] <= ot1[None, :] + time_tol) & (
+            ot0[None, :] <= tube.t1[:, None] + time_tol
+        )
     kk, ll = np.nonzero(tmask)
     p = (np.arange(B)[:, None] * N + kk[None, :]).reshape(-1)
     q = np.broadcast_to(ll, (B, ll.size)).reshape(-1)
@@ -543,7 +587,9 @@ def _eta_int(
         np.minimum.at(first, p[sure], oown[q[sure]])
         # 2) exact tests only where they can still change the result: steps up
         #    to the candidate's first sure hit, robots before the sure hit's index
-        fstep = np.where((first < K).reshape(B, N).any(axis=1), np.argmax((first < K).reshape(B, N), axis=1), N)
+        fstep = np.where(
+            (first < K).reshape(B, N).any(axis=1), np.argmax((first < K).reshape(B, N), axis=1), N
+        )
         rest = ~sure & (p % N <= fstep[p // N]) & (oown[q] < first[p])
         pr, qr = p[rest], q[rest]
         hit = _pairs_intersect(z_self, z_oth, pr, qr)

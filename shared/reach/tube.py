@@ -19,7 +19,7 @@ operations that enlarge (projection, Girard reduction, Minkowski sums).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,23 @@ class Tube:
     pos_centers: FloatArray
     pos_generators: FloatArray
     inputs: FloatArray
+    #: (B, N, 2, m2) position sets of the robot's reference point, before the footprint
+    #: is added (None for tubes built without them).
+    point_generators: FloatArray | None = None
+
+    def centre_view(self) -> Tube:
+        """The same tube with the footprint left out (reference-point sets).
+
+        For constraints already expressed in centre-point space (obstacles inflated by
+        the robot radius, corridor eroded by it: paper eq. 4), so the footprint is not
+        counted twice.
+        """
+        if self.point_generators is None:
+            raise ReachInputError("tube", "a tube built with point sets", "no point_generators")
+        return Tube(t0=self.t0, t1=self.t1, centers=self.centers, generators=self.generators,
+                    pos_centers=self.pos_centers, pos_generators=self.point_generators,
+                    inputs=self.inputs, point_generators=self.point_generators)
+    _cache: dict[str, object] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def n_candidates(self) -> int:
@@ -74,6 +91,7 @@ class Tube:
             pos_centers=self.pos_centers[s],
             pos_generators=self.pos_generators[s],
             inputs=self.inputs[s],
+            point_generators=None if self.point_generators is None else self.point_generators[s],
         )
 
     def to_dict(self, index: int = 0) -> dict[str, Any]:
@@ -198,23 +216,26 @@ def _reach_tube(
         c3, G3 = _k_reduce_girard(ic, iG, max_order)
     pc = ic[..., :2]
     _, pG = _k_reduce_girard(pc, iG[..., :2, :], pos_generators)
+    point_G = pG
     groups = [(u.shape[0], footprint)] if not isinstance(footprint, Sequence) else list(footprint)
-    if any(fp is not None for _, fp in groups):
+    # one footprint_generators call per distinct footprint (rows gathered, then scattered back)
+    rows: dict[Footprint, list[NDArray[np.int64]]] = {}
+    start = 0
+    for count, fp in groups:
+        if fp is not None:
+            rows.setdefault(fp, []).append(np.arange(start, start + count))
+        start += count
+    if rows:
         th_c = ic[..., 2]
         th_rad = np.abs(iG[..., 2, :]).sum(axis=-1)
         blocks = []
-        start = 0
-        for count, fp in groups:
-            sl = slice(start, start + count)
-            start += count
-            if fp is None:
-                blocks.append(np.zeros((count, steps, 2, 0)))
-            else:
-                blocks.append(footprint_generators(fp, th_c[sl], th_rad[sl]))
-        width = max(b.shape[-1] for b in blocks)
-        fG = np.concatenate(
-            [np.concatenate([b, np.zeros(b.shape[:-1] + (width - b.shape[-1],))], axis=-1) for b in blocks], axis=0
-        )
+        for fp, idx_list in rows.items():
+            idx = np.concatenate(idx_list)
+            blocks.append((idx, footprint_generators(fp, th_c[idx], th_rad[idx])))
+        width = max(b.shape[-1] for _, b in blocks)
+        fG = np.zeros(pG.shape[:-1] + (width,))
+        for idx, b in blocks:
+            fG[idx, ..., : b.shape[-1]] = b
         pG = np.concatenate([pG, fG], axis=-1)
     k = np.arange(steps, dtype=np.float64)
     return Tube(
@@ -225,4 +246,5 @@ def _reach_tube(
         pos_centers=np.ascontiguousarray(pc),
         pos_generators=pG,
         inputs=u.copy(),
+        point_generators=point_G,
     )

@@ -84,11 +84,12 @@ A floating-point pad of ``FP_PAD`` is added to every box radius.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .interval import Interval, interval_abs_max, interval_cos, interval_sin
+from .interval import Interval, sup_abs_cos_sin
 
 __all__ = ["FP_PAD", "UnicycleSets", "unicycle_sets"]
 
@@ -148,13 +149,13 @@ def unicycle_sets(
 
     th = x0[:, 2:3] + wdt * k  # θ̂_k, (B, N)
     # ρ_k = Σ_{i<=k} τ_i: θ-radius of R_k including the floating-point pads
-    tau = np.concatenate([xr[:, 2:3], np.broadcast_to(eps * dt + FP_PAD, (B, N))], axis=1)  # (B, N+1)
+    tau = np.concatenate(
+        [xr[:, 2:3], np.broadcast_to(eps * dt + FP_PAD, (B, N))], axis=1
+    )  # (B, N+1)
     rho = np.cumsum(tau, axis=1)[:, :N]
     lo = th - rho + np.minimum(wdt, 0.0) - eps * dt
     hi = th + rho + np.maximum(wdt, 0.0) + eps * dt
-    Theta = Interval(lo, hi)
-    Csup = interval_abs_max(interval_cos(Theta))
-    Ssup = interval_abs_max(interval_sin(Theta))
+    Csup, Ssup = sup_abs_cos_sin(Interval(lo, hi))
     # sup|e_i'| per axis (x: |sin|, y: |cos|) and sup|e_i| = sup|e_i''| (x: |cos|, y: |sin|)
     Jsup = np.stack([Ssup, Csup], axis=-1)  # (B, N, 2)
     Esup = np.stack([Csup, Ssup], axis=-1)
@@ -172,7 +173,10 @@ def unicycle_sets(
     absw = np.abs(w)[..., None]
     rem = (
         absv * eps3 * (0.5 * dt * dt) * Jsup  # T3
-        + absv * Esup * 0.5 * (rho3 * rho3 * dt + rho3 * eps3 * dt * dt + eps3 * eps3 * dt**3 / 3.0)  # T4
+        + absv
+        * Esup
+        * 0.5
+        * (rho3 * rho3 * dt + rho3 * eps3 * dt * dt + eps3 * eps3 * dt**3 / 3.0)  # T4
         + dv3 * absw * (0.25 * dt * dt) * Jsup  # T6
         + dv3 * Jsup * (rho3 * dt + 0.5 * eps3 * dt * dt)  # T7
         + W[:, None, :2] * dt  # T8
@@ -201,11 +205,8 @@ def unicycle_sets(
     iG = np.zeros((B, N, 3, 2 * N + 5))
     iG[:, :, 0, 0] = XY[:, :N, 0] + rem[..., 0] + interp[..., 0]
     iG[:, :, 1, 1] = XY[:, :N, 1] + rem[..., 1] + interp[..., 1]
-    kN = np.arange(N)
-    smask_i = (np.arange(N)[None, :] <= kN[:, None]).astype(np.float64)  # j <= k
+    smask_i, sheared, present = _interval_masks(N)
     iG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(speed[:, None, :, :] * smask_i[None, :, :, None], -1, -2)
-    sheared = (ki[None, :] <= kN[:, None]).astype(np.float64)  # i <= k, (N, N+1)
-    present = (ki[None, :] <= kN[:, None] + 1).astype(np.float64)  # i <= k + 1
     Sk_half = S[:, :N, None, :] + 0.5 * b[:, :, None, :]  # (B, N, 1, 2)
     ishear = (Sk_half - S[:, None, :, :]) * (tau[:, None, :] * sheared[None])[..., None]
     iG[:, :, 0:2, 2 + N : 3 + 2 * N] = np.moveaxis(ishear, -1, -2)
@@ -213,6 +214,21 @@ def unicycle_sets(
     iG[:, :, :, 3 + 2 * N] = -0.5 * g
     iG[:, :, 0:2, 4 + 2 * N] = 0.5 * rho3 * b
     return UnicycleSets(point_c=pc, point_G=pG, interval_c=ic, interval_G=iG)
+
+
+@lru_cache(maxsize=16)
+def _interval_masks(N: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Masks (j <= k) (N, N), (i <= k) (N, N+1), (i <= k+1) (N, N+1) of the interval sets."""
+    kN = np.arange(N)[:, None]
+    ki = np.arange(N + 1)[None, :]
+    masks = (
+        (np.arange(N)[None, :] <= kN).astype(np.float64),
+        (ki <= kN).astype(np.float64),
+        (ki <= kN + 1).astype(np.float64),
+    )
+    for m in masks:
+        m.setflags(write=False)
+    return masks
 
 
 def _point_sets(
@@ -232,7 +248,9 @@ def _point_sets(
     pG = np.zeros((B, N + 1, 3, 2 * N + 3))
     pG[:, :, 0, 0] = XY[..., 0]
     pG[:, :, 1, 1] = XY[..., 1]
-    pG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(speed[:, None, :, :] * speed_mask[None, :, :, None], -1, -2)
+    pG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(
+        speed[:, None, :, :] * speed_mask[None, :, :, None], -1, -2
+    )
     tm = tau[:, None, :] * theta_mask[None]  # (B, N+1, N+1)
     shear = (S[:, :, None, :] - S[:, None, :, :]) * tm[..., None]  # (B, k, i, 2)
     pG[:, :, 0:2, 2 + N :] = np.moveaxis(shear, -1, -2)

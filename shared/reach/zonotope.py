@@ -69,11 +69,15 @@ class Zonotope:
         c = as_float_array(self.c, "c", min_ndim=1)
         G = as_float_array(self.G, "G", min_ndim=2)
         if G.shape[-2] != c.shape[-1]:
-            raise ReachInputError("G", f"shape (..., {c.shape[-1]}, m) matching c's dimension", f"shape {G.shape}")
+            raise ReachInputError(
+                "G", f"shape (..., {c.shape[-1]}, m) matching c's dimension", f"shape {G.shape}"
+            )
         try:
             np.broadcast_shapes(c.shape[:-1], G.shape[:-2])
         except ValueError as exc:
-            raise ReachInputError("G", f"batch shape broadcastable with c's {c.shape[:-1]}", G.shape[:-2]) from exc
+            raise ReachInputError(
+                "G", f"batch shape broadcastable with c's {c.shape[:-1]}", G.shape[:-2]
+            ) from exc
         object.__setattr__(self, "c", c)
         object.__setattr__(self, "G", G)
 
@@ -120,7 +124,9 @@ def _k_diag(r: FloatArray) -> FloatArray:
     return r[..., :, None] * np.eye(n)
 
 
-def _k_reduce_girard(c: FloatArray, G: FloatArray, max_generators: int) -> tuple[FloatArray, FloatArray]:
+def _k_reduce_girard(
+    c: FloatArray, G: FloatArray, max_generators: int
+) -> tuple[FloatArray, FloatArray]:
     """Girard 2005 reduction to at most ``max_generators`` (>= n) columns.
 
     The boxed remainder is computed as Σ|G| − Σ|G_kept| (cheaper than gathering
@@ -150,7 +156,9 @@ def _k_support(c: FloatArray, G: FloatArray, d: FloatArray) -> FloatArray:
     return np.einsum("...kn,...n->...k", d, c) + np.abs(d @ G).sum(axis=-1)
 
 
-def _k_enclose(c1: FloatArray, G1: FloatArray, c2: FloatArray, G2: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _k_enclose(
+    c1: FloatArray, G1: FloatArray, c2: FloatArray, G2: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """CORA ``enclose``: ⟨(c1+c2)/2, [(G1+G2)/2, (c1−c2)/2, (G1−G2)/2]⟩ ⊇ conv(Z1 ∪ Z2)."""
     c = 0.5 * (c1 + c2)
     G1b, G2b = np.broadcast_arrays(G1, G2)
@@ -328,7 +336,9 @@ def enclose(z1: Zonotope, z2: Zonotope) -> Zonotope:
     z2 = _require(z2, "z2")
     if z1.dim != z2.dim or z1.n_generators != z2.n_generators:
         raise ReachInputError(
-            "z2", f"dimension {z1.dim} and {z1.n_generators} generators", f"{z2.dim} and {z2.n_generators}"
+            "z2",
+            f"dimension {z1.dim} and {z1.n_generators} generators",
+            f"{z2.dim} and {z2.n_generators}",
         )
     c, G = _k_enclose(z1.c, z1.G, z2.c, z2.G)
     return Zonotope._unchecked(c, G)

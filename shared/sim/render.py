@@ -66,7 +66,7 @@ _LIGHT = np.array([0.6, 0.8])
 
 def _bgr(cls: str, shade: float = 1.0) -> tuple[int, int, int]:
     h, s, v = PALETTE[cls]
-    px = np.uint8([[[h, s, int(round(v * shade))]]])
+    px = np.array([[[h, s, int(round(v * shade))]]], dtype=np.uint8)
     b, g, r = cv2.cvtColor(px, cv2.COLOR_HSV2BGR)[0, 0]
     return int(b), int(g), int(r)
 
@@ -345,6 +345,7 @@ def save_preview_frames(scenario: str | Scenario, out_dir: str | Path, times: li
         world.step_to(t)
         jpeg = renderer.render_jpeg(world, frame_index=k)
         img = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+        assert img is not None
         path = out / f"{sc.name}_{rid}_t{t:06.2f}.png"
         cv2.imwrite(str(path), img)
         paths.append(path)

@@ -63,11 +63,11 @@ class Wall(_Model):
     #: Centre line [[x0, y0], [x1, y1]] of a straight wall. Example: `[[0, 0], [8, 0]]`.
     segment: tuple[Vec2, Vec2] | None = None
     #: Wall thickness for a segment wall, metres. Example: `0.12`.
-    thickness: float = Field(0.12, gt=0.0)
+    thickness: float = Field(default=0.12, gt=0.0)
     #: Footprint polygon instead of a segment. Example: `[[0, 0], [1, 0], [1, 0.2], [0, 0.2]]`.
     polygon: list[Vec2] | None = None
     #: Height, metres. Example: `2.5`.
-    height: float = Field(2.5, gt=0.0)
+    height: float = Field(default=2.5, gt=0.0)
     #: Colour class. Example: `wall`.
     colour: str = "wall"
 
@@ -98,9 +98,9 @@ class Door(_Model):
     #: Whether this door is the goal the robots head for. Example: `true`.
     goal: bool = False
     #: Height of the opening, metres. Example: `2.0`.
-    height: float = Field(2.0, gt=0.0)
+    height: float = Field(default=2.0, gt=0.0)
     #: Thickness of a closed door leaf, metres. Example: `0.06`.
-    thickness: float = Field(0.06, gt=0.0)
+    thickness: float = Field(default=0.06, gt=0.0)
 
 
 class FloorRegion(_Model):
@@ -134,7 +134,7 @@ class Hazard(_Model):
     #: Region polygon on the floor plane. Example: `[[4.5, 0], [6.5, 0], [6.5, 4], [4.5, 4]]`.
     polygon: list[Vec2]
     #: Spacing of the rendered step edges (dark stripes), metres. Example: `0.28`.
-    step_depth: float = Field(0.28, gt=0.0)
+    step_depth: float = Field(default=0.28, gt=0.0)
     #: Direction the steps descend toward, radians (stripes run across it). Example: `0.0`.
     descend_heading: float = 0.0
 
@@ -189,11 +189,11 @@ class LeadBehaviour(_Model):
     #: Robot to stay ahead of. Example: `go2`.
     robot: str
     #: Below this gap the person walks at `hurry_speed`. Example: `0.8`.
-    min_gap: float = Field(0.8, gt=0.0)
+    min_gap: float = Field(default=0.8, gt=0.0)
     #: At or above this gap the person waits. Example: `1.5`.
-    max_gap: float = Field(1.5, gt=0.0)
+    max_gap: float = Field(default=1.5, gt=0.0)
     #: Speed when the robot is too close, m/s. Example: `0.9`.
-    hurry_speed: float = Field(0.9, gt=0.0)
+    hurry_speed: float = Field(default=0.9, gt=0.0)
 
     @model_validator(mode="after")
     def _gaps(self) -> LeadBehaviour:
@@ -214,15 +214,15 @@ class Pedestrian(_Model):
     #: Path, first point is where the person appears. Example: `[[5.5, 4.5], [5.5, 1.4]]`.
     waypoints: list[Vec2] = Field(min_length=1)
     #: Walking speed, m/s. Example: `1.0`.
-    speed: float = Field(1.0, ge=0.0)
+    speed: float = Field(default=1.0, ge=0.0)
     #: Simulated time the person appears and starts walking, s. Example: `2.0`.
-    start_time: float = Field(0.0, ge=0.0)
+    start_time: float = Field(default=0.0, ge=0.0)
     #: `scripted`: walk regardless; `reactive`: keep walking unless a robot blocks the
     #: way (within `stop_distance`, ahead); `lead`: stay ahead of a robot (see `lead`).
     #: Example: `reactive`.
     behaviour: Literal["scripted", "reactive", "lead"] = "scripted"
     #: Reactive stop distance (centre to robot centre), metres. Example: `1.0`.
-    stop_distance: float = Field(1.0, gt=0.0)
+    stop_distance: float = Field(default=1.0, gt=0.0)
     #: Parameters of `behaviour: lead`. Example: `{robot: go2}`.
     lead: LeadBehaviour | None = None
     #: Walk the path back and forth forever. Example: `false`.
@@ -230,9 +230,9 @@ class Pedestrian(_Model):
     #: Disappear when the path ends. Example: `false`.
     leave_at_end: bool = False
     #: Body radius, metres. Example: `0.25`.
-    radius: float = Field(0.25, gt=0.0)
+    radius: float = Field(default=0.25, gt=0.0)
     #: Height, metres. Example: `1.7`.
-    height: float = Field(1.7, gt=0.0)
+    height: float = Field(default=1.7, gt=0.0)
 
     @model_validator(mode="after")
     def _lead(self) -> Pedestrian:
@@ -248,17 +248,17 @@ class SensorNoise(_Model):
     """
 
     #: Localisation error σ per axis (reported as sigma_xy), metres. Example: `0.02`.
-    odom_sigma_xy: float = Field(0.02, ge=0.0)
+    odom_sigma_xy: float = Field(default=0.02, ge=0.0)
     #: Heading error σ (reported as sigma_theta), radians. Example: `0.01`.
-    odom_sigma_theta: float = Field(0.01, ge=0.0)
+    odom_sigma_theta: float = Field(default=0.01, ge=0.0)
     #: Speed / yaw-rate noise on the odometry twist, m/s and rad/s. Example: `0.01`.
-    odom_sigma_v: float = Field(0.01, ge=0.0)
+    odom_sigma_v: float = Field(default=0.01, ge=0.0)
     #: IMU yaw-rate noise, rad/s. Example: `0.005`.
-    imu_sigma_yaw_rate: float = Field(0.005, ge=0.0)
+    imu_sigma_yaw_rate: float = Field(default=0.005, ge=0.0)
     #: IMU acceleration noise, m/s². Example: `0.05`.
-    imu_sigma_accel: float = Field(0.05, ge=0.0)
+    imu_sigma_accel: float = Field(default=0.05, ge=0.0)
     #: Correlation time of the pose error (Ornstein-Uhlenbeck), s. Example: `1.0`.
-    odom_correlation_s: float = Field(1.0, gt=0.0)
+    odom_correlation_s: float = Field(default=1.0, gt=0.0)
 
 
 class Dynamics(_Model):
@@ -269,23 +269,23 @@ class Dynamics(_Model):
     """
 
     #: SVEA wheelbase, metres. Example: `0.32`.
-    wheelbase: float | None = Field(None, gt=0.0)
+    wheelbase: float | None = Field(default=None, gt=0.0)
     #: SVEA steering limit, radians. Example: `0.5`.
-    steer_max: float | None = Field(None, gt=0.0)
+    steer_max: float | None = Field(default=None, gt=0.0)
     #: SVEA steering rate limit, rad/s. Example: `3.0`.
-    steer_rate_max: float | None = Field(None, gt=0.0)
+    steer_rate_max: float | None = Field(default=None, gt=0.0)
     #: Speed lag time constant, s. Example: `0.15`.
-    tau_v: float | None = Field(None, gt=0.0)
+    tau_v: float | None = Field(default=None, gt=0.0)
     #: Steering (SVEA) lag time constant, s. Example: `0.12`.
-    tau_steer: float | None = Field(None, gt=0.0)
+    tau_steer: float | None = Field(default=None, gt=0.0)
     #: Yaw-rate (Go2) lag time constant, s. Example: `0.1`.
-    tau_omega: float | None = Field(None, gt=0.0)
+    tau_omega: float | None = Field(default=None, gt=0.0)
     #: Go2 lateral slip velocity σ, m/s (clipped at 2.5σ). Example: `0.015`.
-    slip_sigma: float | None = Field(None, ge=0.0)
+    slip_sigma: float | None = Field(default=None, ge=0.0)
     #: Forward speed disturbance σ, m/s (clipped at 2.5σ). Example: `0.01`.
-    speed_sigma: float | None = Field(None, ge=0.0)
+    speed_sigma: float | None = Field(default=None, ge=0.0)
     #: Yaw-rate disturbance σ, rad/s (clipped at 2.5σ). Example: `0.01`.
-    yaw_sigma: float | None = Field(None, ge=0.0)
+    yaw_sigma: float | None = Field(default=None, ge=0.0)
 
 
 class StartPose(_Model):
@@ -316,11 +316,11 @@ class RobotSpec(_Model):
     #: Example: `{mount_xyz: [0.28, 0, 0.36], mount_ypr: [0, 0.22, 0]}`.
     calibration: CameraCalibration | None = None
     #: True footprint disc radius, metres. Example: `0.35`.
-    footprint_radius: float = Field(0.35, gt=0.0)
+    footprint_radius: float = Field(default=0.35, gt=0.0)
     #: Speed limit of the platform, m/s. Example: `0.6`.
-    v_max: float = Field(0.6, gt=0.0)
+    v_max: float = Field(default=0.6, gt=0.0)
     #: Yaw-rate limit of the platform, rad/s. Example: `1.0`.
-    omega_max: float = Field(1.0, gt=0.0)
+    omega_max: float = Field(default=1.0, gt=0.0)
     #: Overrides of the platform's true dynamics. Example: `{tau_v: 0.2}`.
     dynamics: Dynamics = Dynamics()
     #: Sensor noise; defaults to the scenario's `noise`. Example: `{odom_sigma_xy: 0.03}`.
@@ -328,7 +328,7 @@ class RobotSpec(_Model):
 
     @property
     def camera_calibration(self) -> CameraCalibration:
-        return self.calibration or CameraCalibration()
+        return self.calibration or CameraCalibration.model_validate({})
 
 
 class Rates(_Model):
@@ -337,10 +337,10 @@ class Rates(_Model):
     Example: `{odom: 50, imu: 100, state: 10, camera: 10}`
     """
 
-    odom: float = Field(50.0, gt=0.0)
-    imu: float = Field(100.0, gt=0.0)
-    state: float = Field(10.0, gt=0.0)
-    camera: float = Field(10.0, gt=0.0)
+    odom: float = Field(default=50.0, gt=0.0)
+    imu: float = Field(default=100.0, gt=0.0)
+    state: float = Field(default=10.0, gt=0.0)
+    camera: float = Field(default=10.0, gt=0.0)
 
 
 class Network(_Model):
@@ -351,11 +351,11 @@ class Network(_Model):
     """
 
     #: Mean one-way delay, s. Example: `0.008`.
-    delay_mean_s: float = Field(0.008, ge=0.0)
+    delay_mean_s: float = Field(default=0.008, ge=0.0)
     #: Delay standard deviation (truncated at 0), s. Example: `0.003`.
-    jitter_s: float = Field(0.003, ge=0.0)
+    jitter_s: float = Field(default=0.003, ge=0.0)
     #: Probability that one message is lost. Example: `0.002`.
-    drop_probability: float = Field(0.002, ge=0.0, le=1.0)
+    drop_probability: float = Field(default=0.002, ge=0.0, le=1.0)
 
 
 class Rendering(_Model):
@@ -365,11 +365,11 @@ class Rendering(_Model):
     """
 
     #: JPEG quality (cv2.IMWRITE_JPEG_QUALITY). Example: `80`.
-    jpeg_quality: int = Field(80, ge=10, le=100)
+    jpeg_quality: int = Field(default=80, ge=10, le=100)
     #: Additive Gaussian pixel noise σ, grey levels. Example: `3.0`.
-    pixel_noise_sigma: float = Field(3.0, ge=0.0)
+    pixel_noise_sigma: float = Field(default=3.0, ge=0.0)
     #: Gaussian blur σ, pixels (0 disables). Example: `0.7`.
-    blur_sigma: float = Field(0.7, ge=0.0)
+    blur_sigma: float = Field(default=0.7, ge=0.0)
 
 
 class Scenario(_Model):
@@ -383,11 +383,11 @@ class Scenario(_Model):
     #: Example: `720`.
     cycles: int = Field(gt=0)
     #: Decision-cycle rate, Hz. Example: `30`.
-    rate_hz: float = Field(30.0, gt=0.0)
+    rate_hz: float = Field(default=30.0, gt=0.0)
     #: Seed of every random draw in the world (numpy Generator). Example: `1`.
     seed: int = 0
     #: Physics integration rate, Hz. Example: `200`.
-    physics_hz: float = Field(200.0, gt=0.0)
+    physics_hz: float = Field(default=200.0, gt=0.0)
     #: Walls. Example: `[{segment: [[0, 0], [8, 0]]}]`.
     walls: list[Wall] = Field(default_factory=list)
     #: Doors. Example: `[{name: exit, segment: [[8, 2.5], [8, 3.5]], open: true, goal: true}]`.

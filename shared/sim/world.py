@@ -26,7 +26,14 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from shared.sim.dynamics import DynamicsParams, PlatformState, initial_state, resolve_params
+from shared.sim.dynamics import (
+    BicycleState,
+    DynamicsParams,
+    PlatformState,
+    UnicycleSlipState,
+    initial_state,
+    resolve_params,
+)
 from shared.sim.scenario import Pedestrian, Scenario, Wall
 
 
@@ -283,10 +290,15 @@ class World:
                     self._touching.add(key)
                 # The base is stopped by the contact: pose unchanged, realised speed zero.
                 new = dataclasses.replace(new, x=s.x, y=s.y, theta=s.theta, v=0.0, omega=0.0, lateral_v=0.0)
-                if hasattr(new, "v_lag"):
-                    new = dataclasses.replace(new, v_lag=0.0)
+                if isinstance(new, BicycleState | UnicycleSlipState):
+                    new.v_lag = 0.0
             elif hit is None:
-                self._touching = {k for k in self._touching if k[0] != rid}
+                # A contact ends once the robot is 2 cm clear (hysteresis: a base pressing
+                # against a wall is one collision, not one per physics step).
+                self._touching = {
+                    k for k in self._touching
+                    if k[0] != rid or self._penetration(rid, new.x, new.y, k[1], people) > -0.02
+                }
             self._state[rid] = new
             hz = self.in_hazard(rid)
             if hz is not None:
@@ -315,6 +327,7 @@ class World:
         return self._penetration(rid, new.x, new.y, hit, people) >= self._penetration(rid, old.x, old.y, hit, people) - 1e-12
 
     def _penetration(self, rid: str, x: float, y: float, hit: str, people: list[PedestrianState]) -> float:
+        """Overlap depth of the robot's disc at (x, y) with `hit`, metres (< 0: clear)."""
         r = self._radius[rid]
         for o in self.obstacles:
             if o.name == hit:
@@ -322,8 +335,10 @@ class World:
         for p in people:
             if p.name == hit:
                 return p.radius + r - math.hypot(p.x - x, p.y - y)
-        so = self._state[hit]
-        return self._radius[hit] + r - math.hypot(so.x - x, so.y - y)
+        if hit in self._state:
+            so = self._state[hit]
+            return self._radius[hit] + r - math.hypot(so.x - x, so.y - y)
+        return -math.inf  # a pedestrian who has left the scene
 
     def _step_people(self, t_next: float) -> None:
         for w in self._walkers:

@@ -5,6 +5,7 @@ from typing import Any
 
 import pytest
 
+from shared.stack import SERVICES
 from tests.pipeline.harness import Stack
 
 
@@ -20,10 +21,10 @@ async def make_stack(bus_kind: str, request: pytest.FixtureRequest) -> AsyncIter
     if bus_kind == "mqtt":
         url = request.getfixturevalue("broker").url
 
-    async def make(settings: Any, **kwargs: Any) -> Stack:
+    async def make(settings: Any, *, services: tuple[str, ...] = SERVICES, **kwargs: Any) -> Stack:
         stack = Stack(settings, bus_kind=bus_kind, broker_url=url, **kwargs)
         stacks.append(stack)
-        await stack.start()
+        await stack.start(services=services)
         return stack
 
     yield make

@@ -30,7 +30,8 @@ def simulate(
         thm = q[:, 2] + 0.5 * Om * h
         chord = v[:, j] * h * np.sinc(Om * h / (2.0 * np.pi))
         q = q + np.stack(
-            [chord * np.cos(thm) + w[:, j, 0] * h, chord * np.sin(thm) + w[:, j, 1] * h, Om * h], axis=-1
+            [chord * np.cos(thm) + w[:, j, 0] * h, chord * np.sin(thm) + w[:, j, 1] * h, Om * h],
+            axis=-1,
         )
         out[:, j + 1] = q
     return out
@@ -64,7 +65,9 @@ def random_signals(
     return v, om, w
 
 
-def boundary_initial(rng: np.random.Generator, T: int, x0: FloatArray, xr: FloatArray) -> FloatArray:
+def boundary_initial(
+    rng: np.random.Generator, T: int, x0: FloatArray, xr: FloatArray
+) -> FloatArray:
     """Initial states on the boundary of the box x0 ± xr (half vertices, half random faces)."""
     s = rng.uniform(-1, 1, size=(T, 3))
     face = rng.integers(0, 3, size=T)

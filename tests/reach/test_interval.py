@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.reach import ReachInputError, interval, interval_add, interval_cos, interval_mul, interval_sin
+from shared.reach import (
+    ReachInputError,
+    interval,
+    interval_add,
+    interval_cos,
+    interval_mul,
+    interval_sin,
+)
 
 
 def test_cos_and_sin_bounds_contain_every_sample(rng: np.random.Generator) -> None:
@@ -33,7 +40,9 @@ def test_cos_and_sin_bounds_contain_every_sample(rng: np.random.Generator) -> No
         (2 * np.pi, 2 * np.pi, (1.0, 1.0), (0.0, 0.0)),
     ],
 )
-def test_extrema_at_multiples_of_half_pi(lo: float, hi: float, cos_range: tuple, sin_range: tuple) -> None:
+def test_extrema_at_multiples_of_half_pi(
+    lo: float, hi: float, cos_range: tuple, sin_range: tuple
+) -> None:
     x = interval(lo, hi)
     c, s = interval_cos(x), interval_sin(x)
     assert c.lo <= cos_range[0] + 1e-15 and c.hi >= cos_range[1] - 1e-15
@@ -56,3 +65,16 @@ def test_add_and_mul_contain_all_products(rng: np.random.Generator) -> None:
 def test_interval_rejects_reversed_bounds() -> None:
     with pytest.raises(ReachInputError, match="hi"):
         interval(1.0, 0.0)
+
+
+def test_sup_abs_cos_sin_matches_the_interval_functions(rng: np.random.Generator) -> None:
+    from shared.reach import interval_abs_max, sup_abs_cos_sin
+
+    lo = rng.uniform(-8, 8, size=5000)
+    lo[:200] = np.pi / 2 * rng.integers(-5, 5, size=200)  # endpoints exactly at multiples of π/2
+    x = interval(lo, lo + rng.exponential(0.5, size=5000) * (rng.uniform(size=5000) < 0.9))
+    c, s = sup_abs_cos_sin(x)
+    assert np.all(c >= interval_abs_max(interval_cos(x)) - 1e-12)
+    assert np.all(s >= interval_abs_max(interval_sin(x)) - 1e-12)
+    assert np.allclose(c, interval_abs_max(interval_cos(x)), atol=1e-9)
+    assert np.allclose(s, interval_abs_max(interval_sin(x)), atol=1e-9)

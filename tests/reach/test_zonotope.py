@@ -81,7 +81,9 @@ def test_girard_reduction_keeps_interval_hull(rng: np.random.Generator) -> None:
 
 @settings(max_examples=60, deadline=None)
 @given(z1=_zono(2, 5), z2=_zono(2, 5), seed=st.integers(0, 2**31))
-def test_enclose_contains_both_sets_and_their_convex_hull(z1: Zonotope, z2: Zonotope, seed: int) -> None:
+def test_enclose_contains_both_sets_and_their_convex_hull(
+    z1: Zonotope, z2: Zonotope, seed: int
+) -> None:
     rng = np.random.default_rng(seed)
     e = enclose(z1, z2)
     beta = rng.uniform(-1, 1, size=(200, 5))
@@ -110,12 +112,16 @@ def test_contains_points_agrees_with_shapely_in_2d(rng: np.random.Generator) -> 
         pts = z.c + rng.normal(size=(200, 2)) * 2.0
         ours = contains_points(z, pts, tol=0.0)
         ref = np.array([poly.buffer(1e-9).contains(MultiPoint([tuple(p)]).geoms[0]) for p in pts])
-        far = np.array([poly.exterior.distance(MultiPoint([tuple(p)]).geoms[0]) > 1e-7 for p in pts])
+        far = np.array(
+            [poly.exterior.distance(MultiPoint([tuple(p)]).geoms[0]) > 1e-7 for p in pts]
+        )
         assert np.array_equal(ours[far], ref[far])
 
 
 def test_degenerate_segment_zonotope_containment_is_exact() -> None:
-    z = Zonotope(np.zeros(2), np.array([[1.0, 0.5], [1.0, 0.5]]))  # segment from -(1.5,1.5) to (1.5,1.5)
+    z = Zonotope(
+        np.zeros(2), np.array([[1.0, 0.5], [1.0, 0.5]])
+    )  # segment from -(1.5,1.5) to (1.5,1.5)
     pts = np.array([[1.4, 1.4], [1.6, 1.6], [0.0, 0.1], [-1.5, -1.5]])
     assert contains_points(z, pts, tol=1e-12).tolist() == [True, False, False, True]
 

@@ -1,0 +1,400 @@
+"""`reachgate sim` / `reachgate run`: the real services against the simulated lab.
+
+Every service of the deployment (the same classes `reachgate serve` runs) and one
+`RobotAgent` per robot are started over an in-memory broker in simulated time. Robots
+are `SimulatedRobot`s of a `World`; each agent's bus client sits behind a simulated
+network link. The driver advances the simulated clock from one timer deadline to the
+next, stepping the world first and letting every service settle, so a run is faster
+than real time with the embedded models and reproducible to the decision for a seed.
+
+The recorder samples each decision cycle: the decision and command of every robot, the
+ground truth (true pose, clearances, collisions, hazards) and a tube-soundness check of
+the command each robot is executing. Ground truth never flows back into the services.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import sys
+from collections import defaultdict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from shapely.geometry import Polygon as ShapelyPolygon
+from shapely.ops import unary_union
+
+from contracts import (
+    CommandPacket,
+    Decision,
+    FailureEvent,
+    GeometricScene,
+    SceneInterpretation,
+    Sigma,
+    SyncedPacket,
+    decode_frame,
+)
+from contracts import topics as T
+from services.agent.service import RobotAgent, agent_will
+from shared.bus import Message
+from shared.bus.memory import MemoryBroker
+from shared.clock import SimClock
+from shared.geometry.convert import MapPrior
+from shared.geometry.polygons import polygon_contract
+from shared.runtime import ServiceContext, offline_will, start_service, stop_service
+from shared.settings import PublishRates, RobotConfig, Settings
+from shared.sim.linkbus import LinkBus
+from shared.sim.network import Link
+from shared.sim.robots import SimulatedRobot, make_robots
+from shared.sim.dynamics import resolve_params
+from shared.sim.scenario import RobotSpec, Scenario, load_scenario
+from shared.sim.world import World, wall_footprint
+from shared.stack import SERVICES, build_service
+
+#: Model latencies of the simulated lab (s): the low ends of the paper's ranges
+#: (Table 9: VLM 350-1200 ms, LLM 120-600 ms). The embedded backends are instant; the
+#: services wait this long on the simulated clock, so scene age and staleness are real.
+DEFAULT_VLM_LATENCY = 0.35
+DEFAULT_LLM_LATENCY = 0.12
+
+
+def map_prior(scenario: Scenario) -> MapPrior:
+    """The map a lab would configure: the room's open floor (traversable or not) minus
+    the walls, and the goal. Furniture, people and hazards come from perception only."""
+    floors = [ShapelyPolygon(f.polygon) for f in scenario.floor] + [ShapelyPolygon(h.polygon) for h in scenario.hazards]
+    walls = [wall_footprint(w) for w in scenario.walls]
+    area = unary_union(floors).difference(unary_union(walls)) if walls else unary_union(floors)
+    parts = [area] if area.geom_type == "Polygon" else sorted(area.geoms, key=lambda g: -g.area)
+    workspace = polygon_contract(parts[0].buffer(0)) if parts else None
+    door = scenario.goal_door
+    goal = None
+    if door is not None:
+        (x0, y0), (x1, y1) = door.segment
+        goal = ((x0 + x1) / 2.0, (y0 + y1) / 2.0)
+    return MapPrior(workspace=workspace, goal=goal)
+
+
+def curvature_limit(robot: RobotSpec) -> float | None:
+    """What a lab engineer would configure for a car-like robot: its steering limit
+    tan(δ_max)/L, with 5 % margin. The gate never sees the simulator's internals."""
+    if robot.platform != "svea":
+        return None
+    p = resolve_params(robot)
+    return 0.95 * math.tan(p.steer_max) / p.wheelbase
+
+
+def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY,
+                 llm_latency: float = DEFAULT_LLM_LATENCY) -> Settings:
+    rates = PublishRates(**scenario.rates.model_dump())
+    robots = {
+        r.id: RobotConfig(platform=r.platform, camera=r.camera, footprint_radius=r.footprint_radius,
+                          v_max=r.v_max, omega_max=r.omega_max, v_cruise=min(0.4, r.v_max),
+                          goal=(float(r.goal[0]), float(r.goal[1])), rates=rates,
+                          max_curvature=curvature_limit(r))
+        for r in scenario.robots
+    }
+    cam = next((r for r in scenario.robots if r.camera), None)
+    geometry: dict[str, Any] = {"map": map_prior(scenario)}
+    if cam is not None:
+        geometry["camera"] = cam.camera_calibration()
+    return Settings(
+        robots=robots, geometry=geometry,
+        sync={"rate_hz": scenario.rate_hz},
+        scene={"backend": "pixels", "extra_latency_s": vlm_latency},
+        reasoner={"backend": "rules", "extra_latency_s": llm_latency},
+    )
+
+
+@dataclass
+class Run:
+    """Everything a report needs from one scenario run."""
+
+    scenario: Scenario
+    settings: Settings
+    records: list[dict[str, Any]] = field(default_factory=list)
+    scenes: list[dict[str, Any]] = field(default_factory=list)
+    interpretations: list[dict[str, Any]] = field(default_factory=list)
+    events: list[dict[str, Any]] = field(default_factory=list)
+    sim_events: list[dict[str, Any]] = field(default_factory=list)
+    goal_reached: dict[str, float | None] = field(default_factory=dict)
+    frames: list[tuple[float, bytes, dict[str, Any]]] = field(default_factory=list)
+    counters: dict[str, dict[str, int]] = field(default_factory=dict)
+    trajectories: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+
+
+def point_in_zonotope(p: tuple[float, float], center: tuple[float, float], gens: list[tuple[float, float]]) -> float:
+    """Signed excess of p outside the 2-D zonotope (≤ 0: inside), exact facet test."""
+    G = np.asarray(gens, dtype=float).reshape(-1, 2)
+    d = np.asarray(p, dtype=float) - np.asarray(center, dtype=float)
+    if len(G) == 0:
+        return float(np.hypot(*d))
+    normals = np.stack([-G[:, 1], G[:, 0]], axis=1)
+    norms = np.linalg.norm(normals, axis=1)
+    keep = norms > 1e-12
+    if not keep.any():
+        return float(np.hypot(*d))
+    n = normals[keep] / norms[keep, None]
+    h = np.abs(n @ G.T).sum(axis=1)
+    return float(np.max(np.abs(n @ d) - h))
+
+
+class Recorder:
+    """Subscribes like any other client and samples ground truth once per cycle."""
+
+    def __init__(self, run: Run, world: World, robots: dict[str, SimulatedRobot],
+                 agents: dict[str, RobotAgent], keep_frames: int) -> None:
+        self.run = run
+        self.world = world
+        self.robots = robots
+        self.agents = agents
+        self.keep_frames = keep_frames
+        self.decisions: dict[str, Decision] = {}
+        self.by_cycle: dict[tuple[str, int], Decision] = {}
+        self.commands: dict[str, CommandPacket] = {}
+        self.packet: SyncedPacket | None = None
+        self.scene: GeometricScene | None = None
+        self.new_decisions: dict[str, Decision] = {}
+        self.new_commands: dict[str, list[CommandPacket]] = defaultdict(list)
+        self._seen_events = 0
+        self._frame_every = 1
+
+    async def attach(self, bus: Any) -> None:
+        await bus.start()
+        await bus.subscribe(T.ALL_DECISIONS, self._decision)
+        await bus.subscribe(T.ALL_COMMANDS, self._command)
+        await bus.subscribe(T.GEOMETRY, self._scene)
+        await bus.subscribe(T.SCENE, self._interp)
+        await bus.subscribe(T.ALL_EVENTS, self._event)
+        await bus.subscribe(T.SYNCED, self._packet)
+        await bus.subscribe(T.SYNCED_FRAME, self._frame)
+        self.bus = bus
+
+    async def _decision(self, msg: Message) -> None:
+        d = Decision.from_bytes(msg.payload)
+        self.new_decisions[d.robot_id] = d
+        self.by_cycle[(d.robot_id, d.cycle_id)] = d
+
+    async def _command(self, msg: Message) -> None:
+        c = CommandPacket.from_bytes(msg.payload)
+        self.new_commands[c.robot_id].append(c)
+
+    async def _scene(self, msg: Message) -> None:
+        self.scene = GeometricScene.from_bytes(msg.payload)
+        self.run.scenes.append(self.scene.to_dict())
+
+    async def _interp(self, msg: Message) -> None:
+        i = SceneInterpretation.from_bytes(msg.payload)
+        self.run.interpretations.append({"cycle_id": i.cycle_id, "stamp": i.frame.stamp, "backend": i.backend,
+                                         "objects": [o.to_dict() for o in i.scene.objects]})
+
+    async def _event(self, msg: Message) -> None:
+        self.run.events.append(FailureEvent.from_bytes(msg.payload).to_dict())
+
+    async def _packet(self, msg: Message) -> None:
+        self.packet = SyncedPacket.from_bytes(msg.payload)
+
+    async def _frame(self, msg: Message) -> None:
+        if self.keep_frames <= 0:
+            return
+        packet, jpeg = decode_frame(msg.payload, SyncedPacket)
+        if packet.frame is None:
+            return
+        # Keep an evenly spread sample of frames for the overlay figures.
+        n = len(self.run.frames)
+        if n < self.keep_frames and packet.cycle_id % self._frame_every == 0:
+            self.run.frames.append((packet.frame.stamp, jpeg, {"packet": packet.to_dict()}))
+
+    def sample(self, cycle: int, t: float) -> None:
+        world = self.world
+        for rid in self.robots:
+            x, y, th = world.true_pose(rid)
+            v, w = world.true_twist(rid)
+            self.run.trajectories.setdefault(rid, []).append((t, x, y, th))
+            decision = self.new_decisions.pop(rid, None)
+            commands = self.new_commands.pop(rid, [])
+            agent = self.agents[rid]
+            active = agent.guard.active
+            sound: dict[str, Any] = {"checked": False}
+            if active is not None and active.sigma is Sigma.SAFE:
+                src = self.by_cycle.get((rid, active.cycle_id))
+                if src is not None and src.tube:
+                    step = next((s for s in src.tube if s.t0 - 1e-9 <= t <= s.t1 + 1e-9), None)
+                    if step is not None:
+                        excess = point_in_zonotope((x, y), step.center, step.generators)
+                        sound = {"checked": True, "inside": excess <= 1e-9, "excess_m": max(0.0, excess),
+                                 "cycle_id": active.cycle_id}
+            clearance = world.clearance(rid)
+            hazard = world.in_hazard(rid)
+            est = self.packet.robots.get(rid) if self.packet is not None else None
+            record = {
+                "scenario": self.run.scenario.name, "cycle": cycle, "t": round(t, 6), "robot_id": rid,
+                "true_pose": [x, y, th], "true_twist": [v, w],
+                "estimated_pose": [est.pose.x, est.pose.y, est.pose.theta] if est is not None else None,
+                "decision": decision.to_dict() if decision is not None else None,
+                "commands": [c.to_dict() for c in commands],
+                "applied": list(agent.applied), "applied_reason": agent.reason,
+                "truth": {"clearance_m": clearance.min_m, "nearest": clearance.nearest,
+                          "static_m": clearance.static_m, "people_m": _finite(clearance.people_m),
+                          "robots_m": _finite(clearance.robots_m), "in_hazard": hazard,
+                          "on_floor": world.on_floor(rid), "goal_distance": world.goal_distance(rid)},
+                "soundness": sound,
+                "scene_cycle_id": self.scene.cycle_id if self.scene is not None else None,
+            }
+            self.run.records.append(record)
+            if self.run.goal_reached.get(rid) is None and world.goal_distance(rid) <= 0.5:
+                self.run.goal_reached[rid] = t
+        for ev in world.events[self._seen_events:]:
+            self.run.sim_events.append({"t": ev.t, "robot_id": ev.robot_id, "kind": ev.kind, "other": ev.other,
+                                        "x": ev.x, "y": ev.y})
+        self._seen_events = len(world.events)
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+async def run_scenario(
+    scenario: Scenario,
+    *,
+    settings: Settings | None = None,
+    cycles: int | None = None,
+    keep_frames: int = 12,
+    progress: Callable[[int, int], None] | None = None,
+) -> Run:
+    """Run one scenario to completion in simulated time and return what was recorded."""
+    settings = settings or sim_settings(scenario)
+    n_cycles = cycles if cycles is not None else scenario.cycles
+    clock = SimClock(0.0)
+    broker = MemoryBroker(max_payload=settings.max_payload)
+    world = World(scenario)
+    robots = make_robots(world)
+    run = Run(scenario=scenario, settings=settings, goal_reached={r: None for r in robots})
+    ctxs: list[ServiceContext] = []
+    for name in SERVICES:
+        ctxs.append(await start_service(build_service(name, settings),
+                                        bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
+    agents: dict[str, RobotAgent] = {}
+    for rid, robot in robots.items():
+        agent = RobotAgent(rid, robot, settings.robots[rid])
+        agents[rid] = agent
+        bus = LinkBus(broker.client(f"agent-{rid}", will=agent_will(rid)), clock,
+                      up=Link(scenario.network, scenario.seed, name=f"{rid}/up"),
+                      down=Link(scenario.network, scenario.seed, name=f"{rid}/down"))
+        ctxs.append(await start_service(agent, bus=bus, clock=clock, heartbeat=False))
+    recorder = Recorder(run, world, robots, agents, keep_frames)
+    recorder._frame_every = max(1, n_cycles // max(1, keep_frames))
+    await recorder.attach(broker.client("recorder"))
+
+    period = 1.0 / scenario.rate_hz
+    # Sample just after each sync tick: the cycle's decisions are out by then (service
+    # work takes no simulated time), while commands still travel the downlink.
+    sample_offset = 1e-4
+    try:
+        for k in range(n_cycles):
+            t_sample = k * period + sample_offset
+            await _advance_until(clock, broker, world, t_sample)
+            recorder.sample(k, clock.now())
+            if progress is not None:
+                progress(k + 1, n_cycles)
+    finally:
+        for ctx in reversed(ctxs):
+            run.counters[f"{ctx.name}" + (f"-{ctx.instance}" if ctx.name == "agent" else "")] = dict(ctx.counters)
+            await stop_service(ctx)
+        await recorder.bus.close()
+    return run
+
+
+async def _advance_until(clock: SimClock, broker: MemoryBroker, world: World, t_end: float) -> None:
+    while True:
+        await broker.settle()
+        d = clock.next_deadline()
+        if d is None or d > t_end:
+            break
+        world.step_to(d)
+        clock.advance_to(d)
+    world.step_to(t_end)
+    clock.advance_to(t_end)
+    await broker.settle()
+
+
+# -- command line ----------------------------------------------------------------------
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="reachgate sim",
+                                description="Run paper scenarios against the real services in simulated time.")
+    p.add_argument("--scenario", action="append", default=None,
+                   help="S1|S2|S3|S4|all or a scenario YAML path (repeatable; default all)")
+    p.add_argument("--out", required=True, help="output folder (report.json, cycles.jsonl, figures/)")
+    p.add_argument("--seed", type=int, default=None, help="override every scenario's seed")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the paper's cycles)")
+    p.add_argument("--vlm-latency", type=float, default=DEFAULT_VLM_LATENCY, help="simulated VLM latency (s)")
+    p.add_argument("--llm-latency", type=float, default=DEFAULT_LLM_LATENCY, help="simulated LLM latency (s)")
+    p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def scenario_names(values: list[str] | None) -> list[str]:
+    if not values or values == ["all"]:
+        return ["S1", "S2", "S3", "S4"]
+    return [v for v in values]
+
+
+def sim_main(argv: list[str]) -> int:
+    p = _parser()
+    args = p.parse_args(argv)
+    if args.duration is not None and args.duration <= 0:
+        p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
+    for name in ("vlm_latency", "llm_latency"):
+        if getattr(args, name) < 0:
+            p.error(f"--{name.replace('_', '-')}: expected a non-negative number of seconds")
+    from shared.sim.report import write_outputs
+    from shared.sim.scenario import ScenarioError
+
+    out = Path(args.out)
+    runs = []
+    for name in scenario_names(args.scenario):
+        try:
+            scenario = load_scenario(name)
+        except (ScenarioError, FileNotFoundError) as exc:
+            p.error(f"--scenario: {exc}")
+        if args.seed is not None:
+            scenario = scenario.model_copy(update={"seed": args.seed})
+        cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
+        settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency)
+        runs.append(_run_with_progress(scenario, settings, cycles, quiet=args.quiet))
+    write_outputs(runs, out, figures=not args.no_figures)
+    return 0
+
+
+def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool) -> Run:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    total = cycles if cycles is not None else scenario.cycles
+    if quiet or not sys.stderr.isatty():
+        print(f"reachgate sim: {scenario.name} ({total} cycles) …", file=sys.stderr, flush=True)
+        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles))
+    with Progress(TextColumn(f"{scenario.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("cycles"),
+                  TimeElapsedColumn(), transient=False) as bar:
+        task = bar.add_task(scenario.name, total=total)
+        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles,
+                                        progress=lambda k, n: bar.update(task, completed=k)))
+
+
+def run_main(args: argparse.Namespace) -> int:
+    """`reachgate run`: one scenario in one process, summary on stdout, no files."""
+    from shared.sim.report import scenario_metrics, summary_table
+
+    scenario = load_scenario(args.scenario)
+    if args.seed is not None:
+        scenario = scenario.model_copy(update={"seed": args.seed})
+    cycles = max(1, int(round(args.duration * scenario.rate_hz)))
+    run = _run_with_progress(scenario, sim_settings(scenario), cycles, quiet=False)
+    print(summary_table({scenario.name: scenario_metrics(run)}))
+    return 0
+

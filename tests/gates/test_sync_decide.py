@@ -1,0 +1,64 @@
+"""Gate 1 (paper eq. 2) decisions without I/O."""
+
+from __future__ import annotations
+
+from services.sync.decide import Alignment, Refusal, StreamBuffers, assemble
+from services.sync.settings import SyncSettings
+
+
+def _buffers(**kw) -> StreamBuffers:
+    return StreamBuffers(SyncSettings(**kw))
+
+
+def test_duplicates_and_out_of_order_deliveries_are_refused_with_reasons():
+    b = _buffers()
+    assert b.ingest(("go2", "odom"), 1, 10.00, None, now=10.0) is None
+    assert b.ingest(("go2", "odom"), 1, 10.00, None, now=10.0).reason == "duplicate"
+    assert b.ingest(("go2", "odom"), 0, 9.98, None, now=10.0).reason == "out_of_order"
+    assert b.ingest(("go2", "odom"), 5, 10.50, None, now=10.0).reason == "future_stamp"
+    # A restarted publisher (seq back to 0, newer stamp) is accepted.
+    assert b.ingest(("go2", "odom"), 0, 10.02, None, now=10.03) is None
+
+
+def test_streams_within_epsilon_are_admitted_and_the_skew_reported():
+    b = _buffers()
+    b.ingest(("go2", "odom"), 0, 10.00, None, now=10.0)
+    b.ingest(("svea", "odom"), 0, 10.03, None, now=10.05)
+    out = assemble(b, [("go2", "odom"), ("svea", "odom")], now=10.05)
+    assert isinstance(out, Alignment)
+    assert abs(out.skew - 0.03) < 1e-9
+
+
+def test_a_pair_further_apart_than_epsilon_is_a_sync_violation():
+    b = _buffers()
+    b.ingest(("go2", "odom"), 0, 10.00, None, now=10.0)
+    b.ingest(("svea", "odom"), 0, 10.08, None, now=10.1)
+    out = assemble(b, [("go2", "odom"), ("svea", "odom")], now=10.1)
+    assert isinstance(out, Refusal) and out.reason == "sync_violation"
+
+
+def test_per_stream_tolerance_lets_the_slow_state_stream_lag():
+    b = _buffers()
+    b.ingest(("go2", "odom"), 0, 10.00, None, now=10.0)
+    b.ingest(("go2", "state"), 0, 9.85, None, now=10.0)
+    assert isinstance(assemble(b, [("go2", "odom"), ("go2", "state")], now=10.0), Alignment)
+
+
+def test_missing_and_stale_streams_are_refused():
+    b = _buffers()
+    b.ingest(("go2", "odom"), 0, 10.00, None, now=10.0)
+    out = assemble(b, [("go2", "odom"), ("go2", "imu")], now=10.0)
+    assert isinstance(out, Refusal) and out.reason == "missing_stream"
+    b.ingest(("go2", "imu"), 0, 10.01, None, now=10.0)
+    out = assemble(b, [("go2", "odom"), ("go2", "imu")], now=10.5)
+    assert isinstance(out, Refusal) and out.reason == "stale_input"
+
+
+def test_alignment_picks_the_sample_closest_to_the_reference():
+    b = _buffers()
+    for i in range(5):
+        b.ingest(("go2", "odom"), i, 10.0 + 0.02 * i, None, now=10.1)
+    b.ingest(("go2", "camera"), 0, 10.041, None, now=10.1)
+    out = assemble(b, [("go2", "odom"), ("go2", "camera")], now=10.1, reference=10.041)
+    assert isinstance(out, Alignment)
+    assert out.samples[("go2", "odom")].seq == 2
