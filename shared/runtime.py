@@ -29,6 +29,7 @@ from contracts import topics as T
 from shared.bus import Bus, BusError, Message, Will
 from shared.clock import Clock
 from shared.logs import get_logger
+from shared.tasks import cancel_and_wait
 
 C = TypeVar("C", bound=Contract)
 T_item = TypeVar("T_item")
@@ -134,11 +135,7 @@ class ServiceContext:
                       status=status, counters=dict(self.counters))
 
     async def cancel_tasks(self) -> None:
-        for t in self._tasks:
-            t.cancel()
-        for t in self._tasks:
-            with contextlib.suppress(asyncio.CancelledError, Exception):
-                await t
+        await cancel_and_wait(self._tasks)
         self._tasks.clear()
 
 

@@ -64,7 +64,8 @@ class PahoBus:
 
     async def close(self) -> None:
         self._client.disconnect()
-        self._client.loop_stop()
+        # loop_stop joins paho's network thread: never block the event loop on it.
+        await asyncio.to_thread(self._client.loop_stop)
         self._connected = False
         if self._task is not None:
             self._task.cancel()

@@ -20,6 +20,7 @@ import aiomqtt
 
 from contracts.topics import matches
 from shared.bus import Handler, Message, NotConnected, Will, check_size
+from shared.tasks import cancel_and_wait
 
 log = logging.getLogger("reachgate.bus.mqtt")
 
@@ -51,6 +52,7 @@ class MqttBus:
         keepalive: int = 5,
         backoff_min: float = 0.2,
         backoff_max: float = 5.0,
+        close_timeout: float = 2.0,
     ) -> None:
         self.address = BrokerAddress.parse(url)
         self.client_id = client_id
@@ -60,6 +62,7 @@ class MqttBus:
         self.max_payload = max_payload
         self._keepalive = keepalive
         self._backoff = (backoff_min, backoff_max)
+        self.close_timeout = close_timeout
         self._subs: list[tuple[str, Handler, int]] = []
         self._client: aiomqtt.Client | None = None
         self._connected = asyncio.Event()
@@ -77,10 +80,13 @@ class MqttBus:
         await asyncio.wait_for(self._connected.wait(), timeout)
 
     async def close(self) -> None:
+        """Disconnect cleanly (no will), waiting at most `close_timeout` for the broker."""
         if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(asyncio.CancelledError):
-                await self._task
+            # A broker that vanished never acknowledges the DISCONNECT: do not hang on it.
+            await cancel_and_wait([self._task], rounds=max(1, int(self.close_timeout / 0.1)))
+            if not self._task.done():
+                log.warning("%s: broker did not acknowledge the disconnect in %.1fs", self.client_id,
+                            self.close_timeout)
             self._task = None
         self._connected.clear()
 
@@ -117,7 +123,7 @@ class MqttBus:
                     username=self._username,
                     password=self._password,
                     keepalive=self._keepalive,
-                    timeout=5.0,
+                    timeout=2.0,
                 ) as client:
                     self._client = client
                     for topic_filter, _, qos in self._subs:

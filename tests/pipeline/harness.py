@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import itertools
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -120,8 +121,13 @@ class Stack:
                                 "every client connected")
 
     async def stop(self) -> None:
-        for ctx in reversed(self.ctxs):
-            await stop_service(ctx)
+        try:
+            await asyncio.wait_for(asyncio.gather(*(stop_service(ctx) for ctx in reversed(self.ctxs))), 15.0)
+        except TimeoutError:
+            for t in asyncio.all_tasks():
+                print("TASK", t.get_name(), file=sys.stderr)
+                t.print_stack(file=sys.stderr)
+            raise
         await self.monitor.close()
 
     async def _record_command(self, msg: Message) -> None:
