@@ -26,7 +26,7 @@ class GeometryService(Service):
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.cfg = settings.geometry
-        self.specs = {rid: RobotGeometrySpec(robot_id=rid, r_robot=c.footprint_radius, v_max=c.v_max)
+        self.specs = {rid: RobotGeometrySpec(robot_id=rid, r_robot=c.footprint_radius, v_max=c.v_max, goal=c.goal)
                       for rid, c in settings.robots.items()}
         self.map_only = self.cfg.map_only if self.cfg.map_only is not None else settings.camera_robot is None
         self.poses: SyncedPacket | None = None

@@ -17,7 +17,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from shapely.geometry import Point
+from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
 
 from contracts import (
@@ -202,6 +202,19 @@ def label_for(mode: Action, result: GateResult, cfg: ReachSettings) -> DecisionL
     return DecisionLabel.PROCEED
 
 
+def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], lookahead: float) -> tuple[float, float] | None:
+    """The point `lookahead` metres further along the candidate path than the robot.
+
+    Candidates steer there rather than straight at the goal, so AVOID_AND_PROCEED follows
+    the corridor around an obstacle (paper §IV-C: the redirected candidate path)."""
+    if len(path) < 2:
+        return None
+    line = LineString(path)
+    s = line.project(Point(here)) + lookahead
+    p = line.interpolate(min(s, line.length))
+    return (float(p.x), float(p.y))
+
+
 def tube_steps(tube: Tube) -> list[StepSet]:
     d = tube.to_dict(0)
     return [StepSet(t0=s["t0"], t1=s["t1"], center=tuple(s["center"]),  # type: ignore[arg-type]
@@ -239,7 +252,9 @@ def decide_robot(
     spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg))
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
     goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
-    result = verify_robot(q, spec, mode.value, goal, sets.obstacles, sets.corridor, others, reach_config(cfg),
+    assert inp.scene is not None
+    target = path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal
+    result = verify_robot(q, spec, mode.value, target, sets.obstacles, sets.corridor, others, reach_config(cfg),
                           t_now=inp.now)
     label = label_for(mode, result, cfg)
     safe = result.decision == "SAFE" and result.chosen_input is not None

@@ -26,5 +26,7 @@ class ReachSettings(BaseModel):
     #: Risk score: clearance scale (m) of the obstacle term and of the corridor term.
     risk_obstacle_scale_m: float = Field(1.0, gt=0)
     risk_corridor_scale_m: float = Field(0.4, gt=0)
+    #: Candidates steer toward the point this far ahead on the scene's candidate path (m).
+    path_lookahead_m: float = Field(1.0, gt=0)
     #: A SAFE arc whose |ω| exceeds this (rad/s) is labelled TURN_LEFT / TURN_RIGHT.
     turn_label_omega: float = Field(0.35, ge=0)

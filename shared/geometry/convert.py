@@ -100,6 +100,9 @@ class RobotGeometrySpec(BaseModel):
     r_robot: float = Field(gt=0.0)
     #: Largest speed the robot may be commanded, m/s (for r_delay).
     v_max: float = Field(ge=0.0)
+    #: The robot's own navigation goal (world frame). Its candidate path leads there;
+    #: without one it leads to the scene's goal region.
+    goal: Point | None = None
 
 
 class MapPrior(BaseModel):
@@ -138,6 +141,12 @@ class GeometrySettings(BaseModel):
     #: time and now, and the near edge of the visible floor) counts as traversable —
     #: the robot stands there and drove through it. False: only labelled floor counts.
     assume_blind_zone_free: bool = True
+    #: With a map workspace: also remove floor the camera sees but did not label as floor
+    #: (occlusion shadows behind objects, unlabelled patches). Off by default: the map says
+    #: where the floor is, perceived obstacles and hazards are removed on their own, and
+    #: shadows eroded by the robot radius close most of a room. Turn it on when the map is
+    #: not trusted to mark every non-traversable area.
+    carve_unlabelled_floor: bool = False
     #: A detection of class "robot" whose footprint lies this close to a team robot's
     #: current position is that robot (handled by the inter-robot predicate), m.
     robot_association_m: float = Field(default=0.6, ge=0.0)
@@ -255,7 +264,7 @@ def convert_with_report(
             # Placed in the world with an uncertain camera pose: the floor may be smaller
             # than it looks, the not-floor larger.
             floor_seen = erode_polygon(floor_seen, transfer_radius(cam_pose, lever, inf), inf.quad_segs)
-            if workspace is not None:
+            if workspace is not None and settings.carve_unlabelled_floor:
                 nf, nf_lever = project_not_floor(model, proj.floor, cam_pose, ps)
                 if not nf.is_empty:
                     not_floor = inflate_polygon(nf, transfer_radius(cam_pose, nf_lever, inf), inf.quad_segs)
@@ -331,11 +340,20 @@ def convert_with_report(
             robots=tuple(excluded), rejections=tuple(rejections),
         )
     paths: dict[str, list[Point]] = {}
-    if goal is not None:
+    shared_goal = [rid for rid in path_sets if robots[rid].goal is None]
+    if goal is not None and shared_goal:
         paths = candidate_paths(
-            {rid: (poses[rid].x, poses[rid].y) for rid in path_sets}, goal.point, path_sets, goal_region=goal_geom,
+            {rid: (poses[rid].x, poses[rid].y) for rid in shared_goal}, goal.point,
+            {rid: path_sets[rid] for rid in shared_goal}, goal_region=goal_geom,
             resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
         )
+    for rid in path_sets:
+        own = robots[rid].goal
+        if own is not None:
+            paths.update(candidate_paths(
+                {rid: (poses[rid].x, poses[rid].y)}, own, {rid: path_sets[rid]},
+                resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
+            ))
     constraints = {
         rid: RobotConstraints(
             robot_id=rid, inflated=inflated, terms=terms,

@@ -201,13 +201,16 @@ def project_objects(
         (ax, ay), (bx, by) = pts[k].tolist()
         width = math.hypot(bx - ax, by - ay)
         lo, hi = prior.plausible_width_m
-        if width > hi or (width < lo and not cut_side):
+        if width > hi:
             out.append(reject(
                 "footprint_implausible",
                 f"{cls} near edge {width:.2f} m is outside the plausible width [{lo}, {hi}] m",
                 fatal=True,
             ))
             continue
+        # Narrower than plausible is what partial occlusion looks like (a cabinet behind a
+        # chair): not a projection error. The footprint is widened to the class's typical
+        # width below (enlarging is conservative); only an implausibly wide one is fatal.
         mx, my = 0.5 * (ax + bx), 0.5 * (ay + by)
         dx, dy = mx - cam_x, my - cam_y
         dn = math.hypot(dx, dy)

@@ -9,13 +9,16 @@ curvature 2 sin α / d towards the goal at bearing α and distance d, 0 without
 a goal; all curvatures are clipped to ±κ_max):
 
 * PROCEED: v = v_cruise, κ = κ_goal + linspace(−¼, ¼, n)·κ_max (narrow fan).
-* AVOID_AND_PROCEED: v = 0.6·v_cruise, κ = κ_goal + linspace(−1, 1, n)·κ_max (wide fan).
+* AVOID_AND_PROCEED: v = 0.6·v_cruise, κ = κ_goal + linspace(−1, 1, n)·κ_max (wide fan);
+  with ``turn_in_place`` the two outermost arcs are replaced by turns on the spot
+  (v = 0, ω = ±½ω_max), so a robot boxed in by O⁺ can rotate out.
 * TURN_LEFT / TURN_RIGHT: v = 0.5·v_cruise, κ = ±linspace(0.1, 1, n)·κ_max.
 * REPLAN: v = 0, ω = linspace(−½, ½, n)·ω_max (turn in place while a new plan comes).
 * HOLD, STOP: the single candidate (0, 0).
 
 :func:`select_best` picks the SAFE candidate whose nominal arc ends nearest to
-the goal (without a goal: the longest forward chord), ties broken by smaller
+the goal, plus 0.1 m per radian it would still have to turn to face it (without a
+goal: the longest forward chord), ties broken by smaller
 |ω| and then by the lower index, so the choice is deterministic.
 """
 
@@ -60,6 +63,7 @@ def generate_candidates(
     v_cruise: float,
     goal: ArrayLike | None = None,
     n_candidates: int = 9,
+    turn_in_place: bool = False,
 ) -> FloatArray:
     """Candidate inputs (B, 2) for ``mode`` (see module docstring for the choices)."""
     q = as_float_array(state, "state", shape=(3,), min_ndim=1)
@@ -94,7 +98,13 @@ def generate_candidates(
         kappa = np.clip(k0 + spread * kmax * fan, -kmax, kmax)
     else:
         kappa = base * kmax
-    return np.stack([np.full(n, v), np.clip(v * kappa, -wmax, wmax)], axis=-1)
+    u = np.stack([np.full(n, v), np.clip(v * kappa, -wmax, wmax)], axis=-1)
+    if mode == "AVOID_AND_PROCEED" and turn_in_place and n >= 5:
+        # A robot that can turn on the spot escapes a dead end by rotating: the two
+        # outermost arcs of the fan become in-place turns at half the rate limit.
+        u[0] = (0.0, -0.5 * wmax)
+        u[-1] = (0.0, 0.5 * wmax)
+    return u
 
 
 def nominal_endpoints(state: FloatArray, inputs: FloatArray, horizon: float) -> FloatArray:
@@ -144,5 +154,15 @@ def _select_best(
     if g is None:
         cost = -((ends - q[:2]) @ np.array([np.cos(q[2]), np.sin(q[2])]))
     else:
-        cost = np.hypot(*(ends - g).T)
+        # Distance left to the goal, plus HEADING_COST per radian the robot would still
+        # have to turn to face it: among turns on the spot, the one toward the goal wins.
+        d = g - ends
+        bearing = np.arctan2(d[:, 1], d[:, 0])
+        heading = q[2] + u[:, 1] * T
+        off = np.abs((bearing - heading + np.pi) % (2.0 * np.pi) - np.pi)
+        cost = np.hypot(d[:, 0], d[:, 1]) + HEADING_COST * off
     return min(safe, key=lambda i: (round(float(cost[i]), 9), round(abs(float(u[i, 1])), 9), i))
+
+
+#: Metres of progress one radian of remaining heading error is worth in `select_best`.
+HEADING_COST = 0.1

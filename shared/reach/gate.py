@@ -324,6 +324,7 @@ def _candidate_batch(
             v_cruise=spec.v_cruise,
             goal=g,
             n_candidates=config.n_candidates,
+            turn_in_place=spec.max_curvature is None,
         )
         if spec.max_curvature is not None:
             lim = spec.max_curvature * np.abs(u[:, 0])

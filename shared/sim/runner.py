@@ -100,7 +100,7 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
     cam = next((r for r in scenario.robots if r.camera), None)
     geometry: dict[str, Any] = {"map": map_prior(scenario)}
     if cam is not None:
-        geometry["camera"] = cam.camera_calibration()
+        geometry["camera"] = cam.camera_calibration
     return Settings(
         robots=robots, geometry=geometry,
         sync={"rate_hz": scenario.rate_hz},

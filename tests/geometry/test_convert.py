@@ -122,15 +122,18 @@ def test_corridor_is_eroded_per_robot_and_excludes_obstacles() -> None:
         assert cor.covers(shapely.Point(p.x, p.y))
 
 
-def test_area_the_camera_sees_as_not_floor_is_removed_from_free_space() -> None:
+def test_area_the_camera_sees_as_not_floor_is_removed_from_free_space_when_asked() -> None:
     hv = MODEL.horizon_v()
     # Floor labelled only on the left half of the image: the right half is not floor.
     left = ImageRegion(label="floor", polygon=[(0.0, 479.0), (320.0, 479.0), (320.0, hv + 25), (0.0, hv + 25)])
-    scene = run(interp_with([], floor=[left]))
+    scene = run(interp_with([], floor=[left]), settings=GeometrySettings(carve_unlabelled_floor=True))
     free = _region(scene.free_space)
     assert free.covers(shapely.Point(3.0, 1.0))  # left of the optical axis: floor
     assert not free.covers(shapely.Point(3.0, -1.0))  # right: seen, not floor
     assert free.covers(shapely.Point(-1.0, -3.0))  # out of view: the map decides
+    # By default the map workspace decides where the floor is.
+    default = _region(run(interp_with([], floor=[left])).free_space)
+    assert default.covers(shapely.Point(3.0, -1.0))
 
 
 def test_perceived_hazard_is_removed_from_free_space() -> None:

@@ -245,3 +245,10 @@ def test_distorted_camera_projects_objects_consistently() -> None:
     # the lower one; the error stays within the reported bound.
     truth = _true_near_edge(cam, 2.5, 0.6, 0.5, pose)
     assert np.linalg.norm(po.near_edge - truth, axis=1).max() < max(0.05, po.reprojection_error_m)
+
+
+def test_a_narrow_partly_occluded_detection_is_widened_not_rejected() -> None:
+    pose = Pose(x=0, y=0, theta=0)
+    r = project_object(MODEL, SceneObject(label="cabinet", box=contact_box(MODEL, 2.5, 0.0, 2.5, 0.05)), 0, pose, PS)
+    assert not isinstance(r, ItemRejection)
+    assert r.footprint.area >= 0.3 * 0.4  # at least the cabinet's typical width x depth

@@ -44,12 +44,12 @@ objects:
 
 pedestrians: []
 
-# Robots: the Go2 carries the camera; the SVEA has none. Both start ~4.5 m from the door.
+# Robots: the Go2 carries the camera; the SVEA has none. Both start ~4 m from their goals in front of the door (goal approach).
 robots:
   - id: go2
     platform: go2
     start: {x: 3.6, y: 3.5, theta: 0.0}
-    goal: [8.7, 3.1]
+    goal: [7.2, 3.9]
     camera: true
     calibration:
       camera_id: front
@@ -67,7 +67,7 @@ robots:
   - id: svea
     platform: svea
     start: {x: 3.4, y: 2.0, theta: 0.1}
-    goal: [8.7, 2.8]
+    goal: [7.3, 2.6]
     camera: false
     footprint_radius: 0.30
     v_max: 0.6
