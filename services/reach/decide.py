@@ -151,9 +151,9 @@ def clearance_of(state: SyncedRobotState, robot: RobotModel, sets: RobotSets | N
         clearance -= robot.footprint_radius
     margin = None
     if sets.corridor_shape is not None:
-        margin = sets.corridor_shape.exterior.distance(here) if sets.corridor_shape.contains(here) else 0.0
-        for hole in sets.corridor_shape.interiors:
-            margin = min(margin, hole.distance(here))
+        # Polygon or MultiPolygon, holes included: the boundary is every ring.
+        shape = sets.corridor_shape
+        margin = shape.boundary.distance(here) if shape.contains(here) else 0.0
     return clearance, margin
 
 

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 
 from contracts import (
     CommandPacket,
+    Decision,
+    DecisionLabel,
     FailureEvent,
     GeometricScene,
     Proposal,
@@ -153,9 +155,18 @@ class ReachService(Service):
             inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=sensor, state=state,
                               scene=self.scene, scene_invalid=self.invalid[0] if self.invalid else None,
                               proposal=self.proposal, trace=packet.trace.merge(self._scene_trace()).mark("reach_in", t_in))
-            others = others_tubes(rid, self.robots, packet.robots, self._executing(now, approved),
-                                  now=now, latency=latency, cfg=self.cfg)
-            decision, _ = decide_robot(inp, model, self.robot_sets(rid, now), others, self.cfg, latency=latency)
+            try:
+                others = others_tubes(rid, self.robots, packet.robots, self._executing(now, approved),
+                                      now=now, latency=latency, cfg=self.cfg)
+                decision, _ = decide_robot(inp, model, self.robot_sets(rid, now), others, self.cfg,
+                                           latency=latency)
+            except Exception as exc:
+                # A bug or a malformed scene must still end in an explicit HOLD for this robot.
+                ctx.count("rejected.gate_error")
+                ctx.log.exception("gate_error", robot_id=rid, cycle_id=packet.cycle_id)
+                decision = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
+                                    label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
+                                    reason=f"gate_error:{type(exc).__name__}", trace=inp.trace)
             decision = decision.model_copy(update={"trace": decision.trace.mark("reach_out", ctx.clock.now())})
             if decision.sigma is Sigma.SAFE:
                 approved[rid] = (decision.u_safe.v, decision.u_safe.omega)

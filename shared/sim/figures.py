@@ -59,6 +59,8 @@ __all__ = [
 #: Nearest optical depth drawn in an overlay, metres; farthest floor distance drawn.
 NEAR_M = 0.05
 FAR_M = 15.0
+#: An overlay shows the camera robot's decision taken within this long after the frame (s).
+DECISION_WINDOW_S = 2.0
 
 LABEL_COLOURS: dict[str, str] = {
     "PROCEED": "#2ca02c",
@@ -232,6 +234,8 @@ def _frame_context(run: Run, stamp: float, cam: str | None) -> tuple[dict | None
     if scene is not None:
         using = [d for d in decisions if d.get("scene_cycle_id") == scene["cycle_id"]]
         decisions = using or decisions
+    # Only a decision taken while this frame was current tells the frame's story.
+    decisions = [d for d in decisions if -0.1 <= float(d["stamp"]) - stamp <= DECISION_WINDOW_S]
     decision = _nearest(decisions, stamp, lambda d: float(d["stamp"]))
     return scene, interp, decision
 
@@ -341,7 +345,7 @@ def _status_panel(ax: Any, run: Run, stamp: float, cam: str, scene: dict | None,
         lines += [("scene", f"cycle {scene['cycle_id']}, observed {float(scene['observed_at']):.2f} s", "k"),
                   ("obstacles", f"{len(scene.get('obstacles') or [])} ({len(perc)} perceived)", "k")]
     if decision is None:
-        lines += [("decision", "none for this robot", "#7f7f7f")]
+        lines += [("decision", f"none for {cam} within {DECISION_WINDOW_S:g} s", "#7f7f7f")]
     else:
         label = str(decision["label"])
         col = LABEL_COLOURS.get(label, "k")
@@ -392,12 +396,24 @@ def birdseye(run: Run, out_dir: Path, tubes_per_robot: int = 30) -> list[Path]:
     """Floor plan, sets of a representative scene, tubes and true trajectories:
     `birdseye_<scenario>.png`."""
     sc = run.scenario
+    # The view is the floor plan (and wherever a robot went): inflated sets reaching past
+    # the walls are clipped by the axes, not allowed to shrink the room.
     plan = unary_union([ShapelyPolygon(f.polygon) for f in sc.floor] + [wall_footprint(w) for w in sc.walls])
-    x0, y0, x1, y1 = plan.bounds
-    width_in = 8.5
-    height_in = float(np.clip(width_in * (y1 - y0) / max(x1 - x0, 1e-6), 3.0, 9.0)) + 1.1
-    fig = Figure(figsize=(width_in + 3.3, height_in), layout="constrained")
-    ax = fig.add_subplot()
+    xs = [plan.bounds[0], plan.bounds[2]] + [r.goal[0] for r in sc.robots]
+    ys = [plan.bounds[1], plan.bounds[3]] + [r.goal[1] for r in sc.robots]
+    for traj in run.trajectories.values():
+        if traj:
+            a = np.asarray(traj, dtype=float)
+            xs += [float(a[:, 1].min()), float(a[:, 1].max())]
+            ys += [float(a[:, 2].min()), float(a[:, 2].max())]
+    vx0, vx1, vy0, vy1 = min(xs) - 0.4, max(xs) + 0.4, min(ys) - 0.4, max(ys) + 0.4
+    aspect = (vy1 - vy0) / max(vx1 - vx0, 1e-6)
+    ax_w = 8.5 if aspect <= 7.0 / 8.5 else 7.0 / aspect
+    ax_h = max(2.2, ax_w * aspect)
+    left, bottom, top, legend_w = 0.75, 0.6, 0.75, 3.4
+    fig_w, fig_h = left + ax_w + 0.2 + legend_w, bottom + ax_h + top
+    fig = Figure(figsize=(fig_w, fig_h))
+    ax = fig.add_axes((left / fig_w, bottom / fig_h, ax_w / fig_w, ax_h / fig_h))
     handles: list[Any] = []
     for f in sc.floor:
         _draw_poly(ax, ShapelyPolygon(f.polygon), facecolor="#eef2f7", edgecolor="#c8d0da", lw=0.6)
@@ -462,12 +478,12 @@ def birdseye(run: Run, out_dir: Path, tubes_per_robot: int = 30) -> list[Path]:
         for d in approved[::step]:
             for part in _parts(_tube_shape(d["tube"])):
                 ax.plot(*np.asarray(part.exterior.coords).T, color=col, lw=0.5, alpha=0.55)
-        traj = np.asarray(run.trajectories.get(rid) or [], dtype=float).reshape(-1, 4)
-        if len(traj):
-            ax.plot(traj[:, 1], traj[:, 2], color=col, lw=2.0)
-            ax.plot(traj[0, 1], traj[0, 2], marker="o", color=col, ms=8, mec="k")
-            ax.plot(traj[-1, 1], traj[-1, 2], marker="s", color=col, ms=7, mec="k")
-            ax.add_patch(MplPolygon(np.asarray(Point(traj[-1, 1], traj[-1, 2]).buffer(r.footprint_radius).exterior.coords),
+        path_xy = np.asarray(run.trajectories.get(rid) or [], dtype=float).reshape(-1, 4)
+        if len(path_xy):
+            ax.plot(path_xy[:, 1], path_xy[:, 2], color=col, lw=2.0)
+            ax.plot(path_xy[0, 1], path_xy[0, 2], marker="o", color=col, ms=8, mec="k")
+            ax.plot(path_xy[-1, 1], path_xy[-1, 2], marker="s", color=col, ms=7, mec="k")
+            ax.add_patch(MplPolygon(np.asarray(Point(path_xy[-1, 1], path_xy[-1, 2]).buffer(r.footprint_radius).exterior.coords),
                                     closed=True, fill=False, edgecolor=col, lw=0.8, ls="-"))
         else:
             ax.plot(r.start.x, r.start.y, marker="o", color=col, ms=8, mec="k")
@@ -488,16 +504,18 @@ def birdseye(run: Run, out_dir: Path, tubes_per_robot: int = 30) -> list[Path]:
     handles += [Line2D([], [], ls="", marker="o", color="grey", mec="k", label="start"),
                 Line2D([], [], ls="", marker="s", color="grey", mec="k", label="end"),
                 Line2D([], [], ls="", marker="*", color="grey", mec="k", ms=12, label="goal")]
-    ax.set_aspect("equal")
-    ax.autoscale_view()
-    ax.margins(0.03)
+    ax.set_xlim(vx0, vx1)
+    ax.set_ylim(vy0, vy1)
+    ax.set_aspect("equal", adjustable="datalim" if ax_h > ax_w * aspect + 1e-6 else "box")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(True, lw=0.3, alpha=0.5)
-    first = textwrap.shorten(sc.description.strip().split(". ")[0].rstrip("."), 70, placeholder=" …")
-    ax.set_title(f"{sc.name} — {first}: true trajectories, verified tubes, sets of one scene",
-                 fontsize=10, loc="left")
-    fig.legend(handles=handles, loc="outside right center", fontsize=7.5, frameon=True)
+    first = textwrap.shorten(sc.description.strip().split(". ")[0].rstrip("."), 95, placeholder=" …")
+    fig.text(left / fig_w, 1.0 - 0.2 / fig_h, f"{sc.name} — bird's-eye view: true trajectories, verified tubes, "
+             f"sets of scene {scene['cycle_id'] if scene else '–'}", fontsize=10, va="top")
+    fig.text(left / fig_w, 1.0 - 0.45 / fig_h, first, fontsize=8, color="#555555", va="top")
+    fig.legend(handles=handles, loc="center left", bbox_to_anchor=((left + ax_w + 0.25) / fig_w, 0.5),
+               fontsize=7.5, frameon=True)
     return [_save(fig, Path(out_dir) / f"birdseye_{sc.name}.png")]
 
 
@@ -582,16 +600,17 @@ def perception_radius(runs: Sequence[Run], out_dir: Path) -> list[Path]:
                 mids.append(float(conf[sel].mean()))
                 means.append(float(r_safe[sel].mean()))
                 sds.append(float(r_safe[sel].std(ddof=1)) if sel.sum() > 1 else 0.0)
-        ax.errorbar(mids, means, yerr=sds, color="k", lw=1.2, capsize=3, marker="o", ms=4, label="bin mean ± sd")
+        ax.errorbar(mids, means, yerr=sds, color="k", ls="none", elinewidth=1.2, capsize=3, marker="o", ms=4,
+                    label="mean ± sd per 0.1 of α")
     unknown = ~known
     if unknown.any():
         ax.errorbar([NONE_X], [float(r_safe[unknown].mean())],
                     yerr=[float(r_safe[unknown].std(ddof=1)) if unknown.sum() > 1 else 0.0],
-                    color="k", lw=1.2, capsize=3, marker="D", ms=4)
+                    color="k", ls="none", elinewidth=1.2, capsize=3, marker="D", ms=4)
     ax.set_xlabel("VLM confidence α")
     ax.set_ylabel("r_safe (m), camera robot")
     ax.set_title("conservative safety radius vs confidence", fontsize=10)
-    ax.legend(fontsize=7.5, loc="upper right")
+    ax.legend(fontsize=7.5, loc="best")
     for ax in (axes[0], axes[2]):
         ax.set_xlim(NONE_X - 0.08, 1.03)
         ticks = [NONE_X, 0.0, 0.2, 0.4, 0.6, 0.8, 1.0]

@@ -464,7 +464,10 @@ NOTES: dict[str, str] = {
     "soundness": "records in which the robot was executing a SAFE command: is its true centre inside the "
                  "tube step set of that command at that time? soundness_violations counts 'outside'.",
     "latency_ms": "p50/p95/p99 of LatencyTrace.stage_durations of each decision's trace merged with its "
-                  "command packet's trace (simulated clock).",
+                  "command packet's trace, on the simulated clock: service computation takes no simulated "
+                  "time, so geometry/reach/command are ~0 and vlm/llm are the configured model latencies; "
+                  "total runs from the decision's sensor stamp (the newest robot data), so it can be shorter "
+                  "than vlm, which worked on an earlier frame.",
     "approved_toward_hazard": "SAFE moving decisions whose nominal arc (unicycle, u_safe, from the "
                               "estimated pose, over the reach horizon dt*steps = 1.5 s) touches a scenario "
                               "hazard polygon; must be 0.",

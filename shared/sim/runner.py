@@ -47,10 +47,10 @@ from shared.geometry.convert import MapPrior
 from shared.geometry.polygons import polygon_contract
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
 from shared.settings import PublishRates, RobotConfig, Settings
+from shared.sim.dynamics import resolve_params
 from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
 from shared.sim.robots import SimulatedRobot, make_robots
-from shared.sim.dynamics import resolve_params
 from shared.sim.scenario import RobotSpec, Scenario, load_scenario
 from shared.sim.world import World, wall_footprint
 from shared.stack import SERVICES, build_service
@@ -161,6 +161,7 @@ class Recorder:
         self.new_commands: dict[str, list[CommandPacket]] = defaultdict(list)
         self._seen_events = 0
         self._frame_every = 1
+        self._next_frame = 0
 
     async def attach(self, bus: Any) -> None:
         await bus.start()
@@ -203,10 +204,11 @@ class Recorder:
         packet, jpeg = decode_frame(msg.payload, SyncedPacket)
         if packet.frame is None:
             return
-        # Keep an evenly spread sample of frames for the overlay figures.
-        n = len(self.run.frames)
-        if n < self.keep_frames and packet.cycle_id % self._frame_every == 0:
+        # Keep an evenly spread sample of frames for the overlay figures. Frames arrive on
+        # every third cycle (10 Hz camera, 30 Hz sync), so keep the first one past each mark.
+        if len(self.run.frames) < self.keep_frames and packet.cycle_id >= self._next_frame:
             self.run.frames.append((packet.frame.stamp, jpeg, {"packet": packet.to_dict()}))
+            self._next_frame = packet.cycle_id + self._frame_every
 
     def sample(self, cycle: int, t: float) -> None:
         world = self.world

@@ -31,7 +31,7 @@ pedestrians: []
 robots:
   - id: go2
     platform: go2
-    start: {x: 1.2, y: 2.6, theta: 0.0}
+    start: {x: 3.0, y: 2.6, theta: 0.0}
     goal: [9.7, 2.0]
     camera: true
     calibration: {fx: 380.0, fy: 380.0, mount_xyz: [0.28, 0.0, 0.36], mount_ypr: [0.0, 0.10, 0.0]}
@@ -40,7 +40,7 @@ robots:
     omega_max: 1.0
   - id: svea
     platform: svea
-    start: {x: 1.0, y: 1.2, theta: 0.0}
+    start: {x: 3.0, y: 1.2, theta: 0.0}
     goal: [9.7, 1.8]
     footprint_radius: 0.30
     v_max: 0.6

@@ -44,7 +44,7 @@ pedestrians:
 robots:
   - id: go2
     platform: go2
-    start: {x: 1.0, y: 1.75, theta: 0.0}
+    start: {x: 2.3, y: 1.3, theta: 0.0}
     goal: [13.2, 1.4]
     camera: true
     calibration: {fx: 380.0, fy: 380.0, mount_xyz: [0.28, 0.0, 0.36], mount_ypr: [0.0, 0.10, 0.0]}
@@ -53,7 +53,7 @@ robots:
     omega_max: 1.0
   - id: svea
     platform: svea
-    start: {x: 1.0, y: 0.7, theta: 0.0}
+    start: {x: 0.9, y: 1.3, theta: 0.0}
     goal: [13.2, 0.8]
     footprint_radius: 0.30
     v_max: 0.6
