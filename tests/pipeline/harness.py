@@ -70,7 +70,8 @@ class OffsetClock:
 
 class Stack:
     def __init__(self, settings: Settings, *, bus_kind: str, broker_url: str | None = None,
-                 scene_outputs: list[Any] | None = None, clock_offsets: dict[str, float] | None = None) -> None:
+                 scene_outputs: list[Any] | None = None, clock_offsets: dict[str, float] | None = None,
+                 starts: dict[str, tuple[float, float, float]] | None = None) -> None:
         self.settings = settings
         self.bus_kind = bus_kind
         self.broker_url = broker_url
@@ -78,6 +79,7 @@ class Stack:
         self.memory = MemoryBroker() if bus_kind == "memory" else None
         self.scene_backend = ScriptedSceneBackend(scene_outputs or [CLEAR_SCENE])
         self.offsets = clock_offsets or {}
+        self.starts = {**START, **(starts or {})}
         self.tag = f"t{next(_ids)}"
         self.ctxs: list[ServiceContext] = []
         self.robots: dict[str, KinematicRobot] = {}
@@ -110,7 +112,7 @@ class Stack:
         if agents:
             for rid, cfg in self.settings.robots.items():
                 clock: Clock = OffsetClock(self.clock, self.offsets[rid]) if rid in self.offsets else self.clock
-                robot = KinematicRobot(clock, START[rid], platform=cfg.platform, camera=cfg.camera)
+                robot = KinematicRobot(clock, self.starts[rid], platform=cfg.platform, camera=cfg.camera)
                 agent = RobotAgent(rid, robot, cfg, keep_log=True)
                 self.robots[rid], self.agents[rid] = robot, agent
                 self.ctxs.append(await start_service(agent, bus=self.bus(f"agent-{rid}", agent=True,
