@@ -121,7 +121,7 @@ class Settings(BaseSettings):
         file_secret_settings: PydanticBaseSettingsSource,
     ) -> tuple[PydanticBaseSettingsSource, ...]:
         sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
-        path = os.environ.get("REACHGATE_CONFIG")
+        path = settings_cls.model_config.get("yaml_file") or os.environ.get("REACHGATE_CONFIG")
         if path:
             if not Path(path).is_file():
                 raise FileNotFoundError(f"REACHGATE_CONFIG: no such file {path!r}")
@@ -130,7 +130,9 @@ class Settings(BaseSettings):
 
 
 def load_settings(config: str | Path | None = None, **overrides: Any) -> Settings:
-    """Settings from the environment and an optional YAML file (`config` wins over env var)."""
-    if config is not None:
-        os.environ["REACHGATE_CONFIG"] = str(config)
-    return Settings(**overrides)
+    """Settings from the environment and an optional YAML file (`config` wins over
+    REACHGATE_CONFIG); keyword overrides win over both."""
+    if config is None:
+        return Settings(**overrides)
+    cls = type("Settings", (Settings,), {"model_config": {**Settings.model_config, "yaml_file": str(config)}})
+    return cls(**overrides)

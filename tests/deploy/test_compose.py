@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
 import shlex
 import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
-import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -112,8 +110,6 @@ def test_no_password_is_written_in_the_compose_file() -> None:
 
 
 def test_every_reachgate_command_names_a_known_subcommand() -> None:
-    if importlib.util.find_spec("shared.cli") is None:  # pragma: no cover - lead removes this
-        pytest.skip("shared.cli is not written yet; this test checks compose.yaml against it")
     from shared import cli
 
     commands = [(n, _argv(s)) for n, s in _services().items() if _argv(s)[:1] == ["reachgate"]]

@@ -1,0 +1,149 @@
+# reachgate settings: every field with its default (the paper's lab).
+# Load with REACHGATE_CONFIG=config/reachgate.example.yaml or `--config`; environment
+# variables REACHGATE_<FIELD> (nested with __, e.g. REACHGATE_SYNC__MAX_AGE=0.3) win over it.
+# Units: metres, radians, seconds. Regenerate: see README "Configuration".
+broker_url: mqtt://127.0.0.1:1883
+mqtt_username: null
+log_level: info
+log_dir: null
+max_payload: 2097152
+robots:
+  go2:
+    platform: go2
+    camera: true
+    footprint_radius: 0.35
+    v_max: 1.0
+    omega_max: 1.0
+    v_cruise: 0.4
+    dv: 0.05
+    domega: 0.05
+    disturbance: [0.06, 0.05, 0.08]
+    max_curvature: null
+    goal: null
+    rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+  svea:
+    platform: svea
+    camera: false
+    footprint_radius: 0.32
+    v_max: 1.0
+    omega_max: 0.8
+    v_cruise: 0.4
+    dv: 0.05
+    domega: 0.05
+    disturbance: [0.06, 0.05, 0.08]
+    max_curvature: 1.6
+    goal: null
+    rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+sync:
+  rate_hz: 30.0
+  tolerance: {odom: 0.05, imu: 0.05, camera: 0.05, state: 0.25}
+  max_age: 0.25
+  max_future: 0.05
+  frame_wait: 0.05
+  buffer: 16
+scene: {backend: pixels, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen2.5vl:7b', timeout_s: 2.0,
+  script: null, extra_latency_s: 0.0, border_tolerance_px: 4.0}
+geometry:
+  camera:
+    camera_id: front
+    width: 640
+    height: 480
+    fx: 500.0
+    fy: 500.0
+    cx: 320.0
+    cy: 240.0
+    distortion: []
+    mount_xyz: [0.25, 0.0, 0.4]
+    mount_ypr: [0.0, 0.35, 0.0]
+    max_range_m: 8.0
+  camera_file: null
+  map:
+    workspace: null
+    obstacles: []
+    hazards: []
+    goal: null
+    goal_radius: 0.3
+  conversion:
+    projection:
+      priors:
+        classes:
+          person:
+            depth_m: 0.45
+            typical_width_m: [0.4, 0.7]
+            plausible_width_m: [0.15, 1.5]
+            dynamic: true
+            aliases: [human, pedestrian, people, man, woman, child]
+          chair:
+            depth_m: 0.55
+            typical_width_m: [0.4, 0.7]
+            plausible_width_m: [0.15, 1.5]
+            dynamic: false
+            aliases: [stool, armchair, office chair]
+          cabinet:
+            depth_m: 0.5
+            typical_width_m: [0.4, 1.2]
+            plausible_width_m: [0.15, 3.0]
+            dynamic: false
+            aliases: [shelf, bookshelf, locker, drawer]
+          table:
+            depth_m: 0.8
+            typical_width_m: [0.6, 1.8]
+            plausible_width_m: [0.25, 4.0]
+            dynamic: false
+            aliases: [desk, bench]
+          wall:
+            depth_m: 0.2
+            typical_width_m: [0.5, 10.0]
+            plausible_width_m: [0.05, 30.0]
+            dynamic: false
+            aliases: [partition, pillar, column]
+          door:
+            depth_m: 0.1
+            typical_width_m: [0.7, 1.0]
+            plausible_width_m: [0.3, 2.5]
+            dynamic: false
+            aliases: [closed door, doorway]
+          box:
+            depth_m: 0.4
+            typical_width_m: [0.2, 0.8]
+            plausible_width_m: [0.05, 2.0]
+            dynamic: false
+            aliases: [carton, package, crate, bin, trash can]
+          robot:
+            depth_m: 0.6
+            typical_width_m: [0.3, 0.8]
+            plausible_width_m: [0.15, 1.5]
+            dynamic: true
+            aliases: [car, vehicle, svea, go2, dog]
+          unknown:
+            depth_m: 0.6
+            typical_width_m: [0.2, 1.0]
+            plausible_width_m: [0.05, 5.0]
+            dynamic: false
+            aliases: [object, obstacle]
+      reprojection: {quantisation_px: 0.5, box_jitter_px: 3.0}
+      truncation_margin_px: 2.0
+      truncation_extension_m: 0.3
+      horizon_margin_px: 1.0
+      min_polygon_area_m2: 0.0001
+      max_footprint_area_m2: 40.0
+      min_image_area_px2: 1.0
+    inflation: {k_sigma: 2.0, k_e: 1.0, k_alpha: 1.0, r_perc_base: 0.15, r_margin: 0.05, pipeline_delay_s: 0.2,
+      pedestrian_speed_mps: 1.5, horizon_s: 1.5, quad_segs: 4}
+    scene_expiry_s: 1.5
+    clock_tolerance_s: 0.05
+    goal_radius_m: 0.3
+    path_resolution_m: 0.15
+    path_max_cells: 12000
+    assume_blind_zone_free: true
+    carve_unlabelled_floor: false
+    robot_association_m: 0.6
+    min_free_area_m2: 0.001
+  map_only: null
+  map_rate_hz: 5.0
+reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen3:8b', timeout_s: 2.0,
+  extra_latency_s: 0.0, lookahead_m: 2.0, goal_tolerance_m: 0.35}
+reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, k_sigma: 3.0, delivery_allowance_s: 0.05,
+  proposal_max_age_s: 3.0, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4, path_lookahead_m: 1.0,
+  turn_label_omega: 0.35}
+command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0}
