@@ -13,7 +13,7 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from contracts._base import Contract
 
@@ -171,6 +171,13 @@ class SyncedPacket(Contract):
 # --- gate 2: the VLM's output schema -------------------------------------------------
 
 
+def _box_ordered(box: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    u0, v0, u1, v1 = box
+    if not (u0 < u1 and v0 < v1):
+        raise ValueError(f"box must be [u_min, v_min, u_max, v_max] with min < max, got {list(box)}")
+    return box
+
+
 class SceneObject(Contract):
     """One detection s_j = (c_j, b_j, α_j) of paper eq. 3, in pixels of the frame."""
 
@@ -182,12 +189,7 @@ class SceneObject(Contract):
     #: perception uncertainty downstream, never dropped).
     confidence: float | None = Field(default=None, ge=0.0, le=1.0)
 
-    @model_validator(mode="after")
-    def _box_ordered(self) -> SceneObject:
-        u0, v0, u1, v1 = self.box
-        if not (u0 < u1 and v0 < v1):
-            raise ValueError(f"box must be [u_min, v_min, u_max, v_max] with min < max, got {self.box}")
-        return self
+    _ordered = field_validator("box")(_box_ordered)
 
 
 class ImageRegion(Contract):
@@ -207,12 +209,7 @@ class GoalCue(Contract):
     box: tuple[float, float, float, float]
     confidence: float | None = Field(default=None, ge=0.0, le=1.0)
 
-    @model_validator(mode="after")
-    def _box_ordered(self) -> GoalCue:
-        u0, v0, u1, v1 = self.box
-        if not (u0 < u1 and v0 < v1):
-            raise ValueError(f"box must be [u_min, v_min, u_max, v_max] with min < max, got {self.box}")
-        return self
+    _ordered = field_validator("box")(_box_ordered)
 
 
 class VlmScene(Contract):

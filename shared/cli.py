@@ -117,9 +117,11 @@ def cmd_bench(argv: Sequence[str]) -> int:
     args, rest = p.parse_known_args(argv)
     if args.what == "reach":
         from shared.reach.cli import bench_main
-    else:
-        from shared.geometry.bench import bench_main
-    return bench_main(rest)
+
+        return bench_main(["reach", *rest])
+    from shared.geometry.bench import bench_main as geometry_bench
+
+    return geometry_bench(rest)
 
 
 def cmd_schemas(argv: Sequence[str]) -> int:

@@ -20,7 +20,7 @@ from typing import Any
 
 from contracts import Action, GeometricScene, Polygon
 from services.reasoner.backends.base import ReasonerContext
-from services.scene.backends.ollama import OllamaChat
+from services.scene.backends.ollama import OllamaBackend
 
 __all__ = [
     "MAX_OBSTACLES",
@@ -217,7 +217,7 @@ def build_context_json(context: ReasonerContext, now: float | None = None) -> di
     }
 
 
-class OllamaReasonerBackend:
+class OllamaReasonerBackend(OllamaBackend):
     """A `ReasonerBackend` on an Ollama-served LLM, non-thinking, temperature 0."""
 
     name = "ollama"
@@ -231,12 +231,7 @@ class OllamaReasonerBackend:
         temperature: float = 0.0,
         keep_alive: str | float | None = "30m",
     ) -> None:
-        self._chat = OllamaChat(host=host, model=model, timeout_s=timeout_s, keep_alive=keep_alive)
-        self.temperature = float(temperature)
-
-    @property
-    def model(self) -> str:
-        return self._chat.model
+        super().__init__(host, model, timeout_s, temperature, keep_alive)
 
     async def propose(self, context: ReasonerContext) -> str:
         digest = build_context_json(context)
@@ -250,10 +245,3 @@ class OllamaReasonerBackend:
             options={"temperature": self.temperature},
             think=False,
         )
-
-    async def check(self) -> None:
-        """Raise BackendError unless the server is up and the model is pulled."""
-        await self._chat.check()
-
-    async def aclose(self) -> None:
-        await self._chat.aclose()

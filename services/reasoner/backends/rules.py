@@ -19,16 +19,12 @@ import math
 from typing import Any
 
 from shapely.geometry import LineString, Point
-from shapely.geometry import Polygon as ShapelyPolygon
 
-from contracts import Action, Polygon
+from contracts import Action
 from services.reasoner.backends.base import ReasonerContext
+from shared.geometry.polygons import to_shapely
 
 RESTRICTIVENESS = [Action.PROCEED, Action.AVOID_AND_PROCEED, Action.REPLAN, Action.HOLD, Action.STOP]
-
-
-def to_shapely(p: Polygon) -> ShapelyPolygon:
-    return ShapelyPolygon(p.exterior, p.holes)
 
 
 class RuleReasoner:

@@ -196,7 +196,28 @@ floor: stairs, drops, holes, ramps, wet or cluttered floor; "label" names the ha
 """
 
 
-class OllamaSceneBackend:
+class OllamaBackend:
+    """What every Ollama-served backend shares: one `OllamaChat`, the model name, the
+    sampling temperature, a readiness check and closing."""
+
+    def __init__(self, host: str, model: str, timeout_s: float, temperature: float,
+                 keep_alive: str | float | None) -> None:
+        self._chat = OllamaChat(host=host, model=model, timeout_s=timeout_s, keep_alive=keep_alive)
+        self.temperature = float(temperature)
+
+    @property
+    def model(self) -> str:
+        return self._chat.model
+
+    async def check(self) -> None:
+        """Raise BackendError unless the server is up and the model is pulled."""
+        await self._chat.check()
+
+    async def aclose(self) -> None:
+        await self._chat.aclose()
+
+
+class OllamaSceneBackend(OllamaBackend):
     """A `SceneBackend` on an Ollama-served VLM."""
 
     name = "ollama"
@@ -210,13 +231,9 @@ class OllamaSceneBackend:
         *,
         keep_alive: str | float | None = "30m",
     ) -> None:
-        self._chat = OllamaChat(host=host, model=model, timeout_s=timeout_s, keep_alive=keep_alive)
-        self.temperature = float(temperature)
+        super().__init__(host, model, timeout_s, temperature, keep_alive)
         self._format = VlmScene.model_json_schema()
 
-    @property
-    def model(self) -> str:
-        return self._chat.model
 
     async def interpret(self, jpeg: bytes, frame: FrameRef) -> str:
         if not jpeg:
@@ -237,10 +254,3 @@ class OllamaSceneBackend:
         return await self._chat.chat(
             messages, format=self._format, options={"temperature": self.temperature}
         )
-
-    async def check(self) -> None:
-        """Raise BackendError unless the server is up and the model is pulled."""
-        await self._chat.check()
-
-    async def aclose(self) -> None:
-        await self._chat.aclose()
