@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from shared.stack import SERVICES
 
 
-def _settings(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+def _settings(args: argparse.Namespace):
     from pydantic import ValidationError
 
     from shared.settings import load_settings

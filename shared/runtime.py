@@ -108,7 +108,7 @@ class ServiceContext:
         the event and the counter are never skipped.
         """
         event = FailureEvent(
-            stage=self.name if self.name in _STAGES else "runtime",  # type: ignore[arg-type]
+            stage=self.name if self.name in _STAGES else "runtime",
             reason=reason,
             detail=detail[:500],
             directive=directive,

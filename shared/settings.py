@@ -121,7 +121,7 @@ class Settings(BaseSettings):
         file_secret_settings: PydanticBaseSettingsSource,
     ) -> tuple[PydanticBaseSettingsSource, ...]:
         sources: list[PydanticBaseSettingsSource] = [init_settings, env_settings]
-        path = settings_cls.model_config.get("yaml_file") or os.environ.get("REACHGATE_CONFIG")
+        path = str(settings_cls.model_config.get("yaml_file") or os.environ.get("REACHGATE_CONFIG") or "")
         if path:
             if not Path(path).is_file():
                 raise FileNotFoundError(f"REACHGATE_CONFIG: no such file {path!r}")

@@ -92,7 +92,7 @@ class RobotAgent(Service):
         ctx.spawn(self._every(1.0, self._publish_status), "status")
         await self._every(1.0 / self.watchdog_hz, self._watchdog)
 
-    async def _every(self, period: float, step) -> None:  # type: ignore[no-untyped-def]
+    async def _every(self, period: float, step) -> None:
         clock = self.ctx.clock
         t = clock.now()
         while True:

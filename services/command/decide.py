@@ -22,14 +22,14 @@ def compose(decision: Decision, *, now: float, seq: int, cfg: CommandSettings) -
     hold = dict(robot_id=decision.robot_id, seq=seq, cycle_id=decision.cycle_id, t_k=now,
                 T_valid=t_valid, u_safe=ZERO_VELOCITY, sigma=Sigma.UNSAFE, trace=trace)
     if decision.sigma is not Sigma.SAFE:
-        return CommandPacket(**hold, d=decision.label, reason=decision.reason)  # type: ignore[arg-type]
+        return CommandPacket(**hold, d=decision.label, reason=decision.reason)
     t_total = now - decision.sensor_stamp
     if t_total > t_valid:
-        return CommandPacket(**hold, d=DecisionLabel.HOLD,  # type: ignore[arg-type]
+        return CommandPacket(**hold, d=DecisionLabel.HOLD,
                              reason=f"stale_command: T_total {t_total:.3f}s > T_valid {t_valid:.3f}s")
     remaining = t_valid if decision.verified_until is None else min(t_valid, decision.verified_until - now)
     if remaining <= 0.0:
-        return CommandPacket(**hold, d=DecisionLabel.HOLD,  # type: ignore[arg-type]
+        return CommandPacket(**hold, d=DecisionLabel.HOLD,
                              reason="horizon_exhausted: the verified tube ends before now")
     return CommandPacket(robot_id=decision.robot_id, seq=seq, cycle_id=decision.cycle_id, t_k=now,
                          T_valid=remaining, u_safe=decision.u_safe, d=decision.label,

@@ -14,7 +14,7 @@ inter-robot predicate tests bodies (tube ⊕ footprint of each robot).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from shapely.geometry import LineString, Point
@@ -104,7 +104,7 @@ def others_tubes(
     robot_id: str,
     robots: dict[str, RobotModel],
     states: dict[str, SyncedRobotState],
-    executing: dict[str, Sequence[tuple[float, float]]],
+    executing: Mapping[str, Sequence[tuple[float, float]]],
     *,
     now: float,
     latency: float,
@@ -217,7 +217,7 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
 
 def tube_steps(tube: Tube) -> list[StepSet]:
     d = tube.to_dict(0)
-    return [StepSet(t0=s["t0"], t1=s["t1"], center=tuple(s["center"]),  # type: ignore[arg-type]
+    return [StepSet(t0=s["t0"], t1=s["t1"], center=tuple(s["center"]),
                     generators=[tuple(g) for g in s["generators"]]) for s in d["steps"]]
 
 
@@ -239,7 +239,7 @@ def decide_robot(
                 dynamic_scene=dynamic, proposal=inp.proposal.action_for(rid) if inp.proposal else None)
     reason = fail_closed_reason(inp, cfg)
     if reason is not None or sets is None:
-        return Decision(**base, label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,  # type: ignore[arg-type]
+        return Decision(**base, label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
                         reason=reason or "robot_not_in_scene", trace=inp.trace), None
     assert inp.proposal is not None
     mode = inp.proposal.action_for(rid)
@@ -247,7 +247,7 @@ def decide_robot(
         # The reasoner asked to hold, stop, or replan (hold position while a
         # corridor-consistent alternative is computed, paper §III-G): no motion to verify.
         label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
-        return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,  # type: ignore[arg-type]
+        return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,
                         reason=f"proposal_{mode.value.lower()}", trace=inp.trace), None
     spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg))
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
@@ -265,7 +265,7 @@ def decide_robot(
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
         cert["obstacle_id"] = sets.obstacle_ids[deciding.obstacle_index]
     decision = Decision(
-        **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,  # type: ignore[arg-type]
+        **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
         verdict=Verdict(result.decision), reason=result.reason if not safe else "verified",
         u_safe=u, certificate=cert, tube=tube_steps(result.tube),
         verified_until=float(result.tube.t1[-1]) if safe else None, trace=inp.trace,

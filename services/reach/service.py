@@ -173,7 +173,7 @@ class ReachService(Service):
             ctx.count(f"decisions.{decision.label.value.lower()}")
             await ctx.publish(T.decision(rid), decision)
 
-    def _scene_trace(self):  # type: ignore[no-untyped-def]
+    def _scene_trace(self):
         from contracts import LatencyTrace
 
         marks = {}

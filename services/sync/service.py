@@ -68,7 +68,7 @@ class SyncService(Service):
         await ctx.subscribe(T.ALL_STATE, self._on_stream("state"), model=RobotState)
         await ctx.subscribe(T.ALL_CAMERA, self._on_frame, decode=decode_frame)
 
-    def _on_stream(self, stream: str):  # type: ignore[no-untyped-def]
+    def _on_stream(self, stream: str):
         async def handle(msg: Odometry | Imu | RobotState, raw: Message) -> None:
             self._ingest((msg.robot_id, stream), msg.seq, msg.stamp, msg, raw.topic)
         return handle
@@ -171,7 +171,7 @@ class SyncService(Service):
                 robot_id=rid,
                 pose=Pose(x=od.x, y=od.y, theta=od.theta, sigma_xy=od.sigma_xy, sigma_theta=od.sigma_theta),
                 v=od.v, omega=od.omega, yaw_rate=im_a.msg.yaw_rate, mode=st_a.msg.mode,
-                streams=[StreamStamp(stream=k[1], seq=s.seq, stamp=s.stamp)  # type: ignore[arg-type]
+                streams=[StreamStamp(stream=k[1], seq=s.seq, stamp=s.stamp)
                          for k, s in al.samples.items() if k[0] == rid],
             )
         trace = LatencyTrace(marks={"sensor": al.oldest, "sync_in": sync_in, "sync_out": self.ctx.clock.now()})

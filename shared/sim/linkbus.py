@@ -39,7 +39,7 @@ class LinkBus:
                 await t
         await self.inner.close()
 
-    def _later(self, at: float, coro_fn) -> None:  # type: ignore[no-untyped-def]
+    def _later(self, at: float, coro_fn) -> None:
         async def run() -> None:
             await self.clock.sleep_until(at)
             await coro_fn()
