@@ -60,6 +60,7 @@ from shared.geometry.polygons import (
     as_region,
     checked_region,
     polygon_contract,
+    polygon_contracts,
     polygons_of,
     region_contract,
     to_shapely,
@@ -330,7 +331,7 @@ def convert_with_report(
                 camera_pose=cam_pose, lever_arm_m=lever, now=now, s=inf,
             )
         plus = inflate_polygons([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs)
-        inflated = {ob.obstacle_id: polygon_contract(gp) for (ob, _, _), gp in zip(entries, plus, strict=True)}
+        inflated = dict(zip((ob.obstacle_id for ob, _, _ in entries), polygon_contracts(list(plus)), strict=True))
         path_sets[rid] = (corridor, plus)
         built[rid] = (inflated, terms, corridor)
     if excluded:

@@ -48,6 +48,27 @@ def polygon_contract(poly: shapely.Polygon) -> Polygon:
     return Polygon.model_construct(exterior=list(map(tuple, ext.tolist())), holes=holes)
 
 
+def polygon_contracts(polys: list[shapely.Polygon]) -> list[Polygon]:
+    """`polygon_contract` for many polygons in one vectorised coordinate pass (the
+    inflated sets of every robot are exported every cycle)."""
+    if not polys:
+        return []
+    arr = np.asarray(polys, dtype=object)
+    if (shapely.get_num_interior_rings(arr) > 0).any():
+        return [polygon_contract(p) for p in polys]
+    xy, which = shapely.get_coordinates(shapely.get_exterior_ring(arr), return_index=True)
+    if not np.isfinite(xy).all():
+        raise DegeneratePolygon("polygon", "cannot export a ring with non-finite vertices")
+    cuts = np.flatnonzero(np.diff(which)) + 1
+    out = []
+    for ring in np.split(xy, cuts):
+        ext = ring[:-1]
+        if len(ext) < 3:
+            raise DegeneratePolygon("polygon", f"cannot export a ring of {len(ext)} vertices")
+        out.append(Polygon.model_construct(exterior=list(map(tuple, ext.tolist())), holes=[]))
+    return out
+
+
 def polygons_of(geom: BaseGeometry | None) -> list[shapely.Polygon]:
     """The non-empty polygons of any geometry (lines and points are dropped: no area)."""
     if geom is None or geom.is_empty:
