@@ -129,7 +129,7 @@ geometry:
       max_footprint_area_m2: 40.0
       min_image_area_px2: 1.0
     inflation: {k_sigma: 2.0, k_e: 1.0, k_alpha: 1.0, r_perc_base: 0.15, r_margin: 0.05, pipeline_delay_s: 0.2,
-      pedestrian_speed_mps: 1.5, horizon_s: 1.5, quad_segs: 4}
+      pedestrian_speed_mps: 1.5, horizon_s: 0.0, quad_segs: 4}
     scene_expiry_s: 1.5
     clock_tolerance_s: 0.05
     goal_radius_m: 0.3
@@ -143,7 +143,7 @@ geometry:
   map_rate_hz: 5.0
 reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen3:8b', timeout_s: 2.0,
   extra_latency_s: 0.0, lookahead_m: 2.0, goal_tolerance_m: 0.35}
-reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, k_sigma: 3.0, delivery_allowance_s: 0.05,
-  proposal_max_age_s: 3.0, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4, path_lookahead_m: 1.0,
-  turn_label_omega: 0.35}
+reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
+  proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
+  path_lookahead_m: 1.0, turn_label_omega: 0.35}
 command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0}

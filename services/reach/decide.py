@@ -42,6 +42,7 @@ from shared.reach import (
     GateResult,
     ReachConfig,
     RobotReachSpec,
+    StepwiseObstacles,
     Tube,
     other_robot_tube,
     verify_robot,
@@ -68,7 +69,7 @@ class RobotModel:
 class RobotSets:
     """One robot's compiled constraints for one scene (and, if dynamic, one cycle)."""
 
-    obstacles: CompiledObstacles
+    obstacles: CompiledObstacles | StepwiseObstacles
     obstacle_ids: tuple[str, ...]
     corridor: CompiledCorridor | None
     raw_footprints: tuple[ShapelyPolygon, ...]
@@ -271,3 +272,23 @@ def decide_robot(
         verified_until=float(result.tube.t1[-1]) if safe else None, trace=inp.trace,
     )
     return decision, result
+
+
+def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLabel] | None,
+                           cfg: ReachSettings) -> Decision:
+    """Motion is re-approved only after `reapproval_dwell_s` without a withheld decision.
+
+    `withheld` is (time, label) of the robot's last withheld decision; while dwelling the
+    robot keeps that label. Only ever turns an approval into a withheld decision (never
+    the reverse), so it cannot make the gate less safe; it stops approve/withhold chatter
+    when a detection flickers between frames.
+    """
+    if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
+        return decision
+    waited = decision.stamp - withheld[0]
+    if waited >= cfg.reapproval_dwell_s:
+        return decision
+    return decision.model_copy(update={
+        "label": withheld[1], "sigma": Sigma.UNSAFE, "u_safe": ZERO_VELOCITY, "verified_until": None,
+        "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {cfg.reapproval_dwell_s}s",
+    })

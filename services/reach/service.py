@@ -10,13 +10,17 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from shapely.ops import unary_union
+
 from contracts import (
     CommandPacket,
     Decision,
     DecisionLabel,
     FailureEvent,
     GeometricScene,
+    Obstacle,
     Proposal,
+    RobotConstraints,
     Sigma,
     SyncedPacket,
 )
@@ -25,13 +29,14 @@ from services.reach.decide import (
     CycleInputs,
     RobotModel,
     RobotSets,
+    apply_reapproval_dwell,
     decide_robot,
     others_tubes,
 )
 from shared.bus import Message
 from shared.geometry.inflation import inflate_polygon
 from shared.geometry.polygons import to_shapely
-from shared.reach import compile_corridor, compile_obstacles
+from shared.reach import CompiledObstacles, StepwiseObstacles, compile_corridor, compile_obstacles
 from shared.runtime import Service, ServiceContext
 
 if TYPE_CHECKING:
@@ -60,6 +65,7 @@ class ReachService(Service):
         self.invalid: tuple[str, float] | None = None  # (reason, frame stamp)
         self.commands: dict[str, CommandPacket] = {}
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
+        self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
         await ctx.subscribe(T.GEOMETRY, self.on_scene, model=GeometricScene)
@@ -107,38 +113,47 @@ class ReachService(Service):
             return None
         key = (scene.cycle_id, robot_id)
         cached = self._static_sets.get(key)
-        dynamic = [o for o in scene.obstacles if o.dynamic]
+        dynamic = any(o.dynamic for o in scene.obstacles)
         if cached is not None and not dynamic:
             return cached
         rc = scene.robots[robot_id]
-        ids, polys = [], []
-        horizon = self.cfg.dt * self.cfg.steps
-        for obs in scene.obstacles:
-            if obs.obstacle_id not in rc.inflated:
-                continue
-            ids.append(obs.obstacle_id)
-            if obs.dynamic:
-                # Rule 2: the pedestrian may move over [t_observed, t_now + T]; the scene
-                # was inflated for the time it was built, so re-inflate for now.
-                terms = rc.terms[obs.obstacle_id]
-                r = terms.r_safe - terms.r_motion + self.pedestrian_speed * max(0.0, now + horizon - obs.observed_at)
-                polys.append(inflate_polygon(to_shapely(obs.footprint), r))
-            else:
-                polys.append(to_shapely(rc.inflated[obs.obstacle_id]))
+        members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
+        ids = tuple(o.obstacle_id for o in members)
+        if dynamic:
+            obstacles: CompiledObstacles | StepwiseObstacles = self._stepwise(members, rc, now)
+        else:
+            obstacles = compile_obstacles([to_shapely(rc.inflated[o.obstacle_id]) for o in members])
         corridor_shape = None
         corridor = None
         if rc.corridor is not None:
             parts = rc.corridor if isinstance(rc.corridor, list) else [rc.corridor]
-            from shapely.ops import unary_union
-
             corridor_shape = unary_union([to_shapely(p) for p in parts])
             if not corridor_shape.is_empty:
                 corridor = compile_corridor(corridor_shape)
-        sets = RobotSets(obstacles=compile_obstacles(polys), obstacle_ids=tuple(ids), corridor=corridor,
+        sets = RobotSets(obstacles=obstacles, obstacle_ids=ids, corridor=corridor,
                          raw_footprints=tuple(to_shapely(o.footprint) for o in scene.obstacles),
                          corridor_shape=corridor_shape if corridor is not None else None)
         self._static_sets[key] = sets
         return sets
+
+    def _stepwise(self, members: list[Obstacle], rc: RobotConstraints, now: float) -> StepwiseObstacles:
+        """Rule 2, step by step: a pedestrian may have moved v_ped·(t − t_observed) by
+        time t, so band [a, b) of the tube (ending at now + b·Δt) gets that much."""
+        n, per = self.cfg.steps, max(1, -(-self.cfg.steps // self.cfg.dynamic_bands))
+        bands = []
+        for start in range(0, n, per):
+            stop = min(n, start + per)
+            t_end = now + stop * self.cfg.dt
+            polys = []
+            for obs in members:
+                if obs.dynamic:
+                    terms = rc.terms[obs.obstacle_id]
+                    r = terms.r_safe - terms.r_motion + self.pedestrian_speed * max(0.0, t_end - obs.observed_at)
+                    polys.append(inflate_polygon(to_shapely(obs.footprint), r))
+                else:
+                    polys.append(to_shapely(rc.inflated[obs.obstacle_id]))
+            bands.append((start, stop, compile_obstacles(polys)))
+        return StepwiseObstacles(tuple(bands))
 
     async def on_packet(self, packet: SyncedPacket, raw: Message) -> None:
         ctx = self.ctx
@@ -167,6 +182,9 @@ class ReachService(Service):
                 decision = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
                                     label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
                                     reason=f"gate_error:{type(exc).__name__}", trace=inp.trace)
+            if not decision.label.moves:
+                self.withheld[rid] = (decision.stamp, decision.label)  # the gate's verdict, before the dwell
+            decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
             decision = decision.model_copy(update={"trace": decision.trace.mark("reach_out", ctx.clock.now())})
             if decision.sigma is Sigma.SAFE:
                 approved[rid] = (decision.u_safe.v, decision.u_safe.omega)

@@ -16,6 +16,9 @@ class ReachSettings(BaseModel):
     #: Girard reduction order of the stored 3-D sets (None: unreduced; the predicates
     #: use the reduced 2-D projections either way).
     max_order: int | None = Field(None, ge=3)
+    #: Dynamic obstacles are re-inflated for this many bands of tube steps (each band by
+    #: the motion up to its last step): more bands, less conservatism, more compile work.
+    dynamic_bands: int = Field(5, ge=1)
     #: Initial-set half-width = k_sigma · σ (localisation) + motion during the latency.
     k_sigma: float = Field(3.0, gt=0)
     #: Allowance (s) for command delivery after the gate decides; together with the
@@ -23,6 +26,9 @@ class ReachSettings(BaseModel):
     delivery_allowance_s: float = Field(0.05, ge=0)
     #: A proposal older than this (s) is not used: the robot waits (fail closed).
     proposal_max_age_s: float = Field(3.0, gt=0)
+    #: After a withheld decision a robot waits this long (s) before motion is approved
+    #: again (anti-chatter; only ever withholds). 0 disables it.
+    reapproval_dwell_s: float = Field(0.3, ge=0)
     #: Risk score: clearance scale (m) of the obstacle term and of the corridor term.
     risk_obstacle_scale_m: float = Field(1.0, gt=0)
     risk_corridor_scale_m: float = Field(0.4, gt=0)

@@ -57,7 +57,10 @@ class InflationSettings(BaseModel):
     r_margin: float = Field(default=0.05, ge=0.0)
     pipeline_delay_s: float = Field(default=0.2, ge=0.0)
     pedestrian_speed_mps: float = Field(default=1.5, ge=0.0)
-    horizon_s: float = Field(default=1.5, ge=0.0)
+    #: Horizon added to a dynamic obstacle's motion in the *published* O⁺. 0: O⁺ is the
+    #: unsafe set now, [t_observed, t_now] (what the reasoner and the path search use);
+    #: the reach gate adds the motion up to each tube step itself (StepwiseObstacles).
+    horizon_s: float = Field(default=0.0, ge=0.0)
     quad_segs: int = Field(default=QUAD_SEGS, ge=1, le=64)
 
 

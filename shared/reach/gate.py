@@ -27,6 +27,7 @@ from .footprint import Disc, Rectangle
 from .predicates import (
     CompiledCorridor,
     CompiledObstacles,
+    StepwiseObstacles,
     _eta_int,
     _slice_result,
     eta_cor,
@@ -203,9 +204,10 @@ def _tube_for(
 
 
 def _check_scene(obstacles: Any, corridor: Any, config: Any) -> None:
-    if not isinstance(obstacles, CompiledObstacles):
+    if not isinstance(obstacles, CompiledObstacles | StepwiseObstacles):
         raise ReachInputError(
-            "obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__
+            "obstacles", "CompiledObstacles (from compile_obstacles) or StepwiseObstacles",
+            type(obstacles).__name__
         )
     if corridor is not None and not isinstance(corridor, CompiledCorridor):
         raise ReachInputError("corridor", "CompiledCorridor or None", type(corridor).__name__)
@@ -239,7 +241,7 @@ def verify_robot(
     spec: RobotReachSpec,
     mode: str,
     goal: ArrayLike | None,
-    obstacles: CompiledObstacles,
+    obstacles: CompiledObstacles | StepwiseObstacles,
     corridor: CompiledCorridor | None,
     others: Sequence[tuple[str, Tube]],
     config: ReachConfig,
@@ -271,7 +273,7 @@ def verify_robot(
 
 def verify_robots(
     requests: Sequence[tuple[ArrayLike, RobotReachSpec, str, ArrayLike | None]],
-    obstacles: CompiledObstacles,
+    obstacles: CompiledObstacles | StepwiseObstacles,
     corridor: CompiledCorridor | None,
     committed: Sequence[tuple[str, Tube]],
     config: ReachConfig,
@@ -398,7 +400,7 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
 
 def _verify_batch(
     reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]],
-    obstacles: CompiledObstacles,
+    obstacles: CompiledObstacles | StepwiseObstacles,
     corridor: CompiledCorridor | None,
     others: Sequence[tuple[str, Tube]],
     config: ReachConfig,
@@ -418,7 +420,7 @@ def _evaluate(
     reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]],
     inputs_l: Sequence[FloatArray],
     tubes: Tube,
-    obstacles: CompiledObstacles,
+    obstacles: CompiledObstacles | StepwiseObstacles,
     corridor: CompiledCorridor | None,
     others: Sequence[tuple[str, Tube]],
     config: ReachConfig,
@@ -456,7 +458,7 @@ def _evaluate(
 
 def verify_cycle(
     robots: Sequence[tuple[ArrayLike, RobotReachSpec, str, ArrayLike | None, ArrayLike | None]],
-    obstacles: CompiledObstacles,
+    obstacles: CompiledObstacles | StepwiseObstacles,
     corridor: CompiledCorridor | None,
     config: ReachConfig,
     *,

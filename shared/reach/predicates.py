@@ -47,6 +47,7 @@ __all__ = [
     "CompiledCorridor",
     "CompiledObstacles",
     "PredicateResult",
+    "StepwiseObstacles",
     "compile_corridor",
     "compile_obstacles",
     "eta_cor",
@@ -393,9 +394,97 @@ def _require_tube(tube: Any) -> Tube:
     return tube
 
 
-def eta_obs(tube: Tube, obstacles: CompiledObstacles) -> PredicateResult:
-    """η_obs: every step set (with footprint) misses every obstacle (paper eq. 12, first line)."""
+@dataclass(frozen=True, eq=False)
+class StepwiseObstacles:
+    """Obstacle sets that grow over the horizon: ``bands`` are (start, stop, obstacles)
+    covering steps [start, stop) in order, every band listing the same obstacles in the
+    same order (so indices in certificates agree).
+
+    A dynamic obstacle's unsafe set at step k only has to cover its possible motion up to
+    the end of that step, t1_k (DESIGN rule 2 asks for [t_observed, t_now + T] as a whole):
+    inflating it per band, by the motion up to the band's last step, is sound and far
+    less conservative for the early steps.
+    """
+
+    bands: tuple[tuple[int, int, CompiledObstacles], ...]
+
+    def __post_init__(self) -> None:
+        if not self.bands:
+            raise ReachInputError("bands", "at least one (start, stop, obstacles) band", "none")
+        expect = 0
+        counts = set()
+        for i, (start, stop, obs) in enumerate(self.bands):
+            if start != expect or stop <= start:
+                raise ReachInputError(
+                    f"bands[{i}]", f"steps [{expect}, stop) with stop > start", (start, stop)
+                )
+            if not isinstance(obs, CompiledObstacles):
+                raise ReachInputError(f"bands[{i}]", "CompiledObstacles", type(obs).__name__)
+            counts.add(obs.count)
+            expect = stop
+        if len(counts) != 1:
+            raise ReachInputError(
+                "bands", "the same obstacles in every band", f"counts {sorted(counts)}"
+            )
+
+    @property
+    def steps(self) -> int:
+        return self.bands[-1][1]
+
+
+def _step_slice(tube: Tube, start: int, stop: int) -> Tube:
+    sl = slice(start, stop)
+    return Tube(
+        t0=tube.t0[sl],
+        t1=tube.t1[sl],
+        centers=tube.centers[:, sl],
+        generators=tube.generators[:, sl],
+        pos_centers=tube.pos_centers[:, sl],
+        pos_generators=tube.pos_generators[:, sl],
+        inputs=tube.inputs,
+        point_generators=None if tube.point_generators is None else tube.point_generators[:, sl],
+    )
+
+
+def _eta_obs_stepwise(tube: Tube, obstacles: StepwiseObstacles) -> PredicateResult:
+    if obstacles.steps != tube.n_steps:
+        raise ReachInputError(
+            "obstacles", f"bands covering the tube's {tube.n_steps} steps", obstacles.steps
+        )
+    parts = [
+        (start, eta_obs(_step_slice(tube, start, stop), obs))
+        for start, stop, obs in obstacles.bands
+    ]
+    B = tube.n_candidates
+    step = np.full(B, -1, dtype=np.int64)
+    index = np.full(B, -1, dtype=np.int64)
+    t0 = np.full(B, np.nan)
+    t1 = np.full(B, np.nan)
+    for start, r in reversed(parts):  # the earliest band with a violation wins
+        hit = ~r.ok
+        step[hit] = start + r.step[hit]
+        index[hit] = r.index[hit]
+        t0[hit] = r.t0[hit]
+        t1[hit] = r.t1[hit]
+    violated = np.concatenate([r.violated for _, r in parts], axis=1)
+    return PredicateResult(
+        ok=np.asarray(~violated.any(axis=1), dtype=np.bool_),
+        violated=violated,
+        step=step,
+        index=index,
+        t0=t0,
+        t1=t1,
+        robot_id=(None,) * B,
+    )
+
+
+def eta_obs(tube: Tube, obstacles: CompiledObstacles | StepwiseObstacles) -> PredicateResult:
+    """η_obs: every step set (with footprint) misses every obstacle (paper eq. 12, first line).
+
+    With `StepwiseObstacles`, step k is tested against the band that contains it."""
     tube = _require_tube(tube)
+    if isinstance(obstacles, StepwiseObstacles):
+        return _eta_obs_stepwise(tube, obstacles)
     if not isinstance(obstacles, CompiledObstacles):
         raise ReachInputError(
             "obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__

@@ -76,3 +76,18 @@ def test_a_restarted_command_service_is_followed_once_the_old_command_expired():
     g.on_packet(_packet(50, 10.0), now=10.0)
     assert g.on_packet(_packet(1, 10.5), now=10.5).reason == "old_seq"
     assert g.on_packet(_packet(2, 11.6), now=11.6).v == 0.3
+
+
+def test_reapproval_dwell_only_withholds_and_keeps_the_withheld_label():
+    from services.reach.decide import apply_reapproval_dwell
+    from services.reach.settings import ReachSettings
+
+    cfg = ReachSettings(reapproval_dwell_s=0.3)
+    safe = _decision(stamp=10.0)
+    held = apply_reapproval_dwell(safe, (9.9, DecisionLabel.CAUTION), cfg)
+    assert held.sigma is Sigma.UNSAFE and held.u_safe.v == 0.0 and held.label is DecisionLabel.CAUTION
+    assert held.reason.startswith("reapproval_dwell")
+    assert apply_reapproval_dwell(safe, (9.6, DecisionLabel.CAUTION), cfg) == safe
+    withheld = _decision(label=DecisionLabel.WAIT, sigma=Sigma.UNSAFE, verdict=Verdict.REPLAN,
+                         u_safe={"v": 0.0, "omega": 0.0}, reason="corridor_exit")
+    assert apply_reapproval_dwell(withheld, (9.99, DecisionLabel.CAUTION), cfg) == withheld

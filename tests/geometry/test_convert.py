@@ -106,7 +106,12 @@ def test_dynamic_obstacle_is_inflated_by_its_possible_motion() -> None:
     scene = run(interp_with([box_on_floor(4.0, 1.5, label="person", width=0.5, confidence=0.9)], stamp=NOW - 0.4))
     ob = scene.obstacles[0]
     assert ob.dynamic
-    assert scene.robots["go2"].terms[ob.obstacle_id].r_motion == pytest.approx(1.5 * (0.4 + 1.5))
+    # Published O⁺ covers [t_observed, t_now]; the reach gate adds the horizon per step.
+    assert scene.robots["go2"].terms[ob.obstacle_id].r_motion == pytest.approx(1.5 * 0.4)
+    with_horizon = GeometrySettings(inflation={"horizon_s": 1.5})
+    scene = run(interp_with([box_on_floor(4.0, 1.5, label="person", width=0.5, confidence=0.9)], stamp=NOW - 0.4),
+                settings=with_horizon)
+    assert scene.robots["go2"].terms[scene.obstacles[0].obstacle_id].r_motion == pytest.approx(1.5 * (0.4 + 1.5))
 
 
 def test_corridor_is_eroded_per_robot_and_excludes_obstacles() -> None:

@@ -165,12 +165,14 @@ def test_localization_radius_grows_with_heading_sigma_times_range() -> None:
 
 def test_dynamic_obstacles_grow_with_scene_age_plus_horizon() -> None:
     assert motion_radius(False, 10.0, 10.5, S) == 0.0
-    assert motion_radius(True, 10.0, 10.5, S) == pytest.approx(1.5 * (0.5 + 1.5))
+    assert motion_radius(True, 10.0, 10.5, S) == pytest.approx(1.5 * (0.5 + S.horizon_s))
+    with_horizon = S.model_copy(update={"horizon_s": 1.5})
+    assert motion_radius(True, 10.0, 10.5, with_horizon) == pytest.approx(1.5 * (0.5 + 1.5))
     t = inflation_terms(
         _obstacle(dynamic=True), r_robot=0.3, v_max=1.0, robot_sigma_xy=0.0, camera_pose=Pose(x=0, y=0, theta=0),
         lever_arm_m=2.0, now=10.5, s=S,
     )
-    assert t.r_motion == pytest.approx(3.0)
+    assert t.r_motion == pytest.approx(1.5 * (0.5 + S.horizon_s))
     assert t.r_delay == pytest.approx(1.0 * 0.2)
     assert t.r_margin == pytest.approx(0.05)
     assert t.r_safe == pytest.approx(t.r_robot + t.r_loc + t.r_perc + t.r_delay + t.r_margin + t.r_motion)

@@ -83,3 +83,20 @@ def test_candidates_respect_the_platform_curvature_limit():
     v, w = res.inputs[:, 0], res.inputs[:, 1]
     assert np.all(np.abs(w) <= 0.5 * np.abs(v) + 1e-12)
     assert np.any(np.abs(w) > 0)
+
+
+def test_stepwise_obstacles_test_each_step_against_its_own_band():
+    from shared.reach import StepwiseObstacles, eta_obs, reach_tube
+
+    tube = reach_tube((0, 0, 0), [[0.4, 0.0]], x_radius=(0.01, 0.01, 0.005), du=(0.05, 0.05),
+                      dt=0.1, steps=15, footprint=Disc(0.3))
+    ahead = lambda r: compile_obstacles([box(0.9 - r, -0.2 - r, 1.2 + r, 0.2 + r)])  # noqa: E731
+    one = eta_obs(tube, ahead(0.0))
+    same = eta_obs(tube, StepwiseObstacles(((0, 15, ahead(0.0)),)))
+    assert (one.ok == same.ok).all() and (one.step == same.step).all()
+    # A person-sized set ahead that only grows late: early steps see the small one.
+    grow = StepwiseObstacles(((0, 5, ahead(0.0)), (5, 10, ahead(0.1)), (10, 15, ahead(0.4))))
+    r = eta_obs(tube, grow)
+    big = eta_obs(tube, ahead(0.4))
+    assert not r.ok[0] and r.step[0] >= big.step[0]
+    assert r.violated[0, :5].sum() <= big.violated[0, :5].sum()
