@@ -452,7 +452,7 @@ def _evaluate(
             None if r_cor is None else _slice_result(r_cor, sl),
             _slice_result(r_int, sl),
         )
-        results.append(_result_for(spec.robot_id, q, g, u, certs, _slice_tube(constrained, sl), config))
+        results.append(_result_for(spec.robot_id, q, g, u, certs, constrained.candidates(sl), config))
     return tuple(results)
 
 
@@ -499,26 +499,13 @@ def verify_cycle(
     tubes = _batch_tube([args, _committed_args(items)], config, t0)
     n_cand = sum(u.shape[0] for u in inputs_l)
     committed = tuple(
-        (spec.robot_id, _slice_tube(tubes, slice(n_cand + i, n_cand + i + 1)))
+        (spec.robot_id, tubes.candidates(slice(n_cand + i, n_cand + i + 1)))
         for i, (_, spec, _) in enumerate(items)
     )
-    cand = _slice_tube(tubes, slice(0, n_cand))
+    cand = tubes.candidates(slice(0, n_cand))
     return _evaluate(
         reqs, inputs_l, cand, obstacles, corridor, committed, config, exclude_self=True
     ), committed
-
-
-def _slice_tube(t: Tube, sl: slice) -> Tube:
-    return Tube(
-        t0=t.t0,
-        t1=t.t1,
-        centers=t.centers[sl],
-        generators=t.generators[sl],
-        pos_centers=t.pos_centers[sl],
-        pos_generators=t.pos_generators[sl],
-        inputs=t.inputs[sl],
-        point_generators=None if t.point_generators is None else t.point_generators[sl],
-    )
 
 
 def _result_for(
@@ -626,4 +613,4 @@ def other_robot_tubes(
         int(config.pos_generators),
         ts,
     )
-    return tuple(_slice_tube(t, slice(i, i + 1)) for i in range(len(x0_l)))
+    return tuple(t.candidates(slice(i, i + 1)) for i in range(len(x0_l)))

@@ -432,27 +432,13 @@ class StepwiseObstacles:
         return self.bands[-1][1]
 
 
-def _step_slice(tube: Tube, start: int, stop: int) -> Tube:
-    sl = slice(start, stop)
-    return Tube(
-        t0=tube.t0[sl],
-        t1=tube.t1[sl],
-        centers=tube.centers[:, sl],
-        generators=tube.generators[:, sl],
-        pos_centers=tube.pos_centers[:, sl],
-        pos_generators=tube.pos_generators[:, sl],
-        inputs=tube.inputs,
-        point_generators=None if tube.point_generators is None else tube.point_generators[:, sl],
-    )
-
-
 def _eta_obs_stepwise(tube: Tube, obstacles: StepwiseObstacles) -> PredicateResult:
     if obstacles.steps != tube.n_steps:
         raise ReachInputError(
             "obstacles", f"bands covering the tube's {tube.n_steps} steps", obstacles.steps
         )
     parts = [
-        (start, eta_obs(_step_slice(tube, start, stop), obs))
+        (start, eta_obs(tube.steps(slice(start, stop)), obs))
         for start, stop, obs in obstacles.bands
     ]
     B = tube.n_candidates

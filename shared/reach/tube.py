@@ -82,16 +82,32 @@ class Tube:
         """The tube of one candidate (B = 1)."""
         if not 0 <= index < self.n_candidates:
             raise ReachInputError("index", f"an integer in [0, {self.n_candidates})", index)
-        s = slice(index, index + 1)
+        return self.candidates(slice(index, index + 1))
+
+    def candidates(self, sl: slice) -> Tube:
+        """The tubes of candidates `sl` (all steps)."""
         return Tube(
             t0=self.t0,
             t1=self.t1,
-            centers=self.centers[s],
-            generators=self.generators[s],
-            pos_centers=self.pos_centers[s],
-            pos_generators=self.pos_generators[s],
-            inputs=self.inputs[s],
-            point_generators=None if self.point_generators is None else self.point_generators[s],
+            centers=self.centers[sl],
+            generators=self.generators[sl],
+            pos_centers=self.pos_centers[sl],
+            pos_generators=self.pos_generators[sl],
+            inputs=self.inputs[sl],
+            point_generators=None if self.point_generators is None else self.point_generators[sl],
+        )
+
+    def steps(self, sl: slice) -> Tube:
+        """Steps `sl` of every candidate (absolute times kept)."""
+        return Tube(
+            t0=self.t0[sl],
+            t1=self.t1[sl],
+            centers=self.centers[:, sl],
+            generators=self.generators[:, sl],
+            pos_centers=self.pos_centers[:, sl],
+            pos_generators=self.pos_generators[:, sl],
+            inputs=self.inputs,
+            point_generators=None if self.point_generators is None else self.point_generators[:, sl],
         )
 
     def to_dict(self, index: int = 0) -> dict[str, Any]:
