@@ -117,6 +117,7 @@ def candidate_paths(
             out[rid] = [starts[rid], target]
         else:
             rest.append(rid)
+    rest = [rid for rid in rest if not _set_if(out, rid, _one_waypoint(starts[rid], target, frees[rid]))]
     if not rest:
         return out
     grid = _Grid([frees[r] for r in rest], resolution, max_cells)
@@ -133,6 +134,53 @@ def candidate_paths(
             path = alone(rid)
         out[rid] = path
     return out
+
+
+def _set_if(out: dict[str, list[Point]], rid: str, path: list[Point] | None) -> bool:
+    if path is None:
+        return False
+    out[rid] = path
+    return True
+
+
+#: Offset (m) of detour waypoints outside an O⁺ corner, and the corner stride.
+_DETOUR_OFFSET = 0.05
+_DETOUR_STRIDE = 2
+
+
+def _one_waypoint(start: Point, target: Point, free: _FreeSet) -> list[Point] | None:
+    """The shortest start → corner → target detour around the O⁺ corners, or None.
+
+    Most blocked straight lines are blocked by one obstacle; trying its corners (pushed
+    slightly outward) is far cheaper than a grid search. Both legs are checked exactly.
+    """
+    if not len(free.plus):
+        return None
+    corners = []
+    for g in free.plus:
+        xy = shapely.get_coordinates(g)[:-1:_DETOUR_STRIDE]
+        c = xy.mean(axis=0)
+        d = xy - c
+        n = np.linalg.norm(d, axis=1, keepdims=True)
+        corners.append(xy + _DETOUR_OFFSET * d / np.where(n > 1e-9, n, 1.0))
+    cand = np.concatenate(corners)
+    pts = shapely.points(cand)
+    ok = shapely.covers(free.corridor, pts) & ~shapely.intersects(free.plus[:, None], pts[None, :]).any(axis=0)
+    cand = cand[ok]
+    if len(cand) == 0:
+        return None
+    ends = [tuple(p) for p in cand.tolist()]
+    ok = free.segments_ok(start, ends)
+    if not ok.any():
+        return None
+    ends = [e for e, k in zip(ends, ok, strict=True) if k]
+    ok = free.segments_ok(target, ends)
+    if not ok.any():
+        return None
+    good = np.array([e for e, k in zip(ends, ok, strict=True) if k])
+    length = np.hypot(*(good - start).T) + np.hypot(*(good - target).T)
+    w = good[int(np.argmin(length))]
+    return [start, (float(w[0]), float(w[1])), target]
 
 
 class _FreeSet:

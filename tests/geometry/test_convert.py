@@ -303,3 +303,17 @@ def test_bench_prints_latency_json(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_workspace_constant_is_a_valid_polygon() -> None:
     assert to_shapely(WORKSPACE).is_valid
+
+
+def test_a_path_blocked_by_one_obstacle_detours_around_a_corner_and_stays_valid() -> None:
+    from shared.geometry.goal import candidate_path
+
+    room = shapely.box(-1.0, -3.0, 8.0, 3.0)
+    panel = shapely.box(2.0, -1.0, 2.2, 1.0)
+    path = candidate_path((0.0, 0.0), (5.0, 0.0), room, [panel])
+    assert len(path) == 3  # start, one corner of the panel, goal: no grid search needed
+    # A wide block needs two corners: the grid search takes over, the result stays valid.
+    block = shapely.box(2.0, -1.0, 3.0, 1.0)
+    for obstacle, p in ((panel, path), (block, candidate_path((0.0, 0.0), (5.0, 0.0), room, [block]))):
+        line = shapely.LineString(p)
+        assert len(p) >= 3 and room.covers(line) and not line.intersects(obstacle)
