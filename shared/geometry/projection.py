@@ -251,6 +251,16 @@ def project_objects(
 # -- regions ----------------------------------------------------------------------------
 
 
+def _floor_parts(model: CameraModel, image_region: shapely.geometry.base.BaseGeometry, s: ProjectionSettings) -> list[shapely.Polygon]:
+    """An ideal-pixel region projected onto the visible floor (body frame), in parts large
+    enough to count."""
+    body = shapely.transform(image_region, model.ideal_to_floor_body_unchecked)
+    if not body.is_valid:
+        body = shapely.make_valid(body)
+    body = body.intersection(model.visible_floor_body)
+    return [p for p in polygons_of(body) if p.area > s.min_polygon_area_m2]
+
+
 def project_region(
     model: CameraModel, region: ImageRegion, index: int, kind: ItemKind, camera_pose: Pose, s: ProjectionSettings
 ) -> tuple[ProjectedRegion | None, list[ItemRejection]]:
@@ -278,11 +288,7 @@ def project_region(
     elif clipped.area < img.area * (1.0 - 1e-9) - 1e-6:
         out.append(ItemRejection(kind, index, label, "beyond_max_range_clipped", "the part beyond the projection range or image was clipped"))
 
-    body = shapely.transform(clipped, model.ideal_to_floor_body_unchecked)
-    if not body.is_valid:
-        body = shapely.make_valid(body)
-    body = body.intersection(model.visible_floor_body)
-    parts = [p for p in polygons_of(body) if p.area > s.min_polygon_area_m2]
+    parts = _floor_parts(model, clipped, s)
     if not parts:
         out.append(ItemRejection(kind, index, label, "beyond_max_range", "no floor area within the projection range"))
         return None, out
@@ -315,11 +321,7 @@ def project_not_floor(
     if len(pieces) == 0:
         return shapely.Polygon(), 0.0
     rest = pieces[0] if len(pieces) == 1 else shapely.MultiPolygon(list(pieces))
-    body = shapely.transform(rest, model.ideal_to_floor_body_unchecked)
-    if not body.is_valid:
-        body = shapely.make_valid(body)
-    body = body.intersection(model.visible_floor_body)
-    parts = [p for p in polygons_of(body) if p.area > s.min_polygon_area_m2]
+    parts = _floor_parts(model, rest, s)
     if not parts:
         return shapely.Polygon(), 0.0
     world = body_to_world_geom(parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts), camera_pose)

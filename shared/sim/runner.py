@@ -146,7 +146,7 @@ class Recorder:
     """Subscribes like any other client and samples ground truth once per cycle."""
 
     def __init__(self, run: Run, world: World, robots: dict[str, SimulatedRobot],
-                 agents: dict[str, RobotAgent], keep_frames: int) -> None:
+                 agents: dict[str, RobotAgent], keep_frames: int, frame_every: int = 1) -> None:
         self.run = run
         self.world = world
         self.robots = robots
@@ -160,7 +160,7 @@ class Recorder:
         self.new_decisions: dict[str, Decision] = {}
         self.new_commands: dict[str, list[CommandPacket]] = defaultdict(list)
         self._seen_events = 0
-        self._frame_every = 1
+        self._frame_every = frame_every
         self._next_frame = 0
 
     async def attach(self, bus: Any) -> None:
@@ -287,8 +287,8 @@ async def run_scenario(
                       up=Link(scenario.network, scenario.seed, name=f"{rid}/up"),
                       down=Link(scenario.network, scenario.seed, name=f"{rid}/down"))
         ctxs.append(await start_service(agent, bus=bus, clock=clock, heartbeat=False))
-    recorder = Recorder(run, world, robots, agents, keep_frames)
-    recorder._frame_every = max(1, n_cycles // max(1, keep_frames))
+    recorder = Recorder(run, world, robots, agents, keep_frames,
+                        frame_every=max(1, n_cycles // max(1, keep_frames)))
     await recorder.attach(broker.client("recorder"))
 
     period = 1.0 / scenario.rate_hz
