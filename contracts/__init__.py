@@ -5,7 +5,7 @@ robots that are not written in Python; `tests/contracts/test_schemas.py` fails w
 drift. Regenerate with `reachgate schemas --write`.
 """
 
-from contracts._base import Contract
+from contracts._base import Contract, FiniteFloat, StrictInt
 from contracts.frames import FrameDecodeError, decode_frame, encode_frame
 from contracts.pipeline import (
     ZERO_VELOCITY,
@@ -22,6 +22,7 @@ from contracts.pipeline import (
     ImageRegion,
     InflationTerms,
     LatencyTrace,
+    ObjectLabel,
     Obstacle,
     Polygon,
     Pose,
@@ -56,6 +57,7 @@ __all__ = [
     "Decision",
     "DecisionLabel",
     "FailureEvent",
+    "FiniteFloat",
     "FrameDecodeError",
     "FrameRef",
     "GeometricScene",
@@ -67,6 +69,7 @@ __all__ = [
     "InflationTerms",
     "LatencyTrace",
     "MESSAGES",
+    "ObjectLabel",
     "Obstacle",
     "Odometry",
     "Polygon",
@@ -79,6 +82,7 @@ __all__ = [
     "Sigma",
     "StepSet",
     "StreamStamp",
+    "StrictInt",
     "SyncedPacket",
     "SyncedRobotState",
     "VelocityCommand",

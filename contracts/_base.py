@@ -1,24 +1,56 @@
-"""Base class for every message contract.
+"""Base class for every message contract, and the strict field types they are built from.
 
 Every contract is frozen and forbids unknown fields: a robot or service that sends a
 misspelled field gets a validation error at the boundary instead of a silently ignored
 value. Times are seconds on the deployment clock (system epoch time on the lab server,
 simulated seconds in the simulated lab). Poses are in the shared world frame: metres,
 radians, counter-clockwise heading from the world x axis.
+
+Fail closed at parse (DESIGN rule 10): every number field is `FiniteFloat` (NaN and ±Inf
+are refused, the error names the field; JSON `NaN`/`Infinity` tokens are refused too) or
+`StrictInt`, and nothing is coerced: "0.4" is not a speed, 1.0 is not a sequence number,
+"true" is not a flag. A contract never serialises a non-finite number, because it can
+never hold one.
 """
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Self
+import math
+from typing import Annotated, Any, ClassVar, Self
 
 import orjson
-from pydantic import BaseModel, ConfigDict
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Strict
+
+#: A real, finite number: no NaN, no ±Inf, no string, no bool. Integers are accepted
+#: (JSON does not tell 1 from 1.0).
+FiniteFloat = Annotated[float, Strict(), AllowInfNan(False)]
+#: An integer that arrived as an integer (not "3", not 3.0, not true).
+StrictInt = Annotated[int, Strict()]
+#: A JSON boolean (not "yes", not 1).
+StrictBool = Annotated[bool, Strict()]
+#: A JSON string (never a number turned into text).
+StrictStr = Annotated[str, Strict()]
+
+
+def refuse_non_finite(value: Any, where: str = "") -> Any:
+    """Walk a free-form JSON value (dicts, lists, numbers) and refuse NaN/±Inf anywhere.
+
+    For the few contract fields that carry free-form data (a decision's certificate)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{where or 'value'} must be a finite number, got {value}")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            refuse_non_finite(v, f"{where}.{k}" if where else str(k))
+    elif isinstance(value, list | tuple):
+        for i, v in enumerate(value):
+            refuse_non_finite(v, f"{where}[{i}]")
+    return value
 
 
 class Contract(BaseModel):
     """A message that crosses a process boundary."""
 
-    model_config = ConfigDict(frozen=True, extra="forbid", ser_json_inf_nan="constants")
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
 
     #: Short, stable name used for the exported JSON Schema file.
     schema_name: ClassVar[str] = ""

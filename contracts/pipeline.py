@@ -15,9 +15,9 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from contracts._base import Contract
+from contracts._base import Contract, FiniteFloat, StrictBool, StrictInt, refuse_non_finite
 
-Point = tuple[float, float]
+Point = tuple[FiniteFloat, FiniteFloat]
 Ring = list[Point]
 
 
@@ -77,6 +77,11 @@ _MOVING = frozenset(
 )
 
 
+def _finite_tree(value: dict[str, object]) -> dict[str, object]:
+    refuse_non_finite(value)
+    return value
+
+
 class LatencyTrace(Contract):
     """Clock readings along one cycle's path, keyed by mark name.
 
@@ -87,7 +92,7 @@ class LatencyTrace(Contract):
     """
 
     schema_name = "latency_trace"
-    marks: dict[str, float] = Field(default_factory=dict)
+    marks: dict[str, FiniteFloat] = Field(default_factory=dict)
 
     def mark(self, name: str, t: float) -> LatencyTrace:
         return LatencyTrace(marks={**self.marks, name: t})
@@ -95,7 +100,7 @@ class LatencyTrace(Contract):
     def merge(self, other: LatencyTrace) -> LatencyTrace:
         return LatencyTrace(marks={**other.marks, **self.marks})
 
-    def stage_durations(self) -> dict[str, float]:
+    def stage_durations(self) -> dict[str, FiniteFloat]:
         """Seconds per pipeline stage (paper eq. 16), for the marks present."""
         spans = {
             "mqtt": ("sensor", "sync_in"),
@@ -115,18 +120,18 @@ class Pose(Contract):
     """Planar pose with one-sigma uncertainty, world frame."""
 
     schema_name = "pose"
-    x: float
-    y: float
-    theta: float
-    sigma_xy: float = Field(default=0.0, ge=0.0)
-    sigma_theta: float = Field(default=0.0, ge=0.0)
+    x: FiniteFloat
+    y: FiniteFloat
+    theta: FiniteFloat
+    sigma_xy: FiniteFloat = Field(default=0.0, ge=0.0)
+    sigma_theta: FiniteFloat = Field(default=0.0, ge=0.0)
 
 
 class StreamStamp(Contract):
     schema_name = "stream_stamp"
     stream: Literal["odom", "imu", "state", "camera"]
-    seq: int
-    stamp: float
+    seq: StrictInt
+    stamp: FiniteFloat
 
 
 class SyncedRobotState(Contract):
@@ -135,9 +140,9 @@ class SyncedRobotState(Contract):
     schema_name = "synced_robot_state"
     robot_id: str
     pose: Pose
-    v: float
-    omega: float
-    yaw_rate: float
+    v: FiniteFloat
+    omega: FiniteFloat
+    yaw_rate: FiniteFloat
     mode: str
     streams: list[StreamStamp]
 
@@ -148,10 +153,10 @@ class FrameRef(Contract):
     schema_name = "frame_ref"
     robot_id: str
     camera_id: str
-    seq: int
-    stamp: float
-    width: int
-    height: int
+    seq: StrictInt
+    stamp: FiniteFloat
+    width: StrictInt
+    height: StrictInt
     camera_pose: Pose
 
 
@@ -159,37 +164,69 @@ class SyncedPacket(Contract):
     """A snapshot admitted by gate 1: every required stamp within ε_t (paper eq. 2)."""
 
     schema_name = "synced_packet"
-    cycle_id: int = Field(ge=0)
-    stamp: float
+    cycle_id: StrictInt = Field(ge=0)
+    stamp: FiniteFloat
     robots: dict[str, SyncedRobotState]
     frame: FrameRef | None = None
     #: Largest pairwise stamp difference in the packet, seconds.
-    skew: float = Field(ge=0.0)
+    skew: FiniteFloat = Field(ge=0.0)
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
 
 
 # --- gate 2: the VLM's output schema -------------------------------------------------
 
 
-def _box_ordered(box: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+def _box_ordered(box: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]) -> tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]:
     u0, v0, u1, v1 = box
     if not (u0 < u1 and v0 < v1):
         raise ValueError(f"box must be [u_min, v_min, u_max, v_max] with min < max, got {list(box)}")
     return box
 
 
+class ObjectLabel(StrEnum):
+    """The closed vocabulary of detections (the enum of the schema sent to the model).
+
+    `unknown` is an obstacle that fits no other class; any label outside this list is
+    read as `unknown` (never refused, never ignored), and geometry treats `unknown` as
+    the most dangerous class: dynamic at the pedestrian bound, maximum perception
+    uncertainty (DESIGN rule 10).
+    """
+
+    PERSON = "person"
+    ROBOT = "robot"
+    CHAIR = "chair"
+    CABINET = "cabinet"
+    TABLE = "table"
+    DOOR = "door"
+    WALL = "wall"
+    BOX = "box"
+    UNKNOWN = "unknown"
+
+
+_LABELS = {m.value for m in ObjectLabel}
+
+
+def _closed_label(value: object) -> object:
+    # Only text is mapped: a number or null as a label is a schema error, not "unknown".
+    if isinstance(value, str):
+        key = " ".join(value.strip().lower().replace("_", " ").replace("-", " ").split())
+        return key if key in _LABELS else ObjectLabel.UNKNOWN.value
+    return value
+
+
 class SceneObject(Contract):
     """One detection s_j = (c_j, b_j, α_j) of paper eq. 3, in pixels of the frame."""
 
     schema_name = "scene_object"
-    label: str = Field(min_length=1, max_length=48)
+    label: ObjectLabel
     #: Axis-aligned image box [u_min, v_min, u_max, v_max] in pixels.
-    box: tuple[float, float, float, float]
+    box: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]
     #: Model confidence in [0, 1]; null when the model gave none (treated as maximum
     #: perception uncertainty downstream, never dropped).
-    confidence: float | None = Field(default=None, ge=0.0, le=1.0)
+    confidence: FiniteFloat | None = Field(default=None, ge=0.0, le=1.0)
 
     _ordered = field_validator("box")(_box_ordered)
+    _closed = field_validator("label", mode="before")(_closed_label)
 
 
 class ImageRegion(Contract):
@@ -198,7 +235,7 @@ class ImageRegion(Contract):
     schema_name = "image_region"
     label: str = Field(min_length=1, max_length=48)
     polygon: list[Point] = Field(min_length=3, max_length=64)
-    confidence: float | None = Field(default=None, ge=0.0, le=1.0)
+    confidence: FiniteFloat | None = Field(default=None, ge=0.0, le=1.0)
 
 
 class GoalCue(Contract):
@@ -206,8 +243,8 @@ class GoalCue(Contract):
 
     schema_name = "goal_cue"
     kind: Literal["open_door", "waypoint", "marker"]
-    box: tuple[float, float, float, float]
-    confidence: float | None = Field(default=None, ge=0.0, le=1.0)
+    box: tuple[FiniteFloat, FiniteFloat, FiniteFloat, FiniteFloat]
+    confidence: FiniteFloat | None = Field(default=None, ge=0.0, le=1.0)
 
     _ordered = field_validator("box")(_box_ordered)
 
@@ -216,9 +253,11 @@ class VlmScene(Contract):
     """Exactly what the vision-language model must return for one frame (JSON)."""
 
     schema_name = "vlm_scene"
-    objects: list[SceneObject] = Field(default_factory=list, max_length=64)
-    floor: list[ImageRegion] = Field(default_factory=list, max_length=16)
-    hazards: list[ImageRegion] = Field(default_factory=list, max_length=16)
+    #: Required (an answer without them is partial, not "nothing there"); empty lists
+    #: are valid answers.
+    objects: list[SceneObject] = Field(max_length=64)
+    floor: list[ImageRegion] = Field(max_length=16)
+    hazards: list[ImageRegion] = Field(max_length=16)
     goal: GoalCue | None = None
     summary: str = Field(default="", max_length=400)
 
@@ -227,7 +266,7 @@ class SceneInterpretation(Contract):
     """Gate 2 output: a validated VlmScene for one synced frame."""
 
     schema_name = "scene_interpretation"
-    cycle_id: int
+    cycle_id: StrictInt
     frame: FrameRef
     scene: VlmScene
     backend: str
@@ -249,13 +288,13 @@ class InflationTerms(Contract):
     """The terms of r_safe (paper eq. 4), metres, each from its physical source."""
 
     schema_name = "inflation_terms"
-    r_robot: float = Field(ge=0.0)
-    r_loc: float = Field(ge=0.0)
-    r_perc: float = Field(ge=0.0)
-    r_delay: float = Field(ge=0.0)
-    r_margin: float = Field(ge=0.0)
+    r_robot: FiniteFloat = Field(ge=0.0)
+    r_loc: FiniteFloat = Field(ge=0.0)
+    r_perc: FiniteFloat = Field(ge=0.0)
+    r_delay: FiniteFloat = Field(ge=0.0)
+    r_margin: FiniteFloat = Field(ge=0.0)
     #: Possible motion of a dynamic obstacle over [t_observed, t_now + T] (rule 2).
-    r_motion: float = Field(default=0.0, ge=0.0)
+    r_motion: FiniteFloat = Field(default=0.0, ge=0.0)
 
     @property
     def r_safe(self) -> float:
@@ -270,12 +309,12 @@ class Obstacle(Contract):
     label: str
     source: Literal["map", "perception"]
     footprint: Polygon
-    dynamic: bool = False
-    confidence: float | None = None
-    reprojection_error_m: float = Field(default=0.0, ge=0.0)
-    range_m: float | None = None
+    dynamic: StrictBool = False
+    confidence: FiniteFloat | None = None
+    reprojection_error_m: FiniteFloat = Field(default=0.0, ge=0.0)
+    range_m: FiniteFloat | None = None
     #: Time the obstacle was observed (frame stamp); map obstacles use the scene stamp.
-    observed_at: float
+    observed_at: FiniteFloat
 
 
 class RobotConstraints(Contract):
@@ -301,11 +340,11 @@ class GeometricScene(Contract):
     """Gate 3 output (paper eq. 5): {O, O⁺, C_safe, G_goal, π} in the world frame."""
 
     schema_name = "geometric_scene"
-    cycle_id: int
+    cycle_id: StrictInt
     #: When the underlying frame was taken (t_observed of rule 2).
-    observed_at: float
+    observed_at: FiniteFloat
     #: Past this time the reach gate must not use the scene.
-    expires_at: float
+    expires_at: FiniteFloat
     frame: FrameRef | None
     obstacles: list[Obstacle]
     hazards: list[Polygon] = Field(default_factory=list)
@@ -323,13 +362,13 @@ class Proposal(Contract):
     """The reasoner's symbolic proposal d_k^LLM (paper eq. 7). No command authority."""
 
     schema_name = "proposal"
-    cycle_id: int
-    stamp: float
+    cycle_id: StrictInt
+    stamp: FiniteFloat
     action: Action
     per_robot: dict[str, Action] = Field(default_factory=dict)
     rationale: str = Field(default="", max_length=400)
     backend: str
-    scene_cycle_id: int | None = None
+    scene_cycle_id: StrictInt | None = None
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
 
     def action_for(self, robot_id: str) -> Action:
@@ -341,8 +380,8 @@ class Proposal(Contract):
 
 class VelocityCommand(Contract):
     schema_name = "velocity_command"
-    v: float = 0.0
-    omega: float = 0.0
+    v: FiniteFloat = 0.0
+    omega: FiniteFloat = 0.0
 
 
 ZERO_VELOCITY = VelocityCommand(v=0.0, omega=0.0)
@@ -352,8 +391,8 @@ class StepSet(Contract):
     """One 2-D time-interval set of a tube: zonotope ⟨center, generators⟩, metres."""
 
     schema_name = "step_set"
-    t0: float
-    t1: float
+    t0: FiniteFloat
+    t1: FiniteFloat
     center: Point
     generators: list[Point]
 
@@ -362,30 +401,31 @@ class Decision(Contract):
     """Gate 4 output for one robot and one cycle, with its certificate."""
 
     schema_name = "decision"
-    cycle_id: int
+    cycle_id: StrictInt
     robot_id: str
-    stamp: float
+    stamp: FiniteFloat
     label: DecisionLabel
     sigma: Sigma
     verdict: Verdict | None
     reason: str
     u_safe: VelocityCommand = ZERO_VELOCITY
     proposal: Action | None = None
-    scene_cycle_id: int | None = None
+    scene_cycle_id: StrictInt | None = None
     #: Machine-readable account of the gate's work: which predicate failed, against
     #: what, at which step and time; candidate verdicts; min clearance.
     certificate: dict[str, object] = Field(default_factory=dict)
+    _finite_certificate = field_validator("certificate")(_finite_tree)
     #: The verified tube of the chosen candidate (for logs, figures and replay).
     tube: list[StepSet] = Field(default_factory=list)
     #: Oldest robot stamp the decision depends on; T_total is measured from here.
-    sensor_stamp: float
+    sensor_stamp: FiniteFloat
     #: End of the verified tube (s): no command may be executed past this time.
-    verified_until: float | None = None
+    verified_until: FiniteFloat | None = None
     #: The scene holds a dynamic obstacle (selects the longer T_valid default).
-    dynamic_scene: bool = False
-    risk: float = Field(default=0.0, ge=0.0, le=1.0)
+    dynamic_scene: StrictBool = False
+    risk: FiniteFloat = Field(default=0.0, ge=0.0, le=1.0)
     #: Clearance (m) from the robot's body to the nearest perceived or mapped obstacle.
-    clearance_m: float | None = None
+    clearance_m: FiniteFloat | None = None
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
 
     @model_validator(mode="after")
@@ -403,10 +443,10 @@ class CommandPacket(Contract):
 
     schema_name = "command_packet"
     robot_id: str
-    seq: int = Field(ge=0)
-    cycle_id: int
-    t_k: float
-    T_valid: float = Field(gt=0.0)
+    seq: StrictInt = Field(ge=0)
+    cycle_id: StrictInt
+    t_k: FiniteFloat
+    T_valid: FiniteFloat = Field(gt=0.0)
     u_safe: VelocityCommand
     d: DecisionLabel
     sigma: Sigma
@@ -431,12 +471,12 @@ class FailureEvent(Contract):
     reason: str
     detail: str = ""
     directive: Literal["HOLD", "STOP"] = "HOLD"
-    stamp: float
-    cycle_id: int | None = None
+    stamp: FiniteFloat
+    cycle_id: StrictInt | None = None
     #: Robots the directive applies to; empty means every robot.
     robots: list[str] = Field(default_factory=list)
     #: For scene/geometry failures: the frame stamp the failure is about.
-    frame_stamp: float | None = None
+    frame_stamp: FiniteFloat | None = None
 
 
 class Health(Contract):
@@ -445,6 +485,6 @@ class Health(Contract):
     schema_name = "health"
     service: str
     instance: str
-    stamp: float
+    stamp: FiniteFloat
     status: Literal["starting", "ok", "degraded", "stopping", "offline"]
-    counters: dict[str, int] = Field(default_factory=dict)
+    counters: dict[str, StrictInt] = Field(default_factory=dict)

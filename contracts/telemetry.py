@@ -13,7 +13,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator
 
-from contracts._base import Contract
+from contracts._base import Contract, FiniteFloat, StrictBool, StrictInt
 
 RobotId = str
 
@@ -29,16 +29,16 @@ class Odometry(Contract):
 
     schema_name = "odometry"
     robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
-    seq: int = Field(ge=0)
-    stamp: float
-    x: float
-    y: float
-    theta: float
-    v: float
-    omega: float
+    seq: StrictInt = Field(ge=0)
+    stamp: FiniteFloat
+    x: FiniteFloat
+    y: FiniteFloat
+    theta: FiniteFloat
+    v: FiniteFloat
+    omega: FiniteFloat
     #: One-sigma position and heading uncertainty of the localisation estimate.
-    sigma_xy: float = Field(default=0.02, ge=0.0)
-    sigma_theta: float = Field(default=0.01, ge=0.0)
+    sigma_xy: FiniteFloat = Field(default=0.02, ge=0.0)
+    sigma_theta: FiniteFloat = Field(default=0.01, ge=0.0)
 
     _check = field_validator("stamp", "x", "y", "theta", "v", "omega")(_finite)
 
@@ -48,11 +48,11 @@ class Imu(Contract):
 
     schema_name = "imu"
     robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
-    seq: int = Field(ge=0)
-    stamp: float
-    yaw_rate: float
-    accel_x: float = 0.0
-    accel_y: float = 0.0
+    seq: StrictInt = Field(ge=0)
+    stamp: FiniteFloat
+    yaw_rate: FiniteFloat
+    accel_x: FiniteFloat = 0.0
+    accel_y: FiniteFloat = 0.0
 
     _check = field_validator("stamp", "yaw_rate", "accel_x", "accel_y")(_finite)
 
@@ -62,15 +62,15 @@ class RobotState(Contract):
 
     schema_name = "robot_state"
     robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
-    seq: int = Field(ge=0)
-    stamp: float
+    seq: StrictInt = Field(ge=0)
+    stamp: FiniteFloat
     platform: Literal["go2", "svea", "generic"] = "generic"
     mode: Literal["idle", "active", "stopped", "estop"] = "active"
-    battery: float = Field(default=1.0, ge=0.0, le=1.0)
-    last_cmd_seq: int = Field(default=-1, ge=-1)
+    battery: FiniteFloat = Field(default=1.0, ge=0.0, le=1.0)
+    last_cmd_seq: StrictInt = Field(default=-1, ge=-1)
     #: Velocity the robot is applying right now (after the agent's freshness checks).
-    applied_v: float = 0.0
-    applied_omega: float = 0.0
+    applied_v: FiniteFloat = 0.0
+    applied_omega: FiniteFloat = 0.0
 
     _check = field_validator("stamp")(_finite)
 
@@ -84,13 +84,13 @@ class CameraFrameHeader(Contract):
     schema_name = "camera_frame_header"
     robot_id: RobotId = Field(min_length=1, max_length=64, pattern=r"^[a-z0-9_\-]+$")
     camera_id: str = "front"
-    seq: int = Field(ge=0)
-    stamp: float
-    width: int = Field(gt=0, le=8192)
-    height: int = Field(gt=0, le=8192)
+    seq: StrictInt = Field(ge=0)
+    stamp: FiniteFloat
+    width: StrictInt = Field(gt=0, le=8192)
+    height: StrictInt = Field(gt=0, le=8192)
     encoding: Literal["jpeg"] = "jpeg"
     #: Set by the sync gate when it republishes the frame of an admitted packet.
-    cycle_id: int | None = None
+    cycle_id: StrictInt | None = None
 
     _check = field_validator("stamp")(_finite)
 
@@ -100,8 +100,8 @@ class AgentStatus(Contract):
 
     schema_name = "agent_status"
     robot_id: RobotId
-    stamp: float
-    online: bool
+    stamp: FiniteFloat
+    online: StrictBool
     applying: Literal["command", "zero_velocity"] = "zero_velocity"
     reason: str = ""
-    last_cmd_seq: int = -1
+    last_cmd_seq: StrictInt = -1
