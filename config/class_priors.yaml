@@ -9,7 +9,8 @@
 #                      (reason footprint_implausible, the scene is held)
 #   dynamic            inflated by the pedestrian speed bound over the scene age + horizon
 #   aliases            other labels the VLM may use for the class
-# Labels not listed fall back to `unknown`.
+# Labels not listed fall back to `unknown`, which is treated as the most dangerous class:
+# dynamic (pedestrian bound) and maximum perception uncertainty (confidence ignored).
 classes:
   person:
     depth_m: 0.45
@@ -59,9 +60,9 @@ classes:
     plausible_width_m: [0.15, 1.50]
     dynamic: true
     aliases: [car, vehicle, svea, go2, dog]
-  unknown:
+  unknown:                       # the most dangerous class: must be dynamic
     depth_m: 0.60
     typical_width_m: [0.20, 1.00]
     plausible_width_m: [0.05, 5.00]
-    dynamic: false
+    dynamic: true
     aliases: [object, obstacle]

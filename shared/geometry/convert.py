@@ -380,7 +380,8 @@ def convert_with_report(
 
 
 def _associated_robot(po: ProjectedObstacle, poses: dict[str, Pose], camera_robot: str | None, within: float) -> str | None:
-    if po.cls != "robot" or within <= 0.0:
+    # An obstacle placed along its viewing rays is not a measured robot sighting.
+    if po.cls != "robot" or within <= 0.0 or po.placed_along_rays is not None:
         return None
     best, best_d = None, math.inf
     for rid, p in sorted(poses.items()):

@@ -56,7 +56,10 @@ DEFAULT_CLASSES: dict[str, ClassPrior] = {
     "door": _p(0.10, (0.70, 1.00), (0.30, 2.50), False, ("closed door", "doorway")),
     "box": _p(0.40, (0.20, 0.80), (0.05, 2.00), False, ("carton", "package", "crate", "bin", "trash can")),
     "robot": _p(0.60, (0.30, 0.80), (0.15, 1.50), True, ("car", "vehicle", "svea", "go2", "dog")),
-    "unknown": _p(0.60, (0.20, 1.00), (0.05, 5.00), False, ("object", "obstacle")),
+    # The most dangerous class (DESIGN rule 10): anything the model could not name may be a
+    # person, so it moves at the pedestrian bound; projection gives it maximum
+    # perception uncertainty (no confidence).
+    "unknown": _p(0.60, (0.20, 1.00), (0.05, 5.00), True, ("object", "obstacle")),
 }
 
 
@@ -73,6 +76,8 @@ class ClassPriors(BaseModel):
     def _has_unknown(self) -> ClassPriors:
         if "unknown" not in self.classes:
             raise ValueError("classes must contain an 'unknown' entry (the fallback)")
+        if not self.classes["unknown"].dynamic:
+            raise ValueError("classes.unknown.dynamic must be true: an unrecognised obstacle may be a person")
         index: dict[str, str] = {}
         for name, prior in self.classes.items():
             for alias in prior.aliases:

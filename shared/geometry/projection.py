@@ -91,6 +91,9 @@ class ProjectedObstacle:
     #: Farthest footprint vertex from the camera robot at frame time (heading lever arm), m.
     lever_arm_m: float
     truncated: bool
+    #: Why the floor contact could not be measured, when the footprint is the viewing
+    #: rays' floor trace (`_place_along_rays`); None for a measured footprint.
+    placed_along_rays: str | None = None
 
 
 @dataclass(frozen=True)
@@ -133,6 +136,12 @@ def _horizon_value(model: CameraModel, uv_ideal: np.ndarray) -> np.ndarray:
 
 
 # -- obstacles --------------------------------------------------------------------------
+
+
+def _confidence(cls: str, said: float | None) -> float | None:
+    # An unrecognised obstacle carries maximum perception uncertainty whatever the model
+    # claimed: a confident "unknown" is still unknown (DESIGN rule 10).
+    return None if cls == "unknown" else said
 
 
 def project_object(
@@ -184,17 +193,20 @@ def project_objects(
         if not finite[k]:
             out.append(reject("degenerate_polygon", f"box {obj.box} is not finite", fatal=True))
             continue
-        if above[k]:
-            out.append(reject("above_horizon", f"bottom edge v={v1:.1f} is at or above the horizon (v≈{model.horizon_v((u0 + u1) / 2):.1f})"))
-            continue
-        if not ok[k]:
-            out.append(reject("beyond_max_range", f"bottom edge meets the floor beyond {cal.max_range_m} m"))
-            continue
-        e = float(err[k])
-        if not math.isfinite(e):
-            out.append(reject("beyond_max_range", "pixel uncertainty reaches the horizon: no bounded error"))
-            continue
         cls, prior = s.priors.lookup(label)
+        e = float(err[k])
+        why = None
+        if above[k]:
+            why = ("above_horizon", f"bottom edge v={v1:.1f} is at or above the horizon (v≈{model.horizon_v((u0 + u1) / 2):.1f})")
+        elif not ok[k]:
+            why = ("beyond_max_range", f"bottom edge meets the floor beyond {cal.max_range_m} m")
+        elif not math.isfinite(e):
+            why = ("beyond_max_range", "pixel uncertainty reaches the horizon: no bounded error")
+        if why is not None:
+            # Never dropped (DESIGN rule 10): where the floor contact cannot be measured
+            # the object may stand anywhere along its viewing rays.
+            out.append(_place_along_rays(model, obj, index, cls, prior, camera_pose, s, why))
+            continue
         cut_bottom = v1 >= cal.height - m
         cut_side = u0 <= m or u1 >= cal.width - m
         # Image left is body +y: the first contact point is the left one.
@@ -242,10 +254,73 @@ def project_objects(
                               [pose[0] + c * bx - sn * by, pose[1] + sn * bx + c * by]])
         out.append(ProjectedObstacle(
             index=index, label=label, cls=cls, prior=prior, footprint=poly, near_edge=near_edge,
-            width_m=width, confidence=obj.confidence, reprojection_error_m=e, range_m=rng,
+            width_m=width, confidence=_confidence(cls, obj.confidence), reprojection_error_m=e, range_m=rng,
             lever_arm_m=lever, truncated=bool(cut_bottom or cut_side),
         ))
     return out
+
+
+def _place_along_rays(
+    model: CameraModel, obj: SceneObject, index: int, cls: str, prior: ClassPrior, camera_pose: Pose,
+    s: ProjectionSettings, why: tuple[str, str],
+) -> ProjectedObstacle | ItemRejection:
+    """Conservative footprint of a detection whose floor contact cannot be placed.
+
+    The box's columns are the viewing rays the object lies on; their floor trace within
+    the projection range (below the horizon, up to `max_range_m`) is where it may stand:
+    - bottom edge above the horizon by more than the pixel uncertainty: the whole trace
+      (it does not stand on the floor in view; nothing is known about its range);
+    - otherwise (a floor contact beyond range, at the horizon, or with no bounded error):
+      the trace from the nearest floor point its bottom row allows (row + the pixel
+      uncertainty) outward, or, when even that is beyond range, the last `depth_m` of the
+      trace before the range limit.
+    The footprint is the convex hull of that trace, so the obstacle blocks its direction;
+    it carries maximum perception uncertainty. The placement is recorded
+    (`placed_along_rays:<why>`, not fatal) by the caller. When no such trace exists the
+    scene is refused (`unplaceable_obstacle`).
+    """
+    reason, detail = why
+    cal = model.calibration
+    u0, _, u1, v1 = obj.box
+    clip = model.floor_clip_region_ideal(s.horizon_margin_px)
+
+    def trace(v_low: float) -> list[shapely.Polygon]:
+        cols = np.array([[u0, 0.0], [u1, 0.0], [u1, v_low], [u0, v_low]], dtype=float)
+        strip = shapely.Polygon(model.undistort_pixels(cols))
+        if not strip.is_valid:
+            strip = strip.convex_hull
+        clipped = strip.intersection(clip)
+        return _floor_parts(model, clipped, s) if not clipped.is_empty else []
+
+    delta = s.reprojection.delta_px
+    # A bottom edge within the pixel uncertainty of the horizon is a far floor contact,
+    # not an object floating above the floor.
+    clearly_above = not (v1 + delta > model.horizon_v((u0 + u1) / 2) + s.horizon_margin_px)
+    if not clearly_above:
+        parts = trace(min(float(cal.height), v1 + delta))
+        if not parts:
+            far = shapely.unary_union(trace(float(cal.height)))
+            f = model.forward_axis_body
+            lim = float(f @ model.t_body_cam[:2]) + cal.max_range_m
+            n, big, lo = np.array([-f[1], f[0]]), 4.0 * cal.max_range_m, lim - prior.depth_m
+            band = shapely.Polygon([tuple(lo * f - big * n), tuple(lim * f - big * n), tuple(lim * f + big * n),
+                                    tuple(lo * f + big * n)])
+            parts = [p for p in polygons_of(far.intersection(band)) if p.area > s.min_polygon_area_m2]
+    else:
+        parts = trace(float(cal.height))
+    if not parts:
+        return ItemRejection("object", index, obj.label, "unplaceable_obstacle",
+                             f"{detail}; its viewing rays meet no floor within range", True)
+    hull = shapely.unary_union(parts).convex_hull
+    world = cast(shapely.Polygon, body_to_world_geom(hull, camera_pose))
+    here = shapely.points(camera_pose.x, camera_pose.y)
+    coords = shapely.get_coordinates(world)
+    lever = float(np.hypot(coords[:, 0] - camera_pose.x, coords[:, 1] - camera_pose.y).max())
+    return ProjectedObstacle(
+        index=index, label=obj.label, cls=cls, prior=prior, footprint=world, near_edge=coords[:2].copy(),
+        width_m=0.0, confidence=None, reprojection_error_m=0.0, range_m=float(shapely.distance(world, here)),
+        lever_arm_m=lever, truncated=False, placed_along_rays=reason,
+    )
 
 
 # -- regions ----------------------------------------------------------------------------
@@ -278,11 +353,17 @@ def project_region(
     hv = _horizon_value(model, ideal)
     above = int(np.count_nonzero(hv <= s.horizon_margin_px))
     clip = model.floor_clip_region_ideal(s.horizon_margin_px)
+    # A floor region that cannot be placed is only less free space; a hazard that cannot
+    # be placed is a place a robot must not enter that geometry cannot locate: the scene
+    # is refused (fatal), never carried on without it.
+    hazard = kind == "hazard"
     if above == len(verts):
-        return None, [ItemRejection(kind, index, label, "above_horizon", "every vertex is at or above the horizon")]
+        return None, [ItemRejection(kind, index, label, "unplaceable_hazard" if hazard else "above_horizon",
+                                    "every vertex is at or above the horizon", hazard)]
     clipped = img.intersection(clip)
     if clipped.is_empty or clipped.area <= s.min_image_area_px2:
-        return None, [ItemRejection(kind, index, label, "beyond_max_range", "no part lies within the projection range")]
+        return None, [ItemRejection(kind, index, label, "unplaceable_hazard" if hazard else "beyond_max_range",
+                                    "no part lies within the projection range", hazard)]
     if above:
         out.append(ItemRejection(kind, index, label, "above_horizon_clipped", f"{above} of {len(verts)} vertices above the horizon were clipped"))
     elif clipped.area < img.area * (1.0 - 1e-9) - 1e-6:
@@ -290,7 +371,8 @@ def project_region(
 
     parts = _floor_parts(model, clipped, s)
     if not parts:
-        out.append(ItemRejection(kind, index, label, "beyond_max_range", "no floor area within the projection range"))
+        out.append(ItemRejection(kind, index, label, "unplaceable_hazard" if hazard else "beyond_max_range",
+                                 "no floor area within the projection range", hazard))
         return None, out
     body_region: Region = parts[0] if len(parts) == 1 else shapely.MultiPolygon(parts)
     world = body_to_world_geom(body_region, camera_pose)
@@ -338,13 +420,17 @@ def project_scene_items(
     camera_pose: Pose,
     s: ProjectionSettings,
 ) -> ProjectionResult:
-    """Project every object and region of one frame; collect rejections."""
+    """Project every object and region of one frame; collect rejections (and record every
+    obstacle placed along its viewing rays)."""
     res = ProjectionResult()
     for r in project_objects(model, objects, camera_pose, s):
         if isinstance(r, ItemRejection):
             res.rejections.append(r)
         else:
             res.obstacles.append(r)
+            if r.placed_along_rays is not None:
+                res.rejections.append(ItemRejection("object", r.index, r.label, f"placed_along_rays:{r.placed_along_rays}",
+                                                    "floor contact not measurable: the footprint spans its viewing rays within range"))
     for kind, items, sink in (("floor", floor, res.floor), ("hazard", hazards, res.hazards)):
         for i, reg in enumerate(items):
             pr, rej = project_region(model, reg, i, kind, camera_pose, s)  # type: ignore[arg-type]

@@ -192,8 +192,10 @@ def test_item_rejections_are_reported_not_hidden() -> None:
     hv = MODEL.horizon_v()
     lamp = SceneObject(label="lamp", box=(300.0, hv - 80, 340.0, hv - 20), confidence=0.9)
     res = run(interp_with([lamp, box_on_floor(3.0, 0.0)]), report=True)
-    assert len(res.scene.obstacles) == 1
-    assert ("object", 0, "above_horizon") in [(r.kind, r.index, r.reason) for r in res.rejections]
+    # The lamp cannot be placed on the floor: it is kept along its viewing rays, and that
+    # is recorded (it used to be dropped, leaving its direction free).
+    assert len(res.scene.obstacles) == 2
+    assert ("object", 0, "placed_along_rays:above_horizon") in [(r.kind, r.index, r.reason) for r in res.rejections]
 
 
 # -- the consistency gate: one test per reason -------------------------------------------

@@ -128,18 +128,37 @@ def test_box_cut_off_by_the_image_bottom_reaches_toward_the_camera() -> None:
     assert po.footprint.bounds[0] == pytest.approx(bottom_row[0, 0] - PS.truncation_extension_m, abs=1e-6)
 
 
-def test_object_whose_bottom_is_above_the_horizon_is_rejected_with_a_reason() -> None:
-    hv = MODEL.horizon_v()
-    r = project_object(MODEL, SceneObject(label="lamp", box=(300.0, hv - 80, 340.0, hv - 20), confidence=0.9), 0, Pose(x=0, y=0, theta=0), PS)
-    assert isinstance(r, ItemRejection)
-    assert r.reason == "above_horizon" and not r.fatal
+def _ray_trace(pose: Pose, u0: float, u1: float) -> shapely.Polygon:
+    """Floor points within range seen by image columns [u0, u1] (sampled densely)."""
+    us = np.linspace(u0, u1, 9)
+    vs = np.linspace(MODEL.horizon_v() + 2.0, MODEL.calibration.height - 0.5, 60)
+    uv = np.array([(u, v) for u in us for v in vs])
+    pts, ok = MODEL.pixels_to_floor_world(uv, (pose.x, pose.y, pose.theta))
+    return shapely.MultiPoint(pts[ok])
 
 
-def test_object_beyond_the_projection_range_is_rejected_with_a_reason() -> None:
+def test_object_whose_bottom_is_above_the_horizon_is_placed_along_its_viewing_rays() -> None:
     hv = MODEL.horizon_v()
-    r = project_object(MODEL, SceneObject(label="chair", box=(300.0, hv - 10, 310.0, hv + 3), confidence=0.9), 0, Pose(x=0, y=0, theta=0), PS)
-    assert isinstance(r, ItemRejection)
-    assert r.reason == "beyond_max_range"
+    pose = Pose(x=1.0, y=-0.5, theta=0.4)
+    r = project_object(MODEL, SceneObject(label="lamp", box=(300.0, hv - 80, 340.0, hv - 20), confidence=0.9), 0, pose, PS)
+    assert isinstance(r, ProjectedObstacle)
+    assert r.placed_along_rays == "above_horizon"
+    assert r.confidence is None  # maximum perception uncertainty, whatever the model said
+    # The footprint covers every floor point those columns see within range.
+    assert r.footprint.buffer(1e-6).covers(_ray_trace(pose, 300.0, 340.0))
+
+
+def test_object_beyond_the_projection_range_is_placed_along_its_viewing_rays() -> None:
+    hv = MODEL.horizon_v()
+    pose = Pose(x=0, y=0, theta=0)
+    r = project_object(MODEL, SceneObject(label="chair", box=(300.0, hv - 10, 310.0, hv + 3), confidence=0.9), 0, pose, PS)
+    assert isinstance(r, ProjectedObstacle)
+    assert r.placed_along_rays == "beyond_max_range"
+    # It stands at least as far as its bottom row allows: the far end of its rays within range.
+    assert MODEL.calibration.max_range_m - 1.0 < r.range_m < MODEL.calibration.max_range_m
+    # ... and reaches the range limit, where its rays leave the projected floor.
+    assert r.footprint.bounds[2] > MODEL.calibration.max_range_m - 0.1
+    assert r.footprint.area > 0.01
 
 
 def test_implausible_width_is_fatal() -> None:

@@ -1,0 +1,91 @@
+"""Detections that cannot be placed are never dropped; unknown is the most dangerous class."""
+
+from __future__ import annotations
+
+import pytest
+import shapely
+
+from contracts.pipeline import ObjectLabel, Pose, SceneObject
+from shared.geometry.convert import GeometryRejection
+from shared.geometry.polygons import to_shapely
+from shared.geometry.priors import (
+    DEFAULT_CLASSES,
+    ClassPrior,
+    ClassPriors,
+    PriorsError,
+    load_class_priors,
+)
+from tests.geometry._scenes import MODEL, box_on_floor, interp_with, poses, run
+
+
+def test_a_person_in_normal_pixels_above_the_horizon_still_blocks_its_direction() -> None:
+    # A box whose bottom edge is above the horizon (a model's box cut short, or a person on
+    # a balcony): the old geometry dropped it and the path toward it was free.
+    hv = MODEL.horizon_v()
+    person = SceneObject(label="person", box=(300.0, hv - 120, 340.0, hv - 10), confidence=0.9)
+    res = run(interp_with([person]), report=True)
+    assert len(res.scene.obstacles) == 1
+    ob = res.scene.obstacles[0]
+    assert ob.dynamic and ob.confidence is None
+    # It covers the floor straight ahead of the camera, from near to far.
+    fp = to_shapely(ob.footprint)
+    assert fp.covers(shapely.Point(2.0, 0.0)) and fp.covers(shapely.Point(6.0, 0.0))
+    assert "placed_along_rays:above_horizon" in {r.reason for r in res.rejections}
+    for rc in res.scene.robots.values():
+        assert ob.obstacle_id in rc.inflated
+
+
+def test_unknown_labels_are_dynamic_with_maximum_perception_uncertainty() -> None:
+    said = box_on_floor(3.0, 0.0, label="boy", confidence=0.95)
+    assert said.label is ObjectLabel.UNKNOWN
+    named = box_on_floor(3.0, 0.0, label="chair", confidence=0.95)
+    unknown_scene = run(interp_with([said]))
+    chair_scene = run(interp_with([named]))
+    u, c = unknown_scene.obstacles[0], chair_scene.obstacles[0]
+    assert u.dynamic and u.confidence is None
+    assert not c.dynamic and c.confidence == 0.95
+    tu = unknown_scene.robots["svea"].terms[u.obstacle_id]
+    tc = chair_scene.robots["svea"].terms[c.obstacle_id]
+    assert tu.r_perc > tc.r_perc  # maximum perception uncertainty
+    assert tu.r_motion > 0.0 == tc.r_motion  # moves at the pedestrian bound
+
+
+def test_unknown_is_at_least_as_inflated_as_a_person() -> None:
+    u = run(interp_with([box_on_floor(3.0, 0.0, label="worker", confidence=0.9)]))
+    p = run(interp_with([box_on_floor(3.0, 0.0, label="person", confidence=0.9)]))
+    ru = u.robots["svea"].terms[u.obstacles[0].obstacle_id].r_safe
+    rp = p.robots["svea"].terms[p.obstacles[0].obstacle_id].r_safe
+    assert ru >= rp
+
+
+def test_a_prior_table_that_makes_unknown_static_is_refused(tmp_path) -> None:
+    classes = dict(DEFAULT_CLASSES)
+    classes["unknown"] = ClassPrior(depth_m=0.6, typical_width_m=(0.2, 1.0), plausible_width_m=(0.05, 5.0), dynamic=False)
+    with pytest.raises(ValueError, match="unknown.dynamic"):
+        ClassPriors(classes=classes)
+    path = tmp_path / "priors.yaml"
+    path.write_text("classes:\n  unknown: {depth_m: 0.6, typical_width_m: [0.2, 1.0], plausible_width_m: [0.05, 5.0]}\n")
+    with pytest.raises(PriorsError):
+        load_class_priors(path)
+
+
+def test_a_robot_label_placed_along_rays_is_not_mistaken_for_a_team_robot() -> None:
+    hv = MODEL.horizon_v()
+    robot = SceneObject(label="robot", box=(300.0, hv - 60, 340.0, hv - 5), confidence=0.9)
+    # The SVEA stands on those rays: a measured robot box there would be the SVEA itself.
+    pm = poses(svea=Pose(x=4.0, y=0.0, theta=0.0, sigma_xy=0.04))
+    with pytest.raises(GeometryRejection) as exc:
+        run(interp_with([robot]), pose_map=pm, report=True)
+    # Kept as an obstacle (so the SVEA's corridor no longer holds it), not absorbed as the SVEA.
+    assert exc.value.reason == "corridor_excludes_robot"
+    assert "associated_with_robot" not in {r.reason for r in exc.value.rejections}
+
+
+def test_a_hazard_entirely_above_the_horizon_refuses_the_scene() -> None:
+    from contracts.pipeline import ImageRegion
+
+    hv = MODEL.horizon_v()
+    hole = ImageRegion(label="hole", polygon=[(100.0, 10.0), (500.0, 10.0), (500.0, hv - 5), (100.0, hv - 5)])
+    with pytest.raises(GeometryRejection) as exc:
+        run(interp_with(hazards=[hole]))
+    assert exc.value.reason == "unplaceable_hazard"
