@@ -3,9 +3,13 @@
 A service subclasses `Service`, declares its subscriptions in `setup`, and may run a
 loop in `run`. The runtime gives it a `ServiceContext` with:
 - `subscribe(filter, handler, model=...)`: payloads are validated against the contract
-  at the boundary; an invalid payload or a handler exception is logged, counted by
-  reason and isolated (one bad message never kills a service);
-- `publish(topic, contract)`: counted; a failed publish is logged and counted;
+  at the boundary; an invalid payload (`invalid_payload`) or a handler exception
+  (`handler_error`) is logged, counted and published as a HOLD FailureEvent, and
+  isolated (one bad message never kills a service);
+- the main loop (`run`) is supervised: an exception in it is a HOLD (`run_error`) and
+  the loop starts again;
+- `publish(topic, contract)`: counted; a failed publish is logged and counted, and one
+  refused as too large for the broker is a HOLD (`payload_too_large`);
 - `fail(...)`: the fail-closed path: a FailureEvent with a conservative directive, a log
   line and a counter, every time;
 - a heartbeat on `reachgate/health/<service>` with the counters (retained; the Last
@@ -22,11 +26,9 @@ from collections import Counter
 from collections.abc import Awaitable, Callable, Sequence
 from typing import Any, ClassVar, Generic, Literal, TypeVar
 
-from pydantic import ValidationError
-
 from contracts import Contract, FailureEvent, Health
 from contracts import topics as T
-from shared.bus import Bus, BusError, Message, Will
+from shared.bus import Bus, BusError, Message, PayloadTooLarge, Will
 from shared.clock import Clock
 from shared.logs import get_logger
 from shared.tasks import cancel_and_wait
@@ -66,24 +68,43 @@ class ServiceContext:
                     value = decode(msg.payload)
                 else:
                     value = msg.payload
-            except (ValidationError, ValueError) as exc:
-                self.count("rejected.invalid_payload")
-                self.log.warning("invalid_payload", topic=msg.topic, error=_short(exc))
+            except asyncio.CancelledError:
+                raise
+            except Exception as exc:  # any decoder failure is an invalid payload, not a crash
+                await self._refuse_message("invalid_payload", msg, exc)
                 return
             try:
                 await handler(value, msg)
             except asyncio.CancelledError:
                 raise
             except Exception as exc:
-                self.count("rejected.handler_error")
-                self.log.exception("handler_error", topic=msg.topic, error=_short(exc))
+                await self._refuse_message("handler_error", msg, exc, traceback=True)
 
         await self.bus.subscribe(topic_filter, on_message)
+
+    async def _refuse_message(self, reason: str, msg: Message, exc: BaseException, *, traceback: bool = False) -> None:
+        """A message this service could not use: counted, logged, and a published HOLD.
+
+        The directive tells the command service (and through it every robot) that a gate
+        is not working from its inputs; the service itself keeps running. Log lines for a
+        repeated reason are rate-limited; the event and the counter never are.
+        """
+        n = self.counters[f"rejected.{reason}"]
+        log = n < 10 or n % 100 == 0
+        if log:
+            (self.log.exception if traceback else self.log.warning)(reason, topic=msg.topic, error=_short(exc))
+        await self.fail(reason, detail=f"{msg.topic}: {type(exc).__name__}: {_short(exc)}", log=False)
 
     async def publish(self, topic: str, message: Contract | bytes, *, retain: bool = False) -> bool:
         payload = message if isinstance(message, bytes) else message.to_bytes()
         try:
             await self.bus.publish(topic, payload, retain=retain)
+        except PayloadTooLarge as exc:
+            # The output could not leave: downstream works on an older input, so say so.
+            self.count("publish_failed")
+            if not T.kind_of(topic).startswith("events."):
+                await self.fail("payload_too_large", detail=str(exc))
+            return False
         except BusError as exc:
             self.count("publish_failed")
             self.log.warning("publish_failed", topic=topic, error=str(exc))
@@ -174,6 +195,25 @@ async def _heartbeat(ctx: ServiceContext, period: float) -> None:
         await ctx.clock.sleep(period)
 
 
+#: Pause before a crashed main loop is started again (s).
+RESTART_DELAY_S = 0.2
+
+
+async def _supervised(service: Service, ctx: ServiceContext) -> None:
+    """Run the service's main loop; an exception in it is a published HOLD, and the loop
+    is started again (the service keeps running, DESIGN rule 1)."""
+    while True:
+        try:
+            await service.run(ctx)
+            return
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:
+            ctx.log.exception("run_error", error=_short(exc))
+            await ctx.fail("run_error", detail=f"{type(exc).__name__}: {_short(exc)}", log=False)
+            await ctx.clock.sleep(RESTART_DELAY_S)
+
+
 async def start_service(service: Service, *, bus: Bus, clock: Clock, instance: str = "0",
                         heartbeat: bool = True) -> ServiceContext:
     """Connect, set up and launch one service's tasks; returns its context."""
@@ -183,7 +223,7 @@ async def start_service(service: Service, *, bus: Bus, clock: Clock, instance: s
     await service.setup(ctx)
     if heartbeat:
         ctx.spawn(_heartbeat(ctx, service.heartbeat_s), "heartbeat")
-    ctx.spawn(service.run(ctx), "run")
+    ctx.spawn(_supervised(service, ctx), "run")
     ctx.log.info("service_started")
     return ctx
 

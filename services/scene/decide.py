@@ -7,11 +7,18 @@ Refusals (reason → what was wrong):
     schema_invalid          not a VlmScene (missing `objects`, a number sent as text, NaN, …)
     normalised_coordinates  boxes/polygons in 0..1 instead of pixels, or sub-pixel boxes
     inconsistent_scene      a box or polygon outside the frame
+and, for the frame itself, before any model sees it:
+    undecodable_frame       not a JPEG, or its pixels do not decode
+    oversized_frame         larger than the configured resolution (read from the header)
+    inconsistent_frame      the JPEG's size is not the size the robot declared
+    black_frame             no pixel brighter than the black level
+    frozen_frame            the same pixels as the previous frame
 Labels outside the vocabulary are not refused: the contract reads them as `unknown`.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -93,3 +100,76 @@ def _normalised(scene: VlmScene, frame: FrameRef) -> str | None:
         return (f"every coordinate is ≤ {NORMALISED_MAX} on a {frame.width}x{frame.height} frame: "
                 "normalised coordinates, expected pixels")
     return None
+
+
+# --- the frame itself: refused before any model sees it ------------------------------
+
+#: SOFn markers (baseline, progressive, lossless, arithmetic): they carry the image size.
+_SOF = frozenset({0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF})
+
+
+def jpeg_size(jpeg: bytes) -> tuple[int, int] | Refusal:
+    """(width, height) from the JPEG's frame header, without decoding any pixel.
+
+    Read before decoding so that an 8000x8000 frame costs a header scan, not a gigabyte.
+    """
+    if not jpeg.startswith(b"\xff\xd8"):
+        return Refusal("undecodable_frame", "no JPEG SOI marker")
+    i, n = 2, len(jpeg)
+    while i + 4 <= n:
+        if jpeg[i] != 0xFF:
+            return Refusal("undecodable_frame", f"expected a marker at byte {i}")
+        marker = jpeg[i + 1]
+        if marker == 0xFF:  # fill byte
+            i += 1
+            continue
+        if marker == 0x01 or 0xD0 <= marker <= 0xD7:  # markers without a length
+            i += 2
+            continue
+        if marker in (0xD9, 0xDA):  # EOI / start of scan before any frame header
+            break
+        length = int.from_bytes(jpeg[i + 2:i + 4], "big")
+        if length < 2 or i + 2 + length > n:
+            return Refusal("undecodable_frame", f"segment 0x{marker:02X} length {length} out of range")
+        if marker in _SOF:
+            if length < 7:
+                return Refusal("undecodable_frame", "frame header too short")
+            h = int.from_bytes(jpeg[i + 5:i + 7], "big")
+            w = int.from_bytes(jpeg[i + 7:i + 9], "big")
+            if w == 0 or h == 0:
+                return Refusal("undecodable_frame", f"frame header says {w}x{h}")
+            return w, h
+        i += 2 + length
+    return Refusal("undecodable_frame", "no frame header (SOF) before the scan data")
+
+
+def check_frame_header(jpeg: bytes, frame: FrameRef, *, max_width: int, max_height: int) -> Refusal | None:
+    """Refuse an oversized frame, or one whose pixels are not the size the robot declared."""
+    size = jpeg_size(jpeg)
+    if isinstance(size, Refusal):
+        return size
+    w, h = size
+    if w > max_width or h > max_height:
+        return Refusal("oversized_frame", f"{w}x{h} px exceeds the configured {max_width}x{max_height}")
+    if (w, h) != (frame.width, frame.height):
+        return Refusal("inconsistent_frame", f"JPEG is {w}x{h} px, the frame says {frame.width}x{frame.height}")
+    return None
+
+
+def check_frame_pixels(pixels: Any, previous_digest: bytes | None, *, black_level: float) -> tuple[Refusal | None, bytes | None]:
+    """Refuse an undecodable, black or frozen frame; returns (refusal, digest of the pixels).
+
+    `pixels` is the decoded image (a numpy array) or None when decoding failed. Black: the
+    brightest pixel is at most `black_level` (a covered lens, a dead sensor). Frozen: the
+    same pixels as the previous frame (a stuck driver re-sending its last image); a real
+    camera's sensor noise makes two live frames differ.
+    """
+    if pixels is None or getattr(pixels, "size", 0) == 0:
+        return Refusal("undecodable_frame", "the JPEG does not decode"), None
+    digest = hashlib.blake2b(pixels.tobytes(), digest_size=16).digest()
+    peak = float(pixels.max())
+    if at_most(peak, black_level):
+        return Refusal("black_frame", f"brightest pixel {peak:.0f} ≤ black level {black_level:g}"), digest
+    if previous_digest is not None and digest == previous_digest:
+        return Refusal("frozen_frame", "same pixels as the previous frame"), digest
+    return None, digest

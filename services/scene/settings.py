@@ -26,3 +26,11 @@ class SceneSettings(BaseModel):
     #: Boxes and polygons may exceed the image by this many pixels before the output is
     #: called inconsistent (models round generously at the border).
     border_tolerance_px: float = Field(4.0, ge=0)
+    #: Largest frame accepted, pixels (checked from the JPEG header before decoding): a
+    #: larger frame is refused (`oversized_frame`), never decoded.
+    max_width: int = Field(1920, gt=0)
+    max_height: int = Field(1200, gt=0)
+    #: A frame whose brightest pixel is at most this (0-255) is black (`black_frame`).
+    black_level: float = Field(16.0, ge=0, le=255)
+    #: A frame stamped further than this ahead of the gate's clock is refused (s).
+    max_future_s: float = Field(0.05, ge=0)

@@ -17,8 +17,14 @@ from services.agent.robot import CameraImage, ImuReading, OdometryReading
 from shared.clock import Clock
 
 
-def grey_jpeg(width: int = 640, height: int = 480) -> bytes:
-    ok, buf = cv2.imencode(".jpg", np.full((height, width, 3), 127, np.uint8))
+def grey_jpeg(width: int = 640, height: int = 480, *, variant: int = 0) -> bytes:
+    """A grey frame; `variant` adds sensor-like noise so consecutive frames differ (the
+    scene gate refuses a frame identical to the previous one as frozen)."""
+    img = np.full((height, width, 3), 127, np.uint8)
+    if variant:
+        noise = np.random.default_rng(variant).integers(-6, 7, size=img.shape)
+        img = np.clip(img.astype(np.int16) + noise, 0, 255).astype(np.uint8)
+    ok, buf = cv2.imencode(".jpg", img)
     assert ok
     return buf.tobytes()
 
@@ -32,7 +38,8 @@ class KinematicRobot:
         self.v = 0.0
         self.omega = 0.0
         self._t = clock.now()
-        self._jpeg = grey_jpeg() if camera else None
+        self._jpegs = [grey_jpeg(variant=k) for k in range(1, 5)] if camera else []
+        self._frames = 0
         self.sigma_xy = sigma_xy
         self.sigma_theta = sigma_theta
         self.history: list[tuple[float, float, float]] = []  # (t, v, omega) applied
@@ -60,9 +67,10 @@ class KinematicRobot:
         return ImuReading(self.omega, 0.0, 0.0)
 
     def capture_frame(self) -> CameraImage | None:
-        if self._jpeg is None:
+        if not self._jpegs:
             return None
-        return CameraImage(self._jpeg, 640, 480)
+        self._frames += 1
+        return CameraImage(self._jpegs[self._frames % len(self._jpegs)], 640, 480)
 
     def apply_velocity(self, v: float, omega: float) -> None:
         self._advance()

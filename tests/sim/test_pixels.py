@@ -117,9 +117,13 @@ def test_output_always_validates_as_vlm_scene(name: str) -> None:
         VlmScene.model_validate(interp.interpret_sync(r.render_jpeg(world, frame_index=k)))
 
 
-def test_undecodable_bytes_give_an_empty_valid_scene() -> None:
-    out = interp.interpret_sync(b"not a jpeg")
-    assert VlmScene.model_validate(out).objects == [] and out["floor"] == []
+def test_undecodable_bytes_are_a_backend_failure_never_an_empty_scene() -> None:
+    # An empty scene would read as "nothing here" (issue 9: 166 SAFE commands from garbage).
+    from services.scene.backends.base import BackendError
+
+    with pytest.raises(BackendError) as exc:
+        interp.interpret_sync(b"not a jpeg")
+    assert exc.value.reason == "undecodable_frame"
 
 
 def test_async_interface_and_determinism() -> None:

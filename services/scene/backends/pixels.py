@@ -40,6 +40,7 @@ import cv2
 import numpy as np
 
 from contracts import FrameRef
+from services.scene.backends.base import BackendError
 
 
 @dataclass(frozen=True)
@@ -100,9 +101,8 @@ class PixelSceneInterpreter:
     def interpret_sync(self, jpeg: bytes) -> dict[str, Any]:
         img = cv2.imdecode(np.frombuffer(jpeg, dtype=np.uint8), cv2.IMREAD_COLOR)
         if img is None:
-            # Not an image: an empty scene says nothing is known (the gate treats an
-            # empty floor as no corridor, so this fails closed).
-            return {"objects": [], "floor": [], "hazards": [], "goal": None, "summary": "undecodable frame"}
+            # Never an empty scene (that would read as "nothing here"): the gate refuses.
+            raise BackendError("undecodable_frame", "the JPEG does not decode")
         return self.interpret_image(img)
 
     def interpret_image(self, img: np.ndarray) -> dict[str, Any]:
