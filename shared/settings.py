@@ -88,7 +88,9 @@ class Settings(BaseSettings):
     mqtt_password: SecretStr | None = None
     log_level: str = "info"
     log_dir: Path | None = None
-    #: Largest payload a client publishes (camera frames), bytes.
+    #: Largest MQTT PUBLISH packet a client sends (camera frames), bytes, fixed header,
+    #: topic and properties included: the broker limits whole packets, so this must be
+    #: its `max_packet_size` (mosquitto/*.conf: 2097152; a test keeps them equal).
     max_payload: int = Field(2 * 1024 * 1024, gt=0)
     robots: dict[str, RobotConfig] = Field(default_factory=default_robots)
     sync: SyncSettings = SyncSettings()

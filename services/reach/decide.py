@@ -35,6 +35,7 @@ from contracts import (
     Verdict,
 )
 from services.reach.settings import ReachSettings
+from shared.limits import at_least, at_most
 from shared.reach import (
     CompiledCorridor,
     CompiledObstacles,
@@ -174,7 +175,7 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
     """Why the engine must not even be asked, or None."""
     if inp.scene is None:
         return "no_scene"
-    if inp.now > inp.scene.expires_at:
+    if not at_most(inp.now, inp.scene.expires_at):
         return f"stale_scene: expired {inp.now - inp.scene.expires_at:.3f}s ago"
     if inp.scene_invalid is not None:
         return f"scene_invalid:{inp.scene_invalid}"
@@ -182,7 +183,7 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
         return "robot_not_in_scene"
     if inp.proposal is None:
         return "no_proposal"
-    if inp.now - inp.proposal.stamp > cfg.proposal_max_age_s:
+    if not at_most(inp.now - inp.proposal.stamp, cfg.proposal_max_age_s):
         return f"stale_proposal: {inp.now - inp.proposal.stamp:.3f}s old"
     return None
 
@@ -286,7 +287,7 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
         return decision
     waited = decision.stamp - withheld[0]
-    if waited >= cfg.reapproval_dwell_s:
+    if at_least(waited, cfg.reapproval_dwell_s):
         return decision
     return decision.model_copy(update={
         "label": withheld[1], "sigma": Sigma.UNSAFE, "u_safe": ZERO_VELOCITY, "verified_until": None,

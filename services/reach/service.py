@@ -36,6 +36,7 @@ from services.reach.decide import (
 from shared.bus import Message
 from shared.geometry.inflation import inflate_polygon
 from shared.geometry.polygons import to_shapely
+from shared.limits import at_most
 from shared.reach import CompiledObstacles, StepwiseObstacles, compile_corridor, compile_obstacles
 from shared.runtime import Service, ServiceContext
 
@@ -75,6 +76,11 @@ class ReachService(Service):
         await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket)
 
     async def on_scene(self, scene: GeometricScene, raw: Message) -> None:
+        # A scene from the future would make every later real scene "older" for good.
+        if not at_most(scene.observed_at, self.ctx.clock.now() + self.cfg.max_future_s):
+            self.ctx.count("rejected.future_scene")
+            self.ctx.log.warning("future_scene", observed_at=scene.observed_at, cycle_id=scene.cycle_id)
+            return
         if self.scene is not None and scene.observed_at < self.scene.observed_at:
             self.ctx.count("rejected.older_scene")
             return
@@ -88,6 +94,10 @@ class ReachService(Service):
 
     async def on_event(self, event: FailureEvent, raw: Message) -> None:
         if event.stage not in SCENE_STAGES or event.frame_stamp is None:
+            return
+        if not at_most(event.frame_stamp, self.ctx.clock.now() + self.cfg.max_future_s):
+            # It could never be cleared by a real scene: refuse it rather than hold forever.
+            self.ctx.count("rejected.future_event")
             return
         if self.scene is None or event.frame_stamp > self.scene.observed_at:
             self.invalid = (event.reason, event.frame_stamp)

@@ -36,3 +36,7 @@ class ReachSettings(BaseModel):
     path_lookahead_m: float = Field(1.0, gt=0)
     #: A SAFE arc whose |ω| exceeds this (rad/s) is labelled TURN_LEFT / TURN_RIGHT.
     turn_label_omega: float = Field(0.35, ge=0)
+    #: A scene (or a scene failure event) stamped further than this ahead of the gate's
+    #: clock is refused (s): it could otherwise pin the gate ("older_scene" for every real
+    #: scene after it).
+    max_future_s: float = Field(0.05, ge=0)

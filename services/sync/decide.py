@@ -1,6 +1,9 @@
 """Gate 1 decisions (paper eq. 2), pure: no I/O, no clock reads (`now` is an argument).
 
-`StreamBuffers.ingest` rejects duplicates, out-of-order deliveries and future stamps;
+`StreamBuffers.ingest` rejects duplicates, out-of-order deliveries and future stamps
+(beyond `max_future`; a sample ahead of the clock but within it waits for its time and
+is evicted when the stream then delivers an older stamp, so it cannot lock the real
+publisher out);
 `assemble` picks, for each required stream, the message closest to a reference time and
 admits the set only if every pair satisfies |t_a − t_b| ≤ max(ε_a, ε_b) and the oldest
 stamp is not older than `max_age`. Everything refused comes back with a reason.
@@ -14,6 +17,7 @@ from itertools import combinations
 from typing import Any
 
 from services.sync.settings import SyncSettings
+from shared.limits import at_most, finite
 
 StreamKey = tuple[str, str]  # (robot_id, stream)
 
@@ -23,6 +27,10 @@ class Sample:
     seq: int
     stamp: float
     value: Any
+    #: The stamp was ahead of the gate's clock when the sample arrived (allowed up to
+    #: `max_future`). Such a sample is not used before its time, and it is the suspect
+    #: when the stream later delivers an older stamp.
+    ahead: bool = False
 
 
 @dataclass(frozen=True)
@@ -33,33 +41,63 @@ class Refusal:
 
 @dataclass
 class StreamBuffers:
+    """Per-stream sample buffers. Every `now` is the gate's clock in the robot's time base
+    (the caller adds its clock-offset estimate for the robot, 0 without one)."""
+
     settings: SyncSettings
     _streams: dict[StreamKey, deque[Sample]] = field(default_factory=dict)
+    #: Ahead-of-clock samples evicted so far (see `ingest`), for the caller's counter.
+    evicted: int = 0
 
     def ingest(self, key: StreamKey, seq: int, stamp: float, value: Any, now: float) -> Refusal | None:
-        """Store a sample; a refusal says why it was not stored."""
-        if stamp > now + self.settings.max_future:
-            return Refusal("future_stamp", f"{key[0]}/{key[1]} stamp {stamp:.3f} is {stamp - now:.3f}s ahead")
+        """Store a sample; a refusal says why it was not stored.
+
+        A stamp further than `max_future` ahead is refused (`future_stamp`). A stamp not
+        newer than the newest stored one is refused (`out_of_order`), unless newer stored
+        samples arrived *ahead of the clock*: two sources then disagree about the stream's
+        time, the ahead ones are the suspects (a skewed or spoofed publisher) and are
+        evicted, so they can neither pin the stream nor lock the real publisher out.
+        """
+        if not finite(stamp, now):
+            return Refusal("invalid_stamp", f"{key[0]}/{key[1]} stamp {stamp!r}")
+        if not at_most(stamp, now + self.settings.max_future):
+            return Refusal("future_stamp", f"{key[0]}/{key[1]} stamp {stamp:.3f} is {stamp - now:.3f}s ahead "
+                                           f"> max_future {self.settings.max_future}s")
         buf = self._streams.setdefault(key, deque(maxlen=self.settings.buffer))
         if buf:
             last = buf[-1]
             if seq == last.seq and stamp == last.stamp:
                 return Refusal("duplicate", f"{key[0]}/{key[1]} seq {seq} seen")
-            if stamp <= last.stamp:
-                return Refusal("out_of_order", f"{key[0]}/{key[1]} stamp {stamp:.3f} ≤ last {last.stamp:.3f}")
+            if not stamp > last.stamp:
+                suspects = [x for x in buf if x.ahead and x.stamp >= stamp]
+                if suspects:
+                    kept = [x for x in buf if x not in suspects]
+                    buf.clear()
+                    buf.extend(kept)
+                    self.evicted += len(suspects)
+                if buf and not stamp > buf[-1].stamp:
+                    return Refusal("out_of_order", f"{key[0]}/{key[1]} stamp {stamp:.3f} ≤ last {buf[-1].stamp:.3f}")
             # A newer stamp with a lower seq is a restarted publisher: accept it.
-        buf.append(Sample(seq, stamp, value))
+        buf.append(Sample(seq, stamp, value, ahead=stamp > now))
         return None
 
-    def latest(self, key: StreamKey) -> Sample | None:
-        buf = self._streams.get(key)
-        return buf[-1] if buf else None
-
-    def closest(self, key: StreamKey, t: float) -> Sample | None:
+    def latest(self, key: StreamKey, now: float | None = None) -> Sample | None:
+        """Newest sample usable at `now` (one stamped after `now` waits for its time)."""
         buf = self._streams.get(key)
         if not buf:
             return None
-        return min(buf, key=lambda s: (abs(s.stamp - t), -s.stamp))
+        if now is None:
+            return buf[-1]
+        return next((x for x in reversed(buf) if at_most(x.stamp, now)), None)
+
+    def closest(self, key: StreamKey, t: float, now: float | None = None) -> Sample | None:
+        buf = self._streams.get(key)
+        if not buf:
+            return None
+        usable = [x for x in buf if now is None or at_most(x.stamp, now)]
+        if not usable:
+            return None
+        return min(usable, key=lambda s: (abs(s.stamp - t), -s.stamp))
 
 
 @dataclass(frozen=True)
@@ -81,26 +119,26 @@ def assemble(
     s = buffers.settings
     latest = {}
     for key in required:
-        sample = buffers.latest(key)
+        sample = buffers.latest(key, now)
         if sample is None:
             return Refusal("missing_stream", f"no {key[1]} from {key[0]}")
         latest[key] = sample
     t_ref = min(x.stamp for x in latest.values()) if reference is None else reference
-    picked = {key: buffers.closest(key, t_ref) or latest[key] for key in required}
+    picked = {key: buffers.closest(key, t_ref, now) or latest[key] for key in required}
     # Staleness first: a stream that stopped is stale, whatever it is paired with.
-    stale = [k for k, x in latest.items() if now - x.stamp > s.max_age]
+    stale = [k for k, x in latest.items() if not at_most(now - x.stamp, s.max_age)]
     if stale:
         k = min(stale, key=lambda k: latest[k].stamp)
         return Refusal("stale_input", f"newest {k[0]}/{k[1]} is {now - latest[k].stamp:.3f}s old > max_age {s.max_age}s")
     for (ka, a), (kb, b) in combinations(picked.items(), 2):
         eps = max(s.tolerance.get(ka[1], 0.05), s.tolerance.get(kb[1], 0.05))
-        if abs(a.stamp - b.stamp) > eps:
+        if not at_most(abs(a.stamp - b.stamp), eps):
             return Refusal(
                 "sync_violation",
                 f"|t({ka[0]}/{ka[1]}) - t({kb[0]}/{kb[1]})| = {abs(a.stamp - b.stamp):.3f}s > ε={eps:.3f}s",
             )
     stamps = [x.stamp for x in picked.values()]
     oldest, newest = min(stamps), max(stamps)
-    if now - oldest > s.max_age:
+    if not at_most(now - oldest, s.max_age):
         return Refusal("stale_input", f"oldest stamp is {now - oldest:.3f}s old > max_age {s.max_age}s")
     return Alignment(picked, newest - oldest, oldest, newest)

@@ -83,15 +83,32 @@ class SyncService(Service):
             ctx.count("rejected.robot_id_mismatch")
             ctx.log.warning("robot_id_mismatch", topic=topic, robot_id=key[0])
             return False
-        refusal = self.buffers.ingest(key, seq, stamp, _Arrival(value, ctx.clock.now()), ctx.clock.now())
+        before = self.buffers.evicted
+        refusal = self.buffers.ingest(key, seq, stamp, _Arrival(value, ctx.clock.now()), self.robot_now(key[0]))
+        if self.buffers.evicted > before:
+            n = self.buffers.evicted - before
+            ctx.count("rejected.ahead_of_clock_evicted", n)
+            ctx.log.warning("ahead_of_clock_evicted", robot_id=key[0], stream=key[1], evicted=n,
+                            detail="an older stamp followed samples stamped ahead of the gate's clock")
         if refusal is not None:
             ctx.count(f"rejected.{refusal.reason}")
             ctx.log.info(refusal.reason, robot_id=key[0], stream=key[1], detail=refusal.detail)
             return False
         return True
 
+    def robot_now(self, robot_id: str) -> float:
+        """The gate's clock in `robot_id`'s time base: where a per-robot clock-offset
+        estimate plugs in (DESIGN rule 9); without one the clocks are taken as equal."""
+        return self.ctx.clock.now()
+
     async def _on_frame(self, decoded: tuple[CameraFrameHeader, bytes], raw: Message) -> None:
         header, jpeg = decoded
+        cfg = self.settings.robots.get(header.robot_id)
+        if cfg is not None and not cfg.camera:
+            # Geometry would use the frame as the camera robot's view of the world.
+            self.ctx.count("rejected.not_a_camera_robot")
+            self.ctx.log.warning("not_a_camera_robot", topic=raw.topic, robot_id=header.robot_id)
+            return
         if not self._ingest((header.robot_id, "camera"), header.seq, header.stamp, header, raw.topic):
             return
         if self.pending is not None:
@@ -128,7 +145,7 @@ class SyncService(Service):
             return
         t_frame = pending.header.stamp
         caught_up = all(
-            (s := self.buffers.latest(k)) is not None and s.stamp >= t_frame for k in self.required
+            (s := self.buffers.latest(k, now)) is not None and s.stamp >= t_frame for k in self.required
         )
         if not caught_up and now - t_frame < self.cfg.frame_wait:
             return

@@ -48,8 +48,10 @@ class NotConnected(BusError):
 
 
 class PayloadTooLarge(BusError):
+    """`size` is the whole PUBLISH packet's, as the broker counts it (`limit`)."""
+
     def __init__(self, topic: str, size: int, limit: int) -> None:
-        super().__init__(f"payload for {topic!r} is {size} bytes, over the {limit}-byte limit")
+        super().__init__(f"publish packet for {topic!r} is {size} bytes, over the broker's {limit}-byte packet limit")
         self.topic = topic
         self.size = size
         self.limit = limit
@@ -70,9 +72,34 @@ class Bus(Protocol):
     def connected(self) -> bool: ...
 
 
+#: Bytes a client may add to a PUBLISH packet beyond topic and payload, counted on top
+#: of them: packet identifier (QoS > 0) and the MQTT v5 properties.
+PUBLISH_OVERHEAD_RESERVE = 2 + 64
+
+
+def _varint_len(n: int) -> int:
+    return 1 if n < 128 else 2 if n < 16_384 else 3 if n < 2_097_152 else 4
+
+
+def publish_packet_size(topic: str, payload: bytes) -> int:
+    """Upper bound of the size of the MQTT v5 PUBLISH packet carrying `payload` on `topic`.
+
+    Brokers limit the whole packet (Mosquitto's `max_packet_size`), not the payload: fixed
+    header (1 byte + the remaining-length varint), topic (2-byte length + UTF-8), packet
+    identifier and properties (`PUBLISH_OVERHEAD_RESERVE`), then the payload. A client
+    that checked only the payload would be disconnected by the broker for a packet a few
+    bytes over the limit.
+    """
+    remaining = 2 + len(topic.encode("utf-8")) + PUBLISH_OVERHEAD_RESERVE + len(payload)
+    return 1 + _varint_len(remaining) + remaining
+
+
 def check_size(topic: str, payload: bytes, limit: int) -> None:
-    if len(payload) > limit:
-        raise PayloadTooLarge(topic, len(payload), limit)
+    """Refuse, before sending, a publish whose packet the broker (limit: its packet size
+    limit) would refuse by dropping the connection."""
+    size = publish_packet_size(topic, payload)
+    if size > limit:
+        raise PayloadTooLarge(topic, size, limit)
 
 
 __all__ = [
@@ -84,4 +111,5 @@ __all__ = [
     "PayloadTooLarge",
     "Will",
     "check_size",
+    "publish_packet_size",
 ]
