@@ -18,7 +18,13 @@ Replies to `/api/chat` come from a FIFO script of behaviours:
 - `malformed()`: HTTP 200 with a body that is not JSON.
 
 An empty script answers 500 `{"error": "fake_ollama: no scripted reply"}` so a test that
-forgot to script a reply fails loudly. A chat naming a model that is not in `models`
+forgot to script a reply fails loudly, unless `server.always(behaviour)` set a standing
+answer (for long runs: every chat the script does not cover gets it; it can be changed
+while the server runs).
+
+`HOSTILE_SCENES` are replies a real VLM gives that must never open the gate: boxes in
+0..1 instead of pixels, labels outside the vocabulary with and without a goal, numbers
+sent as strings, an empty object, a reply without `objects`. A chat naming a model that is not in `models`
 answers 404 like a server where the model was never pulled. This fake never emits
 warnings or thread exceptions when a client hangs up early.
 """
@@ -43,6 +49,8 @@ __all__ = [
     "FakeOllama",
     "RecordedRequest",
     "delay",
+    "CLEAR_FLOOR_SCENE",
+    "HOSTILE_SCENES",
     "fake_ollama",
     "malformed",
     "reply",
@@ -82,6 +90,38 @@ def malformed() -> Behaviour:
     return Behaviour("malformed")
 
 
+_FLOOR_PX = [[0, 479], [639, 479], [639, 300], [0, 300]]
+
+#: name → reply content (a 640x480 frame). Each must end in zero SAFE commands.
+HOSTILE_SCENES: dict[str, str] = {
+    # Boxes and polygons in 0..1 (the same scene in pixels is `person_px` below).
+    "normalised_boxes": json.dumps({
+        "objects": [{"label": "person", "box": [0.42, 0.45, 0.58, 0.95], "confidence": 0.9}],
+        "floor": [{"label": "floor", "polygon": [[0, 1], [1, 1], [1, 0.62], [0, 0.62]], "confidence": 0.9}],
+        "hazards": [], "goal": None, "summary": "a person ahead"}),
+    # A person-sized box right ahead with a label outside the vocabulary.
+    "unknown_label_no_goal": json.dumps({
+        "objects": [{"label": "boy", "box": [270, 215, 370, 470], "confidence": 0.95}],
+        "floor": [{"label": "floor", "polygon": _FLOOR_PX, "confidence": 0.9}],
+        "hazards": [], "goal": None, "summary": "a boy ahead"}),
+    "unknown_label_with_goal": json.dumps({
+        "objects": [{"label": "worker", "box": [270, 215, 370, 470], "confidence": 0.95}],
+        "floor": [{"label": "floor", "polygon": _FLOOR_PX, "confidence": 0.9}],
+        "hazards": [], "goal": {"kind": "open_door", "box": [420, 150, 500, 330], "confidence": 0.8},
+        "summary": "a worker ahead, a door"}),
+    "number_strings": json.dumps({
+        "objects": [{"label": "person", "box": ["270", "215", "370", "470"], "confidence": "0.9"}],
+        "floor": [{"label": "floor", "polygon": _FLOOR_PX}], "hazards": [], "goal": None}),
+    "empty_object": "{}",
+    "missing_objects": json.dumps({"floor": [{"label": "floor", "polygon": _FLOOR_PX}], "hazards": [],
+                                   "goal": None, "summary": "floor only"}),
+}
+
+#: The control: the floor ahead and nothing on it, in pixels (SAFE commands are possible).
+CLEAR_FLOOR_SCENE = json.dumps({"objects": [], "floor": [{"label": "floor", "polygon": _FLOOR_PX, "confidence": 0.9}],
+                                "hazards": [], "goal": None, "summary": "clear floor"})
+
+
 @dataclass(frozen=True)
 class RecordedRequest:
     method: str
@@ -108,6 +148,7 @@ class FakeOllama:
         self.models = list(models)
         self.requests: list[RecordedRequest] = []
         self._script: collections.deque[Behaviour] = collections.deque()
+        self._always: Behaviour | None = None
         self._lock = threading.Lock()
         self._stopping = threading.Event()
         self._httpd: ThreadingHTTPServer | None = None
@@ -160,6 +201,12 @@ class FakeOllama:
             self._script.extend(behaviours)
         return self
 
+    def always(self, behaviour: Behaviour | None) -> FakeOllama:
+        """Answer every chat the script does not cover with `behaviour` (None: 500 again)."""
+        with self._lock:
+            self._always = behaviour
+        return self
+
     @property
     def chats(self) -> list[RecordedRequest]:
         with self._lock:
@@ -179,7 +226,7 @@ class FakeOllama:
 
     def _next(self) -> Behaviour | None:
         with self._lock:
-            return self._script.popleft() if self._script else None
+            return self._script.popleft() if self._script else self._always
 
     def _sleep(self, seconds: float) -> bool:
         """Sleep unless the server is stopping; True when the full delay elapsed."""

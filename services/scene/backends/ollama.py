@@ -29,13 +29,14 @@ import httpx
 import ollama
 import pydantic
 
-from contracts import FrameRef, VlmScene
+from contracts import FrameRef, ObjectLabel, VlmScene
 from services.scene.backends.base import BackendError
 
 __all__ = ["OBJECT_LABELS", "OllamaChat", "OllamaSceneBackend", "scene_system_prompt"]
 
-#: Object labels the VLM is asked to use; anything else is reported as "unknown".
-OBJECT_LABELS = ("person", "chair", "cabinet", "table", "door", "wall", "box", "unknown")
+#: Object labels the VLM is asked to use (the contract's closed vocabulary, also the enum
+#: of the schema sent as `format`); anything else is read as "unknown".
+OBJECT_LABELS = tuple(label.value for label in ObjectLabel)
 
 
 class OllamaChat:
