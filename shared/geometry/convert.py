@@ -73,6 +73,7 @@ from shared.geometry.projection import (
     project_not_floor,
     project_scene_items,
 )
+from shared.limits import at_least, at_most
 
 Point = tuple[float, float]
 
@@ -210,9 +211,9 @@ def convert_with_report(
     if interp is not None and frame is not None:
         observed_at = frame.stamp
         age = now - observed_at
-        if age > settings.scene_expiry_s:
+        if not at_most(age, settings.scene_expiry_s):
             raise GeometryRejection("scene_expired", f"scene is {age:.3f} s old (expiry {settings.scene_expiry_s} s)")
-        if age < -settings.clock_tolerance_s:
+        if not at_least(age, -settings.clock_tolerance_s):
             raise GeometryRejection("scene_from_future", f"frame stamp is {-age:.3f} s ahead of now")
         if frame.camera_id != calibration.camera_id or (frame.width, frame.height) != (calibration.width, calibration.height):
             raise GeometryRejection(
