@@ -42,7 +42,8 @@ sync:
   frame_wait: 0.05
   buffer: 16
 scene: {backend: pixels, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen2.5vl:7b', timeout_s: 2.0,
-  script: null, extra_latency_s: 0.0, border_tolerance_px: 4.0}
+  script: null, extra_latency_s: 0.0, border_tolerance_px: 4.0, max_width: 1920, max_height: 1200,
+  black_level: 16.0, max_future_s: 0.05}
 geometry:
   camera:
     camera_id: front
@@ -119,7 +120,7 @@ geometry:
             depth_m: 0.6
             typical_width_m: [0.2, 1.0]
             plausible_width_m: [0.05, 5.0]
-            dynamic: false
+            dynamic: true   # the most dangerous class: must be dynamic
             aliases: [object, obstacle]
       reprojection: {quantisation_px: 0.5, box_jitter_px: 3.0}
       truncation_margin_px: 2.0
@@ -145,5 +146,5 @@ reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 
   extra_latency_s: 0.0, lookahead_m: 2.0, goal_tolerance_m: 0.35}
 reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
-  path_lookahead_m: 1.0, turn_label_omega: 0.35}
+  path_lookahead_m: 1.0, turn_label_omega: 0.35, max_future_s: 0.05}
 command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0}

@@ -155,8 +155,8 @@ class FrameRef(Contract):
     camera_id: str
     seq: StrictInt
     stamp: FiniteFloat
-    width: StrictInt
-    height: StrictInt
+    width: StrictInt = Field(gt=0, le=8192)
+    height: StrictInt = Field(gt=0, le=8192)
     camera_pose: Pose
 
 

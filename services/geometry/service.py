@@ -75,8 +75,10 @@ class GeometryService(Service):
                            cycle_id=interp.cycle_id if interp else None, frame_stamp=frame_stamp or t_in)
             return
         for item in result.rejections:
-            ctx.count(f"dropped_item.{item.reason}")
-            ctx.log.info("item_dropped", reason=item.reason, detail=str(item))
+            # A detection placed along its viewing rays is kept, not dropped: say which.
+            kept = item.reason.startswith("placed_along_rays:")
+            ctx.count(f"{'placed_item' if kept else 'dropped_item'}.{item.reason}")
+            ctx.log.info("item_placed_along_rays" if kept else "item_dropped", reason=item.reason, detail=str(item))
         base = interp.trace if interp is not None else self.poses.trace
         trace = base.mark("geometry_in", t_in).mark("geometry_out", ctx.clock.now())
         await ctx.publish(T.GEOMETRY, result.scene.model_copy(update={"trace": trace}))

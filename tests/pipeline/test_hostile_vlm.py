@@ -66,7 +66,7 @@ class Monitor:
                 self.scene_events.setdefault(phase, []).append(FailureEvent.from_bytes(msg.payload).reason)
             else:
                 interp = SceneInterpretation.from_bytes(msg.payload)
-                self.accepted.setdefault(phase, []).append([o.label.value for o in interp.scene.objects])
+                self.accepted.setdefault(phase, []).append([str(o.label) for o in interp.scene.objects])
 
     def set_phase(self, name: str) -> None:
         with self.lock:
