@@ -148,6 +148,9 @@ def check_frame_header(jpeg: bytes, frame: FrameRef, *, max_width: int, max_heig
     size = jpeg_size(jpeg)
     if isinstance(size, Refusal):
         return size
+    if not jpeg.rstrip(b"\x00").endswith(b"\xff\xd9"):
+        # A truncated JPEG still decodes, with the missing rows filled grey: refuse it.
+        return Refusal("undecodable_frame", "truncated JPEG: no end-of-image marker")
     w, h = size
     if w > max_width or h > max_height:
         return Refusal("oversized_frame", f"{w}x{h} px exceeds the configured {max_width}x{max_height}")

@@ -69,7 +69,8 @@ class _Recorder:
         return {"objects": [], "floor": [], "hazards": [], "goal": None}
 
 
-async def _run(frames: list[bytes], settings: Settings | None = None, *, stamp_ahead: float = 0.0):
+async def _run(frames: list[bytes], settings: Settings | None = None, *, stamp_ahead: float = 0.0,
+               backend: _Recorder | None = None):
     broker = MemoryBroker()
     monitor = broker.client("monitor")
     await monitor.start()
@@ -84,7 +85,7 @@ async def _run(frames: list[bytes], settings: Settings | None = None, *, stamp_a
 
     await monitor.subscribe(T.ALL_EVENTS, on_event)
     await monitor.subscribe(T.SCENE, on_scene)
-    backend = _Recorder()
+    backend = backend or _Recorder()
     clock = SystemClock()
     ctx = await start_service(SceneService(settings or lab_settings(), backend=backend), bus=broker.client("scene"),
                               clock=clock, heartbeat=False)
@@ -106,6 +107,7 @@ async def _run(frames: list[bytes], settings: Settings | None = None, *, stamp_a
 @pytest.mark.parametrize("name,make,reason", [
     ("black", lambda: _jpeg(np.zeros((H, W, 3), np.uint8)), "black_frame"),
     ("corrupt", lambda: grey_jpeg(variant=1)[:300] + b"\x00" * 500, "undecodable_frame"),
+    ("truncated", lambda: grey_jpeg(variant=1)[:-2000], "undecodable_frame"),
     ("oversized", lambda: _jpeg(np.full((1300, 2000, 3), 90, np.uint8)), "oversized_frame"),
     ("wrong size", lambda: grey_jpeg(320, 240, variant=1), "inconsistent_frame"),
 ])
@@ -127,3 +129,17 @@ async def test_a_frame_from_the_future_is_refused():
     events, scenes, backend = await _run([grey_jpeg(variant=1)], stamp_ahead=1e6)
     assert scenes == [] and backend.calls == 0
     assert [e.reason for e in events] == ["future_stamp"]
+
+
+class _Buggy(_Recorder):
+    async def interpret(self, jpeg: bytes, frame: FrameRef):
+        if self.calls == 0:
+            self.calls += 1
+            raise KeyError("a bug in the backend")
+        return await super().interpret(jpeg, frame)
+
+
+async def test_a_backend_bug_is_a_published_hold_and_the_next_frame_is_interpreted():
+    events, scenes, backend = await _run([grey_jpeg(variant=1), grey_jpeg(variant=2)], backend=_Buggy())
+    assert [e.reason for e in events] == ["backend_failure"]
+    assert len(scenes) == 1 and backend.calls == 2
