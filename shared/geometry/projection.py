@@ -364,7 +364,18 @@ def project_region(
     if clipped.is_empty or clipped.area <= s.min_image_area_px2:
         return None, [ItemRejection(kind, index, label, "unplaceable_hazard" if hazard else "beyond_max_range",
                                     "no part lies within the projection range", hazard)]
-    if above:
+    removed = img.intersection(model.image_region_ideal).difference(clip) if hazard else None
+    if removed is not None and not removed.is_empty and removed.area > s.min_image_area_px2:
+        # Only floor and goal items may be clipped. The part of a hazard that cannot be
+        # projected (above the horizon, beyond range) lies somewhere along its viewing
+        # rays, no nearer than the hazard's nearest row: add that floor trace within range.
+        u_lo, _, u_hi, _ = removed.bounds
+        rays = shapely.box(u_lo, -1e6, u_hi, img.bounds[3]).intersection(clip)
+        clipped = clipped.union(rays)
+        why = "above_horizon" if above else "beyond_max_range"
+        out.append(ItemRejection(kind, index, label, f"placed_along_rays:{why}",
+                                 "the unprojectable part spans its viewing rays within range"))
+    elif above:
         out.append(ItemRejection(kind, index, label, "above_horizon_clipped", f"{above} of {len(verts)} vertices above the horizon were clipped"))
     elif clipped.area < img.area * (1.0 - 1e-9) - 1e-6:
         out.append(ItemRejection(kind, index, label, "beyond_max_range_clipped", "the part beyond the projection range or image was clipped"))

@@ -89,3 +89,27 @@ def test_a_hazard_entirely_above_the_horizon_refuses_the_scene() -> None:
     with pytest.raises(GeometryRejection) as exc:
         run(interp_with(hazards=[hole]))
     assert exc.value.reason == "unplaceable_hazard"
+
+
+def test_a_hazard_drawn_past_the_horizon_is_extended_along_its_rays_not_clipped() -> None:
+    import numpy as np
+
+    from contracts.pipeline import ImageRegion
+    from shared.geometry.projection import ProjectionSettings, project_region
+
+    hv = MODEL.horizon_v()
+    # Narrow at the bottom, wide above the horizon: the wide part's rays are unplaced floor.
+    drop = ImageRegion(label="drop", polygon=[(300.0, 470.0), (340.0, 470.0), (490.0, hv - 30), (150.0, hv - 30)])
+    ps = ProjectionSettings()
+    pose = Pose(x=0.0, y=0.0, theta=0.0)
+    pr, rej = project_region(MODEL, drop, 0, "hazard", pose, ps)
+    assert pr is not None
+    assert [r.reason for r in rej] == ["placed_along_rays:above_horizon"]
+    floor, frej = project_region(MODEL, drop.model_copy(update={"label": "floor"}), 0, "floor", pose, ps)
+    assert [r.reason for r in frej] == ["above_horizon_clipped"]  # floor may be clipped, hazards may not
+    assert floor is not None and pr.region.area > floor.region.area
+    # A floor point seen by column 180 near the robot: outside the drawn polygon there,
+    # inside the rays of its unprojectable part.
+    (pt,), _ = MODEL.pixels_to_floor_world(np.array([[180.0, 420.0]]), (0.0, 0.0, 0.0))
+    p = shapely.Point(*pt)
+    assert pr.region.covers(p) and not floor.region.covers(p)
