@@ -205,7 +205,8 @@ def project_objects(
         if why is not None:
             # Never dropped (DESIGN rule 10): where the floor contact cannot be measured
             # the object may stand anywhere along its viewing rays.
-            out.append(_place_along_rays(model, obj, index, cls, prior, camera_pose, s, why))
+            out.append(_place_along_rays(model, obj, index, cls, prior, camera_pose, s, why,
+                                         occluder_row=_occluder_row(k, boxes, finite, ok & ~above, s)))
             continue
         cut_bottom = v1 >= cal.height - m
         cut_side = u0 <= m or u1 >= cal.width - m
@@ -260,16 +261,50 @@ def project_objects(
     return out
 
 
+def _occluder_row(k: int, boxes: np.ndarray, finite: np.ndarray, placed: np.ndarray, s: ProjectionSettings) -> float | None:
+    """Lowest floor-contact row of the detections that hide detection k's base, or None.
+
+    Detection k's visible part ends at its bottom edge v1. Where another detection's box
+    starts at or above v1 (within the pixel uncertainty) and reaches below it, the pixels
+    under k belong to that object: were k's base nearer than that object's base, k would
+    stand in front of it and be seen over those pixels. So k's base is no nearer than the
+    occluders' floor contact. Only occluders placed on the floor count, and only when
+    together they span all of k's columns (elsewhere nothing hides the base: whole rays).
+    """
+    u0, _, u1, v1 = boxes[k]
+    tol = s.reprojection.delta_px
+    spans = []
+    rows = []
+    for j in range(len(boxes)):
+        if j == k or not finite[j] or not placed[j]:
+            continue
+        a0, b0, a1, b1 = boxes[j]
+        if b0 <= v1 + tol and b1 > v1 and a1 > u0 and a0 < u1:
+            spans.append((max(a0, u0), min(a1, u1)))
+            rows.append(b1)
+    if not spans:
+        return None
+    reach = u0
+    for a, b in sorted(spans):
+        if a > reach + 1.0:
+            return None
+        reach = max(reach, b)
+    return float(max(rows)) if reach >= u1 - 1.0 else None
+
+
 def _place_along_rays(
     model: CameraModel, obj: SceneObject, index: int, cls: str, prior: ClassPrior, camera_pose: Pose,
-    s: ProjectionSettings, why: tuple[str, str],
+    s: ProjectionSettings, why: tuple[str, str], occluder_row: float | None = None,
 ) -> ProjectedObstacle | ItemRejection:
     """Conservative footprint of a detection whose floor contact cannot be placed.
 
     The box's columns are the viewing rays the object lies on; their floor trace within
     the projection range (below the horizon, up to `max_range_m`) is where it may stand:
     - bottom edge above the horizon by more than the pixel uncertainty: the whole trace
-      (it does not stand on the floor in view; nothing is known about its range);
+      (it does not stand on the floor in view; nothing is known about its range), unless
+      its bottom edge rests on detections placed on the floor that span all its columns
+      (`occluder_row`, see `_occluder_row`): its base is hidden behind them, so no nearer
+      than their floor contact, and the trace starts there;
     - otherwise (a floor contact beyond range, at the horizon, or with no bounded error):
       the trace from the nearest floor point its bottom row allows (row + the pixel
       uncertainty) outward, or, when even that is beyond range, the last `depth_m` of the
@@ -296,7 +331,9 @@ def _place_along_rays(
     # A bottom edge within the pixel uncertainty of the horizon is a far floor contact,
     # not an object floating above the floor.
     clearly_above = not (v1 + delta > model.horizon_v((u0 + u1) / 2) + s.horizon_margin_px)
-    if not clearly_above:
+    if clearly_above and occluder_row is not None:
+        parts = trace(min(float(cal.height), occluder_row + delta)) or trace(float(cal.height))
+    elif not clearly_above:
         parts = trace(min(float(cal.height), v1 + delta))
         if not parts:
             far = shapely.unary_union(trace(float(cal.height)))

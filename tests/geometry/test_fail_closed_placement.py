@@ -113,3 +113,20 @@ def test_a_hazard_drawn_past_the_horizon_is_extended_along_its_rays_not_clipped(
     (pt,), _ = MODEL.pixels_to_floor_world(np.array([[180.0, 420.0]]), (0.0, 0.0, 0.0))
     p = shapely.Point(*pt)
     assert pr.region.covers(p) and not floor.region.covers(p)
+
+
+def test_an_object_whose_base_is_hidden_behind_a_detected_chair_is_placed_behind_it_not_in_front() -> None:
+    # The S1 case: a sliver of a cabinet visible above a chair, its base hidden.
+    hv = MODEL.horizon_v()
+    chair = box_on_floor(2.0, 0.0, width=0.6, label="chair", confidence=0.8)
+    u0, v0, u1, v1 = chair.box
+    sliver = SceneObject(label="cabinet", box=(u0 + 5, v0 - 10, u1 - 5, v0 + 1), confidence=None)
+    assert sliver.box[3] < hv  # bottom edge above the horizon
+    res = run(interp_with([chair, sliver]), report=True)
+    cab = next(o for o in res.scene.obstacles if o.label == "cabinet")
+    fp = to_shapely(cab.footprint)
+    assert fp.bounds[0] > 1.8  # no nearer than the chair's near edge (2.0 m, minus pixel error)
+    assert fp.bounds[2] > 6.0  # but anywhere behind it
+    # Without the chair nothing hides its base: the whole rays, near ones included.
+    alone = run(interp_with([sliver]))
+    assert to_shapely(alone.obstacles[0].footprint).bounds[0] < 1.5
