@@ -54,7 +54,7 @@ class SceneService(Service):
         self.cfg = settings.scene
         self.backend = backend if backend is not None else make_backend(settings)
         #: Pixel digest of the last decoded frame per camera (frozen-frame check).
-        self._last_digest: dict[str, bytes] = {}
+        self._last_digest: dict[tuple[str, str], bytes] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[tuple[SyncedPacket, bytes]] = LatestOnly(ctx, "frame")
@@ -92,10 +92,10 @@ class SceneService(Service):
         refusal = check_frame_header(jpeg, frame, max_width=self.cfg.max_width, max_height=self.cfg.max_height)
         if refusal is None:
             pixels = await self._off_loop(ctx, _decode, jpeg)
-            refusal, digest = check_frame_pixels(pixels, self._last_digest.get(frame.camera_id),
+            refusal, digest = check_frame_pixels(pixels, self._last_digest.get((frame.robot_id, frame.camera_id)),
                                                  black_level=self.cfg.black_level)
             if digest is not None:
-                self._last_digest[frame.camera_id] = digest
+                self._last_digest[(frame.robot_id, frame.camera_id)] = digest
         if refusal is not None:
             # Never an empty scene: a frame nobody can read says nothing is free.
             await ctx.fail(refusal.reason, detail=refusal.detail, cycle_id=packet.cycle_id, frame_stamp=frame.stamp)

@@ -8,6 +8,7 @@ backend, so its pixels do not matter.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import cv2
@@ -16,14 +17,23 @@ import numpy as np
 from services.agent.robot import CameraImage, ImuReading, OdometryReading
 from shared.clock import Clock
 
+_NOISY_GREY: dict[tuple[int, int], np.ndarray] = {}
+_CAMERAS = itertools.count()
+
 
 def grey_jpeg(width: int = 640, height: int = 480, *, variant: int = 0) -> bytes:
-    """A grey frame; `variant` adds sensor-like noise so consecutive frames differ (the
+    """A grey frame; `variant` > 0 adds sensor-like noise and stamps the variant number
+    into the pixels, so frames of different variants never have the same content (the
     scene gate refuses a frame identical to the previous one as frozen)."""
-    img = np.full((height, width, 3), 127, np.uint8)
-    if variant:
-        noise = np.random.default_rng(variant).integers(-6, 7, size=img.shape)
-        img = np.clip(img.astype(np.int16) + noise, 0, 255).astype(np.uint8)
+    if not variant:
+        img = np.full((height, width, 3), 127, np.uint8)
+    else:
+        base = _NOISY_GREY.get((width, height))
+        if base is None:
+            noise = np.random.default_rng(0).integers(-6, 7, size=(height, width, 3))
+            base = _NOISY_GREY[(width, height)] = np.clip(127 + noise, 0, 255).astype(np.uint8)
+        img = base.copy()
+        cv2.putText(img, str(variant), (8, height - 8), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (200, 200, 200), 1)
     ok, buf = cv2.imencode(".jpg", img)
     assert ok
     return buf.tobytes()
@@ -38,8 +48,9 @@ class KinematicRobot:
         self.v = 0.0
         self.omega = 0.0
         self._t = clock.now()
-        self._jpegs = [grey_jpeg(variant=k) for k in range(1, 5)] if camera else []
-        self._frames = 0
+        self._camera = camera
+        # Distinct from every other fake camera's frames too (stacks may share a broker).
+        self._frames = next(_CAMERAS) * 1_000_000
         self.sigma_xy = sigma_xy
         self.sigma_theta = sigma_theta
         self.history: list[tuple[float, float, float]] = []  # (t, v, omega) applied
@@ -67,10 +78,12 @@ class KinematicRobot:
         return ImuReading(self.omega, 0.0, 0.0)
 
     def capture_frame(self) -> CameraImage | None:
-        if not self._jpegs:
+        if not self._camera:
             return None
+        # Every frame differs, as a live sensor's do: the scene gate may skip frames
+        # (latest only), so a short cycle of images could repeat one it compared against.
         self._frames += 1
-        return CameraImage(self._jpegs[self._frames % len(self._jpegs)], 640, 480)
+        return CameraImage(grey_jpeg(variant=self._frames), 640, 480)
 
     def apply_velocity(self, v: float, omega: float) -> None:
         self._advance()
