@@ -14,6 +14,8 @@ from .gate import (
     GateResult,
     ReachConfig,
     RobotReachSpec,
+    candidate_tube,
+    committed_tube,
     other_robot_tube,
     other_robot_tubes,
     verify_cycle,
@@ -43,6 +45,7 @@ from .predicates import (
     eta_obs,
     sets_intersect_sets,
 )
+from .stop import StopManoeuvre, input_schedule, stop_steps
 from .tube import DEFAULT_DISTURBANCE, Tube, reach_tube
 from .unicycle import FP_PAD, UnicycleSets, unicycle_sets
 from .zonotope import (
@@ -80,13 +83,16 @@ __all__ = [
     "SAFE",
     "STOP",
     "StepwiseObstacles",
+    "StopManoeuvre",
     "TOL",
     "Tube",
     "UnicycleSets",
     "Violation",
     "Zonotope",
     "add_box",
+    "candidate_tube",
     "certify",
+    "committed_tube",
     "compile_corridor",
     "compile_obstacles",
     "contains_points",
@@ -97,6 +103,7 @@ __all__ = [
     "eta_obs",
     "footprint_generators",
     "generate_candidates",
+    "input_schedule",
     "interval",
     "interval_abs_max",
     "interval_add",
@@ -115,6 +122,7 @@ __all__ = [
     "reduce_girard",
     "select_best",
     "sets_intersect_sets",
+    "stop_steps",
     "sup_abs_cos_sin",
     "support",
     "unicycle_sets",

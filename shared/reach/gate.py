@@ -33,12 +33,15 @@ from .predicates import (
     eta_cor,
     eta_obs,
 )
+from .stop import StopManoeuvre, input_schedule, stop_steps
 from .tube import DEFAULT_DISTURBANCE, Tube, _reach_tube
 
 __all__ = [
     "GateResult",
     "ReachConfig",
     "RobotReachSpec",
+    "candidate_tube",
+    "committed_tube",
     "other_robot_tube",
     "other_robot_tubes",
     "verify_cycle",
@@ -74,6 +77,14 @@ class RobotReachSpec:
     #: monotonically from it toward the new command, so each candidate's input interval
     #: covers hull(current, candidate) ± (δv, δω). None: the command takes effect at once.
     current_input: tuple[float, float] | None = None
+    #: The platform's stop manoeuvre (DESIGN rule 8). Set: every candidate's tube covers
+    #: executing it (with 0, the current input and `executing` in its input hull) until
+    #: the command's expiry and then this manoeuvre down to standstill (:mod:`.stop`).
+    #: None: the candidate's input interval is held over the horizon (no stop phase).
+    stop: StopManoeuvre | None = None
+    #: Commands the robot may still be executing or about to receive (approved earlier,
+    #: in flight), (v, ω) each; part of every candidate's execution hull.
+    executing: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.robot_id, str) or not self.robot_id:
@@ -93,6 +104,25 @@ class RobotReachSpec:
             positive_float(self.max_curvature, "max_curvature")
         if self.current_input is not None:
             as_float_array(self.current_input, "current_input", shape=(2,))
+        if self.stop is not None and not isinstance(self.stop, StopManoeuvre):
+            raise ReachInputError("stop", "a StopManoeuvre or None", type(self.stop).__name__)
+        if self.executing:
+            as_float_array(self.executing, "executing", shape=(None, 2), min_ndim=2)
+
+    def execution_hull(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Bounds (B, 2) of the inputs the robot may apply while candidate rows `u` are
+        executed: the candidate, the current input (actuator lag), every command it may
+        still be executing and, with a stop manoeuvre, 0 (it may stop at any time)."""
+        lo, hi = u.copy(), u.copy()
+        extra = list(self.executing)
+        if self.current_input is not None:
+            extra.append(self.current_input)
+        if self.stop is not None:
+            extra.append((0.0, 0.0))
+        for e in extra:
+            x = np.asarray(e, np.float64)
+            lo, hi = np.minimum(lo, x), np.maximum(hi, x)
+        return lo, hi
 
 
 @dataclass(frozen=True)
@@ -317,6 +347,7 @@ def _candidate_batch(
 ) -> tuple[list[FloatArray], dict[str, Any]]:
     """Candidate inputs per robot and the stacked per-candidate tube arguments."""
     inputs_l, centres_l, x0_l, xr_l, du_l, W_l, groups = [], [], [], [], [], [], []
+    specs: list[RobotReachSpec] = []
     for q, spec, mode, g in reqs:
         u = generate_candidates(
             q,
@@ -334,11 +365,10 @@ def _candidate_batch(
         b = u.shape[0]
         inputs_l.append(u)
         d = np.array([spec.dv, spec.domega], np.float64)
-        if spec.current_input is None:
+        if spec.current_input is None and spec.stop is None and not spec.executing:
             centre, du = u, np.broadcast_to(d, (b, 2))
         else:
-            cur = np.asarray(spec.current_input, np.float64)
-            lo, hi = np.minimum(u, cur), np.maximum(u, cur)
+            lo, hi = spec.execution_hull(u)
             centre, du = 0.5 * (lo + hi), 0.5 * (hi - lo) + d
         centres_l.append(centre)
         x0_l.append(np.broadcast_to(q, (b, 3)))
@@ -346,7 +376,41 @@ def _candidate_batch(
         du_l.append(du)
         W_l.append(np.broadcast_to(np.asarray(spec.disturbance, np.float64), (b, 3)))
         groups.append((b, spec.footprint))
-    return inputs_l, {"u": centres_l, "x0": x0_l, "xr": xr_l, "du": du_l, "W": W_l, "groups": groups}
+        specs.append(spec)
+    args = {"u": centres_l, "x0": x0_l, "xr": xr_l, "du": du_l, "W": W_l, "groups": groups,
+            "nominal": inputs_l}
+    if any(sp.stop is not None for sp in specs):
+        _with_stop_phase(args, specs, config)
+    return inputs_l, args
+
+
+def _with_stop_phase(args: dict[str, Any], specs: Sequence[RobotReachSpec], config: ReachConfig) -> None:
+    """Replace the held input intervals of `args` by execution + stop schedules (in place).
+
+    Every row gets the same number of steps: the execution horizon plus the longest stop
+    phase any of them needs (a row at standstill earlier keeps its tiny slack intervals,
+    which only enlarges its sets)."""
+    n_exec = int(config.steps)
+    extra = 0
+    for spec, c, h in zip(specs, args["u"], args["du"], strict=True):
+        if spec.stop is not None:
+            d = np.array([spec.dv, spec.domega])
+            extra = max(extra, stop_steps(c - h + d, c + h - d, spec.stop, config.dt,
+                                          car_like=spec.max_curvature is not None))
+    n_total = n_exec + extra
+    us, dus = [], []
+    for spec, c, h in zip(specs, args["u"], args["du"], strict=True):
+        b = c.shape[0]
+        if spec.stop is None:
+            us.append(np.broadcast_to(c[:, None, :], (b, n_total, 2)))
+            dus.append(np.broadcast_to(h[:, None, :], (b, n_total, 2)))
+            continue
+        d = np.array([spec.dv, spec.domega])
+        uc, ud = input_schedule(c - h + d, c + h - d, (spec.dv, spec.domega), n_exec, n_total,
+                                config.dt, spec.stop, max_curvature=spec.max_curvature)
+        us.append(uc)
+        dus.append(ud)
+    args["u"], args["du"] = us, dus
 
 
 def _committed_args(
@@ -383,11 +447,20 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
         return np.concatenate([a for p in parts for a in p[key]])
 
     groups = [g for p in parts for g in p["groups"]]
+    u_parts = [a for p in parts for a in p["u"]]
+    du_parts = [a for p in parts for a in p["du"]]
+    nominal = None
+    if any(a.ndim == 3 for a in u_parts):
+        # Per-step schedules: held inputs of the other parts are repeated for every step.
+        n = max(a.shape[1] for a in u_parts if a.ndim == 3)
+        u_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in u_parts]
+        du_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in du_parts]
+        nominal = np.concatenate([a for p in parts for a in p.get("nominal", p["u"])])
     return _reach_tube(
         cat("x0"),
-        cat("u"),
+        np.concatenate(u_parts),
         cat("xr"),
-        cat("du"),
+        np.concatenate(du_parts),
         cat("W"),
         float(config.dt),
         int(config.steps),
@@ -395,6 +468,7 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
         config.max_order,
         int(config.pos_generators),
         t_start,
+        nominal,
     )
 
 
@@ -614,3 +688,85 @@ def other_robot_tubes(
         ts,
     )
     return tuple(t.candidates(slice(i, i + 1)) for i in range(len(x0_l)))
+
+
+def committed_tube(
+    state: ArrayLike,
+    spec: RobotReachSpec,
+    commands: Sequence[tuple[float, float]],
+    exec_until: float,
+    config: ReachConfig,
+    *,
+    t_start: float,
+    min_steps: int = 0,
+) -> Tube:
+    """Tube another robot may occupy from ``t_start`` on (DESIGN rules 4 and 8).
+
+    The robot may execute any of ``commands`` (every unexpired command approved for it),
+    the input it applies now, or be stopping, until ``exec_until`` (the latest expiry of
+    those commands), and then performs its stop manoeuvre down to standstill. Its last set
+    holds for every later time (it is at rest there), so that step's end time is +∞.
+    Without a stop manoeuvre in ``spec`` the hull is held for ``config.steps``.
+    """
+    q = _state(state)
+    if not isinstance(spec, RobotReachSpec):
+        raise ReachInputError("spec", "a RobotReachSpec", type(spec).__name__)
+    if not isinstance(config, ReachConfig):
+        raise ReachInputError("config", "a ReachConfig", type(config).__name__)
+    ts = _finite_time(t_start, "t_start")
+    until = _finite_time(exec_until, "exec_until")
+    cmds = as_float_array(list(commands) or [(0.0, 0.0)], "commands", shape=(None, 2), min_ndim=2)
+    lo, hi = cmds.min(axis=0), cmds.max(axis=0)
+    lo, hi = spec.execution_hull(lo[None])[0], spec.execution_hull(hi[None])[1]
+    lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+    d = np.array([spec.dv, spec.domega], np.float64)
+    dt = float(config.dt)
+    if spec.stop is None:
+        n = max(int(config.steps), int(min_steps))
+        u, du = np.broadcast_to((0.5 * (lo + hi))[None, None], (1, n, 2)), np.broadcast_to(
+            (0.5 * (hi - lo) + d)[None, None], (1, n, 2))
+    else:
+        n_exec = max(0, int(np.ceil((until - ts) / dt - 1e-9)))
+        n = max(n_exec + stop_steps(lo, hi, spec.stop, dt, car_like=spec.max_curvature is not None),
+                int(min_steps), 1)
+        u, du = input_schedule(lo, hi, (spec.dv, spec.domega), n_exec, n, dt, spec.stop,
+                               max_curvature=spec.max_curvature)
+    t = _reach_tube(q, np.ascontiguousarray(u), np.asarray(spec.x_radius, np.float64),
+                    np.ascontiguousarray(du), np.asarray(spec.disturbance, np.float64), dt, n,
+                    spec.footprint, config.max_order, int(config.pos_generators), ts,
+                    (0.5 * (lo + hi))[None])
+    if spec.stop is None:
+        return t
+    t1 = t.t1.copy()
+    t1[-1] = np.inf
+    return Tube(t0=t.t0, t1=t1, centers=t.centers, generators=t.generators, pos_centers=t.pos_centers,
+                pos_generators=t.pos_generators, inputs=t.inputs, point_generators=t.point_generators)
+
+
+def candidate_tube(
+    state: ArrayLike,
+    spec: RobotReachSpec,
+    candidate: ArrayLike,
+    config: ReachConfig,
+    *,
+    t_start: float = 0.0,
+) -> Tube:
+    """The tube the gate verifies for one candidate (v, ω) of this robot: its execution
+    hull for ``config.steps`` and, when ``spec.stop`` is set, the stop phase after it
+    (the same construction as :func:`verify_robot`, for inspection and soundness tests)."""
+    q = _state(state)
+    if not isinstance(spec, RobotReachSpec):
+        raise ReachInputError("spec", "a RobotReachSpec", type(spec).__name__)
+    if not isinstance(config, ReachConfig):
+        raise ReachInputError("config", "a ReachConfig", type(config).__name__)
+    u = as_float_array(candidate, "candidate", shape=(2,), min_ndim=1).reshape(1, 2)
+    ts = _finite_time(t_start, "t_start")
+    d = np.array([spec.dv, spec.domega], np.float64)
+    lo, hi = spec.execution_hull(u)
+    args: dict[str, Any] = {"u": [0.5 * (lo + hi)], "du": [0.5 * (hi - lo) + d], "x0": [q[None]],
+                            "xr": [np.asarray(spec.x_radius, np.float64)[None]],
+                            "W": [np.asarray(spec.disturbance, np.float64)[None]],
+                            "groups": [(1, spec.footprint)], "nominal": [u]}
+    if spec.stop is not None:
+        _with_stop_phase(args, [spec], config)
+    return _batch_tube([args], config, ts)

@@ -215,8 +215,12 @@ def _reach_tube(
     max_order: int | None,
     pos_generators: int,
     t_start: float,
+    nominal: FloatArray | None = None,
 ) -> Tube:
-    """Kernel of :func:`reach_tube` (inputs already validated; u is (B, 2)).
+    """Kernel of :func:`reach_tube` (inputs already validated; u is (B, 2), or (B, N, 2)
+    with du (B, N, 2) for one input interval per step, see :mod:`.stop`).
+
+    ``nominal`` (B, 2) is what the tube records as each candidate's input (default: u).
 
     x0, x_radius, du, W may be per candidate ((B, k) arrays).  ``footprint`` is
     one footprint for all candidates or a sequence of (count, footprint)
@@ -224,6 +228,8 @@ def _reach_tube(
     footprint generator blocks of different widths are zero-padded.
     ``max_order=None`` stores the unreduced 3-D interval sets.
     """
+    if u.ndim == 3:
+        steps = int(u.shape[1])
     sets = unicycle_sets(x0, u, du, x_radius, W, dt, steps, point_sets=False)
     ic, iG = sets.interval_c, sets.interval_G
     if max_order is None:
@@ -261,6 +267,6 @@ def _reach_tube(
         generators=G3,
         pos_centers=np.ascontiguousarray(pc),
         pos_generators=pG,
-        inputs=u.copy(),
+        inputs=np.array(nominal if nominal is not None else (u if u.ndim == 2 else u[:, 0]), copy=True),
         point_generators=point_G,
     )

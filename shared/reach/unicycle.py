@@ -91,7 +91,7 @@ from numpy.typing import NDArray
 
 from .interval import Interval, sup_abs_cos_sin
 
-__all__ = ["FP_PAD", "UnicycleSets", "unicycle_sets"]
+__all__ = ["FP_PAD", "UnicycleSets", "per_step_inputs", "unicycle_sets"]
 
 FloatArray = NDArray[np.float64]
 
@@ -129,29 +129,30 @@ def unicycle_sets(
 ) -> UnicycleSets:
     """Kernel (no validation): closed-form sound sets, see the module docstring.
 
-    Shapes: x0 (3,) or (B, 3); u (B, 2) nominal (v̄, ω̄); du (B, 2) half-widths
+    Shapes: x0 (3,) or (B, 3); u (B, 2) nominal (v̄, ω̄) held over the horizon or
+    (B, N, 2) one input interval centre per step; du (B, 2) or (B, N, 2) half-widths
     (δv, δω) >= 0; x_radius (3,) or (B, 3); disturbance (3,) or (B, 3) rates W.
     """
-    u = np.asarray(u, np.float64)
+    u, du = per_step_inputs(u, du, int(steps))
     B = u.shape[0]
     N = int(steps)
     x0 = np.broadcast_to(np.asarray(x0, np.float64), (B, 3))
     xr = np.broadcast_to(np.asarray(x_radius, np.float64), (B, 3))
-    du = np.broadcast_to(np.asarray(du, np.float64), (B, 2))
     W = np.broadcast_to(np.asarray(disturbance, np.float64), (B, 3))
 
-    v = u[:, 0:1]  # (B, 1)
-    w = u[:, 1:2]
-    dv = du[:, 0:1]
-    eps = du[:, 1:2] + W[:, 2:3]
+    # Per-step inputs (B, N): step k's signals lie in [v̄_k ± δv_k] × [ω̄_k ± δω_k]. The
+    # one-step derivation above is local to the step, so it holds with the step's own
+    # interval; only the centre heading and the θ-radius accumulate across steps.
+    v = u[..., 0]
+    w = u[..., 1]
+    dv = du[..., 0]
+    eps = du[..., 1] + W[:, 2:3]
     wdt = w * dt
-    k = np.arange(N, dtype=np.float64)  # step index of the interval sets
-
-    th = x0[:, 2:3] + wdt * k  # θ̂_k, (B, N)
+    zeros1 = np.zeros((B, 1))
+    th_all = x0[:, 2:3] + np.concatenate([zeros1, np.cumsum(wdt, axis=1)], axis=1)  # θ̂_0..θ̂_N
+    th = th_all[:, :N]  # θ̂_k, (B, N)
     # ρ_k = Σ_{i<=k} τ_i: θ-radius of R_k including the floating-point pads
-    tau = np.concatenate(
-        [xr[:, 2:3], np.broadcast_to(eps * dt + FP_PAD, (B, N))], axis=1
-    )  # (B, N+1)
+    tau = np.concatenate([xr[:, 2:3], eps * dt + FP_PAD], axis=1)  # (B, N+1)
     rho = np.cumsum(tau, axis=1)[:, :N]
     lo = th - rho + np.minimum(wdt, 0.0) - eps * dt
     hi = th + rho + np.maximum(wdt, 0.0) + eps * dt
@@ -162,7 +163,7 @@ def unicycle_sets(
 
     thm = th + 0.5 * wdt
     em = np.stack([np.cos(thm), np.sin(thm)], axis=-1)  # e(θ_m), (B, N, 2)
-    chord = v * dt * np.sinc(wdt / (2.0 * np.pi))  # |a| / e(θ_m) scaling, (B, 1)
+    chord = v * dt * np.sinc(wdt / (2.0 * np.pi))  # |a| / e(θ_m) scaling, (B, N)
     a = chord[..., None] * em  # (B, N, 2)
     b = np.stack([-a[..., 1], a[..., 0]], axis=-1)
 
@@ -190,8 +191,6 @@ def unicycle_sets(
     pos_c = x0[:, None, :2] + np.concatenate([zeros2, np.cumsum(a, axis=1)], axis=1)  # (B, N+1, 2)
     S = np.concatenate([zeros2, np.cumsum(b, axis=1)], axis=1)  # S_k, (B, N+1, 2)
     XY = xr[:, None, :2] + np.concatenate([zeros2, np.cumsum(rem, axis=1)], axis=1)  # (B, N+1, 2)
-    kk = np.arange(N + 1, dtype=np.float64)
-    th_all = x0[:, 2:3] + wdt * kk  # (B, N+1)
 
     ki = np.arange(N + 1)
     if point_sets:
@@ -200,7 +199,7 @@ def unicycle_sets(
         pc, pG = np.zeros((B, 0, 3)), np.zeros((B, 0, 3, 0))
 
     # ---- time-interval sets I_0..I_{N-1} -------------------------------------
-    g = np.concatenate([a, wdt[:, :, None] * np.ones((B, N, 1))], axis=-1)  # (B, N, 3)
+    g = np.concatenate([a, wdt[:, :, None]], axis=-1)  # (B, N, 3)
     ic = np.concatenate([pos_c[:, :N], th_all[:, :N, None]], axis=-1) + 0.5 * g
     iG = np.zeros((B, N, 3, 2 * N + 5))
     iG[:, :, 0, 0] = XY[:, :N, 0] + rem[..., 0] + interp[..., 0]
@@ -214,6 +213,20 @@ def unicycle_sets(
     iG[:, :, :, 3 + 2 * N] = -0.5 * g
     iG[:, :, 0:2, 4 + 2 * N] = 0.5 * rho3 * b
     return UnicycleSets(point_c=pc, point_G=pG, interval_c=ic, interval_G=iG)
+
+
+def per_step_inputs(u: FloatArray, du: FloatArray, steps: int) -> tuple[FloatArray, FloatArray]:
+    """Input centres and half-widths as (B, N, 2): a (B, 2) input is held every step."""
+    u = np.asarray(u, np.float64)
+    if u.ndim == 2:
+        u = np.broadcast_to(u[:, None, :], (u.shape[0], steps, 2))
+    B = u.shape[0]
+    du = np.asarray(du, np.float64)
+    if du.ndim == 1:
+        du = np.broadcast_to(du, (B, steps, 2))
+    elif du.ndim == 2:
+        du = np.broadcast_to(du[:, None, :], (B, steps, 2))
+    return u, np.broadcast_to(du, (B, steps, 2))
 
 
 @lru_cache(maxsize=16)

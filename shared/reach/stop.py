@@ -1,0 +1,120 @@
+r"""The platform's stop manoeuvre and the per-step input intervals of a verified command.
+
+DESIGN rule 8: a command is approved only if executing it until its expiry *and then*
+the platform's stop manoeuvre down to standstill stays safe. A candidate's tube is
+therefore built from one input interval per step (:mod:`.unicycle` accepts (B, N, 2)):
+
+* execution phase, steps ``k < n_exec`` (until the command's latest possible expiry):
+  hull(0, the candidate, the input the robot applies now, every command it may still be
+  executing or about to receive) ± (δv, δω). With actuator lag the true input moves
+  monotonically between these; 0 is in the hull because a HOLD, a STOP or an earlier
+  expiry may start the stop manoeuvre at any time;
+* stop phase, steps ``k >= n_exec``: the envelope of :class:`StopManoeuvre` from the
+  execution hull's bounds down to standstill; the tube ends when every candidate of the
+  batch is at standstill.
+
+Platform model (what the integrator guarantees, from configuration): when the agent
+begins its stop at t_s (it commands zero velocity at once), for s = t − t_s ≥ 0
+
+    |v(t)| ≤ max(0, V − a·(s − τ)⁺) + δv,      |ω(t)| ≤ max(0, Ω − α·(s − τ)⁺) + δω
+
+with V, Ω the bounds of |v|, |ω| of the actuator at t_s (the execution hull), a, α the
+deceleration the platform guarantees after its actuator lag τ, and v = ω = 0 from
+t_s + τ + max(V/a, Ω/α) on. A car-like platform (curvature limit κ) turns only while it
+rolls: |ω| ≤ κ·|v|, so its yaw envelope is κ·(V_env + δv) + δω instead.
+
+Stopping earlier than the latest expiry (a HOLD, an earlier expiry) is covered too: the
+envelope is non-increasing after τ and 0 lies in the execution hull, so a stop that
+starts earlier stays below the envelope of the latest one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._checks import nonnegative, positive_float
+from ._errors import ReachInputError
+
+__all__ = ["StopManoeuvre", "input_schedule", "stop_steps"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StopManoeuvre:
+    """Deceleration a (m/s²), yaw deceleration α (rad/s²) after an actuator lag τ (s)."""
+
+    decel: float
+    omega_decel: float
+    lag: float
+
+    def __post_init__(self) -> None:
+        positive_float(self.decel, "decel")
+        positive_float(self.omega_decel, "omega_decel")
+        nonnegative(np.asarray(self.lag, np.float64), "lag")
+        if not math.isfinite(float(self.lag)):
+            raise ReachInputError("lag", "a finite number of seconds", self.lag)
+
+    def duration(self, v_bound: float, omega_bound: float, *, car_like: bool = False) -> float:
+        """Seconds from the start of the stop to standstill for |v| ≤ v_bound, |ω| ≤ omega_bound."""
+        if car_like:
+            return float(self.lag + abs(v_bound) / self.decel)
+        return float(self.lag + max(abs(v_bound) / self.decel, abs(omega_bound) / self.omega_decel))
+
+
+def _hull(lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
+    return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+
+
+def stop_steps(lo: FloatArray, hi: FloatArray, stop: StopManoeuvre, dt: float, *,
+               car_like: bool = False) -> int:
+    """Steps of Δt the stop phase needs for every candidate with execution hull [lo, hi] (B, 2)."""
+    lo, hi = _hull(np.asarray(lo, np.float64), np.asarray(hi, np.float64))
+    bound = np.maximum(-lo, hi)  # (B, 2)
+    longest = max(stop.duration(float(v), float(w), car_like=car_like) for v, w in bound)
+    # A hair under the exact quotient still needs the full step (rounding must not end
+    # the tube before standstill).
+    return int(math.ceil(longest / dt - 1e-9))
+
+
+def input_schedule(
+    lo: FloatArray,
+    hi: FloatArray,
+    slack: tuple[float, float],
+    n_exec: int,
+    n_total: int,
+    dt: float,
+    stop: StopManoeuvre,
+    *,
+    max_curvature: float | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """Per-step input centres and half-widths (B, n_total, 2) (see the module docstring).
+
+    ``lo``/``hi`` (B, 2) bound the inputs the robot may apply while executing (0 is
+    added here); ``slack`` = (δv, δω) the tracking uncertainty added to every interval.
+    """
+    lo, hi = _hull(np.asarray(lo, np.float64), np.asarray(hi, np.float64))
+    B = lo.shape[0]
+    d = np.asarray(slack, np.float64)
+    lo_k = np.empty((B, n_total, 2))
+    hi_k = np.empty((B, n_total, 2))
+    lo_k[:, :n_exec] = (lo - d)[:, None, :]
+    hi_k[:, :n_exec] = (hi + d)[:, None, :]
+    if n_total > n_exec:
+        # The envelope is non-increasing: its value at a step's start bounds the step.
+        s = (np.arange(n_total - n_exec, dtype=np.float64) * dt)[None, :]  # (1, S)
+        after_lag = np.maximum(0.0, s - stop.lag)
+        rate = np.array([stop.decel, stop.omega_decel])
+        up = np.maximum(0.0, hi[:, None, :] - rate * after_lag[..., None])  # (B, S, 2)
+        down = np.maximum(0.0, -lo[:, None, :] - rate * after_lag[..., None])
+        if max_curvature is not None:
+            yaw = max_curvature * (np.maximum(up[..., 0], down[..., 0]) + d[0])
+            up[..., 1] = yaw
+            down[..., 1] = yaw
+        lo_k[:, n_exec:] = -down - d
+        hi_k[:, n_exec:] = up + d
+    return 0.5 * (lo_k + hi_k), 0.5 * (hi_k - lo_k)
