@@ -379,8 +379,18 @@ class Decision(Contract):
     tube: list[StepSet] = Field(default_factory=list)
     #: Oldest robot stamp the decision depends on; T_total is measured from here.
     sensor_stamp: float
-    #: End of the verified tube (s): no command may be executed past this time.
+    #: End of the execution phase of the verified tube (server clock, s): no command may
+    #: be executed past this time; the tube's steps after it are the stop manoeuvre.
     verified_until: float | None = None
+    #: The robot's own stamp (its clock) of the state this decision was computed from;
+    #: the command carries it, and the robot checks eq. 15 against it on its own clock.
+    t_state: float | None = None
+    #: Latest expiry of the command on the robot's clock (verified_until mapped with the
+    #: lower bound of the robot's clock offset, so the robot stops in time whatever the
+    #: true offset within the bound).
+    valid_until_robot: float | None = None
+    #: Server time the recorded tube reaches standstill (end of its stop phase).
+    standstill_at: float | None = None
     #: The scene holds a dynamic obstacle (selects the longer T_valid default).
     dynamic_scene: bool = False
     risk: float = Field(default=0.0, ge=0.0, le=1.0)
@@ -404,8 +414,16 @@ class CommandPacket(Contract):
     schema_name = "command_packet"
     robot_id: str
     seq: int = Field(ge=0)
+    #: Identifies one run of the command service (it grows across restarts): the robot
+    #: orders packets by (epoch, seq), so a restarted service is recognised at once.
+    epoch: int = Field(default=0, ge=0)
     cycle_id: int
+    #: Server time the packet was composed (the robot echoes it for clock estimation).
     t_k: float
+    #: The robot's own stamp of the state the command was computed from (robot clock).
+    #: Required for SAFE: the robot applies the command only while
+    #: 0 ≤ t_robot_now − t_state ≤ T_valid (eq. 15 on one clock).
+    t_state: float | None = None
     T_valid: float = Field(gt=0.0)
     u_safe: VelocityCommand
     d: DecisionLabel
@@ -417,6 +435,8 @@ class CommandPacket(Contract):
     def _authority(self) -> CommandPacket:
         if self.sigma is not Sigma.SAFE and (self.u_safe.v != 0.0 or self.u_safe.omega != 0.0):
             raise ValueError("a command that is not SAFE must carry zero velocity")
+        if self.sigma is Sigma.SAFE and self.t_state is None:
+            raise ValueError("a SAFE command must carry t_state, the robot's stamp of its state")
         return self
 
 

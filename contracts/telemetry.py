@@ -71,8 +71,22 @@ class RobotState(Contract):
     #: Velocity the robot is applying right now (after the agent's freshness checks).
     applied_v: float = 0.0
     applied_omega: float = 0.0
+    #: Clock echo: t_k (server clock) of the last command packet received, and when it
+    #: was received on this robot's clock. With the stamps of the telemetry they bound
+    #: the robot's clock offset from both sides (services/reach/clock_offset.py).
+    last_cmd_t_k: float | None = None
+    last_cmd_received: float | None = None
+    #: cycle_id of the newest SAFE command this robot applied: it never applies an older
+    #: one again (its guard orders packets by (epoch, seq)), so the reach gate's ledger
+    #: may forget this robot's commands approved in earlier cycles.
+    last_applied_cycle: int | None = Field(default=None, ge=0)
 
     _check = field_validator("stamp")(_finite)
+
+    @field_validator("last_cmd_t_k", "last_cmd_received")
+    @classmethod
+    def _finite_echo(cls, value: float | None) -> float | None:
+        return None if value is None else _finite(value)
 
 
 class CameraFrameHeader(Contract):

@@ -78,3 +78,31 @@ class SimClock:
                 fut.set_result(None)
                 woken += 1
         return woken
+
+
+class OffsetClock:
+    """A robot's own clock over a base clock: t_robot = offset + (1 + drift)·t_base.
+
+    For the simulated lab (each robot's clock offset and drift from the scenario) and for
+    tests of DESIGN rule 9: an agent on this clock stamps telemetry and checks freshness
+    in its own time, as a robot whose clock is not the server's does.
+    """
+
+    def __init__(self, base: Clock, *, offset: float = 0.0, drift: float = 0.0) -> None:
+        if not -0.01 < drift < 0.01:
+            raise ValueError(f"drift: expected a rate below 1 % (1e4 ppm), got {drift}")
+        self.base = base
+        self.offset = float(offset)
+        self.rate = 1.0 + float(drift)
+
+    def now(self) -> float:
+        return self.offset + self.rate * self.base.now()
+
+    def to_base(self, t: float) -> float:
+        return (t - self.offset) / self.rate
+
+    async def sleep(self, seconds: float) -> None:
+        await self.base.sleep(max(0.0, seconds) / self.rate)
+
+    async def sleep_until(self, t: float) -> None:
+        await self.base.sleep_until(self.to_base(t))

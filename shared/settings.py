@@ -36,6 +36,36 @@ class PublishRates(BaseModel):
     camera: float = Field(10.0, gt=0)
 
 
+class StopSettings(BaseModel):
+    """The platform's stop manoeuvre, as the integrator guarantees it (DESIGN rule 8).
+
+    When the agent stops (expiry, HOLD, STOP) it commands zero at once; from then on the
+    platform keeps |v| ≤ max(0, V − decel·(s − lag)⁺) (+ dv) and |ω| likewise with
+    omega_decel, V and Ω its speeds when the stop began, s the time since. Every tube the
+    gate verifies ends with this manoeuvre at standstill (shared/reach/stop.py). The
+    defaults of the simulated platforms are checked against their true dynamics
+    (tests/sim/test_stop_manoeuvre.py); a real platform must be measured.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    #: Deceleration guaranteed after the lag, m/s².
+    decel: float = Field(1.0, gt=0)
+    #: Yaw deceleration guaranteed after the lag, rad/s².
+    omega_decel: float = Field(1.5, gt=0)
+    #: Actuator lag before the deceleration is guaranteed, s.
+    lag_s: float = Field(0.2, ge=0)
+
+
+#: Stop manoeuvres of the reference platforms (first-order lags of the simulated Go2
+#: and SVEA with their standstill thresholds; see StopSettings).
+PLATFORM_STOP: dict[str, StopSettings] = {
+    "go2": StopSettings(decel=2.0, omega_decel=3.0, lag_s=0.15),
+    "svea": StopSettings(decel=1.5, omega_decel=3.0, lag_s=0.2),
+    "generic": StopSettings(),
+}
+
+
 class RobotConfig(BaseModel):
     """One robot: what the gates need to verify it with its own state and envelope."""
 
@@ -60,6 +90,12 @@ class RobotConfig(BaseModel):
     #: Goal point in the world frame, if the robot has a navigation goal.
     goal: tuple[float, float] | None = None
     rates: PublishRates = PublishRates()
+    #: The platform's stop manoeuvre; None: the platform's default (PLATFORM_STOP).
+    stop: StopSettings | None = None
+
+    @property
+    def stop_manoeuvre(self) -> StopSettings:
+        return self.stop or PLATFORM_STOP[self.platform]
 
     @model_validator(mode="after")
     def _cruise(self) -> RobotConfig:

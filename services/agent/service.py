@@ -22,8 +22,9 @@ from contracts import (
     encode_frame,
 )
 from contracts import topics as T
-from services.agent.decide import CommandGuard, Outcome
+from services.agent.decide import CommandGuard, Outcome, PlatformLimits
 from services.agent.robot import RobotInterface
+from services.agent.settings import AgentSettings
 from shared.bus import Message, Will
 from shared.runtime import Service, ServiceContext
 from shared.settings import RobotConfig
@@ -49,12 +50,16 @@ class RobotAgent(Service):
     name = "agent"
 
     def __init__(self, robot_id: str, robot: RobotInterface, config: RobotConfig, *,
-                 watchdog_hz: float = 20.0, keep_log: bool = False) -> None:
+                 settings: AgentSettings | None = None, watchdog_hz: float | None = None,
+                 keep_log: bool = False) -> None:
         self.robot_id = robot_id
         self.robot = robot
         self.config = config
-        self.guard = CommandGuard(robot_id)
-        self.watchdog_hz = watchdog_hz
+        self.settings = settings or AgentSettings()
+        limits = PlatformLimits(v_max=config.v_max, omega_max=config.omega_max,
+                                t_valid_max=self.settings.t_valid_max)
+        self.guard = CommandGuard(robot_id, limits)
+        self.watchdog_hz = watchdog_hz or self.settings.watchdog_hz
         self.seq: Counter[str] = Counter()
         self.applied = (0.0, 0.0)
         self.reason = "no_command"
@@ -90,7 +95,7 @@ class RobotAgent(Service):
         if self.config.camera:
             ctx.spawn(self._every(1.0 / rates.camera, self._publish_frame), "camera")
         ctx.spawn(self._every(1.0, self._publish_status), "status")
-        await self._every(1.0 / self.watchdog_hz, self._watchdog)
+        await self._watchdog_loop()
 
     async def _every(self, period: float, step) -> None:
         clock = self.ctx.clock
@@ -102,8 +107,23 @@ class RobotAgent(Service):
                 t = clock.now()
             await clock.sleep_until(t)
 
-    async def _watchdog(self) -> None:
-        self._apply(self.guard.on_tick(self.ctx.clock.now()))
+    async def _watchdog_loop(self) -> None:
+        """Re-apply the guarded velocity every period, and wake at the exact expiry of the
+        command in force: the stop manoeuvre the gate verified starts at the expiry, not
+        up to one watchdog period later."""
+        clock = self.ctx.clock
+        period = 1.0 / self.watchdog_hz
+        next_tick = clock.now()
+        while True:
+            now = clock.now()
+            self._apply(self.guard.on_tick(now))
+            if now >= next_tick:
+                next_tick = max(next_tick + period, now)
+            wake = next_tick
+            end = self.guard.expiry()
+            if end is not None and now < end < wake:
+                wake = end
+            await clock.sleep_until(wake)
 
     def _next(self, stream: str) -> int:
         n = self.seq[stream]
@@ -126,7 +146,9 @@ class RobotAgent(Service):
         await self.ctx.publish(T.state(self.robot_id), RobotState(
             robot_id=self.robot_id, seq=self._next("state"), stamp=self.ctx.clock.now(),
             platform=self.config.platform, mode="active" if self.applied != (0.0, 0.0) else "stopped",
-            last_cmd_seq=self.guard.last_seq, applied_v=self.applied[0], applied_omega=self.applied[1]))
+            last_cmd_seq=self.guard.last_seq, applied_v=self.applied[0], applied_omega=self.applied[1],
+            last_cmd_t_k=self.guard.last_t_k, last_cmd_received=self.guard.last_received,
+            last_applied_cycle=self.guard.following.cycle_id if self.guard.following is not None else None))
 
     async def _publish_frame(self) -> None:
         stamp = self.ctx.clock.now()

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 from contracts import CommandPacket, Decision, FailureEvent, Sigma
 from contracts import topics as T
-from services.command.decide import compose, directive
+from services.command.decide import CommandLimits, compose, directive
 from shared.bus import Message
 from shared.runtime import Service, ServiceContext
 
@@ -25,9 +25,14 @@ class CommandService(Service):
         self.settings = settings
         self.cfg = settings.command
         self.seq: dict[str, int] = {r: 0 for r in settings.robots}
+        self.limits = {r: CommandLimits(v_max=c.v_max, omega_max=c.omega_max) for r, c in settings.robots.items()}
         self._last_directive: dict[str, float] = {}
+        self.epoch = 0
 
     async def setup(self, ctx: ServiceContext) -> None:
+        # One epoch per run, growing across restarts (milliseconds of the deployment
+        # clock at start): robots order packets by (epoch, seq).
+        self.epoch = max(0, int(ctx.clock.now() * 1000.0))
         await ctx.subscribe(T.ALL_DECISIONS, self.on_decision, model=Decision)
         await ctx.subscribe(T.ALL_EVENTS, self.on_event, model=FailureEvent)
 
@@ -41,7 +46,8 @@ class CommandService(Service):
             ctx.count("rejected.unknown_robot")
             ctx.log.warning("unknown_robot", robot_id=decision.robot_id)
             return
-        packet = compose(decision, now=ctx.clock.now(), seq=self._next_seq(decision.robot_id), cfg=self.cfg)
+        packet = compose(decision, now=ctx.clock.now(), seq=self._next_seq(decision.robot_id), cfg=self.cfg,
+                         limits=self.limits[decision.robot_id], epoch=self.epoch)
         if decision.sigma is Sigma.SAFE and packet.sigma is not Sigma.SAFE:
             await ctx.fail(packet.reason.split(":", 1)[0], detail=packet.reason, cycle_id=decision.cycle_id,
                            robots=[decision.robot_id])
@@ -60,7 +66,8 @@ class CommandService(Service):
                 ctx.count("directive_rate_limited")
                 continue
             self._last_directive[robot_id] = now
-            await self._send(ctx, directive(event, robot_id, now=now, seq=self._next_seq(robot_id), cfg=self.cfg))
+            await self._send(ctx, directive(event, robot_id, now=now, seq=self._next_seq(robot_id), cfg=self.cfg,
+                                                  epoch=self.epoch))
 
     async def _send(self, ctx: ServiceContext, packet: CommandPacket) -> None:
         ctx.count(f"commands.{packet.sigma.value.lower()}")

@@ -35,6 +35,8 @@ from contracts import (
     Verdict,
 )
 from services.reach.settings import ReachSettings
+from shared.clock_offset import OffsetBounds
+from shared.limits import at_most
 from shared.reach import (
     CompiledCorridor,
     CompiledObstacles,
@@ -43,8 +45,11 @@ from shared.reach import (
     ReachConfig,
     RobotReachSpec,
     StepwiseObstacles,
+    StopManoeuvre,
     Tube,
+    committed_tube,
     other_robot_tube,
+    stop_steps,
     verify_robot,
 )
 
@@ -63,6 +68,106 @@ class RobotModel:
     disturbance: tuple[float, float, float]
     goal: tuple[float, float] | None
     max_curvature: float | None = None
+    #: The platform's stop manoeuvre: tubes run to standstill (DESIGN rule 8). None: the
+    #: candidate's input is held over the horizon (no stop phase).
+    stop: StopManoeuvre | None = None
+
+    def max_tube_steps(self, state: SyncedRobotState, cfg: ReachSettings) -> int:
+        """Most steps a tube of this robot can have this cycle (execution + the longest
+        stop any hull of its inputs needs): dynamic obstacle bands are built this far."""
+        if self.stop is None:
+            return cfg.steps
+        v = max(self.v_max, abs(state.v))
+        w = max(self.omega_max, abs(state.omega))
+        return max(cfg.steps, 1 + stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt,
+                                             car_like=self.max_curvature is not None))
+
+
+@dataclass(frozen=True)
+class LedgerEntry:
+    """One approved command: its input and the latest time it may still be executed
+    (server clock: the end of its verified execution phase)."""
+
+    u: tuple[float, float]
+    until: float
+    cycle_id: int = -1
+
+
+@dataclass
+class CommandLedger:
+    """Every command the gate approved, per robot, until it can no longer be executing.
+
+    Independent of the bus: it learns commands from the gate's own approvals, not from
+    their echo, so a lost or reordered HOLD (QoS 0) cannot make a robot look stopped
+    while it may still be executing an earlier command (DESIGN rule 4). A robot executes
+    at most one command at a time, but with packets lost it may be any unexpired one.
+    """
+
+    entries: dict[str, list[LedgerEntry]]
+
+    def approve(self, robot_id: str, u: tuple[float, float], until: float, cycle_id: int = -1) -> None:
+        self.entries.setdefault(robot_id, []).append(LedgerEntry(u, until, cycle_id))
+
+    def applied(self, robot_id: str, cycle_id: int) -> None:
+        """The robot reports it applied the command of `cycle_id`: it will never apply a
+        command of an earlier cycle again, so those entries go (only the robot's own
+        report of what it applied shrinks the ledger; no HOLD, lost or not, does)."""
+        self.entries[robot_id] = [e for e in self.entries.get(robot_id, []) if e.cycle_id >= cycle_id]
+
+    def executing(self, robot_id: str, now: float) -> list[LedgerEntry]:
+        """Unexpired entries of a robot (expired ones are dropped: after its expiry the
+        robot's measured input and the stop manoeuvre from it cover the rest)."""
+        live = [e for e in self.entries.get(robot_id, []) if now < e.until]
+        self.entries[robot_id] = live
+        return live
+
+
+@dataclass(frozen=True)
+class ClockView:
+    """Where one robot's times meet the server's (DESIGN rule 9).
+
+    `t_state` is the robot's stamp (its clock) of the state in the packet; `bounds` its
+    clock offset θ = t_robot − t_server; `scene_shift` the upper bound of θ of the clock
+    the scene was stamped on (0 for a map-only scene stamped by the server; None unknown).
+    """
+
+    t_state: float
+    bounds: OffsetBounds | None
+    scene_shift: float | None
+
+    def state_earliest(self) -> float:
+        """Earliest server time the state may have been measured at."""
+        assert self.bounds is not None
+        return self.bounds.to_server(self.t_state)[0]
+
+
+def clock_reason(view: ClockView, now: float, cfg: ReachSettings) -> str | None:
+    """Why this robot's times cannot be placed on the server clock, or None."""
+    b = view.bounds
+    if b is None:
+        return "clock_offset: no bound on the robot's clock offset (no telemetry or no command echo yet)"
+    if not at_most(b.error, cfg.max_clock_offset_error_s):
+        return f"clock_offset: offset known only within {b.error:.3f}s > {cfg.max_clock_offset_error_s}s"
+    if not at_most(b.largest, cfg.max_clock_offset_s):
+        return f"clock_offset: offset up to {b.largest:.3f}s > {cfg.max_clock_offset_s}s"
+    if not at_most(view.state_earliest(), now):
+        return "clock_offset: the state would have been measured after now"
+    if view.scene_shift is None:
+        return "clock_offset: no bound on the camera robot's clock offset"
+    return None
+
+
+def state_age_bound(view: ClockView, now: float) -> float:
+    """Largest possible age (s, server clock) of the robot's state; ≥ 0 once
+    `clock_reason` passed (never clipped: a negative age is refused there)."""
+    return now - view.state_earliest()
+
+
+def valid_until_robot(verified_until: float, now: float, bounds: OffsetBounds, cfg: ReachSettings) -> float:
+    """The latest expiry on the robot's clock such that the robot stops by
+    `verified_until` on the server's, whatever its offset within the bounds and its drift
+    until then: server time of robot time X is X − θ, θ ≥ low − ρ·(X − now)."""
+    return verified_until + bounds.low - cfg.clock_drift_bound * max(0.0, verified_until - now)
 
 
 @dataclass(frozen=True)
@@ -92,37 +197,48 @@ def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, c
             cfg.k_sigma * state.pose.sigma_theta + (w + wt) * latency)
 
 
-def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float, float, float]) -> RobotReachSpec:
+def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float, float, float],
+               executing: Sequence[tuple[float, float]] = ()) -> RobotReachSpec:
     """The robot's own envelope for this cycle. Its measured (v, ω) is the input it applies
-    now: with actuator lag the true input moves from there to the new command."""
+    now: with actuator lag the true input moves from there to the new command; every
+    command it may still execute or is about to receive (`executing`) is in the hull too."""
     return RobotReachSpec(robot_id=robot.robot_id, footprint=Disc(robot.footprint_radius), v_max=robot.v_max,
                           omega_max=robot.omega_max, v_cruise=robot.v_cruise, dv=robot.dv, domega=robot.domega,
                           disturbance=robot.disturbance, x_radius=x_radius, max_curvature=robot.max_curvature,
-                          current_input=(state.v, state.omega))
+                          current_input=(state.v, state.omega), stop=robot.stop, executing=tuple(executing))
 
 
 def others_tubes(
     robot_id: str,
     robots: dict[str, RobotModel],
     states: dict[str, SyncedRobotState],
-    executing: Mapping[str, Sequence[tuple[float, float]]],
+    executing: Mapping[str, Sequence[LedgerEntry]],
     *,
     now: float,
-    latency: float,
+    latency: Mapping[str, float],
     cfg: ReachSettings,
 ) -> list[tuple[str, Tube]]:
-    """Tubes of every other robot: one per command it may still be executing (its last
-    unexpired command and anything approved earlier this cycle), or standing still."""
+    """Tubes of every other robot: executing any command of the ledger it may still
+    execute (or the input it applies now, or stopping) until the latest expiry of those,
+    then its stop manoeuvre to standstill, where it stays (DESIGN rules 4 and 8). A robot
+    whose state is not in the packet or whose clock cannot be placed is not skipped: the
+    caller holds every robot then."""
     rc = reach_config(cfg)
     out: list[tuple[str, Tube]] = []
     for rid, model in robots.items():
         if rid == robot_id or rid not in states:
             continue
         state = states[rid]
-        spec = reach_spec(model, state, initial_radius(state, model, latency, cfg))
+        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg))
         q = (state.pose.x, state.pose.y, state.pose.theta)
-        for u in executing.get(rid) or [(0.0, 0.0)]:
-            out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
+        entries = list(executing.get(rid) or [])
+        until = max((e.until for e in entries), default=now)
+        if model.stop is None:
+            for u in [e.u for e in entries] or [(0.0, 0.0)]:
+                out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
+            continue
+        out.append((rid, committed_tube(q, spec, [e.u for e in entries], until, rc, t_start=now,
+                                        min_steps=cfg.steps)))
     return out
 
 
@@ -168,14 +284,28 @@ class CycleInputs:
     scene_invalid: str | None
     proposal: Proposal | None
     trace: LatencyTrace
+    #: This robot's clock against the server's; None only for callers that work on one
+    #: clock (tests of the engine wiring): then t_state = the packet's state stamp.
+    clock: ClockView | None = None
+    #: Commands this robot may still be executing or is about to receive (the ledger).
+    executing: tuple[tuple[float, float], ...] = ()
 
 
 def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
     """Why the engine must not even be asked, or None."""
+    if inp.clock is not None:
+        why = clock_reason(inp.clock, inp.now, cfg)
+        if why is not None:
+            return why
     if inp.scene is None:
         return "no_scene"
-    if inp.now > inp.scene.expires_at:
-        return f"stale_scene: expired {inp.now - inp.scene.expires_at:.3f}s ago"
+    # Scene age on the server clock, from the earliest time the frame may have been taken.
+    shift = inp.clock.scene_shift if inp.clock is not None and inp.clock.scene_shift is not None else 0.0
+    age = inp.now - (inp.scene.observed_at - shift)
+    if not at_most(0.0, age):
+        return "clock_offset: the scene would have been observed after now"
+    if not at_most(age, inp.scene.expires_at - inp.scene.observed_at):
+        return f"stale_scene: {age:.3f}s old > {inp.scene.expires_at - inp.scene.observed_at:.3f}s"
     if inp.scene_invalid is not None:
         return f"scene_invalid:{inp.scene_invalid}"
     if inp.state.robot_id not in inp.scene.robots:
@@ -250,7 +380,7 @@ def decide_robot(
         label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
         return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,
                         reason=f"proposal_{mode.value.lower()}", trace=inp.trace), None
-    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg))
+    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg), inp.executing)
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
     goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
     assert inp.scene is not None
@@ -265,11 +395,23 @@ def decide_robot(
     cert["obstacle_ids"] = list(sets.obstacle_ids)
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
         cert["obstacle_id"] = sets.obstacle_ids[deciding.obstacle_index]
+    # The execution phase ends after cfg.steps steps; the rest of the tube is the stop.
+    n_exec = result.tube.exec_steps if result.tube.exec_steps is not None else result.tube.n_steps
+    exec_end = float(result.tube.t1[n_exec - 1])
+    timing: dict[str, float | None] = {"standstill_at": float(result.tube.t1[-1]), "t_state": None,
+                                       "valid_until_robot": None}
+    if safe:
+        if inp.clock is not None and inp.clock.bounds is not None:
+            timing["t_state"] = inp.clock.t_state
+            timing["valid_until_robot"] = valid_until_robot(exec_end, inp.now, inp.clock.bounds, cfg)
+        else:  # one clock: the state stamp and the server agree
+            timing["t_state"] = inp.sensor_stamp
+            timing["valid_until_robot"] = exec_end
     decision = Decision(
         **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
         verdict=Verdict(result.decision), reason=result.reason if not safe else "verified",
         u_safe=u, certificate=cert, tube=tube_steps(result.tube),
-        verified_until=float(result.tube.t1[-1]) if safe else None, trace=inp.trace,
+        verified_until=exec_end if safe else None, trace=inp.trace, **timing,
     )
     return decision, result
 
@@ -290,5 +432,6 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
         return decision
     return decision.model_copy(update={
         "label": withheld[1], "sigma": Sigma.UNSAFE, "u_safe": ZERO_VELOCITY, "verified_until": None,
+        "t_state": None, "valid_until_robot": None,
         "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {cfg.reapproval_dwell_s}s",
     })

@@ -1,9 +1,11 @@
 """Gate 4 wiring: at every synced packet, verify each robot and publish its Decision.
 
 Inputs: synced packets (cycle rate), the latest geometric scene and proposal, failure
-events that invalidate the scene, and the command stream (what each robot may still be
-executing). Robots are verified one after another in configuration order; a robot
-approved earlier in the cycle is part of the inter-robot check of the next ones.
+events that invalidate the scene, and each robot's telemetry stamps and command echoes
+(its clock offset bounds, shared/clock_offset.py). Robots are verified one after another
+in configuration order against the ledger of every command this gate approved that may
+still be executing (not the bus echo of the commands: a lost HOLD cannot shrink it); a
+robot approved earlier in the cycle is in the ledger for the next ones.
 """
 
 from __future__ import annotations
@@ -13,30 +15,44 @@ from typing import TYPE_CHECKING
 from shapely.ops import unary_union
 
 from contracts import (
-    CommandPacket,
     Decision,
     DecisionLabel,
     FailureEvent,
     GeometricScene,
     Obstacle,
+    Odometry,
     Proposal,
     RobotConstraints,
+    RobotState,
     Sigma,
     SyncedPacket,
+    SyncedRobotState,
 )
 from contracts import topics as T
 from services.reach.decide import (
+    ClockView,
+    CommandLedger,
     CycleInputs,
     RobotModel,
     RobotSets,
     apply_reapproval_dwell,
+    clock_reason,
     decide_robot,
     others_tubes,
+    state_age_bound,
 )
 from shared.bus import Message
+from shared.clock_offset import ClockOffsetEstimator
 from shared.geometry.inflation import inflate_polygon
 from shared.geometry.polygons import to_shapely
-from shared.reach import CompiledObstacles, StepwiseObstacles, compile_corridor, compile_obstacles
+from shared.limits import at_least
+from shared.reach import (
+    CompiledObstacles,
+    StepwiseObstacles,
+    StopManoeuvre,
+    compile_corridor,
+    compile_obstacles,
+)
 from shared.runtime import Service, ServiceContext
 
 if TYPE_CHECKING:
@@ -44,6 +60,10 @@ if TYPE_CHECKING:
 
 #: Failure stages whose events are about the scene: they invalidate older scenes.
 SCENE_STAGES = ("sync", "scene", "geometry")
+
+
+class _Held(Exception):
+    """A robot held before the engine is asked (the message is the reason)."""
 
 
 class ReachService(Service):
@@ -57,13 +77,18 @@ class ReachService(Service):
         self.robots = {
             rid: RobotModel(robot_id=rid, footprint_radius=c.footprint_radius, v_max=c.v_max,
                             omega_max=c.omega_max, v_cruise=c.v_cruise, dv=c.dv, domega=c.domega,
-                            disturbance=c.disturbance, goal=c.goal, max_curvature=c.max_curvature)
+                            disturbance=c.disturbance, goal=c.goal, max_curvature=c.max_curvature,
+                            stop=StopManoeuvre(decel=c.stop_manoeuvre.decel, omega_decel=c.stop_manoeuvre.omega_decel,
+                                               lag=c.stop_manoeuvre.lag_s))
             for rid, c in settings.robots.items()
         }
+        self.offsets = {rid: ClockOffsetEstimator(window_s=self.cfg.clock_window_s,
+                                                  drift_bound=self.cfg.clock_drift_bound)
+                        for rid in settings.robots}
+        self.ledger = CommandLedger({})
         self.scene: GeometricScene | None = None
         self.proposal: Proposal | None = None
         self.invalid: tuple[str, float] | None = None  # (reason, frame stamp)
-        self.commands: dict[str, CommandPacket] = {}
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
 
@@ -71,7 +96,8 @@ class ReachService(Service):
         await ctx.subscribe(T.GEOMETRY, self.on_scene, model=GeometricScene)
         await ctx.subscribe(T.PROPOSAL, self.on_proposal, model=Proposal)
         await ctx.subscribe(T.ALL_EVENTS, self.on_event, model=FailureEvent)
-        await ctx.subscribe(T.ALL_COMMANDS, self.on_command, model=CommandPacket)
+        await ctx.subscribe(T.ALL_ODOM, self.on_odom, model=Odometry)
+        await ctx.subscribe(T.ALL_STATE, self.on_robot_state, model=RobotState)
         await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket)
 
     async def on_scene(self, scene: GeometricScene, raw: Message) -> None:
@@ -92,22 +118,44 @@ class ReachService(Service):
         if self.scene is None or event.frame_stamp > self.scene.observed_at:
             self.invalid = (event.reason, event.frame_stamp)
 
-    async def on_command(self, pkt: CommandPacket, raw: Message) -> None:
-        if pkt.sigma is Sigma.SAFE:
-            self.commands[pkt.robot_id] = pkt
-        else:
-            self.commands.pop(pkt.robot_id, None)
+    def _estimator(self, robot_id: str, topic: str) -> ClockOffsetEstimator | None:
+        est = self.offsets.get(robot_id)
+        if est is None or T.robot_of(topic) != robot_id:
+            self.ctx.count("rejected.clock_sample")
+            return None
+        return est
 
-    def _executing(self, now: float, approved: dict[str, tuple[float, float]]) -> dict[str, list[tuple[float, float]]]:
-        out: dict[str, list[tuple[float, float]]] = {}
-        for rid, pkt in self.commands.items():
-            if 0.0 <= now - pkt.t_k <= pkt.T_valid:
-                out.setdefault(rid, []).append((pkt.u_safe.v, pkt.u_safe.omega))
-        for rid, u in approved.items():
-            out.setdefault(rid, []).append(u)
-        return out
+    async def on_odom(self, odom: Odometry, raw: Message) -> None:
+        est = self._estimator(odom.robot_id, raw.topic)
+        if est is not None:
+            est.telemetry(odom.stamp, self.ctx.clock.now())
 
-    def robot_sets(self, robot_id: str, now: float) -> RobotSets | None:
+    async def on_robot_state(self, state: RobotState, raw: Message) -> None:
+        est = self._estimator(state.robot_id, raw.topic)
+        if est is None:
+            return
+        now = self.ctx.clock.now()
+        est.telemetry(state.stamp, now)
+        if state.last_cmd_t_k is not None and state.last_cmd_received is not None:
+            est.echo(state.last_cmd_t_k, state.last_cmd_received, now)
+        if state.last_applied_cycle is not None:
+            self.ledger.applied(state.robot_id, state.last_applied_cycle)
+
+    def clock_view(self, robot_id: str, state: SyncedRobotState, now: float) -> ClockView:
+        """The robot's state stamp (its odometry, where the pose comes from) and offset
+        bounds, and the bound of the clock the current scene was stamped on."""
+        t_state = next((s.stamp for s in state.streams if s.stream == "odom"), None)
+        if t_state is None:
+            t_state = min(s.stamp for s in state.streams) if state.streams else float("nan")
+        shift: float | None = 0.0
+        if self.scene is not None and self.scene.frame is not None:
+            cam = self.offsets.get(self.scene.frame.robot_id)
+            cam_bounds = cam.bounds(now) if cam is not None else None
+            shift = cam_bounds.high if cam_bounds is not None else None
+        return ClockView(t_state=t_state, bounds=self.offsets[robot_id].bounds(now), scene_shift=shift)
+
+    def robot_sets(self, robot_id: str, now: float, *, steps: int | None = None,
+                   scene_shift: float = 0.0) -> RobotSets | None:
         scene = self.scene
         if scene is None or robot_id not in scene.robots:
             return None
@@ -120,7 +168,8 @@ class ReachService(Service):
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
         ids = tuple(o.obstacle_id for o in members)
         if dynamic:
-            obstacles: CompiledObstacles | StepwiseObstacles = self._stepwise(members, rc, now)
+            obstacles: CompiledObstacles | StepwiseObstacles = self._stepwise(
+                members, rc, now, steps or self.cfg.steps, scene_shift)
         else:
             obstacles = compile_obstacles([to_shapely(rc.inflated[o.obstacle_id]) for o in members])
         corridor_shape = None
@@ -136,10 +185,18 @@ class ReachService(Service):
         self._static_sets[key] = sets
         return sets
 
-    def _stepwise(self, members: list[Obstacle], rc: RobotConstraints, now: float) -> StepwiseObstacles:
+    def _stepwise(self, members: list[Obstacle], rc: RobotConstraints, now: float, n: int,
+                  scene_shift: float) -> StepwiseObstacles:
         """Rule 2, step by step: a pedestrian may have moved v_ped·(t − t_observed) by
-        time t, so band [a, b) of the tube (ending at now + b·Δt) gets that much."""
-        n, per = self.cfg.steps, max(1, -(-self.cfg.steps // self.cfg.dynamic_bands))
+        time t, so band [a, b) of the tube (ending at now + b·Δt) gets that much.
+
+        The bands cover `n` steps, the whole tube up to standstill, so the inflation holds
+        for as long as the command and its stop manoeuvre last (its validity ends no later
+        than the observation time plus the age the inflation was computed for).
+        t_observed is the frame's stamp on the camera robot's clock, mapped to its
+        earliest server time with `scene_shift` (the upper bound of that clock's offset);
+        a negative age is refused, never clipped."""
+        per = max(1, -(-self.cfg.steps // self.cfg.dynamic_bands))
         bands = []
         for start in range(0, n, per):
             stop = min(n, start + per)
@@ -148,7 +205,10 @@ class ReachService(Service):
             for obs in members:
                 if obs.dynamic:
                     terms = rc.terms[obs.obstacle_id]
-                    r = terms.r_safe - terms.r_motion + self.pedestrian_speed * max(0.0, t_end - obs.observed_at)
+                    age = t_end - (obs.observed_at - scene_shift)
+                    if not at_least(age, 0.0):
+                        raise ValueError(f"clock_offset: obstacle {obs.obstacle_id} observed after the tube's step")
+                    r = terms.r_safe - terms.r_motion + self.pedestrian_speed * age
                     polys.append(inflate_polygon(to_shapely(obs.footprint), r))
                 else:
                     polys.append(to_shapely(rc.inflated[obs.obstacle_id]))
@@ -158,23 +218,40 @@ class ReachService(Service):
     async def on_packet(self, packet: SyncedPacket, raw: Message) -> None:
         ctx = self.ctx
         t_in = ctx.clock.now()
-        sensor = packet.trace.marks.get("sensor", packet.stamp)
-        latency = max(0.0, t_in - sensor) + self.cfg.delivery_allowance_s
-        approved: dict[str, tuple[float, float]] = {}
+        views = {rid: self.clock_view(rid, st, t_in) for rid, st in packet.robots.items() if rid in self.robots}
+        # Largest age of each robot's state on the server clock (for the initial-set growth
+        # and the others' tubes); a robot whose clock cannot be placed is held below.
+        latency = {rid: (state_age_bound(v, t_in) if clock_reason(v, t_in, self.cfg) is None else 0.0)
+                   + self.cfg.delivery_allowance_s for rid, v in views.items()}
+        unplaced = [rid for rid, v in views.items() if clock_reason(v, t_in, self.cfg) is not None]
         for rid, model in self.robots.items():
             state = packet.robots.get(rid)
             if state is None:
                 ctx.count("rejected.robot_missing_from_packet")
                 continue
             now = ctx.clock.now()
+            view = views[rid]
+            sensor = self._sensor_stamp(view, packet)
             inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=sensor, state=state,
                               scene=self.scene, scene_invalid=self.invalid[0] if self.invalid else None,
-                              proposal=self.proposal, trace=packet.trace.merge(self._scene_trace()).mark("reach_in", t_in))
+                              proposal=self.proposal, trace=packet.trace.merge(self._scene_trace()).mark("reach_in", t_in),
+                              clock=view, executing=tuple(e.u for e in self.ledger.executing(rid, now)))
             try:
-                others = others_tubes(rid, self.robots, packet.robots, self._executing(now, approved),
+                if unplaced and rid not in unplaced:
+                    # Another robot's clock cannot be placed: its position in time is
+                    # unknown, so nobody moves near it (fail closed for everyone).
+                    raise _Held(f"clock_offset: clock of {', '.join(unplaced)} cannot be placed")
+                others = others_tubes(rid, self.robots, packet.robots,
+                                      {r: self.ledger.executing(r, now) for r in self.robots},
                                       now=now, latency=latency, cfg=self.cfg)
-                decision, _ = decide_robot(inp, model, self.robot_sets(rid, now), others, self.cfg,
-                                           latency=latency)
+                sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),
+                                       scene_shift=view.scene_shift or 0.0)
+                decision, _ = decide_robot(inp, model, sets, others, self.cfg, latency=latency[rid])
+            except _Held as held:
+                ctx.count("rejected.clock_offset")
+                decision = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
+                                    label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
+                                    reason=str(held), trace=inp.trace)
             except Exception as exc:
                 # A bug or a malformed scene must still end in an explicit HOLD for this robot.
                 ctx.count("rejected.gate_error")
@@ -182,14 +259,31 @@ class ReachService(Service):
                 decision = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
                                     label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
                                     reason=f"gate_error:{type(exc).__name__}", trace=inp.trace)
+            if decision.reason.startswith("clock_offset") and not decision.label.moves:
+                ctx.count("held.clock_offset")
             if not decision.label.moves:
                 self.withheld[rid] = (decision.stamp, decision.label)  # the gate's verdict, before the dwell
             decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
             decision = decision.model_copy(update={"trace": decision.trace.mark("reach_out", ctx.clock.now())})
-            if decision.sigma is Sigma.SAFE:
-                approved[rid] = (decision.u_safe.v, decision.u_safe.omega)
+            if decision.sigma is Sigma.SAFE and decision.verified_until is not None:
+                # In the ledger before it is published: the next robot's η_int sees it,
+                # and so does every later cycle until it expires, echo or no echo.
+                self.ledger.approve(rid, (decision.u_safe.v, decision.u_safe.omega), decision.verified_until,
+                                   decision.cycle_id)
             ctx.count(f"decisions.{decision.label.value.lower()}")
             await ctx.publish(T.decision(rid), decision)
+
+    def _sensor_stamp(self, view: ClockView, packet: SyncedPacket) -> float:
+        """Earliest server time of the inputs the decision uses (T_total starts here): the
+        robot's state and, with a scene, its observation (DESIGN rule 2: scene age is part
+        of T_total). Unplaceable clocks fall back to the packet's sensor mark."""
+        fallback = packet.trace.marks.get("sensor", packet.stamp)
+        if view.bounds is None:
+            return fallback
+        t = view.state_earliest()
+        if self.scene is not None:
+            t = min(t, self.scene.observed_at - (view.scene_shift or 0.0))
+        return t
 
     def _scene_trace(self):
         from contracts import LatencyTrace

@@ -36,3 +36,14 @@ class ReachSettings(BaseModel):
     path_lookahead_m: float = Field(1.0, gt=0)
     #: A SAFE arc whose |ω| exceeds this (rad/s) is labelled TURN_LEFT / TURN_RIGHT.
     turn_label_omega: float = Field(0.35, ge=0)
+    #: Clock offsets (DESIGN rule 9): a robot is held (`clock_offset`) while its offset
+    #: θ = t_robot − t_server is unknown, known only within more than
+    #: `max_clock_offset_error_s`, or may exceed `max_clock_offset_s` (the sync gate's
+    #: stamp windows compare robots' stamps directly, so offsets must stay small).
+    max_clock_offset_s: float = Field(0.25, gt=0)
+    max_clock_offset_error_s: float = Field(0.05, gt=0)
+    #: Largest drift rate of a robot clock against the server's (1e-4 = 100 ppm); every
+    #: offset bound widens by it with its age.
+    clock_drift_bound: float = Field(1e-4, ge=0, lt=0.01)
+    #: Offset observations older than this (s) are forgotten.
+    clock_window_s: float = Field(10.0, gt=0)

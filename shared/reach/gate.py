@@ -387,17 +387,19 @@ def _candidate_batch(
 def _with_stop_phase(args: dict[str, Any], specs: Sequence[RobotReachSpec], config: ReachConfig) -> None:
     """Replace the held input intervals of `args` by execution + stop schedules (in place).
 
-    Every row gets the same number of steps: the execution horizon plus the longest stop
-    phase any of them needs (a row at standstill earlier keeps its tiny slack intervals,
-    which only enlarges its sets)."""
-    n_exec = int(config.steps)
+    The horizon N = ``config.steps`` holds the execution phase *and* the stop: the command
+    is valid for N − (longest stop phase any row needs) steps, at least one, and the tube
+    ends at standstill (a row at standstill earlier keeps its tiny slack intervals, which
+    only enlarges its sets). ``args["exec_steps"]`` records the execution phase."""
     extra = 0
     for spec, c, h in zip(specs, args["u"], args["du"], strict=True):
         if spec.stop is not None:
             d = np.array([spec.dv, spec.domega])
             extra = max(extra, stop_steps(c - h + d, c + h - d, spec.stop, config.dt,
                                           car_like=spec.max_curvature is not None))
-    n_total = n_exec + extra
+    n_total = max(int(config.steps), extra + 1)
+    n_exec = n_total - extra
+    args["exec_steps"] = n_exec
     us, dus = [], []
     for spec, c, h in zip(specs, args["u"], args["du"], strict=True):
         b = c.shape[0]
@@ -456,7 +458,7 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
         u_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in u_parts]
         du_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in du_parts]
         nominal = np.concatenate([a for p in parts for a in p.get("nominal", p["u"])])
-    return _reach_tube(
+    tube = _reach_tube(
         cat("x0"),
         np.concatenate(u_parts),
         cat("xr"),
@@ -470,6 +472,8 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
         t_start,
         nominal,
     )
+    n_exec = [p["exec_steps"] for p in parts if "exec_steps" in p]
+    return tube.with_exec_steps(min(n_exec)) if n_exec else tube
 
 
 def _verify_batch(
@@ -510,8 +514,11 @@ def _evaluate(
     constrained = tubes.centre_view() if config.sets_in_centre_space else tubes
     r_obs = eta_obs(constrained, obstacles)
     r_cor = None if corridor is None else eta_cor(constrained, corridor)
+    # A tube that ends at standstill keeps its last set for ever: test it so against the
+    # others (whose stop tubes may last longer), the same way their tubes hold.
+    stopping = any(spec.stop is not None for _, spec, _, _ in reqs)
     r_int = _eta_int(
-        tubes,
+        tubes.held_at_end() if stopping else tubes,
         others,
         time_agnostic=config.time_agnostic_int,
         self_ids=self_ids if exclude_self else None,
@@ -737,10 +744,8 @@ def committed_tube(
                     (0.5 * (lo + hi))[None])
     if spec.stop is None:
         return t
-    t1 = t.t1.copy()
-    t1[-1] = np.inf
-    return Tube(t0=t.t0, t1=t1, centers=t.centers, generators=t.generators, pos_centers=t.pos_centers,
-                pos_generators=t.pos_generators, inputs=t.inputs, point_generators=t.point_generators)
+    t = t.with_exec_steps(n_exec) if spec.stop is not None else t
+    return t.held_at_end()
 
 
 def candidate_tube(

@@ -433,13 +433,17 @@ class StepwiseObstacles:
 
 
 def _eta_obs_stepwise(tube: Tube, obstacles: StepwiseObstacles) -> PredicateResult:
-    if obstacles.steps != tube.n_steps:
+    if obstacles.steps < tube.n_steps:
         raise ReachInputError(
             "obstacles", f"bands covering the tube's {tube.n_steps} steps", obstacles.steps
         )
+    # Bands may cover more steps than the tube (its stop phase length varies per cycle):
+    # the bands past the tube's end are simply not needed.
+    n = tube.n_steps
     parts = [
-        (start, eta_obs(tube.steps(slice(start, stop)), obs))
+        (start, eta_obs(tube.steps(slice(start, min(stop, n))), obs))
         for start, stop, obs in obstacles.bands
+        if start < n
     ]
     B = tube.n_candidates
     step = np.full(B, -1, dtype=np.int64)

@@ -34,7 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ._checks import nonnegative, positive_float
 from ._errors import ReachInputError
@@ -70,7 +70,7 @@ def _hull(lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
     return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
 
-def stop_steps(lo: FloatArray, hi: FloatArray, stop: StopManoeuvre, dt: float, *,
+def stop_steps(lo: ArrayLike, hi: ArrayLike, stop: StopManoeuvre, dt: float, *,
                car_like: bool = False) -> int:
     """Steps of Δt the stop phase needs for every candidate with execution hull [lo, hi] (B, 2)."""
     lo, hi = _hull(np.asarray(lo, np.float64), np.asarray(hi, np.float64))

@@ -53,6 +53,9 @@ class Tube:
     #: (B, N, 2, m2) position sets of the robot's reference point, before the footprint
     #: is added (None for tubes built without them).
     point_generators: FloatArray | None = None
+    #: Steps of the execution phase (the command may be executed until t1[exec_steps−1]);
+    #: the steps after it are the stop manoeuvre to standstill. None: no stop phase.
+    exec_steps: int | None = None
 
     def centre_view(self) -> Tube:
         """The same tube with the footprint left out (reference-point sets).
@@ -65,7 +68,7 @@ class Tube:
             raise ReachInputError("tube", "a tube built with point sets", "no point_generators")
         return Tube(t0=self.t0, t1=self.t1, centers=self.centers, generators=self.generators,
                     pos_centers=self.pos_centers, pos_generators=self.point_generators,
-                    inputs=self.inputs, point_generators=self.point_generators)
+                    inputs=self.inputs, point_generators=self.point_generators, exec_steps=self.exec_steps)
     _cache: dict[str, object] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
@@ -95,6 +98,7 @@ class Tube:
             pos_generators=self.pos_generators[sl],
             inputs=self.inputs[sl],
             point_generators=None if self.point_generators is None else self.point_generators[sl],
+            exec_steps=self.exec_steps,
         )
 
     def steps(self, sl: slice) -> Tube:
@@ -109,6 +113,21 @@ class Tube:
             inputs=self.inputs,
             point_generators=None if self.point_generators is None else self.point_generators[:, sl],
         )
+
+    def held_at_end(self) -> Tube:
+        """The same tube whose last set holds for every later time (its last step ends at
+        +∞): a tube that ends at standstill, for the time-aware inter-robot test."""
+        t1 = self.t1.copy()
+        t1[-1] = np.inf
+        return Tube(t0=self.t0, t1=t1, centers=self.centers, generators=self.generators,
+                    pos_centers=self.pos_centers, pos_generators=self.pos_generators,
+                    inputs=self.inputs, point_generators=self.point_generators, exec_steps=self.exec_steps)
+
+    def with_exec_steps(self, n: int) -> Tube:
+        """The same tube, its first `n` steps marked as the execution phase."""
+        return Tube(t0=self.t0, t1=self.t1, centers=self.centers, generators=self.generators,
+                    pos_centers=self.pos_centers, pos_generators=self.pos_generators,
+                    inputs=self.inputs, point_generators=self.point_generators, exec_steps=int(n))
 
     def to_dict(self, index: int = 0) -> dict[str, Any]:
         """JSON-friendly dict of one candidate's 2-D position (+footprint) sets, in time order."""

@@ -44,6 +44,10 @@ class DynamicsParams:
     yaw_sigma: float = 0.0
     #: Correlation time of the slip / disturbance processes, s.
     noise_tau: float = 0.3
+    #: Standstill: commanded zero and the lagged speed / yaw rate below these, the
+    #: platform is at rest (brake, motor hold), so a stop ends in finite time.
+    standstill_v: float = 0.05
+    standstill_omega: float = 0.05
 
 
 #: Platform defaults; a scenario's `robots[].dynamics` overrides any of them.
@@ -76,6 +80,12 @@ def _ou(x: float, sigma: float, tau: float, dt: float, rng: np.random.Generator)
 def _lag(x: float, target: float, tau: float, dt: float) -> float:
     # Exact discretisation of ẋ = (target − x)/τ for a held target.
     return target + (x - target) * math.exp(-dt / tau)
+
+
+def _braked(x: float, target: float, tau: float, dt: float, standstill: float) -> float:
+    """`_lag`, except that a commanded zero ends at rest once below `standstill`."""
+    y = _lag(x, target, tau, dt)
+    return 0.0 if target == 0.0 and abs(y) < standstill else y
 
 
 @dataclass
@@ -124,7 +134,7 @@ class BicycleState(PlatformState):
         target = _lag(self.steer, steer_cmd, p.tau_steer, dt)
         max_step = p.steer_rate_max * dt
         steer = self.steer + max(-max_step, min(max_step, target - self.steer))
-        v = _lag(self.v_lag, self.cmd_v, p.tau_v, dt)
+        v = _braked(self.v_lag, self.cmd_v, p.tau_v, dt, p.standstill_v)
         v_real = v + (n_speed if abs(v) > 1e-3 else 0.0)
         omega = v_real * math.tan(steer) / p.wheelbase + (n_yaw if abs(v) > 1e-3 else 0.0)
         th_mid = self.theta + 0.5 * omega * dt
@@ -149,8 +159,8 @@ class UnicycleSlipState(PlatformState):
         n_speed = _ou(self._noise[0], p.speed_sigma, p.noise_tau, dt, rng)
         n_yaw = _ou(self._noise[1], p.yaw_sigma, p.noise_tau, dt, rng)
         slip = _ou(self._noise[2], p.slip_sigma, p.noise_tau, dt, rng)
-        v_lag = _lag(self.v_lag, self.cmd_v, p.tau_v, dt)
-        om_lag = _lag(self.omega_lag, self.cmd_omega, p.tau_omega, dt)
+        v_lag = _braked(self.v_lag, self.cmd_v, p.tau_v, dt, p.standstill_v)
+        om_lag = _braked(self.omega_lag, self.cmd_omega, p.tau_omega, dt, p.standstill_omega)
         moving = abs(v_lag) > 1e-3 or abs(om_lag) > 1e-3
         v = v_lag + (n_speed if moving else 0.0)
         omega = om_lag + (n_yaw if moving else 0.0)

@@ -42,7 +42,7 @@ from contracts import topics as T
 from services.agent.service import RobotAgent, agent_will
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
-from shared.clock import SimClock
+from shared.clock import OffsetClock, SimClock
 from shared.geometry.convert import MapPrior
 from shared.geometry.polygons import polygon_contract
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
@@ -219,16 +219,22 @@ class Recorder:
             decision = self.new_decisions.pop(rid, None)
             commands = self.new_commands.pop(rid, [])
             agent = self.agents[rid]
-            active = agent.guard.active
+            # The command the robot follows: the one in force, or the last one applied
+            # while the stop manoeuvre after it (expiry, HOLD, STOP) runs to standstill;
+            # its recorded tube covers both phases (DESIGN rule 8).
+            following = agent.guard.following
             sound: dict[str, Any] = {"checked": False}
-            if active is not None and active.sigma is Sigma.SAFE:
-                src = self.by_cycle.get((rid, active.cycle_id))
+            if following is not None and following.sigma is Sigma.SAFE:
+                src = self.by_cycle.get((rid, following.cycle_id))
                 if src is not None and src.tube:
-                    step = next((s for s in src.tube if s.t0 - 1e-9 <= t <= s.t1 + 1e-9), None)
-                    if step is not None:
+                    k = next((i for i, s in enumerate(src.tube) if s.t0 - 1e-9 <= t <= s.t1 + 1e-9), None)
+                    if k is not None:
+                        step = src.tube[k]
                         excess = point_in_zonotope((x, y), step.center, step.generators)
+                        stopping = src.verified_until is not None and step.t0 >= src.verified_until - 1e-9
                         sound = {"checked": True, "inside": excess <= 1e-9, "excess_m": max(0.0, excess),
-                                 "cycle_id": active.cycle_id}
+                                 "cycle_id": following.cycle_id, "step": k,
+                                 "phase": "stop" if stopping else "execute"}
             clearance = world.clearance(rid)
             hazard = world.in_hazard(rid)
             est = self.packet.robots.get(rid) if self.packet is not None else None
@@ -286,7 +292,10 @@ async def run_scenario(
         bus = LinkBus(broker.client(f"agent-{rid}", will=agent_will(rid)), clock,
                       up=Link(scenario.network, scenario.seed, name=f"{rid}/up"),
                       down=Link(scenario.network, scenario.seed, name=f"{rid}/down"))
-        ctxs.append(await start_service(agent, bus=bus, clock=clock, heartbeat=False))
+        # Each robot runs on its own clock (scenario offset and drift, DESIGN rule 9).
+        spec = scenario.robot(rid)
+        robot_clock = OffsetClock(clock, offset=spec.clock_offset_s, drift=spec.clock_drift_ppm * 1e-6)
+        ctxs.append(await start_service(agent, bus=bus, clock=robot_clock, heartbeat=False))
     recorder = Recorder(run, world, robots, agents, keep_frames,
                         frame_every=max(1, n_cycles // max(1, keep_frames)))
     await recorder.attach(broker.client("recorder"))

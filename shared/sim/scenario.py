@@ -325,6 +325,12 @@ class RobotSpec(_Model):
     dynamics: Dynamics = Dynamics()
     #: Sensor noise; defaults to the scenario's `noise`. Example: `{odom_sigma_xy: 0.03}`.
     noise: SensorNoise | None = None
+    #: Offset of the robot's clock from the server's at t = 0, seconds (the robot's
+    #: agent stamps and checks everything on its own clock). Example: `0.3`.
+    clock_offset_s: float = Field(default=0.0, allow_inf_nan=False)
+    #: Drift of the robot's clock, parts per million (its clock runs 1 + ppm·1e-6 as
+    #: fast as the server's). Example: `50`.
+    clock_drift_ppm: float = Field(default=0.0, ge=-1000.0, le=1000.0)
 
     @property
     def camera_calibration(self) -> CameraCalibration:

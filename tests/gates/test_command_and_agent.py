@@ -13,7 +13,7 @@ CFG = CommandSettings()
 def _decision(**kw) -> Decision:
     base = dict(cycle_id=7, robot_id="svea", stamp=10.0, sensor_stamp=9.95, label=DecisionLabel.PROCEED,
                 sigma=Sigma.SAFE, verdict=Verdict.SAFE, reason="verified", u_safe={"v": 0.4, "omega": 0.1},
-                verified_until=11.45)
+                verified_until=11.45, t_state=9.95, valid_until_robot=11.2)
     base.update(kw)
     return Decision(**base)
 
@@ -21,17 +21,19 @@ def _decision(**kw) -> Decision:
 def test_a_fresh_safe_decision_becomes_a_safe_command_capped_by_the_verified_tube():
     pkt = compose(_decision(), now=10.01, seq=3, cfg=CFG)
     assert pkt.sigma is Sigma.SAFE and pkt.u_safe.v == 0.4 and pkt.seq == 3 and pkt.robot_id == "svea"
-    assert abs(pkt.T_valid - (11.45 - 10.01)) < 1e-9  # not the configured 1.5 s
+    # T_valid runs from the robot's own state stamp to the verified expiry on its clock
+    # (not the configured 1.5 s).
+    assert pkt.t_state == 9.95 and abs(pkt.T_valid - (11.2 - 9.95)) < 1e-9
 
 
 def test_t_total_over_t_valid_discards_the_command_and_holds():
-    pkt = compose(_decision(sensor_stamp=8.0, verified_until=20.0), now=10.0, seq=1, cfg=CFG)
+    pkt = compose(_decision(sensor_stamp=8.0, verified_until=20.0, valid_until_robot=20.0), now=10.0, seq=1, cfg=CFG)
     assert pkt.sigma is Sigma.UNSAFE and pkt.d is DecisionLabel.HOLD and pkt.u_safe.v == 0.0
     assert pkt.reason.startswith("stale_command")
 
 
 def test_dynamic_scenes_use_the_longer_t_valid():
-    d = _decision(sensor_stamp=8.2, verified_until=20.0, dynamic_scene=True)
+    d = _decision(sensor_stamp=8.2, verified_until=20.0, valid_until_robot=20.0, dynamic_scene=True)
     assert compose(d, now=10.0, seq=1, cfg=CFG).sigma is Sigma.SAFE  # 1.8 s < 2.0 s
     assert compose(d.model_copy(update={"dynamic_scene": False}), now=10.0, seq=1, cfg=CFG).sigma is Sigma.UNSAFE
 
@@ -43,8 +45,10 @@ def test_failure_events_become_hold_packets_with_the_stage_and_reason():
                                                              "scene:schema_invalid", 0.0)
 
 
-def _packet(seq: int, t_k: float, *, sigma: Sigma = Sigma.SAFE, v: float = 0.3, robot: str = "svea") -> CommandPacket:
-    return CommandPacket(robot_id=robot, seq=seq, cycle_id=seq, t_k=t_k, T_valid=1.5,
+def _packet(seq: int, t_k: float, *, sigma: Sigma = Sigma.SAFE, v: float = 0.3, robot: str = "svea",
+            epoch: int = 0) -> CommandPacket:
+    return CommandPacket(robot_id=robot, seq=seq, epoch=epoch, cycle_id=seq, t_k=t_k, T_valid=1.5,
+                         t_state=t_k if sigma is Sigma.SAFE else None,
                          u_safe={"v": v if sigma is Sigma.SAFE else 0.0, "omega": 0.0},
                          d=DecisionLabel.PROCEED if sigma is Sigma.SAFE else DecisionLabel.HOLD,
                          sigma=sigma, reason="r")
@@ -71,11 +75,15 @@ def test_a_hold_stops_at_once_and_the_watchdog_stops_an_expired_command():
     assert (out.v, out.reason) == (0.0, "command_expired")
 
 
-def test_a_restarted_command_service_is_followed_once_the_old_command_expired():
+def test_a_restarted_command_service_is_recognised_by_its_epoch_not_by_waiting():
+    # Changed: the old guard followed a lower seq once the last command had expired
+    # (a replay after expiry was applied); now only a newer epoch resets the order.
     g = CommandGuard("svea")
     g.on_packet(_packet(50, 10.0), now=10.0)
     assert g.on_packet(_packet(1, 10.5), now=10.5).reason == "old_seq"
-    assert g.on_packet(_packet(2, 11.6), now=11.6).v == 0.3
+    assert g.on_packet(_packet(2, 11.6), now=11.6).reason == "old_seq"
+    assert g.on_packet(_packet(1, 10.6, epoch=7), now=10.6).v == 0.3
+    assert g.on_packet(_packet(51, 10.7), now=10.7).reason == "old_epoch"
 
 
 def test_reapproval_dwell_only_withholds_and_keeps_the_withheld_label():

@@ -101,17 +101,17 @@ def test_executing_then_stopping_never_leaves_the_tube(plant, cand, rng: np.rand
     spec = _spec()
     x0 = np.array([1.0, -0.5, 0.4])
     tube = candidate_tube(x0, spec, cand, CFG, t_start=0.0)
-    n = tube.n_steps
-    assert n > CFG.steps, "the tube must extend past the expiry into the stop"
+    n, n_exec = tube.n_steps, tube.exec_steps
+    assert n_exec is not None and 1 <= n_exec < n, "the horizon holds the execution and the stop"
     T, K = 300, n * SUB
-    v, om, w = _signals(rng, T, K + 2 * SUB, CFG.steps, spec, cand, plant)
+    v, om, w = _signals(rng, T, K + 2 * SUB, n_exec, spec, cand, plant)
     # At standstill (after the tube's end) nothing moves the robot any more.
     assert np.all(v[:, K:] == 0.0) and np.all(om[:, K:] == 0.0)
     traj = simulate(boundary_initial(rng, T, x0, XR), v, om, w, DT / SUB)
     for k in range(n):
         pts = traj[:, k * SUB : (k + 1) * SUB + 1].reshape(-1, 3)
         inside = contains_points(Zonotope(tube.centers[0, k], tube.generators[0, k]), pts, tol=1e-12)
-        assert inside.all(), f"{(~inside).sum()} states escape step {k} of {n} (stop from {CFG.steps})"
+        assert inside.all(), f"{(~inside).sum()} states escape step {k} of {n} (stop from {n_exec})"
     rest = traj[:, K:].reshape(-1, 3)
     assert contains_points(Zonotope(tube.centers[0, -1], tube.generators[0, -1]), rest, tol=1e-12).all()
 
@@ -122,7 +122,8 @@ def test_a_car_stopping_with_any_steering_stays_in_its_tube(rng: np.random.Gener
     cand = (0.4, 0.2)
     tube = candidate_tube(x0, spec, cand, CFG)
     n = tube.n_steps
-    v, om, w = _signals(rng, 300, n * SUB, CFG.steps, spec, cand, "envelope", kappa=1.6)
+    assert tube.exec_steps is not None
+    v, om, w = _signals(rng, 300, n * SUB, tube.exec_steps, spec, cand, "envelope", kappa=1.6)
     traj = simulate(boundary_initial(rng, 300, x0, XR), v, om, w, DT / SUB)
     for k in range(n):
         pts = traj[:, k * SUB : (k + 1) * SUB + 1].reshape(-1, 3)
