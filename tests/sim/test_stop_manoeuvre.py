@@ -14,9 +14,8 @@ import numpy as np
 import pytest
 
 from shared.settings import PLATFORM_STOP, RobotConfig
-from shared.sim.dynamics import BicycleState, DynamicsParams, UnicycleSlipState
+from shared.sim.dynamics import PLATFORM_DEFAULTS, BicycleState, DynamicsParams, UnicycleSlipState
 from shared.sim.scenario import Dynamics
-from shared.sim.dynamics import PLATFORM_DEFAULTS
 
 DT = 1.0 / 200.0
 SLACK = RobotConfig()  # dv = dω = 0.05, the gate's defaults
