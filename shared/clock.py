@@ -105,4 +105,6 @@ class OffsetClock:
         await self.base.sleep(max(0.0, seconds) / self.rate)
 
     async def sleep_until(self, t: float) -> None:
-        await self.base.sleep_until(self.to_base(t))
+        # Wake a nanosecond late rather than a rounding error early: a sleeper that wakes
+        # with now() still below t would sleep until t again without time moving.
+        await self.base.sleep_until(self.to_base(t) + 1e-9)

@@ -17,7 +17,10 @@ async def test_killing_the_broker_stops_both_robots_within_t_valid_and_the_pipel
     await stack.start()
     try:
         await stack.wait_for(lambda: stack.moved("go2") and stack.moved("svea"), 15.0, "both robots moving")
-        await stack.wait_for(lambda: stack.robots["go2"].v > 0 and stack.robots["svea"].v > 0, 5.0,
+        # The monitor is a subscriber like the agents: wait until it has seen the SAFE
+        # commands the robots apply (they may reach an agent first).
+        await stack.wait_for(lambda: stack.robots["go2"].v > 0 and stack.robots["svea"].v > 0
+                             and bool(stack.safe_commands("go2")) and bool(stack.safe_commands("svea")), 5.0,
                              "both robots applying a SAFE command")
         t_valid = max(c.T_valid for rid in ("go2", "svea") for c in stack.safe_commands(rid)[-5:])
         killed = time.monotonic()

@@ -57,7 +57,7 @@ async def test_vlm_output_failing_the_schema_holds_and_never_reaches_geometry(ma
 async def test_agent_refuses_a_command_older_than_t_valid(make_stack):
     stack = await make_stack(lab_settings(), services=())
     now = stack.clock.now()
-    old = CommandPacket(robot_id="svea", seq=99, cycle_id=1, t_k=now - 2.0, T_valid=1.5,
+    old = CommandPacket(robot_id="svea", seq=99, cycle_id=1, t_k=now - 2.0, t_state=now - 2.0, T_valid=1.5,
                         u_safe={"v": 0.3, "omega": 0.0}, d=DecisionLabel.PROCEED, sigma=Sigma.SAFE,
                         reason="verified")
     await stack.monitor.publish(T.command("svea"), old.to_bytes())
@@ -65,6 +65,6 @@ async def test_agent_refuses_a_command_older_than_t_valid(make_stack):
     await stack.wait_for(lambda: agent.ctx.counters.get("rejected.stale_command", 0) >= 1, 5.0,
                          "agent refusing the stale command")
     assert not stack.moved("svea")
-    fresh = old.model_copy(update={"seq": 100, "t_k": stack.clock.now()})
+    fresh = old.model_copy(update={"seq": 100, "t_k": stack.clock.now(), "t_state": stack.clock.now()})
     await stack.monitor.publish(T.command("svea"), fresh.to_bytes())
     await stack.wait_for(lambda: stack.moved("svea"), 5.0, "agent applying the fresh command")

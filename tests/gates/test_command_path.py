@@ -1,0 +1,267 @@
+"""The command path (issue 10): platform limits, sequence order, one clock, the ledger.
+
+Each test reproduces a fault the old code let through (forged or replayed packets, a
+stale HOLD lowering the sequence mark, a lost HOLD erasing a robot's command from the
+inter-robot check, cross-clock freshness) and checks that it now refuses or holds.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+
+from contracts import (
+    CommandPacket,
+    Decision,
+    DecisionLabel,
+    Pose,
+    Sigma,
+    StreamStamp,
+    SyncedRobotState,
+    Verdict,
+)
+from services.agent.decide import CommandGuard, PlatformLimits
+from services.command.decide import CommandLimits, compose
+from services.command.settings import CommandSettings
+from services.reach.decide import (
+    ClockView,
+    CommandLedger,
+    RobotModel,
+    clock_reason,
+    others_tubes,
+    valid_until_robot,
+)
+from services.reach.settings import ReachSettings
+from shared.clock_offset import ClockOffsetEstimator
+from shared.reach import (
+    Disc,
+    ReachConfig,
+    RobotReachSpec,
+    StopManoeuvre,
+    compile_obstacles,
+    verify_robot,
+)
+
+LIMITS = PlatformLimits(v_max=0.6, omega_max=1.0, t_valid_max=2.0)
+
+
+def _safe(seq: int, t: float, *, v: float = 0.3, epoch: int = 0, T_valid: float = 1.5) -> CommandPacket:
+    return CommandPacket(robot_id="go2", seq=seq, epoch=epoch, cycle_id=seq, t_k=t, t_state=t, T_valid=T_valid,
+                         u_safe={"v": v, "omega": 0.0}, d=DecisionLabel.PROCEED, sigma=Sigma.SAFE, reason="verified")
+
+
+def _hold(seq: int, t: float, *, epoch: int = 0) -> CommandPacket:
+    return CommandPacket(robot_id="go2", seq=seq, epoch=epoch, cycle_id=seq, t_k=t, T_valid=1.5,
+                         u_safe={"v": 0.0, "omega": 0.0}, d=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, reason="r")
+
+
+# -- platform limits -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("update", "field"), [
+    ({"u_safe": {"v": 5.0, "omega": 0.0}}, "v"),
+    ({"u_safe": {"v": 1e308, "omega": 0.0}}, "v"),
+    ({"u_safe": {"v": math.nan, "omega": 0.0}}, "v"),
+    ({"u_safe": {"v": 0.3, "omega": -3.0}}, "omega"),
+    ({"u_safe": {"v": 0.3, "omega": math.inf}}, "omega"),
+    ({"T_valid": 1e9}, "T_valid"),
+    ({"T_valid": math.inf}, "T_valid"),
+    ({"T_valid": math.nan}, "T_valid"),
+    ({"t_state": math.nan}, "t_state"),
+])
+def test_the_agent_refuses_commands_outside_its_platform_limits(update, field) -> None:
+    g = CommandGuard("go2", LIMITS)
+    raw = _safe(1, 10.0).model_dump()
+    raw.update(update)
+    pkt = CommandPacket.model_construct(**{**raw, "u_safe": _safe(1, 10.0).u_safe.model_construct(**raw["u_safe"])
+                                           if isinstance(raw["u_safe"], dict) else raw["u_safe"]})
+    out = g.on_packet(pkt, now=10.05)
+    assert (out.v, out.accepted, out.reason) == (0.0, False, f"outside_limits:{field}")
+    assert g.on_packet(_safe(2, 10.05), now=10.06).v == 0.3  # a good one is still followed
+
+
+def test_the_command_service_turns_no_out_of_limit_decision_into_motion() -> None:
+    base = dict(cycle_id=1, robot_id="go2", stamp=10.0, sensor_stamp=9.9, label=DecisionLabel.PROCEED,
+                sigma=Sigma.SAFE, verdict=Verdict.SAFE, reason="verified", verified_until=11.4, t_state=9.9,
+                valid_until_robot=11.4)
+    lim = CommandLimits(v_max=0.6, omega_max=1.0)
+    cfg = CommandSettings()
+    good = Decision(**base, u_safe={"v": 0.4, "omega": 0.2})
+    assert compose(good, now=10.0, seq=1, cfg=cfg, limits=lim).sigma is Sigma.SAFE
+    for u in ({"v": 5.0, "omega": 0.0}, {"v": 0.4, "omega": 2.0}, {"v": math.nan, "omega": 0.0}):
+        forged = good.model_copy(update={"u_safe": good.u_safe.model_construct(**u)})
+        pkt = compose(forged, now=10.0, seq=2, cfg=cfg, limits=lim)
+        assert pkt.sigma is Sigma.UNSAFE and pkt.u_safe.v == 0.0 and pkt.reason.startswith("outside_limits")
+    no_stamp = good.model_copy(update={"t_state": None})
+    assert compose(no_stamp, now=10.0, seq=3, cfg=cfg, limits=lim).reason.startswith("outside_limits")
+    nan_stamp = good.model_copy(update={"sensor_stamp": math.nan})
+    assert compose(nan_stamp, now=10.0, seq=4, cfg=cfg, limits=lim).sigma is Sigma.UNSAFE
+
+
+# -- sequence order --------------------------------------------------------------------
+
+
+def test_a_stale_hold_never_lowers_the_sequence_mark() -> None:
+    """Reproduction of the issue: seq 100 applied, a stale HOLD with seq 50, then the old
+    SAFE seq 60 was applied again. Now the HOLD stops the robot, the mark stays at 100."""
+    g = CommandGuard("go2", LIMITS)
+    assert g.on_packet(_safe(100, 10.0), now=10.0).v == 0.3
+    stop = g.on_packet(_hold(50, 9.0), now=10.1)
+    assert stop.v == 0.0 and stop.accepted  # stopping is always allowed
+    assert g.last_seq == 100
+    assert g.on_packet(_safe(60, 10.1), now=10.15).reason == "old_seq"
+
+
+def test_a_replay_after_a_stop_is_refused() -> None:
+    g = CommandGuard("go2", LIMITS)
+    last = _safe(7, 10.0)
+    g.on_packet(last, now=10.0)
+    g.on_packet(_hold(8, 10.05), now=10.05)
+    out = g.on_packet(last, now=10.06)  # the last SAFE packet, replayed within its validity
+    assert (out.v, out.reason) == (0.0, "old_seq")
+
+
+def test_reordered_packets_never_apply_an_older_command() -> None:
+    rng = random.Random(3)
+    for _ in range(200):
+        pkts = [(_safe(s, 10.0 + 0.03 * s, v=0.01 * s) if rng.random() < 0.7 else _hold(s, 10.0 + 0.03 * s))
+                for s in range(1, 25)]
+        rng.shuffle(pkts)
+        g = CommandGuard("go2", LIMITS)
+        newest_applied = -1
+        for pkt in pkts:
+            out = g.on_packet(pkt, now=10.8)
+            if out.accepted and out.moving:
+                assert pkt.seq > newest_applied and pkt.seq > max(
+                    (p.seq for p in pkts[: pkts.index(pkt)]), default=-1)
+                newest_applied = pkt.seq
+
+
+def test_a_restarted_command_service_is_recognised_by_its_epoch() -> None:
+    g = CommandGuard("go2", LIMITS)
+    g.on_packet(_safe(900, 10.0, epoch=5), now=10.0)
+    assert g.on_packet(_safe(1, 10.1, epoch=6), now=10.1).v == 0.3  # at once, no waiting for expiry
+    assert g.on_packet(_safe(901, 10.2, epoch=5), now=10.2).reason == "old_epoch"
+
+
+# -- one clock -------------------------------------------------------------------------
+
+
+def _estimator(offset: float, drift: float, rng: np.random.Generator, until: float) -> ClockOffsetEstimator:
+    """Telemetry at 50 Hz up, command packets at 30 Hz down, delays 2-40 ms."""
+    est = ClockOffsetEstimator(window_s=10.0, drift_bound=1e-4)
+    robot = lambda t: offset + (1.0 + drift) * t  # noqa: E731
+    for t in np.arange(0.0, until, 0.02):
+        est.telemetry(robot(t), t + rng.uniform(0.002, 0.04))
+    for t in np.arange(0.0, until, 1 / 30):
+        est.echo(t, robot(t + rng.uniform(0.002, 0.04)), t + 0.1)
+    return est
+
+
+@pytest.mark.parametrize("offset", [0.02, -0.02, 0.3, -0.3, 2.0, -2.0])
+@pytest.mark.parametrize("drift", [0.0, 5e-5, -5e-5])
+def test_offset_bounds_contain_the_true_offset_and_large_offsets_hold(offset, drift) -> None:
+    rng = np.random.default_rng(11)
+    now = 20.0
+    est = _estimator(offset, drift, rng, now)
+    b = est.bounds(now)
+    truth = offset + drift * now
+    assert b is not None and b.low <= truth <= b.high
+    assert b.error < 0.01  # the fastest messages each way
+    cfg = ReachSettings()
+    view = ClockView(t_state=offset + (1 + drift) * (now - 0.05), bounds=b, scene_shift=0.0)
+    why = clock_reason(view, now, cfg)
+    if abs(offset) > cfg.max_clock_offset_s:
+        assert why is not None and why.startswith("clock_offset")
+    else:
+        assert why is None
+        # No motion beyond the verified interval: the robot stops at its own clock's
+        # t_state + T_valid, which on the server clock is never after verified_until.
+        verified_until = now + 1.0
+        expiry_robot = valid_until_robot(verified_until, now, b, cfg)
+        t_server_of_expiry = (expiry_robot - offset) / (1.0 + drift)
+        assert t_server_of_expiry <= verified_until + 1e-12
+
+
+def test_without_a_command_echo_the_offset_is_unknown_and_the_robot_holds() -> None:
+    est = ClockOffsetEstimator()
+    est.telemetry(10.0, 10.01)
+    assert est.bounds(10.02) is None
+    view = ClockView(t_state=10.0, bounds=None, scene_shift=0.0)
+    assert clock_reason(view, 10.02, ReachSettings()).startswith("clock_offset")
+
+
+def test_a_clock_that_jumps_makes_the_bounds_cross_and_the_robot_hold() -> None:
+    est = ClockOffsetEstimator(drift_bound=1e-4)
+    est.telemetry(10.0, 10.005)  # θ ≥ −0.005
+    est.echo(10.1, 9.5, 10.2)  # θ ≤ −0.6: contradicts, the clock stepped back
+    assert est.bounds(10.2) is None
+    est.echo(float("nan"), 9.5, 10.2)
+    assert est.rejected == 1
+
+
+def test_a_wrong_offset_bound_is_caught_by_the_check_the_test_relies_on() -> None:
+    """Fault injection: with the lower bound taken too high (an optimistic estimate) the
+    robot would run past verified_until, and the same arithmetic shows it."""
+    from shared.clock_offset import OffsetBounds
+
+    cfg = ReachSettings()
+    true_offset = 0.02
+    lying = OffsetBounds(low=0.05, high=0.06)
+    expiry_robot = valid_until_robot(11.0, 10.0, lying, cfg)
+    assert expiry_robot - true_offset > 11.0
+
+
+# -- the ledger ------------------------------------------------------------------------
+
+STOP = StopManoeuvre(decel=2.0, omega_decel=3.0, lag=0.15)
+MODEL = {rid: RobotModel(robot_id=rid, footprint_radius=0.3, v_max=0.6, omega_max=1.0, v_cruise=0.4, dv=0.05,
+                         domega=0.05, disturbance=(0.06, 0.05, 0.08), goal=None, stop=STOP)
+         for rid in ("go2", "svea")}
+
+
+def _state(rid: str, x: float, y: float, th: float) -> SyncedRobotState:
+    return SyncedRobotState(robot_id=rid, pose=Pose(x=x, y=y, theta=th, sigma_xy=0.01, sigma_theta=0.005),
+                            v=0.0, omega=0.0, yaw_rate=0.0, mode="active",
+                            streams=[StreamStamp(stream="odom", seq=1, stamp=10.0)])
+
+
+def test_a_lost_hold_cannot_hide_a_command_from_the_next_robots_check() -> None:
+    """go2 was approved to drive across svea's path; a HOLD for go2 follows and is lost
+    (QoS 0): go2 may still be executing. The old reach service erased go2's command on
+    any non-SAFE echo (and never saw the lost one); the ledger keeps it until it expires."""
+    cfg = ReachSettings()
+    states = {"go2": _state("go2", 0.0, 1.2, -math.pi / 2), "svea": _state("svea", -1.0, 0.0, 0.0)}
+    ledger = CommandLedger({})
+    ledger.approve("go2", (0.5, 0.0), until=11.5, cycle_id=1)
+    # ... a HOLD for go2 is published and lost: nothing tells the ledger, by design.
+    latency = {"go2": 0.05, "svea": 0.05}
+    others = others_tubes("svea", MODEL, states, {r: ledger.executing(r, 10.0) for r in MODEL}, now=10.0,
+                          latency=latency, cfg=cfg)
+    spec = RobotReachSpec(robot_id="svea", footprint=Disc(0.3), v_max=0.6, omega_max=1.0, v_cruise=0.4,
+                          dv=0.05, domega=0.05, x_radius=(0.03, 0.03, 0.02), current_input=(0.0, 0.0), stop=STOP)
+    rc = ReachConfig(dt=0.1, steps=15, sets_in_centre_space=True)
+    res = verify_robot((-1.0, 0.0, 0.0), spec, "PROCEED", (3.0, 0.0), compile_obstacles([]), None, others, rc,
+                       t_now=10.0)
+    assert all(c.reason in ("robot_intersection", "no_corridor") for c in res.certificates)
+    assert any(c.reason == "robot_intersection" for c in res.certificates)
+    # The old behaviour (the HOLD echo erased go2's command: go2 treated as standing) is
+    # the injected fault: then svea's straight candidate crosses go2's path unchecked.
+    erased = others_tubes("svea", MODEL, states, {}, now=10.0, latency=latency, cfg=cfg)
+    res_erased = verify_robot((-1.0, 0.0, 0.0), spec, "PROCEED", (3.0, 0.0), compile_obstacles([]), None,
+                              erased, rc, t_now=10.0)
+    assert sum(c.reason == "robot_intersection" for c in res_erased.certificates) < sum(
+        c.reason == "robot_intersection" for c in res.certificates)
+
+
+def test_the_ledger_forgets_only_on_expiry_or_the_robots_own_report() -> None:
+    ledger = CommandLedger({})
+    ledger.approve("go2", (0.4, 0.0), until=11.0, cycle_id=5)
+    ledger.approve("go2", (0.3, 0.2), until=11.1, cycle_id=6)
+    assert len(ledger.executing("go2", 10.5)) == 2
+    ledger.applied("go2", 6)  # the robot applied cycle 6: it never applies cycle 5 again
+    assert [e.cycle_id for e in ledger.executing("go2", 10.5)] == [6]
+    assert ledger.executing("go2", 11.1) == []
