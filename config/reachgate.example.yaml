@@ -21,6 +21,9 @@ robots:
     max_curvature: null
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    # Stop manoeuvre the platform guarantees (null: the platform's default, here
+    # {decel: 2.0, omega_decel: 3.0, lag_s: 0.15}); every tube ends with it at standstill.
+    stop: null
   svea:
     platform: svea
     camera: false
@@ -34,6 +37,7 @@ robots:
     max_curvature: 1.6
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    stop: null  # SVEA default {decel: 1.5, omega_decel: 3.0, lag_s: 0.2}
 sync:
   rate_hz: 30.0
   tolerance: {odom: 0.05, imu: 0.05, camera: 0.05, state: 0.25}
@@ -145,5 +149,6 @@ reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 
   extra_latency_s: 0.0, lookahead_m: 2.0, goal_tolerance_m: 0.35}
 reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
-  path_lookahead_m: 1.0, turn_label_omega: 0.35}
+  path_lookahead_m: 1.0, turn_label_omega: 0.35, max_clock_offset_s: 0.25, max_clock_offset_error_s: 0.05,
+  clock_drift_bound: 0.0001, clock_window_s: 10.0}
 command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0}

@@ -265,3 +265,48 @@ def test_the_ledger_forgets_only_on_expiry_or_the_robots_own_report() -> None:
     ledger.applied("go2", 6)  # the robot applied cycle 6: it never applies cycle 5 again
     assert [e.cycle_id for e in ledger.executing("go2", 10.5)] == [6]
     assert ledger.executing("go2", 11.1) == []
+
+
+# -- scene age -------------------------------------------------------------------------
+
+
+def _dynamic_scene(observed_at: float):
+    from contracts import FrameRef, GeometricScene, InflationTerms, Obstacle, Polygon, RobotConstraints
+
+    sq = Polygon(exterior=[(2.9, -0.1), (3.1, -0.1), (3.1, 0.1), (2.9, 0.1)])
+    terms = InflationTerms(r_robot=0.3, r_loc=0.05, r_perc=0.1, r_delay=0.05, r_margin=0.05, r_motion=0.2)
+    person = Obstacle(obstacle_id="p", label="person", source="perception", footprint=sq, dynamic=True,
+                      confidence=0.9, observed_at=observed_at)
+    rc = RobotConstraints(robot_id="svea", inflated={"p": sq}, terms={"p": terms}, corridor=None)
+    frame = FrameRef(robot_id="go2", camera_id="front", seq=1, stamp=observed_at, width=640, height=480,
+                     camera_pose=Pose(x=0.0, y=0.0, theta=0.0))
+    return GeometricScene(cycle_id=3, observed_at=observed_at, expires_at=observed_at + 1.5, frame=frame,
+                          obstacles=[person], free_space=None, robots={"svea": rc, "go2": rc})
+
+
+def test_scene_age_enters_t_total_and_the_inflation_covers_the_whole_tube() -> None:
+    from services.reach.service import ReachService
+    from shared.clock_offset import OffsetBounds
+    from shared.settings import Settings
+
+    svc = ReachService(Settings())
+    svc.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock
+    view = ClockView(t_state=9.95, bounds=OffsetBounds(-0.002, 0.003), scene_shift=0.003)
+    from contracts import LatencyTrace, SyncedPacket
+
+    packet = SyncedPacket(cycle_id=1, stamp=10.0, robots={}, frame=None, skew=0.0,
+                          trace=LatencyTrace(marks={"sensor": 9.95}))
+    sensor = svc._sensor_stamp(view, packet)
+    assert sensor == pytest.approx(9.0 - 0.003)  # the scene's observation, not the state (9.95 − 0.003)
+    # With the model stages in T_total a 1.6 s old scene can no longer carry a 1.5 s command.
+    d = Decision(cycle_id=1, robot_id="svea", stamp=10.6, sensor_stamp=sensor, label=DecisionLabel.PROCEED,
+                 sigma=Sigma.SAFE, verdict=Verdict.SAFE, reason="verified", u_safe={"v": 0.3, "omega": 0.0},
+                 verified_until=11.6, t_state=10.55, valid_until_robot=11.6)
+    assert compose(d, now=10.61, seq=1, cfg=CommandSettings()).reason.startswith("stale_command")
+    # Dynamic bands reach the end of the longest tube (execution + stop) this cycle.
+    sets = svc.robot_sets("svea", 10.0, steps=19, scene_shift=0.003)
+    assert sets is not None and sets.obstacles.steps == 19
+    # A scene from the future on the server clock (offset bound wrong) is refused, never clipped.
+    with pytest.raises(ValueError, match="clock_offset"):
+        svc._static_sets.clear()
+        svc.robot_sets("svea", 10.0, steps=19, scene_shift=-5.0)
