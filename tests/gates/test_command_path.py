@@ -271,7 +271,14 @@ def test_the_ledger_forgets_only_on_expiry_or_the_robots_own_report() -> None:
 
 
 def _dynamic_scene(observed_at: float):
-    from contracts import FrameRef, GeometricScene, InflationTerms, Obstacle, Polygon, RobotConstraints
+    from contracts import (
+        FrameRef,
+        GeometricScene,
+        InflationTerms,
+        Obstacle,
+        Polygon,
+        RobotConstraints,
+    )
 
     sq = Polygon(exterior=[(2.9, -0.1), (3.1, -0.1), (3.1, 0.1), (2.9, 0.1)])
     terms = InflationTerms(r_robot=0.3, r_loc=0.05, r_perc=0.1, r_delay=0.05, r_margin=0.05, r_motion=0.2)
