@@ -1,13 +1,17 @@
 # reachgate lab server: Mosquitto, Ollama and the six server services.
 #
 #   cp deploy/.env.example deploy/.env        # then set the passwords in deploy/.env
-#   mosquitto_passwd -c mosquitto/passwd reachgate-server   # same passwords (mosquitto/README.md)
+#   mosquitto_passwd -c mosquitto/passwd reachgate-sync     # one account per service and robot,
+#                                                           # same passwords (mosquitto/README.md)
+#   mosquitto/certs/{ca.crt,server.crt,server.key}          # the TLS listener's certificate
 #   docker compose -f deploy/compose.yaml up -d --build
 #   docker compose -f deploy/compose.yaml exec ollama ollama pull qwen2.5vl:7b   # once
 #   docker compose -f deploy/compose.yaml exec ollama ollama pull qwen3:8b       # once
 #
-# Robots run `reachgate agent --robot <id>` on board and connect to port 1883 with their
-# own account. For a lab without robots, the "sim-robots" profile runs simulated agents:
+# Robots run `reachgate agent --robot <id>` on board and connect over TLS to port 8883
+# (`REACHGATE_BROKER_URL=mqtts://<server>:8883`, `REACHGATE_MQTT_CA_FILE=ca.crt`) with their
+# own account. The plain listener (1883) serves the compose network only.
+# For a lab without robots, the "sim-robots" profile runs simulated agents:
 #
 #   docker compose -f deploy/compose.yaml --profile sim-robots up -d
 name: reachgate
@@ -22,10 +26,9 @@ x-reachgate-image: &reachgate-image
   volumes:
     - ../config:/etc/reachgate:ro
 
+# Each service logs in with its own account (least authority, mosquitto/acl).
 x-server-env: &server-env
   REACHGATE_BROKER_URL: mqtt://mosquitto:1883
-  REACHGATE_MQTT_USERNAME: reachgate-server
-  REACHGATE_MQTT_PASSWORD: ${REACHGATE_SERVER_PASSWORD:?set REACHGATE_SERVER_PASSWORD in deploy/.env}
   REACHGATE_CONFIG: /etc/reachgate/reachgate.yaml
   REACHGATE_LOG_LEVEL: ${REACHGATE_LOG_LEVEL:-INFO}
 
@@ -37,10 +40,12 @@ services:
   mosquitto:
     image: eclipse-mosquitto:2
     restart: unless-stopped
+    # Only the TLS listener leaves the host; 1883 stays on the compose network.
     ports:
-      - "1883:1883"
+      - "8883:8883"
     volumes:
       - ../mosquitto/production.conf:/mosquitto/config/mosquitto.conf:ro
+      - ../mosquitto/certs:/mosquitto/config/certs:ro
       - ../mosquitto/passwd:/mosquitto/config/passwd:ro
       - ../mosquitto/acl:/mosquitto/config/acl:ro
       - mosquitto-data:/mosquitto/data
@@ -80,6 +85,8 @@ services:
     command: ["reachgate", "serve", "sync"]
     environment:
       <<: *server-env
+      REACHGATE_MQTT_USERNAME: reachgate-sync
+      REACHGATE_MQTT_PASSWORD: ${REACHGATE_SYNC_PASSWORD:?set REACHGATE_SYNC_PASSWORD in deploy/.env}
     depends_on:
       <<: *needs-broker
 
@@ -88,6 +95,8 @@ services:
     command: ["reachgate", "serve", "scene"]
     environment:
       <<: *server-env
+      REACHGATE_MQTT_USERNAME: reachgate-scene
+      REACHGATE_MQTT_PASSWORD: ${REACHGATE_SCENE_PASSWORD:?set REACHGATE_SCENE_PASSWORD in deploy/.env}
       REACHGATE_SCENE__BACKEND: ${REACHGATE_SCENE_BACKEND:-ollama}
       REACHGATE_SCENE__OLLAMA_HOST: http://ollama:11434
     depends_on:
@@ -100,6 +109,8 @@ services:
     command: ["reachgate", "serve", "geometry"]
     environment:
       <<: *server-env
+      REACHGATE_MQTT_USERNAME: reachgate-geometry
+      REACHGATE_MQTT_PASSWORD: ${REACHGATE_GEOMETRY_PASSWORD:?set REACHGATE_GEOMETRY_PASSWORD in deploy/.env}
     depends_on:
       <<: *needs-broker
 
@@ -108,6 +119,8 @@ services:
     command: ["reachgate", "serve", "reasoner"]
     environment:
       <<: *server-env
+      REACHGATE_MQTT_USERNAME: reachgate-reasoner
+      REACHGATE_MQTT_PASSWORD: ${REACHGATE_REASONER_PASSWORD:?set REACHGATE_REASONER_PASSWORD in deploy/.env}
       REACHGATE_REASONER__BACKEND: ${REACHGATE_REASONER_BACKEND:-ollama}
       REACHGATE_REASONER__OLLAMA_HOST: http://ollama:11434
     depends_on:
@@ -120,6 +133,8 @@ services:
     command: ["reachgate", "serve", "reach"]
     environment:
       <<: *server-env
+      REACHGATE_MQTT_USERNAME: reachgate-reach
+      REACHGATE_MQTT_PASSWORD: ${REACHGATE_REACH_PASSWORD:?set REACHGATE_REACH_PASSWORD in deploy/.env}
     depends_on:
       <<: *needs-broker
 
@@ -128,6 +143,8 @@ services:
     command: ["reachgate", "serve", "command"]
     environment:
       <<: *server-env
+      REACHGATE_MQTT_USERNAME: reachgate-command
+      REACHGATE_MQTT_PASSWORD: ${REACHGATE_COMMAND_PASSWORD:?set REACHGATE_COMMAND_PASSWORD in deploy/.env}
     depends_on:
       <<: *needs-broker
 

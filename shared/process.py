@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from shared.bus.mqtt import MqttBus
+from shared.bus.mqtt import BrokerTls, MqttBus
 from shared.clock import SystemClock
 from shared.logs import configure_logging
 from shared.runtime import offline_will, serve_forever
@@ -33,12 +33,18 @@ def _password(settings: Settings) -> str | None:
     return settings.mqtt_password.get_secret_value() if settings.mqtt_password else None
 
 
+def _tls(settings: Settings) -> BrokerTls | None:
+    if not any((settings.mqtt_ca_file, settings.mqtt_cert_file, settings.mqtt_key_file)):
+        return None
+    return BrokerTls(settings.mqtt_ca_file, settings.mqtt_cert_file, settings.mqtt_key_file)
+
+
 def serve_service(name: str, settings: Settings, *, instance: str = "0") -> int:
     configure_logging(settings.log_level)
     service = build_service(name, settings)
     bus = MqttBus(url=settings.broker_url, client_id=f"reachgate-{name}-{instance}",
                   will=offline_will(name, instance), username=settings.mqtt_username,
-                  password=_password(settings), max_payload=settings.max_payload)
+                  password=_password(settings), tls=_tls(settings), max_payload=settings.max_payload)
     asyncio.run(serve_forever([(service, bus)], SystemClock()))
     return 0
 
@@ -54,7 +60,7 @@ def serve_agent(robot_id: str, settings: Settings, *, scenario: str) -> int:
     agent = RobotAgent(robot_id, robot, settings.robots[robot_id])
     bus = PahoBus(url=settings.broker_url, client_id=f"reachgate-agent-{robot_id}", will=agent_will(robot_id),
                   username=settings.mqtt_username or None, password=_password(settings),
-                  max_payload=settings.max_payload)
+                  tls=_tls(settings), max_payload=settings.max_payload)
 
     async def main() -> None:
         stepper = asyncio.create_task(robot.run())

@@ -86,6 +86,11 @@ class Settings(BaseSettings):
     broker_url: str = "mqtt://127.0.0.1:1883"
     mqtt_username: str | None = None
     mqtt_password: SecretStr | None = None
+    #: TLS (used with an `mqtts://` broker_url): CA of the broker's certificate (None: the
+    #: system store) and an optional client certificate + key.
+    mqtt_ca_file: str | None = None
+    mqtt_cert_file: str | None = None
+    mqtt_key_file: str | None = None
     log_level: str = "info"
     log_dir: Path | None = None
     #: Largest payload a client publishes (camera frames), bytes.

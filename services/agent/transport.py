@@ -19,15 +19,17 @@ from paho.mqtt.properties import Properties
 
 from contracts.topics import matches
 from shared.bus import Handler, Message, NotConnected, Will, check_size
-from shared.bus.mqtt import BrokerAddress
+from shared.bus.mqtt import BrokerAddress, BrokerTls, tls_context_for
 
 log = logging.getLogger("reachgate.agent.transport")
 
 
 class PahoBus:
     def __init__(self, *, url: str, client_id: str, will: Will | None = None, username: str | None = None,
-                 password: str | None = None, max_payload: int = 2 * 1024 * 1024, keepalive: int = 5) -> None:
+                 password: str | None = None, tls: BrokerTls | None = None, max_payload: int = 2 * 1024 * 1024,
+                 keepalive: int = 5) -> None:
         self.address = BrokerAddress.parse(url)
+        tls_context = tls_context_for(self.address, tls)
         self.client_id = client_id
         self.max_payload = max_payload
         self._keepalive = keepalive
@@ -40,6 +42,8 @@ class PahoBus:
                         protocol=mqtt.MQTTv5)
         if username:
             c.username_pw_set(username, password)
+        if tls_context is not None:
+            c.tls_set_context(tls_context)
         if will is not None:
             c.will_set(will.topic, will.payload, qos=1, retain=will.retain)
         c.reconnect_delay_set(min_delay=1, max_delay=5)

@@ -5,7 +5,9 @@ Behaviour a deployment relies on:
 - reconnect with exponential backoff (capped) and re-subscribe of every filter;
 - publish while disconnected raises `NotConnected` (the caller counts and logs it; a
   safety message is never queued for later, because later it would be stale);
-- client-side size check before publishing (camera frames).
+- client-side size check before publishing (camera frames);
+- TLS for `mqtts://` URLs (server verified against a CA file or the system store; an
+  optional client certificate), never a silent fall-back to plain TCP.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import ssl
 from dataclasses import dataclass
+from pathlib import Path
 from urllib.parse import urlparse
 
 import aiomqtt
@@ -25,18 +29,61 @@ from shared.tasks import cancel_and_wait
 log = logging.getLogger("reachgate.bus.mqtt")
 
 
+_PLAIN_SCHEMES = ("mqtt", "tcp")
+_TLS_SCHEMES = ("mqtts", "ssl", "tls")
+
+
 @dataclass(frozen=True)
 class BrokerAddress:
     host: str
     port: int
+    tls: bool = False
 
     @classmethod
     def parse(cls, url: str) -> BrokerAddress:
-        """`mqtt://host:port` (or `host:port`) → address; errors name the expected form."""
+        """`mqtt://host:port`, `mqtts://host:port` (or `host:port`) → address.
+
+        Plain schemes default to port 1883, TLS schemes to 8883; errors name the expected form.
+        """
         parsed = urlparse(url if "://" in url else f"mqtt://{url}")
-        if parsed.scheme not in ("mqtt", "tcp") or not parsed.hostname:
-            raise ValueError(f"broker_url: expected mqtt://HOST:PORT, got {url!r}")
-        return cls(parsed.hostname, parsed.port or 1883)
+        if parsed.scheme not in _PLAIN_SCHEMES + _TLS_SCHEMES or not parsed.hostname:
+            raise ValueError(f"broker_url: expected mqtt://HOST:PORT or mqtts://HOST:PORT, got {url!r}")
+        tls = parsed.scheme in _TLS_SCHEMES
+        return cls(parsed.hostname, parsed.port or (8883 if tls else 1883), tls)
+
+
+@dataclass(frozen=True)
+class BrokerTls:
+    """Files for a TLS connection: the CA that signed the broker's certificate (None: the
+    system trust store) and an optional client certificate + key (mutual TLS)."""
+
+    ca_file: str | None = None
+    cert_file: str | None = None
+    key_file: str | None = None
+
+    def context(self) -> ssl.SSLContext:
+        """A verifying client context; a missing file is an error that names the field."""
+        for field, value in (("mqtt_ca_file", self.ca_file), ("mqtt_cert_file", self.cert_file),
+                             ("mqtt_key_file", self.key_file)):
+            if value is not None and not Path(value).is_file():
+                raise ValueError(f"{field}: no such file {value!r}")
+        if (self.cert_file is None) != (self.key_file is None):
+            raise ValueError("mqtt_cert_file and mqtt_key_file: give both for a client certificate, or neither")
+        ctx = ssl.create_default_context(ssl.Purpose.SERVER_AUTH, cafile=self.ca_file)
+        ctx.minimum_version = ssl.TLSVersion.TLSv1_2
+        if self.cert_file is not None:
+            ctx.load_cert_chain(self.cert_file, self.key_file)
+        return ctx
+
+
+def tls_context_for(address: BrokerAddress, tls: BrokerTls | None) -> ssl.SSLContext | None:
+    """The context a client must use for `address`: None for plain MQTT. TLS files given
+    for a plain URL are a configuration error, not something to ignore."""
+    if address.tls:
+        return (tls or BrokerTls()).context()
+    if tls is not None and any((tls.ca_file, tls.cert_file, tls.key_file)):
+        raise ValueError("broker_url: TLS files are configured but the URL is plain mqtt://; use mqtts://")
+    return None
 
 
 class MqttBus:
@@ -48,6 +95,7 @@ class MqttBus:
         will: Will | None = None,
         username: str | None = None,
         password: str | None = None,
+        tls: BrokerTls | None = None,
         max_payload: int = 2 * 1024 * 1024,
         keepalive: int = 5,
         backoff_min: float = 0.2,
@@ -55,6 +103,7 @@ class MqttBus:
         close_timeout: float = 2.0,
     ) -> None:
         self.address = BrokerAddress.parse(url)
+        self._tls_context = tls_context_for(self.address, tls)
         self.client_id = client_id
         self._will = will
         self._username = username
@@ -124,6 +173,7 @@ class MqttBus:
                     password=self._password,
                     keepalive=self._keepalive,
                     timeout=2.0,
+                    tls_context=self._tls_context,
                 ) as client:
                     self._client = client
                     for topic_filter, _, qos in self._subs:

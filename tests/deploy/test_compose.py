@@ -55,7 +55,8 @@ def test_every_gate_has_a_service_on_the_image_with_the_broker() -> None:
         assert "mosquitto" in svc["depends_on"]
         env = svc["environment"]
         assert env["REACHGATE_BROKER_URL"] == "mqtt://mosquitto:1883"
-        assert env["REACHGATE_MQTT_USERNAME"] == "reachgate-server"
+        assert env["REACHGATE_MQTT_USERNAME"] == f"reachgate-{gate}"  # one account per service
+        assert f"REACHGATE_{gate.upper()}_PASSWORD" in env["REACHGATE_MQTT_PASSWORD"]
         assert env["REACHGATE_CONFIG"].startswith("/etc/reachgate/")
         assert "profiles" not in svc
 
@@ -88,7 +89,12 @@ def test_broker_runs_the_production_config_with_passwd_and_acl() -> None:
     assert mounts["/mosquitto/config/acl"] == "../mosquitto/acl"
     for host_path in ("../mosquitto/production.conf", "../mosquitto/acl"):
         assert (COMPOSE.parent / host_path).is_file()
-    assert "1883:1883" in mqtt["ports"]
+    assert mounts["/mosquitto/config/certs"] == "../mosquitto/certs"
+    # Only the TLS listener is published outside the host.
+    assert mqtt["ports"] == ["8883:8883"]
+    acl_users = {ln.split()[1] for ln in (COMPOSE.parent / "../mosquitto/acl").read_text().splitlines()
+                 if ln.startswith("user ")}
+    assert {f"reachgate-{g}" for g in GATES} <= acl_users
 
 
 def test_simulated_agents_are_behind_the_sim_robots_profile_with_own_accounts() -> None:
