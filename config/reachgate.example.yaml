@@ -4,6 +4,11 @@
 # Units: metres, radians, seconds. Regenerate: see README "Configuration".
 broker_url: mqtt://127.0.0.1:1883
 mqtt_username: null
+# TLS, with an mqtts:// broker_url: CA of the broker's certificate (null: system store),
+# optional client certificate + key.
+mqtt_ca_file: null
+mqtt_cert_file: null
+mqtt_key_file: null
 log_level: info
 log_dir: null
 max_payload: 2097152
@@ -21,6 +26,9 @@ robots:
     max_curvature: null
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    # Public keys of the command service this robot accepts signed commands from
+    # (README "Command signatures"); [] = unauthenticated, development only.
+    command_public_keys: []
   svea:
     platform: svea
     camera: false
@@ -34,6 +42,9 @@ robots:
     max_curvature: 1.6
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    # Public keys of the command service this robot accepts signed commands from
+    # (README "Command signatures"); [] = unauthenticated, development only.
+    command_public_keys: []
 sync:
   rate_hz: 30.0
   tolerance: {odom: 0.05, imu: 0.05, camera: 0.05, state: 0.25}
@@ -146,4 +157,6 @@ reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 
 reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
   path_lookahead_m: 1.0, turn_label_omega: 0.35}
-command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0}
+command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0,
+  # Ed25519 private key that signs every command packet (`reachgate keys`); null = unsigned.
+  signing_key_file: null}

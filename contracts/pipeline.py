@@ -412,6 +412,9 @@ class CommandPacket(Contract):
     sigma: Sigma
     reason: str
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
+    #: Ed25519 signature by the command service over every other field (shared/signing.py),
+    #: base64. Agents configured with a public key refuse packets without a valid one.
+    signature: str | None = Field(default=None, max_length=128)
 
     @model_validator(mode="after")
     def _authority(self) -> CommandPacket:

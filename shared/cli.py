@@ -8,6 +8,7 @@
     reachgate tube      print one candidate's reachable tube as JSON
     reachgate bench     benchmarks: `bench reach`, `bench geometry`
     reachgate schemas   check or rewrite the committed JSON Schemas
+    reachgate keys      make the Ed25519 key pair that signs commands
 
 Bad arguments exit with status 2 and a message naming the argument.
 """
@@ -44,8 +45,13 @@ def cmd_serve(argv: Sequence[str]) -> int:
     p.add_argument("--instance", default="0", help="instance id when scaling a service out")
     args = p.parse_args(argv)
     from shared.process import serve_service
+    from shared.signing import SigningError
 
-    return serve_service(args.service, _settings(args), instance=args.instance)
+    try:
+        return serve_service(args.service, _settings(args), instance=args.instance)
+    except SigningError as exc:
+        print(f"reachgate: invalid configuration: {exc}", file=sys.stderr)
+        return 2
 
 
 def cmd_agent(argv: Sequence[str]) -> int:
@@ -63,8 +69,13 @@ def cmd_agent(argv: Sequence[str]) -> int:
         p.error("--robot: no hardware adapter is built into reachgate; implement "
                 "services.agent.robot.RobotInterface for your platform, or use --sim")
     from shared.process import serve_agent
+    from shared.signing import SigningError
 
-    return serve_agent(args.robot, settings, scenario=args.scenario)
+    try:
+        return serve_agent(args.robot, settings, scenario=args.scenario)
+    except SigningError as exc:
+        print(f"reachgate: invalid configuration: {exc}", file=sys.stderr)
+        return 2
 
 
 def cmd_up(argv: Sequence[str]) -> int:
@@ -142,9 +153,26 @@ def cmd_schemas(argv: Sequence[str]) -> int:
     return 0
 
 
+def cmd_keys(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(
+        prog="reachgate keys",
+        description="Write an Ed25519 key pair for command signatures: NAME.key (private, for "
+                    "command.signing_key_file on the server) and NAME.pub (for each robot's "
+                    "command_public_keys).")
+    p.add_argument("--out", required=True, help="folder to write the two files into")
+    p.add_argument("--name", default="command", help="file name stem (default: command)")
+    args = p.parse_args(argv)
+    from shared.signing import generate_keypair
+
+    for path in generate_keypair(args.out, args.name):
+        print(path)
+    return 0
+
+
 SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "agent": cmd_agent,
     "bench": cmd_bench,
+    "keys": cmd_keys,
     "run": cmd_run,
     "schemas": cmd_schemas,
     "serve": cmd_serve,

@@ -60,6 +60,10 @@ class RobotConfig(BaseModel):
     #: Goal point in the world frame, if the robot has a navigation goal.
     goal: tuple[float, float] | None = None
     rates: PublishRates = PublishRates()
+    #: Public keys (PEM files) of the command service this robot's agent accepts commands
+    #: signed by; more than one during a key rotation. Empty: commands are not
+    #: authenticated (development only; the agent says so at start-up).
+    command_public_keys: tuple[str, ...] = ()
 
     @model_validator(mode="after")
     def _cruise(self) -> RobotConfig:

@@ -27,6 +27,7 @@ from services.agent.robot import RobotInterface
 from shared.bus import Message, Will
 from shared.runtime import Service, ServiceContext
 from shared.settings import RobotConfig
+from shared.signing import load_verify_keys, signature_refusal
 
 
 def agent_will(robot_id: str) -> Will:
@@ -59,12 +60,27 @@ class RobotAgent(Service):
         self.applied = (0.0, 0.0)
         self.reason = "no_command"
         self.log: list[AppliedLog] | None = [] if keep_log else None
+        self._keys = load_verify_keys(config.command_public_keys,
+                                      field=f"robots.{robot_id}.command_public_keys")
 
     async def setup(self, ctx: ServiceContext) -> None:
+        if not self._keys:
+            ctx.log.warning("commands_unauthenticated", robot_id=self.robot_id,
+                            hint="set command_public_keys for this robot to refuse unsigned commands")
         await ctx.subscribe(T.command(self.robot_id), self.on_command, model=CommandPacket)
 
     async def on_command(self, pkt: CommandPacket, raw: Message) -> None:
-        outcome = self.guard.on_packet(pkt, self.ctx.clock.now())
+        now = self.ctx.clock.now()
+        refusal = signature_refusal(pkt, self._keys) if self._keys else None
+        if refusal is not None:
+            # Checked before anything else: an unauthenticated packet changes nothing,
+            # not even the sequence number (the watchdog still stops at expiry).
+            self.ctx.count(f"rejected.{refusal}")
+            self.ctx.log.warning("command_refused", reason=refusal, seq=pkt.seq, robot_id=self.robot_id)
+            held = self.guard.on_tick(now)
+            self._apply(Outcome(held.v, held.omega, refusal, False), pkt.seq)
+            return
+        outcome = self.guard.on_packet(pkt, now)
         if not outcome.accepted:
             self.ctx.count(f"rejected.{outcome.reason}")
             self.ctx.log.info("command_refused", reason=outcome.reason, seq=pkt.seq, robot_id=self.robot_id)

@@ -13,6 +13,7 @@ from contracts import topics as T
 from services.command.decide import compose, directive
 from shared.bus import Message
 from shared.runtime import Service, ServiceContext
+from shared.signing import load_signing_key, sign
 
 if TYPE_CHECKING:
     from shared.settings import Settings
@@ -26,6 +27,8 @@ class CommandService(Service):
         self.cfg = settings.command
         self.seq: dict[str, int] = {r: 0 for r in settings.robots}
         self._last_directive: dict[str, float] = {}
+        # Loaded at start-up: a missing or wrong key file stops the service with its name.
+        self._key = load_signing_key(self.cfg.signing_key_file) if self.cfg.signing_key_file else None
 
     async def setup(self, ctx: ServiceContext) -> None:
         await ctx.subscribe(T.ALL_DECISIONS, self.on_decision, model=Decision)
@@ -64,4 +67,6 @@ class CommandService(Service):
 
     async def _send(self, ctx: ServiceContext, packet: CommandPacket) -> None:
         ctx.count(f"commands.{packet.sigma.value.lower()}")
+        if self._key is not None:  # last step: the signature covers every other field
+            packet = sign(packet, self._key)
         await ctx.publish(T.command(packet.robot_id), packet)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from pydantic import BaseModel, ConfigDict, Field
 
 
@@ -14,3 +16,7 @@ class CommandSettings(BaseModel):
     t_valid_dynamic: float = Field(2.0, gt=0)
     #: Most HOLD/STOP packets per robot per second sent for failure events.
     directive_rate_hz: float = Field(30.0, gt=0)
+    #: Ed25519 private key (PEM) the service signs every command packet with
+    #: (shared/signing.py). None: packets go out unsigned, and only agents without a
+    #: configured public key accept them.
+    signing_key_file: Path | None = None

@@ -28,6 +28,7 @@ def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_p
     first = proc.stdout.readline()
     port = int(re.search(r"127\.0\.0\.1:(\d+)", first).group(1))  # type: ignore[union-attr]
     safe: dict[str, int] = {"go2": 0, "svea": 0}
+    unsigned: list[int] = []
     lock = threading.Lock()
 
     def on_message(client, userdata, msg):  # type: ignore[no-untyped-def]
@@ -35,6 +36,8 @@ def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_p
         if pkt.sigma is Sigma.SAFE:
             with lock:
                 safe[pkt.robot_id] += 1
+        if not pkt.signature:
+            unsigned.append(pkt.seq)
 
     sub = mqtt.Client(callback_api_version=mqtt.CallbackAPIVersion.VERSION2, client_id="test-up-monitor",
                       protocol=mqtt.MQTTv5)
@@ -57,3 +60,11 @@ def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_p
         log = tmp_path / f"{name}.log"
         lines = [json.loads(line) for line in log.read_text().splitlines() if line.startswith("{")]
         assert any(e.get("event") == "service_stopped" for e in lines), f"{name} did not stop cleanly"
+    # Commands are signed end to end, and the agents accepted them (they verify first).
+    assert not unsigned, f"unsigned command packets: {unsigned[:5]}"
+    for robot in ("go2", "svea"):
+        events = [json.loads(line) for line in (tmp_path / f"agent-{robot}.log").read_text().splitlines()
+                  if line.startswith("{")]
+        refused = [e for e in events if e.get("reason") in ("unsigned_command", "bad_signature")]
+        assert not refused, refused[:3]
+        assert not any(e.get("event") == "commands_unauthenticated" for e in events)
