@@ -17,6 +17,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from shared.bus.mqtt import BrokerTls, MqttBus
@@ -25,6 +26,7 @@ from shared.logs import configure_logging
 from shared.runtime import offline_will, serve_forever
 from shared.settings import Settings
 from shared.stack import SERVICES, build_service
+from shared.supervisor import Supervisor, die_with_parent
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -106,7 +108,8 @@ def start_mosquitto(port: int, workdir: Path) -> subprocess.Popen[bytes]:
     path = workdir / "mosquitto.conf"
     path.write_text(conf.replace("listener 1883 127.0.0.1", f"listener {port} 127.0.0.1"))
     with open(workdir / "mosquitto.log", "ab") as log:  # the child keeps its own descriptor
-        proc = subprocess.Popen([mosquitto_binary(), "-c", str(path)], stdout=log, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen([mosquitto_binary(), "-c", str(path)], stdout=log, stderr=subprocess.STDOUT,
+                                preexec_fn=die_with_parent)
     try:
         wait_for_port(port)
     except TimeoutError:
@@ -170,14 +173,26 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     robots = list(load_settings(config).robots)
     commands = {name: ["serve", name] for name in SERVICES}
     commands.update({f"agent-{r}": ["agent", "--robot", r, "--sim", "--scenario", scenario] for r in robots})
-    children: list[subprocess.Popen[bytes]] = []
-    print(f"reachgate up: broker {broker}" + (" (started here)" if broker_proc else ""))
+    print(f"reachgate up: broker {broker}" + (f" (started here, pid {broker_proc.pid})" if broker_proc else ""))
+    sup = Supervisor()
+    if broker_proc is not None:
+        sup.adopt("mosquitto", broker_proc, lambda: start_mosquitto(port, logs), log=str(logs / "mosquitto.log"),
+                  stop_rank=2)
+
+    def spawner(name: str, args: list[str]) -> Callable[[], subprocess.Popen[bytes]]:
+        def spawn() -> subprocess.Popen[bytes]:
+            with open(logs / f"{name}.log", "ab") as log:  # the child keeps its own descriptor
+                return subprocess.Popen([sys.executable, "-m", "shared.cli", *args], env=env, cwd=ROOT,
+                                        stdout=log, stderr=subprocess.STDOUT, preexec_fn=die_with_parent)
+        return spawn
+
     for name, args in commands.items():
-        with open(logs / f"{name}.log", "wb") as log:  # the child keeps its own descriptor
-            children.append(subprocess.Popen([sys.executable, "-m", "shared.cli", *args], env=env, cwd=ROOT,
-                                             stdout=log, stderr=subprocess.STDOUT))
-        print(f"  {name:<14} pid {children[-1].pid:<7} log {logs / f'{name}.log'}")
-    print("Ctrl-C stops everything." if duration is None else f"Stopping after {duration:.0f} s.")
+        (logs / f"{name}.log").unlink(missing_ok=True)
+        child = sup.add(name, spawner(name, args), log=str(logs / f"{name}.log"),
+                        stop_rank=0 if name.startswith("agent-") else 1)
+        assert child.proc is not None
+        print(f"  {name:<14} pid {child.proc.pid:<7} log {logs / f'{name}.log'}")
+    print("Ctrl-C stops everything." if duration is None else f"Stopping after {duration:.0f} s.", flush=True)
     stop = {"flag": False}
 
     def on_signal(signum: int, frame: object) -> None:
@@ -187,19 +202,14 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     started = time.monotonic()
     rc = 0
     try:
+        # A crashed service, agent or broker is restarted with backoff (shared/supervisor.py);
+        # meanwhile the robots hold on their own (commands expire, agents stop them).
         while not stop["flag"] and (duration is None or time.monotonic() - started < duration):
-            dead = [(n, p.returncode) for n, p in zip(commands, children, strict=True) if p.poll() is not None]
-            if dead:
-                print(f"reachgate up: {dead[0][0]} exited with status {dead[0][1]}; stopping "
-                      f"(see {logs / (dead[0][0] + '.log')})", file=sys.stderr)
-                rc = 1
-                break
+            sup.tick()
             time.sleep(0.2)
     finally:
-        print("reachgate up: stopping …")
-        stop_processes(children)
-        if broker_proc is not None:
-            stop_processes([broker_proc])
+        print("reachgate up: stopping …", flush=True)
+        sup.stop()  # agents first: each commands its stop before it exits
         for s, h in old.items():
             signal.signal(s, h)
     print(f"reachgate up: stopped; logs in {logs}")

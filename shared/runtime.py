@@ -44,6 +44,8 @@ class ServiceContext:
         self.counters: Counter[str] = Counter()
         self.log = get_logger(f"reachgate.{name}", service=name, instance=instance)
         self._tasks: list[asyncio.Task[Any]] = []
+        #: Set by `start_service`: the service's `teardown`, run by `stop_service`.
+        self.teardown: Callable[[], Awaitable[None]] | None = None
 
     def count(self, key: str, n: int = 1) -> None:
         self.counters[key] += n
@@ -162,6 +164,10 @@ class Service:
         """Main loop, if the service has one (periodic gates). Default: nothing."""
         await asyncio.Event().wait()
 
+    async def teardown(self, ctx: ServiceContext) -> None:
+        """Last words on a clean stop: called after the service's tasks are cancelled and
+        before its bus closes (the robot agent commands its stop here). Default: nothing."""
+
 
 def offline_will(name: str, instance: str) -> Will:
     h = Health(service=name, instance=instance, stamp=0.0, status="offline")
@@ -179,6 +185,7 @@ async def start_service(service: Service, *, bus: Bus, clock: Clock, instance: s
     """Connect, set up and launch one service's tasks; returns its context."""
     ctx = ServiceContext(name=service.name, instance=instance, bus=bus, clock=clock)
     service.ctx = ctx
+    ctx.teardown = lambda: service.teardown(ctx)
     await bus.start()
     await service.setup(ctx)
     if heartbeat:
@@ -190,6 +197,12 @@ async def start_service(service: Service, *, bus: Bus, clock: Clock, instance: s
 
 async def stop_service(ctx: ServiceContext) -> None:
     await ctx.cancel_tasks()
+    if ctx.teardown is not None:
+        try:
+            await ctx.teardown()
+        except Exception as exc:  # a teardown bug must not keep the bus open
+            ctx.count("teardown_failed")
+            ctx.log.error("teardown_failed", error=_short(exc))
     with contextlib.suppress(BusError, Exception):
         await ctx.bus.publish(T.health(ctx.name), ctx.health("stopping").to_bytes(), retain=True)
     await ctx.bus.close()

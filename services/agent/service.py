@@ -153,6 +153,17 @@ class RobotAgent(Service):
                                    stamp=stamp, width=image.width, height=image.height)
         await self.ctx.publish(T.camera(self.robot_id), encode_frame(header, image.jpeg))
 
+    async def teardown(self, ctx: ServiceContext) -> None:
+        """A clean stop (SIGTERM, Ctrl-C, `reachgate up` stopping) never leaves the robot
+        moving: command the stop first, then say retained that this agent is offline (the
+        Last Will covers only a lost connection, not a clean disconnect)."""
+        was = self.applied
+        self._apply(Outcome(0.0, 0.0, "agent_stopping", True))
+        ctx.log.info("stopped_on_exit", robot_id=self.robot_id, was_v=was[0], was_omega=was[1])
+        await ctx.publish(T.agent_status(self.robot_id), AgentStatus(
+            robot_id=self.robot_id, stamp=ctx.clock.now(), online=False, reason="agent_stopped",
+            last_cmd_seq=self.guard.last_seq), retain=True)
+
     async def _publish_status(self) -> None:
         await self.ctx.publish(T.agent_status(self.robot_id), AgentStatus(
             robot_id=self.robot_id, stamp=self.ctx.clock.now(), online=True,
