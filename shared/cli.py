@@ -6,7 +6,7 @@
     reachgate serve X   one service (sync|scene|geometry|reasoner|reach|command) over MQTT
     reachgate agent     a robot agent (paho-mqtt); --sim drives a simulated robot
     reachgate tube      print one candidate's reachable tube as JSON
-    reachgate bench     benchmarks: `bench reach`, `bench geometry`
+    reachgate bench     benchmarks: `bench reach`, `bench geometry`, `bench load`
     reachgate schemas   check or rewrite the committed JSON Schemas
     reachgate keys      make the Ed25519 key pair that signs commands
 
@@ -124,8 +124,12 @@ def cmd_tube(argv: Sequence[str]) -> int:
 
 def cmd_bench(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="reachgate bench", description="Benchmarks that print numbers.")
-    p.add_argument("what", choices=("reach", "geometry"))
+    p.add_argument("what", choices=("reach", "geometry", "load"))
     args, rest = p.parse_known_args(argv)
+    if args.what == "load":
+        from shared.loadbench import bench_main as load_bench
+
+        return load_bench(rest)
     if args.what == "reach":
         from shared.reach.cli import bench_main
 
