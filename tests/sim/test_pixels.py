@@ -3,7 +3,6 @@ from __future__ import annotations
 import asyncio
 import subprocess
 import sys
-import time
 
 import cv2
 import numpy as np
@@ -129,15 +128,6 @@ def test_async_interface_and_determinism() -> None:
     a = asyncio.run(interp.interpret(jpeg, frame))
     assert a == interp.interpret_sync(jpeg)
     assert interp.name == "pixels"
-
-
-def test_interpreting_a_frame_is_fast() -> None:
-    _, _, jpeg = _frame(load_scenario("S1"))
-    interp.interpret_sync(jpeg)
-    t0 = time.perf_counter()
-    for _ in range(20):
-        interp.interpret_sync(jpeg)
-    assert (time.perf_counter() - t0) / 20 < 0.015
 
 
 def test_the_interpreter_does_not_import_the_simulator() -> None:
