@@ -60,8 +60,16 @@ def cmd_agent(argv: Sequence[str]) -> int:
     if args.robot not in settings.robots:
         p.error(f"--robot: expected one of {', '.join(settings.robots)}, got {args.robot!r}")
     if not args.sim:
-        p.error("--robot: no hardware adapter is built into reachgate; implement "
-                "services.agent.robot.RobotInterface for your platform, or use --sim")
+        kind = settings.robots[args.robot].adapter.kind
+        if kind == "ros2":
+            from services.agent.ros2.agent import serve_ros2_agent
+
+            try:
+                return serve_ros2_agent(args.robot, settings)
+            except ValueError as exc:
+                p.error(str(exc))
+        p.error(f"--robot: robots.{args.robot}.adapter is {kind!r}: a ros2 adapter runs here (team file, "
+                "docs/integrators.md), an external robot speaks MQTT itself, a simulated one needs --sim")
     from shared.process import serve_agent
 
     return serve_agent(args.robot, settings, scenario=args.scenario)

@@ -20,12 +20,14 @@ from pydantic_settings import (
     YamlConfigSettingsSource,
 )
 
+from services.agent.ros2.settings import Ros2Map
 from services.command.settings import CommandSettings
 from services.geometry.settings import GeometryServiceSettings
 from services.reach.settings import ReachSettings
 from services.reasoner.settings import ReasonerSettings
 from services.scene.settings import SceneSettings
 from services.sync.settings import SyncSettings
+from shared.team import Adapter, Credentials, Localisation, SimAdapter, load_team
 
 
 class PublishRates(BaseModel):
@@ -60,9 +62,19 @@ class RobotConfig(BaseModel):
     #: Goal point in the world frame, if the robot has a navigation goal.
     goal: tuple[float, float] | None = None
     rates: PublishRates = PublishRates()
+    #: Robot side (team file, shared/team.py): how the agent reaches the robot, its broker
+    #: account, its localisation σ floor and (camera robot) its calibration file.
+    adapter: Adapter = Field(default_factory=SimAdapter)
+    credentials: Credentials | None = None
+    localisation: Localisation = Localisation()
+    camera_calibration: Path | None = None
 
     @model_validator(mode="after")
     def _cruise(self) -> RobotConfig:
+        if self.camera_calibration is not None and not self.camera:
+            raise ValueError("camera_calibration: only the camera robot (camera: true) has a calibration")
+        if isinstance(self.adapter, Ros2Map) and (self.adapter.camera is not None) != self.camera:
+            raise ValueError("adapter.camera: a camera robot needs a camera topic, a camera-less robot none")
         if self.v_cruise > self.v_max:
             raise ValueError(f"v_cruise ({self.v_cruise}) must not exceed v_max ({self.v_max})")
         if min(self.disturbance) < 0:
@@ -90,6 +102,9 @@ class Settings(BaseSettings):
     log_dir: Path | None = None
     #: Largest payload a client publishes (camera frames), bytes.
     max_payload: int = Field(2 * 1024 * 1024, gt=0)
+    #: The team file (shared/team.py): when set, `robots` (and the camera calibration,
+    #: unless geometry.camera_file is set) are loaded from it.
+    team_file: Path | None = None
     robots: dict[str, RobotConfig] = Field(default_factory=default_robots)
     sync: SyncSettings = SyncSettings()
     scene: SceneSettings = SceneSettings()
@@ -97,6 +112,21 @@ class Settings(BaseSettings):
     reasoner: ReasonerSettings = ReasonerSettings()
     reach: ReachSettings = ReachSettings()
     command: CommandSettings = CommandSettings()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _team(cls, data: Any) -> Any:
+        if not isinstance(data, dict) or not data.get("team_file"):
+            return data
+        if "robots" in data:
+            raise ValueError("robots: given both inline and through team_file; keep one source")
+        team = load_team(data["team_file"])
+        data = {**data, "robots": team["robots"]}
+        geometry = data.get("geometry")
+        if team["camera_file"] is not None and (geometry is None or isinstance(geometry, dict)) \
+                and not (geometry or {}).get("camera_file"):
+            data["geometry"] = {**(geometry or {}), "camera_file": team["camera_file"]}
+        return data
 
     @model_validator(mode="after")
     def _one_camera_robot(self) -> Settings:

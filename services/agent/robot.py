@@ -21,6 +21,8 @@ class OdometryReading:
     omega: float
     sigma_xy: float
     sigma_theta: float
+    #: When the measurement was taken, on the agent's clock; None: now.
+    stamp: float | None = None
 
 
 @dataclass(frozen=True)
@@ -28,6 +30,8 @@ class ImuReading:
     yaw_rate: float
     accel_x: float
     accel_y: float
+    #: When the measurement was taken, on the agent's clock; None: now.
+    stamp: float | None = None
 
 
 @dataclass(frozen=True)
@@ -38,11 +42,15 @@ class CameraImage:
     width: int
     height: int
     camera_id: str = "front"
+    #: When the frame was captured, on the agent's clock; None: when it was requested.
+    stamp: float | None = None
 
 
 @runtime_checkable
 class RobotInterface(Protocol):
-    """What an agent needs from a robot. Reads return the latest measurement.
+    """What an agent needs from a robot. Reads return the latest measurement, or None
+    when the robot has no new one (a bridged robot whose stream is late or silent): the
+    agent then publishes nothing for that stream rather than repeat an old value.
 
     `apply_velocity` is the only actuation path; the agent calls it with (0, 0) whenever
     it has no fresh SAFE command.
@@ -50,9 +58,9 @@ class RobotInterface(Protocol):
 
     platform: str
 
-    def read_odometry(self) -> OdometryReading: ...
+    def read_odometry(self) -> OdometryReading | None: ...
 
-    def read_imu(self) -> ImuReading: ...
+    def read_imu(self) -> ImuReading | None: ...
 
     def capture_frame(self) -> CameraImage | None:
         """A new frame, or None for a camera-less robot / no new frame."""

@@ -112,14 +112,18 @@ class RobotAgent(Service):
 
     async def _publish_odom(self) -> None:
         r = self.robot.read_odometry()
+        if r is None:  # nothing new from the robot: never republish an old pose as fresh
+            return
         await self.ctx.publish(T.odom(self.robot_id), Odometry(
-            robot_id=self.robot_id, seq=self._next("odom"), stamp=self.ctx.clock.now(), x=r.x, y=r.y,
+            robot_id=self.robot_id, seq=self._next("odom"), stamp=_stamp(r.stamp, self.ctx.clock.now()), x=r.x, y=r.y,
             theta=r.theta, v=r.v, omega=r.omega, sigma_xy=r.sigma_xy, sigma_theta=r.sigma_theta))
 
     async def _publish_imu(self) -> None:
         r = self.robot.read_imu()
+        if r is None:
+            return
         await self.ctx.publish(T.imu(self.robot_id), Imu(
-            robot_id=self.robot_id, seq=self._next("imu"), stamp=self.ctx.clock.now(),
+            robot_id=self.robot_id, seq=self._next("imu"), stamp=_stamp(r.stamp, self.ctx.clock.now()),
             yaw_rate=r.yaw_rate, accel_x=r.accel_x, accel_y=r.accel_y))
 
     async def _publish_state(self) -> None:
@@ -134,7 +138,7 @@ class RobotAgent(Service):
         if image is None:
             return
         header = CameraFrameHeader(robot_id=self.robot_id, camera_id=image.camera_id, seq=self._next("camera"),
-                                   stamp=stamp, width=image.width, height=image.height)
+                                   stamp=_stamp(image.stamp, stamp), width=image.width, height=image.height)
         await self.ctx.publish(T.camera(self.robot_id), encode_frame(header, image.jpeg))
 
     async def _publish_status(self) -> None:
@@ -142,3 +146,8 @@ class RobotAgent(Service):
             robot_id=self.robot_id, stamp=self.ctx.clock.now(), online=True,
             applying="command" if self.applied != (0.0, 0.0) else "zero_velocity",
             reason=self.reason, last_cmd_seq=self.guard.last_seq), retain=True)
+
+
+def _stamp(measured: float | None, now: float) -> float:
+    """The measurement's own stamp (agent clock) when the robot gives one, else now."""
+    return now if measured is None else measured
