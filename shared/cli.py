@@ -4,7 +4,8 @@
     reachgate run       every service and simulated agents in one process (in-memory bus)
     reachgate sim       a paper scenario in simulated time, with report and figures
     reachgate serve X   one service (sync|scene|geometry|reasoner|reach|command) over MQTT
-    reachgate agent     a robot agent (paho-mqtt); --sim drives a simulated robot
+    reachgate agent     a robot agent (paho-mqtt): its team-file adapter (ros2), or --sim
+    reachgate replay    a rosbag2 through the gates in simulated time (--map TOPICS.yaml)
     reachgate tube      print one candidate's reachable tube as JSON
     reachgate bench     benchmarks: `bench reach`, `bench geometry`
     reachgate schemas   check or rewrite the committed JSON Schemas
@@ -113,6 +114,12 @@ def cmd_sim(argv: Sequence[str]) -> int:
     return sim_main(list(argv))
 
 
+def cmd_replay(argv: Sequence[str]) -> int:
+    from shared.replay import replay_main
+
+    return replay_main(list(argv))
+
+
 def cmd_tube(argv: Sequence[str]) -> int:
     from shared.reach.cli import tube_main
 
@@ -153,6 +160,7 @@ def cmd_schemas(argv: Sequence[str]) -> int:
 SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "agent": cmd_agent,
     "bench": cmd_bench,
+    "replay": cmd_replay,
     "run": cmd_run,
     "schemas": cmd_schemas,
     "serve": cmd_serve,
