@@ -7,6 +7,9 @@ mqtt_username: null
 log_level: info
 log_dir: null
 max_payload: 2097152
+# The team file (config/team.yaml, format in shared/team.py): when set, the robots below
+# come from it instead (give one or the other, not both).
+team_file: null
 robots:
   go2:
     platform: go2
@@ -21,6 +24,10 @@ robots:
     max_curvature: null
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    adapter: {kind: sim}
+    credentials: null
+    localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
+    camera_calibration: null
   svea:
     platform: svea
     camera: false
@@ -34,6 +41,10 @@ robots:
     max_curvature: 1.6
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    adapter: {kind: sim}
+    credentials: null
+    localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
+    camera_calibration: null
 sync:
   rate_hz: 30.0
   tolerance: {odom: 0.05, imu: 0.05, camera: 0.05, state: 0.25}

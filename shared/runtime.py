@@ -223,17 +223,19 @@ class LatestOnly(Generic[T_item]):
         self._ctx = ctx
         self._name = name
         self._item: T_item | None = None
+        # Whether an item is waiting: the item itself may be None (geometry's map-only tick).
+        self._full = False
         self._ready = asyncio.Event()
 
     def offer(self, item: T_item) -> None:
-        if self._item is not None:
+        if self._full:
             self._ctx.count(f"dropped.{self._name}_superseded")
         self._item = item
+        self._full = True
         self._ready.set()
 
     async def take(self) -> T_item:
         await self._ready.wait()
         self._ready.clear()
-        item, self._item = self._item, None
-        assert item is not None
-        return item
+        item, self._item, self._full = self._item, None, False
+        return item  # type: ignore[return-value]

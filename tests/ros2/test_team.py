@@ -113,3 +113,17 @@ def test_robot_credentials_come_from_the_environment_never_the_file(tmp_path: Pa
     (tmp_path / "pw").write_text("from-file\n")
     team = _team(tmp_path, "robots:\n  svea:\n    credentials: {username: svea, password_file: pw}\n")
     assert broker_login("svea", Settings(team_file=team)) == ("svea", "from-file")
+
+
+async def test_a_camera_less_team_moves_on_the_map_alone(tmp_path: Path) -> None:
+    """No camera robot: geometry publishes map-only scenes (its tick offers `None` to a
+    LatestOnly mailbox, which used to assert and kill the loop: every cycle `no_scene`)."""
+    team = _team(tmp_path, "robots:\n" + CART.replace("adapter: {kind: external}", "adapter: {kind: sim}"))
+    settings = Settings(team_file=team, geometry=lab_settings().geometry)
+    assert settings.camera_robot is None
+    stack = Stack(settings, bus_kind="memory", starts={"cart": (0.0, -2.3, 0.0)})
+    await stack.start()
+    try:
+        await stack.wait_for(lambda: bool(stack.safe_commands("cart")), 20.0, "a SAFE command for the cart")
+    finally:
+        await stack.stop()
