@@ -224,3 +224,33 @@ def test_the_adapter_never_forwards_motion_before_it_has_heard_the_robot(dds_dom
     assert abs(got[-1].header.stamp.sec + got[-1].header.stamp.nanosec * 1e-9 - time.time()) < 2.0
     assert robot.counters["held.no_odom"] == 1
     robot.close()
+
+
+def test_reachgate_agent_runs_the_ros2_adapter_and_names_the_silent_robot(tmp_path: Path, broker: Any,
+                                                                          dds_domain: int) -> None:
+    """`reachgate agent --robot svea` with a ros2 team entry: a real process, no robot on DDS."""
+    team = tmp_path / "team.yaml"
+    team.write_text(TEAM.replace("DOMAIN", str(dds_domain)).replace(
+        "odom_to_world: [0.0, -1.2, 0.0]", "odom_to_world: [0.0, -1.2, 0.0]\n      stream_timeout_s: 1.0"))
+    cfg = tmp_path / "reachgate.yaml"
+    cfg.write_text(f"broker_url: {broker.url}\nteam_file: {team}\n")
+    proc = subprocess.Popen([sys.executable, "-m", "shared.cli", "agent", "--robot", "svea", "--config", str(cfg)],
+                            cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        time.sleep(6.0)
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=10)
+    text = out.decode(errors="replace")
+    assert "no odometry on rt/svea/odom after 1.0 s" in text, text[-3000:]
+    assert "connected to" in text
+
+
+def test_reachgate_agent_refuses_a_simulated_robot_without_sim(capsys: pytest.CaptureFixture[str]) -> None:
+    from shared.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["agent", "--robot", "go2"])
+    assert exc.value.code == 2
+    assert "robots.go2.adapter is 'sim'" in capsys.readouterr().err
