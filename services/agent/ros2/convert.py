@@ -24,6 +24,7 @@ from typing import Any
 
 from services.agent.robot import CameraImage, ImuReading, OdometryReading
 from services.agent.ros2.settings import Ros2Map
+from shared.limits import at_least, at_most, finite
 
 
 class BadMessage(ValueError):
@@ -98,7 +99,7 @@ def agent_stamp(stamp: Any, conv: Conversion, receipt: float) -> float:
     its receipt time (another clock) — the sync gate's windows are tighter still."""
     t = ros_seconds(stamp) + conv.clock_offset_s
     skew = receipt - t
-    if not abs(skew) <= conv.max_clock_skew_s:  # NaN refuses
+    if not at_most(abs(skew), conv.max_clock_skew_s):
         raise BadMessage("clock_skew", f"stamp is {skew:+.3f} s from its receipt on the agent clock "
                                        f"(max_clock_skew_s {conv.max_clock_skew_s}; check chrony or clock_offset_s)")
     return t
@@ -112,12 +113,12 @@ def sigma_from_pose_covariance(cov: Sequence[float], floor_xy: float, floor_thet
     c = [float(v) for v in cov]
     if len(c) != 36:
         raise BadMessage("bad_covariance", f"expected 36 entries, got {len(c)}")
-    if not all(math.isfinite(v) for v in c):
+    if not finite(*c):
         raise BadMessage("bad_covariance", "non-finite entry")
     if not any(c):
         return floor_xy, floor_theta
     xx, xy, yx, yy, tt = c[0], c[1], c[6], c[7], c[35]
-    if xx < 0.0 or yy < 0.0 or tt < 0.0:
+    if not (at_least(xx, 0.0) and at_least(yy, 0.0) and at_least(tt, 0.0)):
         raise BadMessage("bad_covariance", f"negative variance (xx {xx}, yy {yy}, yaw {tt})")
     off = 0.5 * (xy + yx)
     half = 0.5 * (xx + yy)
@@ -139,7 +140,7 @@ def pose_covariance(sigma_xy: float, sigma_theta: float) -> list[float]:
 def yaw_from_quaternion(q: Any) -> float:
     x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
     n = x * x + y * y + z * z + w * w
-    if not (math.isfinite(n) and abs(n - 1.0) <= 1e-3):
+    if not at_most(abs(n - 1.0), 1e-3):
         raise BadMessage("bad_orientation", f"quaternion norm² {n} is not 1")
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
@@ -158,7 +159,7 @@ def _frame(actual: str, expected: str | None, what: str) -> None:
 
 
 def _finite(*values: float) -> None:
-    if not all(math.isfinite(v) for v in values):
+    if not finite(*values):
         raise BadMessage("non_finite", f"non-finite value in {values}")
 
 

@@ -45,6 +45,7 @@ from services.agent.ros2.convert import (
 )
 from services.agent.ros2.settings import Ros2Map, dds_topic
 from shared.clock import Clock
+from shared.limits import at_most
 from shared.logs import get_logger
 
 #: rclcpp's SensorDataQoS: best effort, volatile, keep last 5.
@@ -143,7 +144,7 @@ class Ros2Robot:
         for name, s in self.streams.items():
             self._drain(s, now)
             since = s.last_receipt if s.last_receipt is not None else self.started
-            timed_out = not now - since <= self.ros.stream_timeout_s  # NaN counts as silent
+            timed_out = not at_most(now - since, self.ros.stream_timeout_s)
             if timed_out and not s.silent_reported:
                 s.silent_reported = True
                 self.counters[f"silent.{name}"] += 1
