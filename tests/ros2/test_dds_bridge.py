@@ -19,7 +19,10 @@ from typing import Any
 import pytest
 import yaml
 
+from contracts import Odometry
+from contracts import topics as T
 from services.agent.service import RobotAgent, agent_will
+from shared.bus import Message
 from shared.clock import SystemClock
 from shared.geometry.convert import MapPrior
 from shared.runtime import start_service
@@ -144,9 +147,23 @@ async def _bridge(tmp: Path, broker: Any, domain: int) -> tuple[Stack, FakeRobot
 async def test_cmd_vel_flows_for_a_safe_scene_and_stops_within_t_valid_when_the_broker_dies(
         tmp_path: Path, broker: Any, dds_domain: int) -> None:
     stack, fake, adapters = await _bridge(tmp_path, broker, dds_domain)
+    odoms: dict[str, list[Odometry]] = {"go2": [], "svea": []}
+
+    async def on_odom(msg: Message) -> None:
+        o = Odometry.from_bytes(msg.payload)
+        odoms[o.robot_id].append(o)
+
+    await stack.monitor.subscribe(T.ALL_ODOM, on_odom)
     try:
         await stack.wait_for(lambda: fake.moving("go2") and fake.moving("svea"), 30.0,
                              "cmd_vel with v > 0 on DDS for both robots")
+        # What the gates got: the robot's odom-frame pose moved into the world frame
+        # (odom_to_world), with its ROS stamp on the agent clock and σ from its covariance.
+        for rid, y0 in (("go2", 1.0), ("svea", -1.2)):
+            first = odoms[rid][0]
+            assert (first.x, first.y) == (pytest.approx(0.0, abs=0.05), pytest.approx(y0, abs=0.05))
+            assert first.sigma_xy == pytest.approx(0.02) and first.sigma_theta == pytest.approx(0.01)
+            assert abs(first.stamp - time.time()) < 30.0
         # The gates verified them from the bridged state: world frame through odom_to_world.
         for rid in ("go2", "svea"):
             safe = stack.safe_commands(rid)
@@ -161,6 +178,7 @@ async def test_cmd_vel_flows_for_a_safe_scene_and_stops_within_t_valid_when_the_
                              "zero cmd_vel on DDS for both robots")
         for rid in ("go2", "svea"):
             first_zero = next(c["t"] for c in fake.commands(rid) if c["t"] >= killed and c["v"] == 0.0)
+            print(f"{rid}: zero cmd_vel on DDS {first_zero - killed:.3f} s after the broker died (T_valid {t_valid:.3f} s)")
             # Watchdog at 20 Hz plus DDS delivery: zero on the robot's side within T_valid.
             assert first_zero - killed <= t_valid + 0.15, (rid, first_zero - killed, t_valid)
             assert stack.agents[rid].reason == "command_expired" or stack.agents[rid].reason.startswith("directive")
