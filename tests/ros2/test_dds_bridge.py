@@ -194,15 +194,18 @@ async def test_a_robot_whose_odometry_stops_is_held_and_reported_by_name(
     stack, fake, adapters = await _bridge(tmp_path, broker, dds_domain)
     try:
         await stack.wait_for(lambda: fake.moving("svea"), 30.0, "svea moving on cmd_vel")
+        svea = adapters["svea"]
+        # (A slow start may already have reported a stream the fake had not sent yet.)
+        reported_before = svea.counters["silent.odom"]
         silenced = time.time()
         fake.silence_odometry("svea")
         await stack.wait_for(lambda: fake.stopped("svea"), 2.0, "svea at zero velocity")
         held_after = next(c["t"] for c in fake.commands("svea") if c["t"] >= silenced and c["v"] == 0.0) - silenced
         assert held_after < 1.0, held_after  # the sync gate holds on the missing stream
-        svea = adapters["svea"]
-        await stack.wait_for(lambda: svea.report is not None, 4.0, "the adapter reports the silent stream")
-        assert svea.report == "no odometry on rt/svea/odom after 2.0 s"
-        assert svea.counters["silent.odom"] == 1
+        await stack.wait_for(lambda: svea.counters["silent.odom"] > reported_before, 4.0,
+                             "the adapter reports the silent stream")
+        assert svea.reports[-1] == "no odometry on rt/svea/odom after 2.0 s"
+        assert svea.counters["silent.odom"] == reported_before + 1
         await asyncio.sleep(1.5)  # and it stays held
         late = [c for c in fake.commands("svea") if c["t"] > silenced + 0.5]
         assert late and all(c["v"] == 0.0 and c["omega"] == 0.0 for c in late)

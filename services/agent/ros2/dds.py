@@ -99,8 +99,8 @@ class Ros2Robot:
         self._cmd_writer = DataWriter(self.participant, Topic(self.participant, self.cmd_topic, cmd_type),
                                       qos=COMMAND_QOS)
         self.last_sent: tuple[float, float] | None = None
-        #: The latest silent-stream report, as logged (`no odometry on rt/svea/odom after 2.0 s`).
-        self.report: str | None = None
+        #: Silent-stream reports as logged (`no odometry on rt/svea/odom after 2.0 s`), oldest first.
+        self.reports: list[str] = []
 
     # -- RobotInterface -------------------------------------------------------------
 
@@ -148,9 +148,9 @@ class Ros2Robot:
             if timed_out and not s.silent_reported:
                 s.silent_reported = True
                 self.counters[f"silent.{name}"] += 1
-                self.report = f"no {_WHAT[name]} on {s.topic} after {self.ros.stream_timeout_s:.1f} s"
-                self.log.warning("stream_silent", stream=name, topic=s.topic, action="kept_stopped",
-                                 message=self.report)
+                report = f"no {_WHAT[name]} on {s.topic} after {self.ros.stream_timeout_s:.1f} s"
+                self.reports.append(report)
+                self.log.warning("stream_silent", stream=name, topic=s.topic, action="kept_stopped", message=report)
             if timed_out or s.last_receipt is None:  # never heard: nothing to move on yet
                 out.append(name)
             elif s.silent_reported:
