@@ -2,6 +2,7 @@
 # settings at it with `team_file: config/team.yaml` (or REACHGATE_TEAM_FILE); the gates,
 # the agents and `reachgate replay` all read their robots from here.
 # Units: metres, radians, seconds. Relative paths are relative to this file.
+# Topic names below are examples: take yours from `ros2 topic list` on each robot.
 robots:
   go2:                                  # Unitree Go2: the camera robot
     platform: go2

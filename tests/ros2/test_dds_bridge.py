@@ -266,12 +266,3 @@ def test_reachgate_agent_runs_the_ros2_adapter_and_names_the_silent_robot(tmp_pa
     text = out.decode(errors="replace")
     assert "no odometry on rt/svea/odom after 1.0 s" in text, text[-3000:]
     assert "connected to" in text
-
-
-def test_reachgate_agent_refuses_a_simulated_robot_without_sim(capsys: pytest.CaptureFixture[str]) -> None:
-    from shared.cli import main
-
-    with pytest.raises(SystemExit) as exc:
-        main(["agent", "--robot", "go2"])
-    assert exc.value.code == 2
-    assert "robots.go2.adapter is 'sim'" in capsys.readouterr().err

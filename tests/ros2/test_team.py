@@ -127,3 +127,17 @@ async def test_a_camera_less_team_moves_on_the_map_alone(tmp_path: Path) -> None
         await stack.wait_for(lambda: bool(stack.safe_commands("cart")), 20.0, "a SAFE command for the cart")
     finally:
         await stack.stop()
+
+
+def test_the_environment_can_name_the_team_file(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("REACHGATE_TEAM_FILE", str(ROOT / "config" / "team.yaml"))
+    assert Settings().robots["svea"].adapter.kind == "ros2"
+
+
+def test_reachgate_agent_refuses_a_simulated_robot_without_sim(capsys: pytest.CaptureFixture[str]) -> None:
+    from shared.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["agent", "--robot", "go2"])
+    assert exc.value.code == 2
+    assert "robots.go2.adapter is 'sim'" in capsys.readouterr().err
