@@ -89,3 +89,66 @@ def write_lab_bag(path: Path, *, seconds: float = 3.0, storage: str = "mcap", t0
                 w.write(conns[("go2", "camera")], int((t + log_delay) * 1e9),
                         ts.serialize_cdr(img, "sensor_msgs/msg/CompressedImage"))
     return path
+
+
+SIM_TOPIC_MAP = TOPIC_MAP.replace("odom_to_world: [0.0, 1.0, 0.0]", "odom_to_world: [0.0, 0.0, 0.0]").replace(
+    "odom_to_world: [0.0, -1.2, 0.0]", "odom_to_world: [0.0, 0.0, 0.0]")
+
+
+def write_sim_bag(path: Path, scenario: str = "S3", *, seconds: float = 6.0, t0: float = 1_765_800_000.0) -> Path:
+    """A recording of the simulated lab with both robots standing: the simulator's noisy
+    odometry and IMU at 50 Hz and the Go2's rendered JPEG frames (10 Hz), as a ROS 2 driver
+    would have written them (odom frame = world frame here)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from shared.sim import World, load_scenario, make_robots
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    R = ts.types
+    world = World(load_scenario(scenario))
+    robots = make_robots(world)
+
+    def header(t: float, frame: str) -> Any:
+        sec, nsec = ros_time(t)
+        return R["std_msgs/msg/Header"](stamp=R["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec), frame_id=frame)
+
+    def vec(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> Any:
+        return R["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        conns = {(rid, s): w.add_connection(f"/{rid}/{s}", t, typestore=ts) for rid in robots
+                 for s, t in (("odom", "nav_msgs/msg/Odometry"), ("imu", "sensor_msgs/msg/Imu"))}
+        cam = w.add_connection("/go2/camera/compressed", "sensor_msgs/msg/CompressedImage", typestore=ts)
+        for k in range(int(seconds * 50)):
+            world.step_to(k / 50.0)
+            t = t0 + world.now
+            log_ns = int((t + 0.004) * 1e9)
+            for rid, robot in robots.items():
+                robot.apply_velocity(0.0, 0.0)
+                o = robot.read_odometry()
+                qx, qy, qz, qw = quaternion_from_yaw(o.theta)
+                odom = R["nav_msgs/msg/Odometry"](
+                    header=header(t, "odom"), child_frame_id="base_link",
+                    pose=R["geometry_msgs/msg/PoseWithCovariance"](
+                        pose=R["geometry_msgs/msg/Pose"](
+                            position=R["geometry_msgs/msg/Point"](x=o.x, y=o.y, z=0.0),
+                            orientation=R["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw)),
+                        covariance=np.array(pose_covariance(o.sigma_xy, o.sigma_theta))),
+                    twist=R["geometry_msgs/msg/TwistWithCovariance"](
+                        twist=R["geometry_msgs/msg/Twist"](linear=vec(o.v), angular=vec(z=o.omega)),
+                        covariance=np.zeros(36)))
+                w.write(conns[(rid, "odom")], log_ns, ts.serialize_cdr(odom, "nav_msgs/msg/Odometry"))
+                i = robot.read_imu()
+                imu = R["sensor_msgs/msg/Imu"](
+                    header=header(t, "imu_link"), orientation=R["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+                    orientation_covariance=np.zeros(9), angular_velocity=vec(z=i.yaw_rate),
+                    angular_velocity_covariance=np.zeros(9), linear_acceleration=vec(i.accel_x, i.accel_y, 9.81),
+                    linear_acceleration_covariance=np.zeros(9))
+                w.write(conns[(rid, "imu")], log_ns, ts.serialize_cdr(imu, "sensor_msgs/msg/Imu"))
+            img = robots["go2"].capture_frame()
+            if img is not None:
+                msg = R["sensor_msgs/msg/CompressedImage"](header=header(t, "camera_front"), format="jpeg",
+                                                         data=np.frombuffer(img.jpeg, dtype=np.uint8))
+                w.write(cam, log_ns, ts.serialize_cdr(msg, "sensor_msgs/msg/CompressedImage"))
+    return path

@@ -106,3 +106,41 @@ def test_replay_is_reproducible_to_the_decision(tmp_path: Path, capsys: pytest.C
                         (c["decision"] or {}).get("u_safe")) for c in _rows(out / "cycles.jsonl")])
     capsys.readouterr()
     assert labels[0] == labels[1]
+
+
+def test_a_pedestrian_recorded_by_the_go2_camera_holds_it_on_replay(tmp_path: Path,
+                                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """A bag of the simulated lab's S3 (rendered JPEGs, noisy odometry; both robots
+    standing) replayed with the lab's settings: the Go2 is approved while its view is
+    clear and held once the recorded pedestrian is in the scene."""
+    import yaml
+
+    from shared.sim import load_scenario
+    from shared.sim.runner import sim_settings
+    from tests.ros2.bags import SIM_TOPIC_MAP, write_sim_bag
+
+    bag = write_sim_bag(tmp_path / "s3", "S3", seconds=7.0)
+    (tmp_path / "map.yaml").write_text(SIM_TOPIC_MAP)
+    settings = sim_settings(load_scenario("S3"))
+    (tmp_path / "lab.yaml").write_text(yaml.safe_dump(settings.model_dump(mode="json", exclude={"mqtt_password"})))
+    out = tmp_path / "out"
+    rc = main(["replay", str(bag), "--map", str(tmp_path / "map.yaml"), "--config", str(tmp_path / "lab.yaml"),
+               "--out", str(out)])
+    text = capsys.readouterr()
+    assert rc == 0, text
+    scenes = _rows(out / "scenes.jsonl")
+    first_person = next(s["cycle_id"] for s in scenes
+                        if any(o.get("label") == "person" and o.get("source") == "perception" for o in s["obstacles"]))
+    go2 = [c for c in _rows(out / "cycles.jsonl") if c["robot_id"] == "go2"]
+
+    def approved(c: dict) -> bool:
+        d = c["decision"] or {}
+        return d.get("sigma") == "SAFE" and d.get("label") in ("PROCEED", "AVOID_AND_PROCEED", "TURN_LEFT",
+                                                                   "TURN_RIGHT")
+
+    assert any(approved(c) for c in go2 if c["cycle"] < first_person)
+    late = [c for c in go2 if c["t"] > 5.5]
+    assert late and not any(approved(c) for c in late)
+    report = json.loads((out / "report.json").read_text())["scenarios"]["s3"]
+    assert report["perception"]["person"]["detections"] > 0
+    assert {"proposal_replan", "obstacle_intersection"} & set(report["withheld_reasons"])
