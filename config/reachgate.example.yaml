@@ -12,6 +12,9 @@ mqtt_key_file: null
 log_level: info
 log_dir: null
 max_payload: 2097152
+# The team file (config/team.yaml, format in shared/team.py): when set, the robots below
+# come from it instead (give one or the other, not both).
+team_file: null
 robots:
   go2:
     platform: go2
@@ -29,6 +32,10 @@ robots:
     # Public keys of the command service this robot accepts signed commands from
     # (README "Command signatures"); [] = unauthenticated, development only.
     command_public_keys: []
+    adapter: {kind: sim}
+    credentials: null
+    localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
+    camera_calibration: null
   svea:
     platform: svea
     camera: false
@@ -45,6 +52,10 @@ robots:
     # Public keys of the command service this robot accepts signed commands from
     # (README "Command signatures"); [] = unauthenticated, development only.
     command_public_keys: []
+    adapter: {kind: sim}
+    credentials: null
+    localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
+    camera_calibration: null
 sync:
   rate_hz: 30.0
   tolerance: {odom: 0.05, imu: 0.05, camera: 0.05, state: 0.25}
