@@ -4,9 +4,17 @@
 # Units: metres, radians, seconds. Regenerate: see README "Configuration".
 broker_url: mqtt://127.0.0.1:1883
 mqtt_username: null
+# TLS, with an mqtts:// broker_url: CA of the broker's certificate (null: system store),
+# optional client certificate + key.
+mqtt_ca_file: null
+mqtt_cert_file: null
+mqtt_key_file: null
 log_level: info
 log_dir: null
 max_payload: 2097152
+# The team file (config/team.yaml, format in shared/team.py): when set, the robots below
+# come from it instead (give one or the other, not both).
+team_file: null
 robots:
   go2:
     platform: go2
@@ -21,6 +29,13 @@ robots:
     max_curvature: null
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    # Public keys of the command service this robot accepts signed commands from
+    # (README "Command signatures"); [] = unauthenticated, development only.
+    command_public_keys: []
+    adapter: {kind: sim}
+    credentials: null
+    localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
+    camera_calibration: null
     # Stop manoeuvre the platform guarantees (null: the platform's default, here
     # {decel: 2.0, omega_decel: 3.0, lag_s: 0.15}); every tube ends with it at standstill.
     stop: null
@@ -37,6 +52,13 @@ robots:
     max_curvature: 1.6
     goal: null
     rates: {odom: 50.0, imu: 100.0, state: 10.0, camera: 10.0}
+    # Public keys of the command service this robot accepts signed commands from
+    # (README "Command signatures"); [] = unauthenticated, development only.
+    command_public_keys: []
+    adapter: {kind: sim}
+    credentials: null
+    localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
+    camera_calibration: null
     stop: null  # SVEA default {decel: 1.5, omega_decel: 3.0, lag_s: 0.2}
 sync:
   rate_hz: 30.0
@@ -151,4 +173,6 @@ reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, 
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
   path_lookahead_m: 1.0, turn_label_omega: 0.35, max_clock_offset_s: 0.25, max_clock_offset_error_s: 0.05,
   clock_drift_bound: 0.0001, clock_window_s: 10.0}
-command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0}
+command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0,
+  # Ed25519 private key that signs every command packet (`reachgate keys`); null = unsigned.
+  signing_key_file: null}

@@ -4,10 +4,12 @@
     reachgate run       every service and simulated agents in one process (in-memory bus)
     reachgate sim       a paper scenario in simulated time, with report and figures
     reachgate serve X   one service (sync|scene|geometry|reasoner|reach|command) over MQTT
-    reachgate agent     a robot agent (paho-mqtt); --sim drives a simulated robot
+    reachgate agent     a robot agent (paho-mqtt): its team-file adapter (ros2), or --sim
+    reachgate replay    a rosbag2 through the gates in simulated time (--map TOPICS.yaml)
     reachgate tube      print one candidate's reachable tube as JSON
-    reachgate bench     benchmarks: `bench reach`, `bench geometry`
+    reachgate bench     benchmarks: `bench reach`, `bench geometry`, `bench load`
     reachgate schemas   check or rewrite the committed JSON Schemas
+    reachgate keys      make the Ed25519 key pair that signs commands
 
 Bad arguments exit with status 2 and a message naming the argument.
 """
@@ -44,8 +46,13 @@ def cmd_serve(argv: Sequence[str]) -> int:
     p.add_argument("--instance", default="0", help="instance id when scaling a service out")
     args = p.parse_args(argv)
     from shared.process import serve_service
+    from shared.signing import SigningError
 
-    return serve_service(args.service, _settings(args), instance=args.instance)
+    try:
+        return serve_service(args.service, _settings(args), instance=args.instance)
+    except SigningError as exc:
+        print(f"reachgate: invalid configuration: {exc}", file=sys.stderr)
+        return 2
 
 
 def cmd_agent(argv: Sequence[str]) -> int:
@@ -60,11 +67,24 @@ def cmd_agent(argv: Sequence[str]) -> int:
     if args.robot not in settings.robots:
         p.error(f"--robot: expected one of {', '.join(settings.robots)}, got {args.robot!r}")
     if not args.sim:
-        p.error("--robot: no hardware adapter is built into reachgate; implement "
-                "services.agent.robot.RobotInterface for your platform, or use --sim")
-    from shared.process import serve_agent
+        kind = settings.robots[args.robot].adapter.kind
+        if kind == "ros2":
+            from services.agent.ros2.agent import serve_ros2_agent
 
-    return serve_agent(args.robot, settings, scenario=args.scenario)
+            try:
+                return serve_ros2_agent(args.robot, settings)
+            except ValueError as exc:
+                p.error(str(exc))
+        p.error(f"--robot: robots.{args.robot}.adapter is {kind!r}: a ros2 adapter runs here (team file, "
+                "docs/integrators.md), an external robot speaks MQTT itself, a simulated one needs --sim")
+    from shared.process import serve_agent
+    from shared.signing import SigningError
+
+    try:
+        return serve_agent(args.robot, settings, scenario=args.scenario)
+    except SigningError as exc:
+        print(f"reachgate: invalid configuration: {exc}", file=sys.stderr)
+        return 2
 
 
 def cmd_up(argv: Sequence[str]) -> int:
@@ -105,6 +125,12 @@ def cmd_sim(argv: Sequence[str]) -> int:
     return sim_main(list(argv))
 
 
+def cmd_replay(argv: Sequence[str]) -> int:
+    from shared.replay import replay_main
+
+    return replay_main(list(argv))
+
+
 def cmd_tube(argv: Sequence[str]) -> int:
     from shared.reach.cli import tube_main
 
@@ -113,8 +139,12 @@ def cmd_tube(argv: Sequence[str]) -> int:
 
 def cmd_bench(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="reachgate bench", description="Benchmarks that print numbers.")
-    p.add_argument("what", choices=("reach", "geometry"))
+    p.add_argument("what", choices=("reach", "geometry", "load"))
     args, rest = p.parse_known_args(argv)
+    if args.what == "load":
+        from shared.loadbench import bench_main as load_bench
+
+        return load_bench(rest)
     if args.what == "reach":
         from shared.reach.cli import bench_main
 
@@ -142,9 +172,27 @@ def cmd_schemas(argv: Sequence[str]) -> int:
     return 0
 
 
+def cmd_keys(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(
+        prog="reachgate keys",
+        description="Write an Ed25519 key pair for command signatures: NAME.key (private, for "
+                    "command.signing_key_file on the server) and NAME.pub (for each robot's "
+                    "command_public_keys).")
+    p.add_argument("--out", required=True, help="folder to write the two files into")
+    p.add_argument("--name", default="command", help="file name stem (default: command)")
+    args = p.parse_args(argv)
+    from shared.signing import generate_keypair
+
+    for path in generate_keypair(args.out, args.name):
+        print(path)
+    return 0
+
+
 SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "agent": cmd_agent,
     "bench": cmd_bench,
+    "keys": cmd_keys,
+    "replay": cmd_replay,
     "run": cmd_run,
     "schemas": cmd_schemas,
     "serve": cmd_serve,
