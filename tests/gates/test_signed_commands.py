@@ -28,7 +28,7 @@ from tests.fakes.robots import KinematicRobot
 
 
 def _packet(seq: int = 1, t_k: float = 10.0, v: float = 0.3) -> CommandPacket:
-    return CommandPacket(robot_id="svea", seq=seq, cycle_id=seq, t_k=t_k, T_valid=1.5,
+    return CommandPacket(robot_id="svea", seq=seq, cycle_id=seq, t_k=t_k, t_state=t_k, T_valid=1.5,
                          u_safe={"v": v, "omega": 0.0}, d=DecisionLabel.PROCEED, sigma=Sigma.SAFE,
                          reason="verified")
 
@@ -46,7 +46,7 @@ def test_a_signature_survives_the_wire_and_any_change_breaks_it(keys: tuple[Path
     assert signature_refusal(received, [pub]) is None
     assert canonical_bytes(received) == canonical_bytes(_packet())  # the signature is not signed
     for change in ({"u_safe": {"v": 0.6, "omega": 0.0}}, {"seq": 2}, {"t_k": 10.5}, {"T_valid": 1.4},
-                   {"robot_id": "go2"}):
+                   {"robot_id": "go2"}, {"t_state": 10.5}, {"epoch": 9}):
         tampered = CommandPacket.model_validate({**received.to_dict(), **change})
         assert signature_refusal(tampered, [pub]) == "bad_signature", change
     assert signature_refusal(_packet(), [pub]) == "unsigned_command"
@@ -99,7 +99,7 @@ class _Run:
         now = self.clock.now()
         d = Decision(cycle_id=1, robot_id="svea", stamp=now, sensor_stamp=now - 0.02, label=DecisionLabel.PROCEED,
                      sigma=Sigma.SAFE, verdict=Verdict.SAFE, reason="verified", u_safe={"v": v, "omega": 0.0},
-                     verified_until=now + 1.4)
+                     verified_until=now + 1.4, t_state=now - 0.02, valid_until_robot=now + 1.4)
         await self.forger.publish(T.decision("svea"), d.to_bytes())
         await self.broker.settle()
 
