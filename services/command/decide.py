@@ -38,13 +38,13 @@ def t_valid_for(decision: Decision, cfg: CommandSettings) -> float:
 def limits_violation(decision: Decision, limits: CommandLimits | None) -> str | None:
     """The first field of a SAFE decision outside the platform's limits, or None."""
     u = decision.u_safe
-    if limits is not None:
-        if not at_most(abs(u.v) if finite(u.v) else u.v, limits.v_max):
-            return "v"
-        if not at_most(abs(u.omega) if finite(u.omega) else u.omega, limits.omega_max):
-            return "omega"
-    elif not finite(u.v, u.omega):
+    if not finite(u.v, u.omega):
         return "u_safe"
+    if limits is not None:
+        if not at_most(abs(u.v), limits.v_max):
+            return "v"
+        if not at_most(abs(u.omega), limits.omega_max):
+            return "omega"
     if not finite(decision.t_state):
         return "t_state"
     if not finite(decision.valid_until_robot):
