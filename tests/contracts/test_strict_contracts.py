@@ -17,7 +17,7 @@ from pydantic import ValidationError
 from contracts import MESSAGES, CommandPacket, ObjectLabel, Odometry, SceneObject, VlmScene
 
 PACKET: dict[str, Any] = {
-    "robot_id": "go2", "seq": 4, "cycle_id": 9, "t_k": 100.0, "T_valid": 1.5,
+    "robot_id": "go2", "seq": 4, "cycle_id": 9, "t_k": 100.0, "t_state": 99.9, "T_valid": 1.5,
     "u_safe": {"v": 0.3, "omega": 0.0}, "d": "PROCEED", "sigma": "SAFE", "reason": "verified",
 }
 

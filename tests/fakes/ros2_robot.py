@@ -51,7 +51,7 @@ class FakeRos2Robot:
                       if spec.get("camera") else None)
         cmd_type = M.TwistStamped if spec.get("cmd_type") == "TwistStamped" else M.Twist
         self.cmd_r = DataReader(dp, Topic(dp, dds_topic(spec["cmd_vel"]), cmd_type), qos=COMMAND_QOS)
-        self.jpeg = list(grey_jpeg(640, 480)) if self.cam_w else None
+        self.frames = 0
         self.next = {"odom": 0.0, "imu": 0.0, "camera": 0.0}
 
     def step(self, now: float) -> None:
@@ -84,8 +84,10 @@ class FakeRos2Robot:
                                    linear_acceleration=M.Vector3(z=9.81)))
         if self.cam_w is not None and now >= self.next["camera"]:
             self.next["camera"] = now + 1.0 / self.spec["camera_rate"]
+            # Each frame differs, as a live camera's do (the scene gate refuses frozen frames).
+            self.frames += 1
             self.cam_w.write(M.CompressedImage(header=M.Header(stamp=stamp, frame_id="camera_front"),
-                                               format="jpeg", data=self.jpeg or []))
+                                               format="jpeg", data=list(grey_jpeg(640, 480, variant=self.frames))))
 
     def _advance(self, now: float) -> None:
         dt = max(0.0, now - self.t)

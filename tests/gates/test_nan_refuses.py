@@ -32,14 +32,14 @@ def test_reach_admits_a_fresh_scene_and_proposal():
     assert fail_closed_reason(_inputs(), ReachSettings()) is None
 
 
-@pytest.mark.parametrize("kw,reason", [
-    ({"expires_at": NAN}, "stale_scene"),
-    ({"now": NAN}, "stale_scene"),
-    ({"proposal_stamp": NAN}, "stale_proposal"),
+@pytest.mark.parametrize("kw,reasons", [
+    ({"expires_at": NAN}, ("stale_scene",)),
+    ({"now": NAN}, ("stale_scene", "clock_offset")),
+    ({"proposal_stamp": NAN}, ("stale_proposal",)),
 ])
-def test_reach_refuses_nan_ages(kw, reason):
+def test_reach_refuses_nan_ages(kw, reasons):
     out = fail_closed_reason(_inputs(**kw), ReachSettings())
-    assert out is not None and out.startswith(reason), out
+    assert out is not None and out.startswith(reasons), out
 
 
 def test_geometry_refuses_a_nan_frame_stamp():

@@ -52,7 +52,6 @@ def write_lab_bag(path: Path, *, seconds: float = 3.0, storage: str = "mcap", t0
     def vec(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> Any:
         return R["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
 
-    jpeg = np.frombuffer(grey_jpeg(640, 480), dtype=np.uint8)
     with Writer(path, version=9, storage_plugin=plugin) as w:
         conns = {}
         for rid in ("go2", "svea"):
@@ -85,6 +84,8 @@ def write_lab_bag(path: Path, *, seconds: float = 3.0, storage: str = "mcap", t0
                     linear_acceleration=vec(z=9.81), linear_acceleration_covariance=np.zeros(9))
                 w.write(conns[(rid, "imu")], int((t + log_delay) * 1e9), ts.serialize_cdr(imu, "sensor_msgs/msg/Imu"))
             if k % 5 == 0:
+                # Each frame differs, as a live camera's do (the scene gate refuses frozen frames).
+                jpeg = np.frombuffer(grey_jpeg(640, 480, variant=k + 1), dtype=np.uint8)
                 img = R["sensor_msgs/msg/CompressedImage"](header=header(t, "camera_front"), format="jpeg", data=jpeg)
                 w.write(conns[("go2", "camera")], int((t + log_delay) * 1e9),
                         ts.serialize_cdr(img, "sensor_msgs/msg/CompressedImage"))
