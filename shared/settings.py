@@ -145,7 +145,9 @@ class Settings(BaseSettings):
     mqtt_key_file: str | None = None
     log_level: str = "info"
     log_dir: Path | None = None
-    #: Largest payload a client publishes (camera frames), bytes.
+    #: Largest MQTT PUBLISH packet a client sends (camera frames), bytes, fixed header,
+    #: topic and properties included: the broker limits whole packets, so this must be
+    #: its `max_packet_size` (mosquitto/*.conf: 2097152; a test keeps them equal).
     max_payload: int = Field(2 * 1024 * 1024, gt=0)
     #: The team file (shared/team.py): when set, `robots` (and the camera calibration,
     #: unless geometry.camera_file is set) are loaded from it.
