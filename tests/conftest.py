@@ -51,5 +51,6 @@ def broker(tmp_path: Path) -> Iterator[Broker]:
 def pytest_configure(config: pytest.Config) -> None:
     from shared.logs import configure_logging
 
-    # Plain console lines in captured test output (JSON in files and containers).
-    configure_logging("info", json=False)
+    # Plain console lines in captured test output (JSON in files and containers); pytest
+    # keeps its own hooks for warnings and uncaught exceptions.
+    configure_logging("info", json=False, hooks=False)

@@ -55,5 +55,15 @@ def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_p
     assert "stopped" in out
     for name in ("sync", "scene", "geometry", "reasoner", "reach", "command", "agent-go2", "agent-svea"):
         log = tmp_path / f"{name}.log"
-        lines = [json.loads(line) for line in log.read_text().splitlines() if line.startswith("{")]
-        assert any(e.get("event") == "service_stopped" for e in lines), f"{name} did not stop cleanly"
+        lines = log.read_text().splitlines()
+        # Every line of every process is one JSON object (paho's thread included).
+        bad = [line for line in lines if not _is_json_object(line)]
+        assert not bad, f"{name}.log has non-JSON lines: {bad[:3]}"
+        assert any(json.loads(line).get("event") == "service_stopped" for line in lines), f"{name} did not stop cleanly"
+
+
+def _is_json_object(line: str) -> bool:
+    try:
+        return isinstance(json.loads(line), dict)
+    except json.JSONDecodeError:
+        return False
