@@ -163,7 +163,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if cmd is None:
         print(f"reachgate: unknown command {argv[0]!r}; expected one of {', '.join(SUBCOMMANDS)}", file=sys.stderr)
         return 2
-    return cmd(argv[1:])
+    try:
+        return cmd(argv[1:])
+    except ModuleNotFoundError as exc:
+        from shared.extras import missing_extra_message
+
+        message = missing_extra_message(exc)
+        if message is None:
+            raise
+        print(message, file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -657,9 +657,10 @@ def build_report(runs: Sequence[Run]) -> dict[str, Any]:
     }
 
 
-def write_outputs(runs: Sequence[Run], out: Path, figures: bool = True) -> dict[str, Any]:
+def write_outputs(runs: Sequence[Run], out: Path, figures: bool = True, *, list_files: bool = True) -> dict[str, Any]:
     """Write report.json, cycles/scenes/events JSON lines and (optionally) figures/ into
-    `out`; print the summary table and the paths. Returns {"report": path, "figures": [...], ...}."""
+    `out`; print the summary table and the paths (one line with `list_files=False`).
+    Returns {"report": path, "figures": [...], ...}."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report = build_report(runs)
@@ -679,6 +680,11 @@ def write_outputs(runs: Sequence[Run], out: Path, figures: bool = True) -> dict[
 
         written["figures"] = write_figures(runs, out / "figures")
     print(summary_table(report["scenarios"], report["overall"] if len(runs) > 1 else None))
+    if not list_files:
+        n_fig = len(written["figures"])
+        print(f"outputs: {out}/ (report.json, cycles.jsonl, scenes.jsonl, events.jsonl"
+              + (f", figures/ {n_fig} files" if n_fig else "") + ", logs/)")
+        return written
     print(f"report:  {report_path}")
     print(f"logs:    {cycles_path}, {scenes_path}, {events_path}")
     if written["figures"]:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import math
 import sys
 from collections import defaultdict
@@ -338,6 +339,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--llm-latency", type=float, default=DEFAULT_LLM_LATENCY, help="simulated LLM latency (s)")
     p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", action="store_true",
+                   help="also show the services' log lines live on stderr (always in OUT/logs/sim.log)")
     return p
 
 
@@ -355,32 +358,50 @@ def sim_main(argv: list[str]) -> int:
     for name in ("vlm_latency", "llm_latency"):
         if getattr(args, name) < 0:
             p.error(f"--{name.replace('_', '-')}: expected a non-negative number of seconds")
+    import structlog
+
+    from shared.logs import configure_logging
+    from shared.sim.notices import print_notices, run_notices
     from shared.sim.report import write_outputs
     from shared.sim.scenario import ScenarioError
 
     out = Path(args.out)
-    runs = []
+    scenarios = []
     for name in scenario_names(args.scenario):
         try:
-            scenario = load_scenario(name)
+            scenarios.append(load_scenario(name))
         except (ScenarioError, FileNotFoundError) as exc:
             p.error(f"--scenario: {exc}")
-        if args.seed is not None:
-            scenario = scenario.model_copy(update={"seed": args.seed})
-        cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
-        settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency)
-        runs.append(_run_with_progress(scenario, settings, cycles, quiet=args.quiet))
-    write_outputs(runs, out, figures=not args.no_figures)
+    # The services' log lines go to a file; the terminal gets the bar and the table.
+    log_file = out / "logs" / "sim.log"
+    configure_logging("info", file=log_file, console=args.verbose)
+    runs = []
+    try:
+        for scenario in scenarios:
+            if args.seed is not None:
+                scenario = scenario.model_copy(update={"seed": args.seed})
+            cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
+            settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency)
+            with structlog.contextvars.bound_contextvars(scenario=scenario.name):
+                runs.append(_run_with_progress(scenario, settings, cycles, quiet=args.quiet or args.verbose))
+        write_outputs(runs, out, figures=not args.no_figures, list_files=False)
+    except ModuleNotFoundError:
+        raise  # a missing optional package: the CLI names the extra to install
+    except Exception as exc:
+        structlog.get_logger("reachgate.sim").exception("sim_failed")
+        print(f"reachgate sim: failed: {type(exc).__name__}: {exc} (traceback in {log_file})", file=sys.stderr)
+        return 1
+    print_notices(run_notices(runs, json.loads((out / "report.json").read_text())["scenarios"]))
     return 0
 
 
 def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool) -> Run:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     total = cycles if cycles is not None else scenario.cycles
     if quiet or not sys.stderr.isatty():
         print(f"reachgate sim: {scenario.name} ({total} cycles) …", file=sys.stderr, flush=True)
         return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles))
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     with Progress(TextColumn(f"{scenario.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("cycles"),
                   TimeElapsedColumn(), transient=False) as bar:
         task = bar.add_task(scenario.name, total=total)
