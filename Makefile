@@ -1,6 +1,7 @@
-# Thin targets; the work is in the reachgate CLI and pytest.
-#   make demo   - create .venv, install, run scenario S3 end to end, print the report
-#   make test   - create .venv, install test extras and Mosquitto, run the test suite
+# Thin targets; the work is in the reachgate CLI and pytest. Each target installs the
+# extras it uses (pyproject.toml): the server itself needs none of them.
+#   make demo   - create .venv, install .[sim], run scenario S3 end to end, print the report
+#   make test   - create .venv, install .[test,sim,bench], check for Mosquitto, run the suite
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -13,32 +14,40 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+# One stamp per set of extras: `make demo` does not install the test tools, and a
+# changed pyproject.toml reinstalls.
+$(VENV)/.installed-%: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[$(subst +,$(comma),$*)]'
 	@touch $@
 
-demo: $(VENV)/.installed
+comma := ,
+SIM_ENV  := $(VENV)/.installed-sim
+TEST_ENV := $(VENV)/.installed-test+sim+bench
+BENCH_ENV := $(VENV)/.installed-bench+sim
+
+demo: $(SIM_ENV)
 	$(BIN)/reachgate sim --scenario S3 --out runs/demo
 
-test: $(VENV)/.installed mosquitto
+# The Mosquitto check comes first: it fails in a second, the install takes minutes.
+test: mosquitto $(TEST_ENV)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 mosquitto:
 	@sh deploy/ensure-mosquitto.sh
 
-lint: $(VENV)/.installed
+lint: $(TEST_ENV)
 	$(BIN)/ruff check .
 	$(BIN)/mypy shared services contracts
 
-bench: $(VENV)/.installed
+bench: $(BENCH_ENV)
 	$(BIN)/reachgate bench reach --robots 2 --obstacles 10
 	$(BIN)/reachgate bench reach --robots 16 --obstacles 10
 	$(BIN)/reachgate bench geometry --detections 10
 
-schemas: $(VENV)/.installed
+schemas: $(TEST_ENV)
 	$(BIN)/reachgate schemas --write
 
-up: $(VENV)/.installed mosquitto
+up: mosquitto $(SIM_ENV)
 	$(BIN)/reachgate up
 
 clean:

@@ -18,6 +18,8 @@ COPY pyproject.toml README.md ./
 COPY contracts ./contracts
 COPY services ./services
 COPY shared ./shared
+# The services' dependencies only (pyproject `dependencies`): no extras, so no plotting
+# library, no rich, no scipy (tests/deploy/test_install.py reads this line).
 RUN pip install . && rm -rf /src
 
 # Unprivileged: a gate needs the network and its config, nothing else.

@@ -1,10 +1,14 @@
 #!/bin/sh
 # Make sure a Mosquitto broker binary is available for the tests and `reachgate up`.
-# Installs Debian's package when missing and we are root; otherwise says what to do.
+# Installs Debian's package when missing and we are root; otherwise says, in one line,
+# what to install, and fails (the broker tests would fail without it: nothing is skipped).
+# MOSQUITTO_PATHS (space-separated) overrides where to look besides $PATH (for tests).
 set -e
-if command -v mosquitto >/dev/null 2>&1 || [ -x /usr/sbin/mosquitto ]; then
-  exit 0
-fi
+for candidate in $(command -v mosquitto 2>/dev/null) ${MOSQUITTO_PATHS-/usr/sbin/mosquitto /usr/local/sbin/mosquitto}; do
+  if [ -x "$candidate" ]; then
+    exit 0
+  fi
+done
 if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
   echo "mosquitto not found: installing it with apt-get"
   DEBIAN_FRONTEND=noninteractive apt-get update -qq
@@ -13,6 +17,5 @@ if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
   (service mosquitto stop || systemctl stop mosquitto) >/dev/null 2>&1 || true
   exit 0
 fi
-echo "mosquitto is not installed and this user cannot install it." >&2
-echo "Install it (Debian/Ubuntu: sudo apt-get install -y mosquitto; macOS: brew install mosquitto) and rerun." >&2
+echo "mosquitto is not installed (the broker tests and 'reachgate up' run it): install it with 'sudo apt-get install -y mosquitto' (macOS: 'brew install mosquitto') and rerun." >&2
 exit 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import shutil
 import subprocess
 from collections.abc import Iterator
@@ -35,10 +36,26 @@ class Broker:
             self.proc = None
 
 
+#: One line, the same as deploy/ensure-mosquitto.sh prints: what to install.
+MISSING_MOSQUITTO = ("mosquitto is not installed (the broker tests and 'reachgate up' run it): install it with "
+                     "'sudo apt-get install -y mosquitto' (macOS: 'brew install mosquitto') and rerun.")
+
+
+def mosquitto_installed() -> bool:
+    # Where deploy/ensure-mosquitto.sh looks, with the same override (MOSQUITTO_PATHS).
+    extra = os.environ.get("MOSQUITTO_PATHS", "/usr/sbin/mosquitto /usr/local/sbin/mosquitto").split()
+    return shutil.which("mosquitto") is not None or any(os.access(p, os.X_OK) for p in extra)
+
+
+def require_mosquitto() -> None:
+    """Fail (never skip) a test that needs the broker when it is not installed."""
+    if not mosquitto_installed():
+        pytest.fail(MISSING_MOSQUITTO, pytrace=False)
+
+
 @pytest.fixture
 def broker(tmp_path: Path) -> Iterator[Broker]:
-    if shutil.which("mosquitto") is None and not Path("/usr/sbin/mosquitto").exists():
-        pytest.fail("mosquitto is not installed: run `make test` (it installs it) or apt-get install mosquitto")
+    require_mosquitto()
     b = Broker(tmp_path)
     b.start()
     try:
@@ -46,6 +63,17 @@ def broker(tmp_path: Path) -> Iterator[Broker]:
     finally:
         with contextlib.suppress(Exception):
             b.stop()
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    return f"mosquitto: {shutil.which('mosquitto') or '/usr/sbin/mosquitto'}" if mosquitto_installed() \
+        else f"mosquitto: MISSING - every test marked mqtt will fail. {MISSING_MOSQUITTO}"
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    # Tests marked mqtt start Mosquitto themselves (fixture or `reachgate up`).
+    if item.get_closest_marker("mqtt") is not None:
+        require_mosquitto()
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -6,7 +6,7 @@ bottom centre of its box, with a disc of configured radius; otherwise the map go
 Path: a polyline q_0 … q_N from the robot's position to the goal with every vertex,
 and every segment, inside the robot's corridor and outside its O⁺ (stronger than eq. 6,
 which constrains the vertices only). The straight line is tried first; otherwise
-Dijkstra on an 8-connected grid (OpenCV rasterisation of C_safe − ∪O⁺, eroded by one
+Dijkstra (binary heap, `shortest_path.py`) on an 8-connected grid (OpenCV rasterisation of C_safe − ∪O⁺, eroded by one
 cell), shared by the robots of one scene (cells free for all of them, one tree grown
 from a common target), then greedy shortcutting. Every segment of a result is checked
 exactly with shapely against that robot's own sets before it is returned; a robot the
@@ -22,8 +22,6 @@ import math
 import cv2
 import numpy as np
 import shapely
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import nearest_points
 
@@ -31,6 +29,7 @@ from contracts.pipeline import GoalCue, GoalRegion, Pose
 from shared.geometry.camera import CameraModel
 from shared.geometry.polygons import polygon_contract, polygons_of
 from shared.geometry.projection import ItemRejection, pose_tuple
+from shared.geometry.shortest_path import dijkstra_tree
 
 Point = tuple[float, float]
 
@@ -252,7 +251,8 @@ class _Grid:
         self.xs = minx + (cx + 0.5) * h
         self.ys = miny + (cy + 0.5) * h
         self.frees = frees
-        self.graph: csr_matrix | None = None
+        #: CSR adjacency (indptr, neighbour indices, edge lengths), None without free cells.
+        self.graph: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         if n == 0:
             return
         # CSR built directly: row = cell, columns = its free neighbours.
@@ -264,7 +264,7 @@ class _Grid:
         lengths = np.broadcast_to(np.array([o[2] for o in offsets]), nbr.shape)
         has = nbr >= 0
         indptr = np.concatenate([[0], np.cumsum(has.sum(axis=1))]).astype(np.int32)
-        self.graph = csr_matrix((lengths[has], nbr[has], indptr), shape=(n, n))
+        self.graph = (indptr, nbr[has], lengths[has])
 
     def tree_from(self, target: Point) -> tuple[int, np.ndarray, np.ndarray] | None:
         """Shortest-path tree rooted at the cell the target joins (for every robot)."""
@@ -273,7 +273,7 @@ class _Grid:
         root = _attach(target, self.xs, self.ys, self.frees)
         if root is None:
             return None
-        dist, pred = dijkstra(self.graph, directed=True, indices=root, return_predecessors=True)
+        dist, pred = dijkstra_tree(*self.graph, root)
         return root, dist, pred
 
     def path_from(self, start: Point, free: _FreeSet, tree: tuple[int, np.ndarray, np.ndarray], target: Point) -> list[Point]:

@@ -14,7 +14,6 @@ import argparse
 import json
 
 from ._errors import ReachInputError
-from .bench import bench_main
 from .footprint import Disc
 from .tube import DEFAULT_DISTURBANCE, reach_tube
 
@@ -31,6 +30,13 @@ _FLAG = {
     "radius": "--footprint-radius",
     "pos_generators": "--pos-generators",
 }
+
+
+def bench_main(argv: list[str]) -> int:
+    """``reachgate bench reach ...``; scipy (the LP reference, extra `bench`) loads only here."""
+    from .bench import bench_main as run_bench
+
+    return run_bench(argv)
 
 
 def tube_main(argv: list[str]) -> int:

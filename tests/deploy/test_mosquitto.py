@@ -34,13 +34,9 @@ MOSQUITTO = shutil.which("mosquitto") or (
 MOSQUITTO_PASSWD = shutil.which("mosquitto_passwd")
 PASSWORDS = {"reachgate-server": "server-pw", "go2": "go2-pw", "svea": "svea-pw"}
 
-pytestmark = [
-    pytest.mark.mqtt,
-    pytest.mark.skipif(
-        MOSQUITTO is None or MOSQUITTO_PASSWD is None,
-        reason="needs the mosquitto and mosquitto_passwd binaries",
-    ),
-]
+# Marked mqtt: without Mosquitto these fail with the line saying what to install (never a
+# silent skip). mosquitto_passwd ships in the same Debian package.
+pytestmark = [pytest.mark.mqtt]
 
 
 def _free_port() -> int:
