@@ -1,6 +1,7 @@
 """`reachgate` command line.
 
-    reachgate up        Mosquitto + every service + both agents, as separate processes
+    reachgate up        Mosquitto + every service + both agents, as separate processes (live view)
+    reachgate status    what a running stack is doing (--broker URL; --once, --json)
     reachgate run       every service and simulated agents in one process (in-memory bus)
     reachgate sim       a paper scenario in simulated time, with report and figures
     reachgate serve X   one service (sync|scene|geometry|reasoner|reach|command) over MQTT
@@ -75,13 +76,39 @@ def cmd_up(argv: Sequence[str]) -> int:
     p.add_argument("--log-dir", default="runs/up", help="where each process writes its log")
     p.add_argument("--scenario", default="S1", help="scenario of the simulated robots")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--no-view", action="store_true",
+                   help="no live status view (default: shown when stdout is a terminal)")
     args = p.parse_args(argv)
     if args.duration is not None and args.duration <= 0:
         p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
     from shared.process import up
 
     return up(broker=args.broker, config=args.config, log_dir=args.log_dir, scenario=args.scenario,
-              duration=args.duration)
+              duration=args.duration, view=sys.stdout.isatty() and not args.no_view)
+
+
+def cmd_status(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(
+        prog="reachgate status",
+        description="What a running stack is doing, read from its health, decision and command topics: "
+                    "per robot the last decision, its reason, the command in force and its age, decisions/s; "
+                    "per service its health and counters; the broker's state.")
+    p.add_argument("--broker", help="mqtt://HOST:PORT (else REACHGATE_BROKER_URL / the settings)")
+    p.add_argument("--config", help="YAML settings file (for the broker URL and credentials)")
+    p.add_argument("--once", action="store_true", help="listen for --window seconds, print the view once, exit")
+    p.add_argument("--json", action="store_true", help="like --once, printing the snapshot as JSON")
+    p.add_argument("--window", type=float, default=3.0, help="seconds to listen with --once/--json (default 3)")
+    args = p.parse_args(argv)
+    if not args.window > 0:
+        p.error(f"--window: expected a positive number of seconds, got {args.window}")
+    settings = _settings(args)
+    from shared.logs import configure_logging
+    from shared.status import status_main
+
+    configure_logging("warning")
+    return status_main(broker_url=settings.broker_url, username=settings.mqtt_username,
+                       password=settings.mqtt_password.get_secret_value() if settings.mqtt_password else None,
+                       once=args.once, as_json=args.json, window_s=args.window)
 
 
 def cmd_run(argv: Sequence[str]) -> int:
@@ -149,6 +176,7 @@ SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "schemas": cmd_schemas,
     "serve": cmd_serve,
     "sim": cmd_sim,
+    "status": cmd_status,
     "tube": cmd_tube,
     "up": cmd_up,
 }

@@ -18,6 +18,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from shared.bus.mqtt import MqttBus
 from shared.clock import SystemClock
@@ -135,7 +136,9 @@ def write_lab_config(scenario: str, path: Path) -> Path:
     return path
 
 
-def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None) -> int:
+def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None,
+       view: bool = False) -> int:
+    """Start the stack; with `view`, show the live status view (shared/status.py) until it stops."""
     logs = Path(log_dir).resolve()
     logs.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
@@ -174,16 +177,24 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     started = time.monotonic()
     rc = 0
+    live = _LiveView(broker, env, commands, children).start() if view else None
     try:
         while not stop["flag"] and (duration is None or time.monotonic() - started < duration):
             dead = [(n, p.returncode) for n, p in zip(commands, children, strict=True) if p.poll() is not None]
             if dead:
+                if live is not None:
+                    live.stop()
+                    live = None
                 print(f"reachgate up: {dead[0][0]} exited with status {dead[0][1]}; stopping "
                       f"(see {logs / (dead[0][0] + '.log')})", file=sys.stderr)
                 rc = 1
                 break
+            if live is not None:
+                live.refresh()
             time.sleep(0.2)
     finally:
+        if live is not None:
+            live.stop()
         print("reachgate up: stopping …")
         stop_processes(children)
         if broker_proc is not None:
@@ -192,3 +203,37 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
             signal.signal(s, h)
     print(f"reachgate up: stopped; logs in {logs}")
     return rc
+
+
+class _LiveView:
+    """`reachgate up`'s terminal view: the status of the stack it started (rich)."""
+
+    def __init__(self, broker: str, env: dict[str, str], names: dict[str, list[str]],
+                 children: list[subprocess.Popen[bytes]]) -> None:
+        from rich.live import Live
+
+        from shared.status import BackgroundMonitor, render
+
+        self._render = render
+        self._names = list(names)
+        self._children = children
+        self.monitor = BackgroundMonitor(broker_url=broker, username=env.get("REACHGATE_MQTT_USERNAME"),
+                                         password=env.get("REACHGATE_MQTT_PASSWORD"))
+        self._live = Live(self._view(), refresh_per_second=4, transient=False)
+
+    def _view(self) -> Any:
+        procs = [(n, p.pid, "running" if p.poll() is None else f"exited {p.returncode}")
+                 for n, p in zip(self._names, self._children, strict=True)]
+        return self._render(self.monitor.snapshot(), procs)
+
+    def start(self) -> _LiveView:
+        self.monitor.start()
+        self._live.start()
+        return self
+
+    def refresh(self) -> None:
+        self._live.update(self._view())
+
+    def stop(self) -> None:
+        self._live.stop()
+        self.monitor.stop()
