@@ -73,3 +73,54 @@ def test_status_without_a_broker_says_so_and_fails(tmp_path: Path) -> None:
     assert proc.returncode == 1
     assert json.loads(proc.stdout)["broker"]["connected"] is False
     assert "could not connect to the broker at mqtt://127.0.0.1:" in proc.stderr
+
+
+def test_up_on_a_terminal_shows_the_live_view_of_the_stack_it_started(tmp_path: Path) -> None:
+    import fcntl
+    import pty
+    import select
+    import struct
+    import termios
+
+    from tests.sim.test_sim_cli import ANSI
+
+    labels = "|".join(label.value for label in DecisionLabel)
+    robot_rows = [re.compile(rf"│ {rid}\s+│ ({labels}) \(\d+\.\d s ago\)") for rid in ("go2", "svea")]
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 60, 200, 0, 0))
+    up = subprocess.Popen([sys.executable, "-m", "shared.cli", "up", "--duration", "90", "--log-dir", str(tmp_path),
+                           "--scenario", "S1"], cwd=ROOT, stdin=slave, stdout=slave, stderr=slave,
+                          env={**ENV, "TERM": "xterm"})
+    os.close(slave)
+    raw = b""
+    seen = False
+    deadline = time.monotonic() + 75
+    try:
+        while True:
+            ready, _, _ = select.select([master], [], [], 0.5)
+            if ready:
+                try:
+                    chunk = os.read(master, 65536)
+                except OSError:  # the child closed the terminal
+                    break
+                if not chunk:
+                    break
+                raw += chunk
+            # The last frame drawn so far: both robots with a decision, every service ok.
+            frame = ANSI.sub("", raw.decode("utf-8", "replace")).split("broker mqtt://")[-1]
+            if not seen and all(p.search(frame) for p in robot_rows) and \
+                    all(re.search(rf"│ {s}\s+│ ok", frame) for s in SERVICES):
+                seen = True
+                up.send_signal(signal.SIGINT)  # Ctrl-C, as a user would
+            if time.monotonic() > deadline and up.poll() is None:
+                up.send_signal(signal.SIGINT)
+                deadline = float("inf")
+    finally:
+        os.close(master)
+        rc = up.wait(timeout=40)
+    screen = ANSI.sub("", raw.decode("utf-8", "replace"))
+    assert seen, screen[-4000:]
+    assert rc == 0, screen[-2000:]
+    assert re.search(r"connected for \d+\.\d s \(version mosquitto", screen)
+    assert re.search(r"│ agent-go2\s+│ \d+\s+│ running", screen)
+    assert "reachgate up: stopped" in screen
