@@ -23,7 +23,7 @@ $(VENV)/.installed-%: pyproject.toml | $(BIN)/python
 comma := ,
 SIM_ENV  := $(VENV)/.installed-sim
 TEST_ENV := $(VENV)/.installed-test+sim+bench
-BENCH_ENV := $(VENV)/.installed-bench+sim
+BENCH_ENV := $(VENV)/.installed-bench
 
 demo: $(SIM_ENV)
 	$(BIN)/reachgate sim --scenario S3 --out runs/demo

@@ -118,10 +118,14 @@ def cmd_run(argv: Sequence[str]) -> int:
     p.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--config")
+    p.add_argument("--verbose", action="store_true", help="show the services' log lines (default: errors only)")
     args = p.parse_args(argv)
     if args.duration <= 0:
         p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
+    from shared.logs import configure_logging
     from shared.sim.runner import run_main
+
+    configure_logging("info" if args.verbose else "error")
 
     return run_main(args)
 
