@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -21,7 +22,11 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_path: Path):
-    proc = subprocess.Popen([sys.executable, "-m", "shared.cli", "up", "--duration", "25", "--log-dir",
+    # Stopped with Ctrl-C as soon as both robots got SAFE commands: eight Python processes
+    # start in seconds on an idle machine and in tens of seconds on a loaded one (a fixed
+    # 25 s run failed under load with no command at all, the stack still starting).
+    started = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "shared.cli", "up", "--duration", "150", "--log-dir",
                              str(tmp_path), "--scenario", "S1"], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True)
     assert proc.stdout is not None
@@ -43,15 +48,17 @@ def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_p
     sub.connect("127.0.0.1", port)
     sub.loop_start()
     try:
-        deadline = time.monotonic() + 24
-        while time.monotonic() < deadline and not all(n > 5 for n in safe.values()):
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not all(n > 5 for n in safe.values()) and proc.poll() is None:
             time.sleep(0.2)
     finally:
         sub.loop_stop()
         sub.disconnect()
+        waited = time.monotonic() - started
+        proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=40)
     assert proc.returncode == 0, out
-    assert all(n > 5 for n in safe.values()), safe
+    assert all(n > 5 for n in safe.values()), f"{safe} after {waited:.0f} s"
     assert "stopped" in out
     for name in ("sync", "scene", "geometry", "reasoner", "reach", "command", "agent-go2", "agent-svea"):
         log = tmp_path / f"{name}.log"
