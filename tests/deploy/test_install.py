@@ -123,7 +123,16 @@ def test_a_command_without_its_extra_names_the_extra_to_install(tmp_path: Path) 
     """)
     assert proc.returncode == 1
     assert "Install the 'bench' extra: pip install 'reachgate[bench]'" in proc.stderr
-    # The server's own commands do not need any extra.
+    # The server's own commands do not need any extra; nor does `status --json`.
+    from shared.process import free_port
+
+    proc = _without_extras(f"""
+        import sys
+        from shared.cli import main
+        sys.exit(main(["status", "--broker", "mqtt://127.0.0.1:{free_port()}", "--json", "--window", "0.5"]))
+    """)
+    assert proc.returncode == 1 and json.loads(proc.stdout)["broker"]["connected"] is False, proc.stderr
+    assert "could not connect to the broker" in proc.stderr and "extra" not in proc.stderr
     proc = _without_extras("""
         import sys
         from shared.cli import main
