@@ -43,6 +43,8 @@ class PahoBus:
         if will is not None:
             c.will_set(will.topic, will.payload, qos=1, retain=will.retain)
         c.reconnect_delay_set(min_delay=1, max_delay=5)
+        # paho's own records (socket errors, callback exceptions) into the process's JSON log.
+        c.enable_logger(logging.getLogger("paho.mqtt.client"))
         c.on_connect = self._on_connect
         c.on_disconnect = self._on_disconnect
         c.on_message = self._on_message
