@@ -106,9 +106,11 @@ def cmd_status(argv: Sequence[str]) -> int:
     from shared.status import status_main
 
     configure_logging("warning")
+    # The robots and services the settings name are shown even when silent ("unseen").
     return status_main(broker_url=settings.broker_url, username=settings.mqtt_username,
                        password=settings.mqtt_password.get_secret_value() if settings.mqtt_password else None,
-                       once=args.once, as_json=args.json, window_s=args.window)
+                       once=args.once, as_json=args.json, window_s=args.window,
+                       robots=tuple(settings.robots), services=SERVICES)
 
 
 def cmd_run(argv: Sequence[str]) -> int:

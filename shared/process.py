@@ -177,7 +177,7 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     started = time.monotonic()
     rc = 0
-    live = _LiveView(broker, env, commands, children).start() if view else None
+    live = _LiveView(broker, env, commands, children, robots=tuple(robots)).start() if view else None
     try:
         while not stop["flag"] and (duration is None or time.monotonic() - started < duration):
             dead = [(n, p.returncode) for n, p in zip(commands, children, strict=True) if p.poll() is not None]
@@ -209,7 +209,7 @@ class _LiveView:
     """`reachgate up`'s terminal view: the status of the stack it started (rich)."""
 
     def __init__(self, broker: str, env: dict[str, str], names: dict[str, list[str]],
-                 children: list[subprocess.Popen[bytes]]) -> None:
+                 children: list[subprocess.Popen[bytes]], *, robots: tuple[str, ...]) -> None:
         from rich.live import Live
 
         from shared.status import BackgroundMonitor, render
@@ -218,7 +218,8 @@ class _LiveView:
         self._names = list(names)
         self._children = children
         self.monitor = BackgroundMonitor(broker_url=broker, username=env.get("REACHGATE_MQTT_USERNAME"),
-                                         password=env.get("REACHGATE_MQTT_PASSWORD"))
+                                         password=env.get("REACHGATE_MQTT_PASSWORD"), robots=robots,
+                                         services=SERVICES)
         self._live = Live(self._view(), refresh_per_second=4, transient=False)
 
     def _view(self) -> Any:

@@ -65,8 +65,11 @@ class ServiceView:
 class StackStatus:
     """Everything the view shows, updated message by message (thread-safe)."""
 
-    def __init__(self, *, broker_url: str, rate_window_s: float = 5.0, stale_after_s: float = 3.0) -> None:
+    def __init__(self, *, broker_url: str, rate_window_s: float = 5.0, stale_after_s: float = 3.0,
+                 robots: tuple[str, ...] = (), services: tuple[str, ...] = ()) -> None:
         self.broker_url = broker_url
+        #: Expected robots and services: shown even before (or without) a message, as unseen.
+        self.expected_services = services
         self.rate_window_s = rate_window_s
         self.stale_after_s = stale_after_s
         self.connected = False
@@ -77,6 +80,8 @@ class StackStatus:
         self.failures: Counter[str] = Counter()
         self.invalid: Counter[str] = Counter()
         self._lock = threading.Lock()
+        for rid in robots:
+            self._robot(rid)
 
     # -- inputs ------------------------------------------------------------------------
 
@@ -135,6 +140,9 @@ class StackStatus:
                 key = name if instance == "0" else f"{name}[{instance}]"
                 services[key] = {"status": status, "heartbeat_age_s": round(age, 2),
                                  "counters": dict(sorted(sv.health.counters.items()))}
+            for name in self.expected_services:
+                if not any(n == name for n, _ in self.services):
+                    services[name] = {"status": "unseen", "heartbeat_age_s": None, "counters": {}}
             return {
                 "broker": {"url": self.broker_url, "connected": self.connected,
                            "connected_for_s": round(now - self.connected_since, 1)
@@ -234,7 +242,7 @@ def render(snap: dict[str, Any], processes: list[tuple[str, int, str]] | None = 
         robots.add_column(col, no_wrap=col != "reason")
     for rid, r in snap["robots"].items():
         d, c, a = r.get("decision"), r.get("command"), r.get("agent")
-        label = f"{d['label']} ({_age(d['age_s'])} ago)" if d else "–"
+        label = f"{d['label']} ({_age(d['age_s'])} ago)" if d else "none seen"
         if c is None:
             cmd = "none yet"
         elif c["in_force"]:
@@ -252,8 +260,8 @@ def render(snap: dict[str, Any], processes: list[tuple[str, int, str]] | None = 
         services.add_column(col, no_wrap=col != "counters")
     for name, s in snap["services"].items():
         colour = {"ok": "green", "stale": "yellow", "degraded": "yellow"}.get(s["status"], "red")
-        services.add_row(name, Text(s["status"], style=colour), f"{_age(s['heartbeat_age_s'])} ago",
-                         _counters(s["counters"]))
+        beat = "never" if s["heartbeat_age_s"] is None else f"{_age(s['heartbeat_age_s'])} ago"
+        services.add_row(name, Text(s["status"], style=colour), beat, _counters(s["counters"]))
     parts: list[Any] = [header, robots, services]
     if snap["failures"]:
         top = list(snap["failures"].items())[:6]
@@ -293,12 +301,12 @@ async def watch(bus: Bus, status: StackStatus, *, window_s: float | None,
 
 
 def status_main(*, broker_url: str, username: str | None, password: str | None, once: bool, as_json: bool,
-                window_s: float) -> int:
+                window_s: float, robots: tuple[str, ...] = (), services: tuple[str, ...] = ()) -> int:
     """`reachgate status`: a live view until Ctrl-C, or one snapshot after `window_s`."""
     from shared.bus.mqtt import MqttBus
 
     bus = MqttBus(url=broker_url, client_id=f"reachgate-status-{os.getpid()}", username=username, password=password)
-    status = StackStatus(broker_url=broker_url)
+    status = StackStatus(broker_url=broker_url, robots=robots, services=services)
     if once or as_json:
         snap = asyncio.run(watch(bus, status, window_s=window_s))
         if as_json:
@@ -324,8 +332,9 @@ class BackgroundMonitor:
     """A `StatusMonitor` on its own thread and event loop (for `reachgate up`, whose main
     thread supervises the child processes)."""
 
-    def __init__(self, *, broker_url: str, username: str | None = None, password: str | None = None) -> None:
-        self.status = StackStatus(broker_url=broker_url)
+    def __init__(self, *, broker_url: str, username: str | None = None, password: str | None = None,
+                 robots: tuple[str, ...] = (), services: tuple[str, ...] = ()) -> None:
+        self.status = StackStatus(broker_url=broker_url, robots=robots, services=services)
         self._args = {"url": broker_url, "username": username, "password": password}
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._main()), name="reachgate-up-monitor",

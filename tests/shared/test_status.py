@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import io
 
+from rich.console import Console
+
 from contracts import (
     AgentStatus,
     CommandPacket,
@@ -85,8 +87,6 @@ def test_invalid_payloads_are_counted_not_shown_and_failures_tallied() -> None:
 
 
 def test_the_rendered_view_names_robots_services_and_the_broker() -> None:
-    from rich.console import Console
-
     s = StackStatus(broker_url="mqtt://lab:1883")
     s.on_connection(True, now=0.0)
     s.on_message(_decision("go2", 1), now=0.5)
@@ -101,3 +101,17 @@ def test_the_rendered_view_names_robots_services_and_the_broker() -> None:
     assert "│ go2   │ PROCEED (0.5 s ago) │ verified │" in text
     assert "PROCEED v=0.30 ω=0.10" in text and "command (command)" in text
     assert "│ reach   │ 42  │ running │" in text
+
+
+def test_expected_robots_and_services_that_stay_silent_show_as_unseen() -> None:
+    s = StackStatus(broker_url="mqtt://x:1", robots=("go2", "svea"), services=("sync", "reach"))
+    h = Health(service="sync", instance="0", stamp=1.0, status="ok")
+    s.on_message(Message(T.health("sync"), h.to_bytes()), now=1.0)
+    snap = s.snapshot(now=1.5)
+    assert snap["services"]["reach"] == {"status": "unseen", "heartbeat_age_s": None, "counters": {}}
+    assert snap["services"]["sync"]["status"] == "ok"
+    assert snap["robots"]["svea"] == {"decisions_per_s": 0.0}
+    console = Console(width=200, record=True, file=io.StringIO())
+    console.print(render(snap))
+    text = console.export_text()
+    assert "│ svea  │ none seen │" in text and "│ reach   │ unseen │ never" in text
