@@ -418,6 +418,10 @@ def run_main(args: argparse.Namespace) -> int:
         scenario = scenario.model_copy(update={"seed": args.seed})
     cycles = max(1, int(round(args.duration * scenario.rate_hz)))
     run = _run_with_progress(scenario, sim_settings(scenario), cycles, quiet=False)
-    print(summary_table({scenario.name: scenario_metrics(run)}))
+    metrics = {scenario.name: scenario_metrics(run)}
+    print(summary_table(metrics))
+    from shared.sim.notices import print_notices, run_notices
+
+    print_notices(run_notices([run], metrics))
     return 0
 
