@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import importlib
 import json
 import math
 import sys
@@ -365,6 +366,9 @@ def sim_main(argv: list[str]) -> int:
     from shared.sim.report import write_outputs
     from shared.sim.scenario import ScenarioError
 
+    # The extras a run needs are checked before it, not found missing after it.
+    for module in ("rich", *(() if args.no_figures else ("matplotlib",))):
+        importlib.import_module(module)
     out = Path(args.out)
     scenarios = []
     for name in scenario_names(args.scenario):

@@ -113,9 +113,10 @@ def test_a_command_without_its_extra_names_the_extra_to_install(tmp_path: Path) 
         sys.exit(main(["sim", "--scenario", "S3", "--duration", "0.2", "--out", {str(tmp_path)!r}]))
     """, {"matplotlib"})
     assert proc.returncode == 1, proc.stderr
-    assert proc.stderr.strip().splitlines()[-1] == (
+    assert not (tmp_path / "report.json").exists()  # refused before the run, not after it
+    assert proc.stderr.strip().splitlines() == [
         "reachgate: matplotlib is not installed; it is needed for the simulated lab's figures (reachgate sim). "
-        "Install the 'sim' extra: pip install 'reachgate[sim]' (from a checkout: pip install -e '.[sim]')")
+        "Install the 'sim' extra: pip install 'reachgate[sim]' (from a checkout: pip install -e '.[sim]')"]
     proc = _without_extras("""
         import sys
         from shared.cli import main
