@@ -1,7 +1,7 @@
 # Thin targets; the work is in the reachgate CLI and pytest. Each target installs the
 # extras it uses (pyproject.toml): the server itself needs none of them.
 #   make demo   - create .venv, install .[sim], run scenario S3 end to end, print the report
-#   make test   - create .venv, install .[test,sim,bench], check for Mosquitto, run the suite
+#   make test   - check for Mosquitto, create .venv, install .[test,sim,bench,ros2], run the suite
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
@@ -22,7 +22,7 @@ $(VENV)/.installed-%: pyproject.toml | $(BIN)/python
 
 comma := ,
 SIM_ENV  := $(VENV)/.installed-sim
-TEST_ENV := $(VENV)/.installed-test+sim+bench
+TEST_ENV := $(VENV)/.installed-test+sim+bench+ros2
 BENCH_ENV := $(VENV)/.installed-bench
 
 demo: $(SIM_ENV)

@@ -13,7 +13,8 @@ OPTIONAL: dict[str, tuple[str, str]] = {
     "matplotlib": ("sim", "the simulated lab's figures (reachgate sim)"),
     "rich": ("sim", "the progress bar, tables and live status view (reachgate sim/run/up/status)"),
     "scipy": ("bench", "the LP reference of `reachgate bench reach`"),
-    "cyclonedds": ("ros2", "the ROS 2 robot adapter"),
+    "cyclonedds": ("ros2", "the ROS 2 robot adapter (a team-file robot with `adapter: {kind: ros2}`)"),
+    "rosbags": ("ros2", "reading rosbag2 files (reachgate replay)"),
 }
 
 

@@ -35,6 +35,9 @@ from contracts import topics as T
 from shared.bus import Bus, Message
 from shared.limits import at_most
 
+#: Every heartbeat, per service and per instance (`health/<service>[/<instance>]`).
+HEALTH_TOPICS = f"{T.PREFIX}/health/#"
+
 #: Mosquitto's `$SYS` topics worth showing (published every `sys_interval`, default 10 s).
 BROKER_TOPICS = {
     "$SYS/broker/version": "version",
@@ -99,7 +102,7 @@ class StackStatus:
                 if topic.startswith("$SYS/"):
                     if topic in BROKER_TOPICS:
                         self.broker[BROKER_TOPICS[topic]] = msg.payload.decode("utf-8", "replace")[:80]
-                elif T.matches(T.ALL_HEALTH, topic):
+                elif T.matches(HEALTH_TOPICS, topic):
                     h = Health.from_bytes(msg.payload)
                     self.services[(h.service, h.instance)] = ServiceView(h, now)
                 elif T.matches(T.ALL_DECISIONS, topic):
@@ -189,7 +192,7 @@ class StatusMonitor:
 
     async def start(self) -> None:
         await self.bus.start()
-        for topic_filter in (T.ALL_HEALTH, T.ALL_DECISIONS, T.ALL_COMMANDS, T.ALL_AGENT_STATUS, T.ALL_EVENTS,
+        for topic_filter in (HEALTH_TOPICS, T.ALL_DECISIONS, T.ALL_COMMANDS, T.ALL_AGENT_STATUS, T.ALL_EVENTS,
                              "$SYS/broker/version", "$SYS/broker/uptime", "$SYS/broker/clients/connected",
                              "$SYS/broker/messages/received", "$SYS/broker/messages/sent"):
             await self.bus.subscribe(topic_filter, self._on_message)
@@ -301,11 +304,13 @@ async def watch(bus: Bus, status: StackStatus, *, window_s: float | None,
 
 
 def status_main(*, broker_url: str, username: str | None, password: str | None, once: bool, as_json: bool,
-                window_s: float, robots: tuple[str, ...] = (), services: tuple[str, ...] = ()) -> int:
+                window_s: float, robots: tuple[str, ...] = (), services: tuple[str, ...] = (),
+                tls: Any = None) -> int:
     """`reachgate status`: a live view until Ctrl-C, or one snapshot after `window_s`."""
     from shared.bus.mqtt import MqttBus
 
-    bus = MqttBus(url=broker_url, client_id=f"reachgate-status-{os.getpid()}", username=username, password=password)
+    bus = MqttBus(url=broker_url, client_id=f"reachgate-status-{os.getpid()}", username=username, password=password,
+                  tls=tls)
     status = StackStatus(broker_url=broker_url, robots=robots, services=services)
     if once or as_json:
         snap = asyncio.run(watch(bus, status, window_s=window_s))
@@ -333,9 +338,9 @@ class BackgroundMonitor:
     thread supervises the child processes)."""
 
     def __init__(self, *, broker_url: str, username: str | None = None, password: str | None = None,
-                 robots: tuple[str, ...] = (), services: tuple[str, ...] = ()) -> None:
+                 tls: Any = None, robots: tuple[str, ...] = (), services: tuple[str, ...] = ()) -> None:
         self.status = StackStatus(broker_url=broker_url, robots=robots, services=services)
-        self._args = {"url": broker_url, "username": username, "password": password}
+        self._args = {"url": broker_url, "username": username, "password": password, "tls": tls}
         self._stopping = threading.Event()
         self._thread = threading.Thread(target=lambda: asyncio.run(self._main()), name="reachgate-up-monitor",
                                         daemon=True)

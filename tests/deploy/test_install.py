@@ -12,7 +12,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 PLOTTING = {"matplotlib", "plotly", "seaborn", "bokeh", "pyqtgraph", "altair", "pillow-simd"}
-OPTIONAL = {"matplotlib", "rich", "scipy", "cyclonedds"}
+OPTIONAL = {"matplotlib", "rich", "scipy", "cyclonedds", "rosbags"}
 
 
 def _name(requirement: str) -> str:
@@ -56,7 +56,7 @@ def test_the_extras_hold_what_their_commands_need() -> None:
     extras = {k: {_name(r) for r in v} for k, v in _project()["optional-dependencies"].items()}
     assert {"matplotlib", "rich"} <= extras["sim"]
     assert "scipy" in extras["bench"]
-    assert "cyclonedds" in extras["ros2"]
+    assert {"cyclonedds", "rosbags"} <= extras["ros2"]
     assert not {_name(r) for r in _project()["dependencies"]} & OPTIONAL
 
 
@@ -103,7 +103,7 @@ def test_every_server_module_imports_without_the_extras() -> None:
     assert failed.get("shared.sim.figures") == "matplotlib"
     assert failed.get("shared.reach.bench") == "scipy"
     others = {m: pkg for m, pkg in failed.items() if m not in ("shared.sim.figures", "shared.reach.bench")}
-    assert all(pkg == "cyclonedds" for pkg in others.values()), others
+    assert all(pkg in ("cyclonedds", "rosbags") for pkg in others.values()), others
 
 
 def test_a_command_without_its_extra_names_the_extra_to_install(tmp_path: Path) -> None:
