@@ -122,10 +122,9 @@ def cmd_status(argv: Sequence[str]) -> int:
     if not args.window > 0:
         p.error(f"--window: expected a positive number of seconds, got {args.window}")
     settings = _settings(args)
+    from shared.bus.mqtt import BrokerTls
     from shared.logs import configure_logging
     from shared.status import status_main
-
-    from shared.bus.mqtt import BrokerTls
 
     configure_logging("warning")
     # The robots and services the settings name are shown even when silent ("unseen").

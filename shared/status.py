@@ -359,7 +359,7 @@ class BackgroundMonitor:
     async def _main(self) -> None:
         from shared.bus.mqtt import MqttBus
 
-        bus = MqttBus(client_id=f"reachgate-up-monitor-{os.getpid()}", **self._args)  # type: ignore[arg-type]
+        bus = MqttBus(client_id=f"reachgate-up-monitor-{os.getpid()}", **self._args)
         monitor = StatusMonitor(bus, self.status)
         await monitor.start()
         try:
