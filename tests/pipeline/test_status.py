@@ -41,7 +41,8 @@ def test_status_shows_both_robots_decisions_and_every_service_of_a_running_stack
             assert proc.returncode == 0, proc.stderr
             snap = json.loads(proc.stdout)
             robots = snap["robots"]
-            if all("decision" in robots.get(r, {}) and robots[r]["decisions_per_s"] > 1 for r in ("go2", "svea")):
+            if all({"decision", "command", "agent"} <= set(robots.get(r, {})) and robots[r]["decisions_per_s"] > 1
+                   for r in ("go2", "svea")):
                 break
         assert snap["broker"]["connected"] and snap["broker"]["version"].startswith("mosquitto")
         for rid in ("go2", "svea"):
