@@ -173,7 +173,8 @@ class StackStatus:
             out["command"] = {"label": c.d.value, "sigma": c.sigma.value, "reason": c.reason, "seq": c.seq,
                               "v": c.u_safe.v, "omega": c.u_safe.omega, "T_valid": c.T_valid,
                               "age_s": round(age, 2),
-                              # In force only while fresh and SAFE: what the robot may execute.
+                              # As seen from here: SAFE and received less than T_valid ago. The
+                              # robot decides on its own clock (eq. 15); "agent" says what it applies.
                               "in_force": c.sigma is Sigma.SAFE and at_most(age, c.T_valid)}
         if r.agent is not None and r.agent_at is not None:
             a = r.agent

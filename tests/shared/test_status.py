@@ -32,7 +32,7 @@ def _decision(robot: str, cycle: int, label: DecisionLabel = DecisionLabel.PROCE
 
 
 def _command(robot: str, seq: int, *, safe: bool = True, t_valid: float = 1.5) -> Message:
-    c = CommandPacket(robot_id=robot, seq=seq, cycle_id=seq, t_k=0.0, T_valid=t_valid,
+    c = CommandPacket(robot_id=robot, seq=seq, cycle_id=seq, t_k=0.0, t_state=0.0, T_valid=t_valid,
                       u_safe=VelocityCommand(v=0.3 if safe else 0.0, omega=0.1 if safe else 0.0),
                       d=DecisionLabel.PROCEED if safe else DecisionLabel.WAIT,
                       sigma=Sigma.SAFE if safe else Sigma.UNSAFE, reason="verified" if safe else "robot_intersection")
