@@ -13,6 +13,7 @@ candidate whose predicates were not all evaluated and true.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -49,7 +50,9 @@ class Violation:
     """The first (earliest) violation of one predicate.
 
     ``predicate`` is ``"obs"``, ``"cor"`` or ``"int"``; ``obstacle_index`` is
-    set for "obs", ``robot_id`` for "int"; times are absolute seconds.
+    set for "obs", ``robot_id`` for "int"; times are absolute seconds. ``t1`` is None
+    for a set that holds for ever (another robot standing in its final set): contracts
+    carry finite numbers only.
     """
 
     predicate: str
@@ -116,7 +119,7 @@ def _violation(pred: str, r: PredicateResult, i: int, *, obstacle: bool = False)
         predicate=pred,
         step=step,
         t0=float(r.t0[i]),
-        t1=float(r.t1[i]),
+        t1=float(r.t1[i]) if math.isfinite(float(r.t1[i])) else None,
         obstacle_index=int(r.index[i]) if obstacle else None,
         robot_id=r.robot_id[i] if pred == "int" else None,
     )
