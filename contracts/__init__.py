@@ -37,6 +37,7 @@ from contracts.pipeline import (
     VelocityCommand,
     Verdict,
     VlmScene,
+    WorldLayers,
 )
 from contracts.telemetry import AgentStatus, CameraFrameHeader, Imu, Odometry, RobotState
 
@@ -84,6 +85,7 @@ __all__ = [
     "VelocityCommand",
     "Verdict",
     "VlmScene",
+    "WorldLayers",
     "ZERO_VELOCITY",
     "decode_frame",
     "encode_frame",

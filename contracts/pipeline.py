@@ -288,6 +288,29 @@ class RobotConstraints(Contract):
     terms: dict[str, InflationTerms]
     corridor: Polygon | list[Polygon] | None
     candidate_path: list[Point] = Field(default_factory=list)
+    #: First point on the way to the robot's goal (within the look-ahead) that no camera
+    #: has observed free and the map does not declare known-free; None when the way
+    #: ahead is known. The reach gate then withholds with reason `unobserved_space`.
+    unobserved_ahead: Point | None = None
+
+
+class WorldLayers(Contract):
+    """What gate 3's world model held when the scene was built (DESIGN rule 7), so a
+    reader can see why a robot was refused: observed-free floor (aged), the map's
+    known-free floor, and what is remembered after leaving the view."""
+
+    schema_name = "world_layers"
+    #: Floor some camera observed free, eroded by the pedestrian bound × its age.
+    observed_free: Polygon | list[Polygon] | None = None
+    #: Floor the site map declares free of static objects.
+    known_free: Polygon | list[Polygon] | None = None
+    #: Ids (in `GeometricScene.obstacles`) of obstacles remembered from earlier frames.
+    remembered_obstacles: list[str] = Field(default_factory=list)
+    #: Hazard regions remembered from earlier frames (also in `GeometricScene.hazards`).
+    remembered_hazards: int = Field(default=0, ge=0)
+    #: Oldest observation still in memory (s), and scenes observed so far.
+    oldest_observation: float | None = None
+    observations: int = Field(default=0, ge=0)
 
 
 class GoalRegion(Contract):
@@ -313,6 +336,8 @@ class GeometricScene(Contract):
     free_space: Polygon | list[Polygon] | None
     robots: dict[str, RobotConstraints]
     goal: GoalRegion | None = None
+    #: The world model's layers (None when the world model is off).
+    world: WorldLayers | None = None
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
 
 
@@ -330,6 +355,9 @@ class Proposal(Contract):
     rationale: str = Field(default="", max_length=400)
     backend: str
     scene_cycle_id: int | None = None
+    #: View requests: robot id → world point its camera should turn toward (a camera
+    #: robot asked to look at a team mate's unobserved path; shapes candidates only).
+    view_targets: dict[str, Point] = Field(default_factory=dict)
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
 
     def action_for(self, robot_id: str) -> Action:

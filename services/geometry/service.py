@@ -1,6 +1,8 @@
 """Gate 3 wiring: the latest validated scene (+ current robot poses) → GeometricScene.
 
-Refusals of the conversion (implausible footprints, degenerate polygons, a corridor that
+The service owns gate 3's world model (`shared.geometry.world_model`): every accepted
+scene of a camera robot is remembered in it, and every scene it publishes is built from
+it, so space no camera has observed is never free. Refusals of the conversion (implausible footprints, degenerate polygons, a corridor that
 does not contain a robot, an expired scene) become HOLD FailureEvents carrying the frame
 stamp; items dropped inside an accepted scene (a box above the horizon, say) are counted
 and logged by reason.
@@ -13,7 +15,13 @@ from typing import TYPE_CHECKING
 from contracts import SceneInterpretation, SyncedPacket
 from contracts import topics as T
 from shared.bus import Message
-from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert_with_report
+from shared.geometry.convert import (
+    GeometryRejection,
+    RobotGeometrySpec,
+    convert_with_report,
+    new_world_model,
+)
+from shared.geometry.world_model import WorldModel
 from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
@@ -31,6 +39,9 @@ class GeometryService(Service):
         self.map_only = self.cfg.map_only if self.cfg.map_only is not None else settings.camera_robot is None
         self.poses: SyncedPacket | None = None
         self.cycle = 0
+        # The persistent world model (DESIGN rule 7); None only when switched off.
+        self.world: WorldModel | None = (new_world_model(self.cfg.map, self.cfg.conversion)
+                                         if self.cfg.conversion.world_model.enabled else None)
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[SceneInterpretation | None] = LatestOnly(ctx, "scene")
@@ -69,11 +80,13 @@ class GeometryService(Service):
                 interp, calibration=self.cfg.camera, robots=self.specs,
                 poses={r: s.pose for r, s in self.poses.robots.items()}, map_prior=self.cfg.map,
                 settings=self.cfg.conversion, now=t_in,
-                cycle_id=interp.cycle_id if interp is not None else self.cycle)
+                cycle_id=interp.cycle_id if interp is not None else self.cycle, world=self.world)
         except GeometryRejection as exc:
             await ctx.fail(exc.reason, detail=exc.detail, robots=list(exc.robots),
                            cycle_id=interp.cycle_id if interp else None, frame_stamp=frame_stamp or t_in)
             return
+        if result.world is not None:
+            self.world = result.world  # only an accepted scene enters the memory
         for item in result.rejections:
             ctx.count(f"dropped_item.{item.reason}")
             ctx.log.info("item_dropped", reason=item.reason, detail=str(item))

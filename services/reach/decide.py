@@ -244,6 +244,9 @@ def decide_robot(
                         reason=reason or "robot_not_in_scene", trace=inp.trace), None
     assert inp.proposal is not None
     mode = inp.proposal.action_for(rid)
+    view = inp.proposal.view_targets.get(rid)
+    if mode is Action.REPLAN and view is not None:
+        return decide_view_turn(inp, robot, sets, others, cfg, latency=latency, base=base, target=view)
     if mode in (Action.HOLD, Action.STOP, Action.REPLAN):
         # The reasoner asked to hold, stop, or replan (hold position while a
         # corridor-consistent alternative is computed, paper §III-G): no motion to verify.
@@ -268,6 +271,42 @@ def decide_robot(
     decision = Decision(
         **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
         verdict=Verdict(result.decision), reason=result.reason if not safe else "verified",
+        u_safe=u, certificate=cert, tube=tube_steps(result.tube),
+        verified_until=float(result.tube.t1[-1]) if safe else None, trace=inp.trace,
+    )
+    return unobserved_space(decision, inp.scene.robots[rid].unobserved_ahead), result
+
+
+def unobserved_space(decision: Decision, unobserved_ahead: tuple[float, float] | None) -> Decision:
+    """A robot whose way ahead no camera has observed free (DESIGN rule 7) and whose
+    candidates all leave the corridor waits for a camera to look: WAIT `unobserved_space`
+    (the reasoner turns the camera robot toward that point)."""
+    if decision.sigma is Sigma.SAFE or unobserved_ahead is None or not decision.reason.startswith("corridor_exit"):
+        return decision
+    return decision.model_copy(update={"label": DecisionLabel.WAIT, "reason": "unobserved_space"})
+
+
+def decide_view_turn(
+    inp: CycleInputs, robot: RobotModel, sets: RobotSets, others: list[tuple[str, Tube]], cfg: ReachSettings,
+    *, latency: float, base: dict[str, object], target: tuple[float, float],
+) -> tuple[Decision, GateResult | None]:
+    """A view request (the reasoner asks this camera robot to look at a team mate's
+    unobserved way): the turn-on-the-spot candidates of REPLAN, steered toward `target`,
+    verified like any other motion."""
+    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg))
+    q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
+    result = verify_robot(q, spec, Action.REPLAN.value, target, sets.obstacles, sets.corridor, others,
+                          reach_config(cfg), t_now=inp.now)
+    safe = result.decision == "SAFE" and result.chosen_input is not None
+    u = VelocityCommand(v=result.chosen_input[0], omega=result.chosen_input[1]) if safe and result.chosen_input else ZERO_VELOCITY
+    label = DecisionLabel.WAIT
+    if safe and u.omega != 0.0:
+        label = DecisionLabel.TURN_LEFT if u.omega > 0 else DecisionLabel.TURN_RIGHT
+    cert = result.to_dict()
+    cert["view_target"] = list(target)
+    decision = Decision(
+        **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
+        verdict=Verdict(result.decision), reason="view_request" if safe else result.reason,
         u_safe=u, certificate=cert, tube=tube_steps(result.tube),
         verified_until=float(result.tube.t1[-1]) if safe else None, trace=inp.trace,
     )

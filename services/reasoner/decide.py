@@ -6,7 +6,8 @@ HOLD explicitly, so a confused model can only make the team more conservative.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import orjson
@@ -19,6 +20,7 @@ class ParsedProposal:
     action: Action
     per_robot: dict[str, Action]
     rationale: str
+    view_targets: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -43,4 +45,27 @@ def parse_proposal(raw: str | bytes | dict[str, Any], robots: list[str]) -> Pars
     unknown = sorted(set(per_robot) - set(robots))
     if unknown:
         return Refusal("unknown_robot", f"per_robot names unknown robots {unknown}")
-    return ParsedProposal(action, per_robot, str(raw.get("rationale", ""))[:400])
+    views = _view_targets(raw.get("view_targets"), robots)
+    if isinstance(views, Refusal):
+        return views
+    return ParsedProposal(action, per_robot, str(raw.get("rationale", ""))[:400], views)
+
+
+def _view_targets(raw: Any, robots: list[str]) -> dict[str, tuple[float, float]] | Refusal:
+    """{robot: [x, y]} of finite world points, for known robots only."""
+    if raw is None:
+        return {}
+    if not isinstance(raw, dict):
+        return Refusal("schema_invalid", "view_targets must map robot ids to [x, y]")
+    out: dict[str, tuple[float, float]] = {}
+    for rid, point in raw.items():
+        if str(rid) not in robots:
+            return Refusal("unknown_robot", f"view_targets names unknown robot {rid!r}")
+        try:
+            x, y = (float(v) for v in point)
+        except (TypeError, ValueError):
+            return Refusal("schema_invalid", f"view_targets[{rid!r}] must be [x, y], got {point!r}")
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return Refusal("schema_invalid", f"view_targets[{rid!r}] must be finite, got {point!r}")
+        out[str(rid)] = (x, y)
+    return out

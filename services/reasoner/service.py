@@ -80,7 +80,8 @@ class ReasonerService(Service):
         trace = scene.trace.mark("llm_in", t_in).mark("llm_out", ctx.clock.now())
         await ctx.publish(T.PROPOSAL, Proposal(
             cycle_id=scene.cycle_id, stamp=ctx.clock.now(), action=parsed.action, per_robot=parsed.per_robot,
-            rationale=parsed.rationale, backend=self.backend.name, scene_cycle_id=scene.cycle_id, trace=trace))
+            rationale=parsed.rationale, backend=self.backend.name, scene_cycle_id=scene.cycle_id,
+            view_targets=parsed.view_targets, trace=trace))
 
     async def _hold(self, ctx: ServiceContext, scene: GeometricScene, reason: str, detail: str) -> None:
         await ctx.fail(reason, detail=detail, cycle_id=scene.cycle_id)

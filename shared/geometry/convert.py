@@ -30,10 +30,12 @@ from functools import lru_cache
 
 import numpy as np
 import shapely
+import shapely.ops
 from pydantic import BaseModel, ConfigDict, Field
 from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import (
+    FrameRef,
     GeometricScene,
     InflationTerms,
     LatencyTrace,
@@ -42,6 +44,7 @@ from contracts.pipeline import (
     Pose,
     RobotConstraints,
     SceneInterpretation,
+    WorldLayers,
 )
 from shared.geometry.camera import CameraCalibration, CameraModel
 from shared.geometry.corridor import free_space, robot_corridor
@@ -72,6 +75,17 @@ from shared.geometry.projection import (
     ProjectionSettings,
     project_not_floor,
     project_scene_items,
+)
+from shared.geometry.world_model import (
+    Observation,
+    RememberedObstacle,
+    SiteMap,
+    WorldLayersNow,
+    WorldModel,
+    WorldModelSettings,
+    body_discs,
+    frustum_world,
+    observed_free,
 )
 
 Point = tuple[float, float]
@@ -107,13 +121,22 @@ class RobotGeometrySpec(BaseModel):
 
 
 class MapPrior(BaseModel):
-    """The configured static scene, world frame."""
+    """The configured site map, world frame. Every layer is optional; without any the
+    gate knows nothing until a camera has observed it (DESIGN rule 7)."""
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
+    #: Floor the map declares known-free, as one polygon (the older name; joined with
+    #: `known_free`). Trusted for static objects only.
     workspace: Polygon | None = None
-    #: Known static obstacles (label, footprint).
+    #: Floor the map declares free of static objects (furniture and hazards not listed
+    #: here). People in it are left to perception.
+    known_free: list[Polygon] = Field(default_factory=list)
+    #: Wall footprints: never traversable, and people do not come through them.
+    walls: list[Polygon] = Field(default_factory=list)
+    #: Known static obstacles (label, footprint): known furniture.
     obstacles: list[tuple[str, Polygon]] = Field(default_factory=list)
+    #: Known hazards (drop-offs, stairwells).
     hazards: list[Polygon] = Field(default_factory=list)
     goal: Point | None = None
     goal_radius: float = Field(default=0.3, gt=0.0)
@@ -153,12 +176,31 @@ class GeometrySettings(BaseModel):
     robot_association_m: float = Field(default=0.6, ge=0.0)
     #: Free-space parts smaller than this are dropped (dropping free space is safe), m².
     min_free_area_m2: float = Field(default=1e-3, ge=0.0)
+    #: The persistent world model (observed-free memory, remembered obstacles/hazards).
+    world_model: WorldModelSettings = Field(default_factory=lambda: WorldModelSettings())
+    #: Extra clearance from O⁺ the candidate path is planned with (room for the tube
+    #: around the centre line), m; 0 plans against O⁺ itself. Never used for approval.
+    path_clearance_m: float = Field(default=0.15, ge=0.0)
+    #: How far toward its goal a robot's way is checked for unobserved space, m.
+    unobserved_lookahead_m: float = Field(default=1.5, gt=0.0)
 
 
 @dataclass
 class ConversionResult:
     scene: GeometricScene
     rejections: list[ItemRejection] = field(default_factory=list)
+    #: The world model after this scene (None when none was given). The caller keeps it
+    #: only for an accepted scene: a refused scene never enters the memory.
+    world: WorldModel | None = None
+
+
+def new_world_model(map_prior: MapPrior, settings: GeometrySettings) -> WorldModel:
+    """The empty world model of a site: its walls and known-free floor from the map."""
+    known = list(map_prior.known_free) + ([map_prior.workspace] if map_prior.workspace is not None else [])
+    wm = settings.world_model
+    v = wm.pedestrian_speed_mps if wm.pedestrian_speed_mps is not None else settings.inflation.pedestrian_speed_mps
+    return WorldModel(settings=wm, pedestrian_speed_mps=v, site=SiteMap(walls=list(map_prior.walls), known_free=known),
+                      quad_segs=settings.inflation.quad_segs)
 
 
 @lru_cache(maxsize=16)
@@ -177,11 +219,12 @@ def convert(
     settings: GeometrySettings,
     now: float,
     cycle_id: int,
+    world: WorldModel | None = None,
 ) -> GeometricScene:
     """The geometric scene for this cycle; raises GeometryRejection (→ HOLD)."""
     return convert_with_report(
         interp, calibration=calibration, robots=robots, poses=poses, map_prior=map_prior,
-        settings=settings, now=now, cycle_id=cycle_id,
+        settings=settings, now=now, cycle_id=cycle_id, world=world,
     ).scene
 
 
@@ -195,8 +238,16 @@ def convert_with_report(
     settings: GeometrySettings,
     now: float,
     cycle_id: int,
+    world: WorldModel | None = None,
 ) -> ConversionResult:
-    """`convert`, plus the per-item rejections for the caller's counters."""
+    """`convert`, plus the per-item rejections for the caller's counters.
+
+    With a `world` model (the geometry service always passes one unless it is switched
+    off) free space is what the model holds — observed-free ∪ map known-free ∪ the
+    robots' own bodies, minus walls, obstacles and hazards, remembered ones included —
+    and the updated model comes back in the result. Without one, the scene is built
+    from this frame and the map alone (unit tests of the conversion, and the
+    demonstration of the old corridor)."""
     missing = tuple(sorted(r for r in robots if r not in poses))
     if missing:
         raise GeometryRejection("missing_pose", f"no current pose for {', '.join(missing)}", robots=missing)
@@ -247,8 +298,13 @@ def convert_with_report(
     cam_robot = frame.robot_id if frame is not None else None
     for po in proj.obstacles:
         mate = _associated_robot(po, poses, cam_robot, settings.robot_association_m)
+        known = _known_furniture(po, map_obs) if world is not None else None
         if mate is not None:
             rejections.append(ItemRejection("object", po.index, po.label, "associated_with_robot", f"detection is robot {mate}"))
+        elif known is not None:
+            # The map's exact footprint stands for furniture it knows (trusted for
+            # static objects); the detection still occludes the floor behind it.
+            rejections.append(ItemRejection("object", po.index, po.label, "known_furniture", f"detection is map obstacle {known}"))
         else:
             perceived.append(po)
 
@@ -270,7 +326,29 @@ def convert_with_report(
                 if not nf.is_empty:
                     not_floor = inflate_polygon(nf, transfer_radius(cam_pose, nf_lever, inf), inf.quad_segs)
     footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
-    if workspace is not None:
+    layers: WorldLayersNow | None = None
+    remembered: list[RememberedObstacle] = []
+    if world is not None:
+        world = _observe(world, model, proj, perceived, hazards[len(map_haz):], floor_seen, frame, cam_pose,
+                         poses, robots, settings)
+        layers = world.layers(now)
+        current = {f"{frame.robot_id}/{frame.seq}/{po.index}" for po in perceived} if frame is not None else set()
+        # A remembered detection of furniture the map knows is that furniture: the map's
+        # footprint (exact) stands for it once it is out of view.
+        remembered = [o for o in layers.obstacles if o.key not in current
+                      and not any(lab == o.label and g.intersects(o.footprint) for lab, g in map_obs)]
+        hazards.extend(layers.hazards)
+        footprints.extend(o.footprint for o in remembered)
+        parts = [g for g in (layers.observed_free, layers.known_free) if not g.is_empty]
+        if workspace is not None:
+            parts.append(workspace)
+        parts.append(body_discs(poses, {rid: sp.r_robot for rid, sp in robots.items()},
+                                settings.world_model.self_margin_m, inf.quad_segs))
+        base = shapely.unary_union(parts)
+        if not layers.walls.is_empty:
+            base = base.difference(layers.walls)
+        free = free_space(base, hazards=hazards + ([not_floor] if not_floor is not None else []), footprints=footprints)
+    elif workspace is not None:
         free = free_space(workspace, hazards=hazards + ([not_floor] if not_floor is not None else []), footprints=footprints)
     else:
         if floor_seen is None or floor_seen.is_empty:
@@ -303,6 +381,14 @@ def convert_with_report(
             confidence=1.0, reprojection_error_m=0.0, range_m=None, observed_at=observed_at,
         )
         entries.append((ob, g, 0.0))
+    for o in remembered:
+        ob = Obstacle(
+            obstacle_id=f"mem/{o.key}", label=o.label, source="perception", footprint=polygon_contract(o.footprint),
+            dynamic=False, confidence=o.confidence, reprojection_error_m=o.reprojection_error_m, range_m=o.range_m,
+            observed_at=min(o.seen_at, observed_at),
+        )
+        entries.append((ob, o.footprint, o.lever_arm_m))
+    mem_pose = {f"mem/{o.key}": o.camera_pose for o in remembered}
     for po in perceived:
         assert frame is not None
         ob = Obstacle(
@@ -316,6 +402,7 @@ def convert_with_report(
     goal_geom = to_shapely(goal.region) if goal is not None else None
     built: dict[str, tuple[dict[str, Polygon], dict[str, InflationTerms], BaseGeometry]] = {}
     path_sets: dict[str, tuple[BaseGeometry, list[BaseGeometry]]] = {}
+    wide_sets: dict[str, tuple[BaseGeometry, list[BaseGeometry]]] = {}
     excluded: list[str] = []
     for rid, spec in robots.items():
         pose = poses[rid]
@@ -328,11 +415,16 @@ def convert_with_report(
         for ob, _, lever in entries:
             terms[ob.obstacle_id] = inflation_terms(
                 ob, r_robot=spec.r_robot, v_max=spec.v_max, robot_sigma_xy=pose.sigma_xy,
-                camera_pose=cam_pose, lever_arm_m=lever, now=now, s=inf,
+                camera_pose=mem_pose.get(ob.obstacle_id, cam_pose), lever_arm_m=lever, now=now, s=inf,
             )
         plus = inflate_polygons([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs)
         inflated = dict(zip((ob.obstacle_id for ob, _, _ in entries), polygon_contracts(list(plus)), strict=True))
         path_sets[rid] = (corridor, plus)
+        if settings.path_clearance_m > 0.0 and plus:
+            # Plan with room for the tube around the centre line; the exact sets are
+            # the fallback when the robot already stands inside that margin.
+            wide = list(shapely.buffer(np.array(plus, dtype=object), settings.path_clearance_m, quad_segs=2))
+            wide_sets[rid] = (corridor, wide)
         built[rid] = (inflated, terms, corridor)
     if excluded:
         raise GeometryRejection(
@@ -351,15 +443,31 @@ def convert_with_report(
     for rid in path_sets:
         own = robots[rid].goal
         if own is not None:
-            paths.update(candidate_paths(
-                {rid: (poses[rid].x, poses[rid].y)}, own, {rid: path_sets[rid]},
-                resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
-            ))
+            found: list[Point] = []
+            if rid in wide_sets:
+                found = candidate_paths(
+                    {rid: (poses[rid].x, poses[rid].y)}, own, {rid: wide_sets[rid]},
+                    resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
+                )[rid]
+            if not found:
+                found = candidate_paths(
+                    {rid: (poses[rid].x, poses[rid].y)}, own, {rid: path_sets[rid]},
+                    resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
+                )[rid]
+            paths[rid] = found
+    unobserved: dict[str, Point | None] = {}
+    if layers is not None:
+        known = shapely.unary_union([g for g in (layers.observed_free, layers.known_free, workspace) if g is not None and not g.is_empty]
+                                    + [body_discs(poses, {r: s.r_robot for r, s in robots.items()}, settings.world_model.self_margin_m, inf.quad_segs)])
+        for rid in built:
+            aim = robots[rid].goal or (goal.point if goal is not None else None)
+            unobserved[rid] = first_unobserved(known, layers.walls, poses[rid], aim, robots[rid].r_robot,
+                                               settings.unobserved_lookahead_m, inf.quad_segs)
     constraints = {
         rid: RobotConstraints(
             robot_id=rid, inflated=inflated, terms=terms,
             corridor=region_contract(corridor, settings.min_free_area_m2) if not corridor.is_empty else None,
-            candidate_path=paths.get(rid, []),
+            candidate_path=paths.get(rid, []), unobserved_ahead=unobserved.get(rid),
         )
         for rid, (inflated, terms, corridor) in built.items()
     }
@@ -374,9 +482,90 @@ def convert_with_report(
         free_space=region_contract(free, settings.min_free_area_m2),
         robots=constraints,
         goal=goal,
+        world=_layers_contract(layers, remembered, settings) if layers is not None else None,
         trace=interp.trace if interp is not None else LatencyTrace(),
     )
-    return ConversionResult(scene=scene, rejections=rejections)
+    return ConversionResult(scene=scene, rejections=rejections, world=world)
+
+
+def _observe(
+    world: WorldModel, model: CameraModel, proj: ProjectionResult, perceived: list[ProjectedObstacle],
+    scene_hazards: list[BaseGeometry], floor_seen: BaseGeometry | None, frame: FrameRef | None, cam_pose: Pose | None,
+    poses: dict[str, Pose], robots: dict[str, RobotGeometrySpec], settings: GeometrySettings,
+) -> WorldModel:
+    """Feed this frame (if any) to the world model: observed-free floor with occlusion
+    shadows removed, and its static detections and hazards to remember."""
+    if frame is None or cam_pose is None:
+        return world
+    inf = settings.inflation
+    wm = settings.world_model
+    reach = wm.observed_range_m if wm.observed_range_m is not None else model.calibration.max_range_m
+    frustum = frustum_world(model.visible_floor_body, cam_pose, reach)
+    eye = CameraModel.body_to_world(model.t_body_cam[:2].reshape(1, 2), (cam_pose.x, cam_pose.y, cam_pose.theta))[0]
+    blind = None
+    if settings.assume_blind_zone_free and frame.robot_id in robots:
+        blind = _blind_zone(model, cam_pose, None, robots.get(frame.robot_id), inf.quad_segs)
+    # Every detection occludes, team robots included; static ones are also remembered.
+    occluders = [po.footprint for po in proj.obstacles]
+    free = observed_free(floor_seen if floor_seen is not None else shapely.Polygon(), frustum,
+                         eye=(float(eye[0]), float(eye[1])), occluders=occluders, hazards=scene_hazards,
+                         extra_free=blind, reach_m=reach + 1.0)
+    statics = [
+        RememberedObstacle(
+            key=f"{frame.robot_id}/{frame.seq}/{po.index}", label=po.cls, footprint=po.footprint,
+            confidence=po.confidence, reprojection_error_m=po.reprojection_error_m, range_m=po.range_m,
+            lever_arm_m=po.lever_arm_m, camera_pose=cam_pose, observed_at=frame.stamp, seen_at=frame.stamp,
+        )
+        for po in perceived if not po.prior.dynamic
+    ]
+    return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards))
+
+
+def first_unobserved(
+    known: BaseGeometry, walls: BaseGeometry, pose: Pose, aim: Point | None, r_robot: float, lookahead: float,
+    quad_segs: int,
+) -> Point | None:
+    """First point of the straight way toward `aim` (up to `lookahead`) where the robot's
+    disc would leave known space (observed-free ∪ known-free ∪ bodies); walls are known
+    (blocked, not unobserved). None when the way ahead is known or there is no aim."""
+    if aim is None:
+        return None
+    dx, dy = aim[0] - pose.x, aim[1] - pose.y
+    dist = math.hypot(dx, dy)
+    if not dist > 1e-6:
+        return None
+    reach = min(lookahead, dist)
+    way = shapely.LineString([(pose.x, pose.y), (pose.x + dx / dist * reach, pose.y + dy / dist * reach)])
+    probe = erode_polygon(known, r_robot, quad_segs) if not known.is_empty else known
+    if not walls.is_empty:
+        probe = shapely.union(probe, walls.buffer(r_robot + 0.05, quad_segs=4))
+    outside = way.difference(probe) if not probe.is_empty else way
+    if outside.is_empty:
+        return None
+    start = shapely.Point(pose.x, pose.y)
+    nearest = min(polygons_or_lines(outside), key=lambda g: g.distance(start))
+    p = shapely.ops.nearest_points(nearest, start)[0]
+    return (float(p.x), float(p.y))
+
+
+def polygons_or_lines(g: BaseGeometry) -> list[BaseGeometry]:
+    return list(g.geoms) if hasattr(g, "geoms") else [g]
+
+
+def _layers_contract(layers: WorldLayersNow, remembered: list[RememberedObstacle], settings: GeometrySettings) -> WorldLayers:
+    return WorldLayers(
+        observed_free=region_contract(layers.observed_free, settings.min_free_area_m2) if not layers.observed_free.is_empty else None,
+        known_free=region_contract(layers.known_free, settings.min_free_area_m2) if not layers.known_free.is_empty else None,
+        remembered_obstacles=[f"mem/{o.key}" for o in remembered], remembered_hazards=len(layers.hazards),
+        oldest_observation=layers.oldest_observation, observations=layers.observations,
+    )
+
+
+def _known_furniture(po: ProjectedObstacle, map_obs: list[tuple[str, BaseGeometry]]) -> str | None:
+    """Index of a map obstacle of the detection's class that its footprint overlaps."""
+    if po.prior.dynamic:
+        return None
+    return next((f"map/{i}" for i, (lab, g) in enumerate(map_obs) if lab == po.cls and g.intersects(po.footprint)), None)
 
 
 def _associated_robot(po: ProjectedObstacle, poses: dict[str, Pose], camera_robot: str | None, within: float) -> str | None:

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from shapely.geometry import LineString
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.ops import unary_union
 
@@ -52,7 +53,7 @@ from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
 from shared.sim.robots import SimulatedRobot, make_robots
 from shared.sim.scenario import RobotSpec, Scenario, load_scenario
-from shared.sim.world import World, wall_footprint
+from shared.sim.world import World, box_footprint, wall_footprint
 from shared.stack import SERVICES, build_service
 
 #: Model latencies of the simulated lab (s): the low ends of the paper's ranges
@@ -63,19 +64,35 @@ DEFAULT_LLM_LATENCY = 0.12
 
 
 def map_prior(scenario: Scenario) -> MapPrior:
-    """The map a lab would configure: the room's open floor (traversable or not) minus
-    the walls, and the goal. Furniture, people and hazards come from perception only."""
-    floors = [ShapelyPolygon(f.polygon) for f in scenario.floor] + [ShapelyPolygon(h.polygon) for h in scenario.hazards]
-    walls = [wall_footprint(w) for w in scenario.walls]
-    area = unary_union(floors).difference(unary_union(walls)) if walls else unary_union(floors)
-    parts = [area] if area.geom_type == "Polygon" else sorted(area.geoms, key=lambda g: -g.area)
-    workspace = polygon_contract(parts[0].buffer(0)) if parts else None
+    """The site map a lab would configure, from the scenario's `map` section: walls (and
+    closed doors), known-free floor, known furniture and hazards, and the goal door.
+    Without a `map` section: walls only (nothing is free until a camera has seen it).
+    What the map does not list comes from perception only."""
+    spec = scenario.map
+    walls: list[Any] = []
+    if spec.walls:
+        walls = [wall_footprint(w) for w in scenario.walls] + [LineString(d.segment).buffer(d.thickness / 2.0, cap_style="flat") for d in scenario.doors if not d.open]
+    blocked = unary_union(walls) if walls else None
+    known = []
+    for poly in spec.known_free:
+        area = ShapelyPolygon(poly).buffer(0)
+        if blocked is not None:
+            area = area.difference(blocked)
+        known.extend(p for p in (area.geoms if hasattr(area, "geoms") else [area]) if p.area > 1e-6)
+    objects = [o for o in scenario.objects if spec.known_objects == "all" or o.name in spec.known_objects]
+    hazards = [h for h in scenario.hazards if spec.known_hazards == "all" or h.name in spec.known_hazards]
     door = scenario.goal_door
     goal = None
     if door is not None:
         (x0, y0), (x1, y1) = door.segment
         goal = ((x0 + x1) / 2.0, (y0 + y1) / 2.0)
-    return MapPrior(workspace=workspace, goal=goal)
+    return MapPrior(
+        walls=[polygon_contract(w.buffer(0)) for w in walls if w.area > 0],
+        known_free=[polygon_contract(p) for p in known],
+        obstacles=[(o.kind, polygon_contract(box_footprint(o.center, o.size, o.yaw))) for o in objects],
+        hazards=[polygon_contract(ShapelyPolygon(h.polygon).buffer(0)) for h in hazards],
+        goal=goal,
+    )
 
 
 def curvature_limit(robot: RobotSpec) -> float | None:

@@ -372,6 +372,32 @@ class Rendering(_Model):
     blur_sigma: float = Field(default=0.7, ge=0.0)
 
 
+class SiteMapSpec(_Model):
+    """What the site map given to the gate declares (DESIGN rule 7). The scenario's
+    `floor`, `objects` and `hazards` are the true world (rendering, ground truth); this
+    section is what the gate is told. Without it the gate knows the walls only, and no
+    floor is free until a camera has observed it.
+
+    Example: `{known_free: [[[0, 0], [8, 0], [8, 6], [0, 6]]], known_objects: all, known_hazards: [stairwell]}`
+    """
+
+    #: Give the gate the scenario's walls (and closed doors). Example: `true`.
+    walls: bool = True
+    #: Polygons the map declares free of static objects (trusted for furniture and
+    #: hazards, not for people). Example: `[[[0, 0], [8, 0], [8, 6], [0, 6]]]`.
+    known_free: list[list[Vec2]] = Field(default_factory=list)
+    #: Names of `objects` the map knows (their true footprints), or `all`. Example: `[cabinet_1]`.
+    known_objects: list[str] | Literal["all"] = Field(default_factory=list)
+    #: Names of `hazards` the map knows, or `all`. Example: `[stairwell]`.
+    known_hazards: list[str] | Literal["all"] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _polys(self) -> SiteMapSpec:
+        for i, poly in enumerate(self.known_free):
+            _check_polygon(poly, f"known_free[{i}]")
+        return self
+
+
 class Scenario(_Model):
     """A whole simulated-lab run. See shared/sim/scenarios/S1.yaml for an annotated file."""
 
@@ -400,6 +426,8 @@ class Scenario(_Model):
     objects: list[StaticObject] = Field(default_factory=list)
     #: People. Example: `[{name: p1, waypoints: [[5, 4], [5, 1]], speed: 1.0}]`.
     pedestrians: list[Pedestrian] = Field(default_factory=list)
+    #: The site map the gate is given (default: walls only). Example: see S1.
+    map: SiteMapSpec = SiteMapSpec()
     #: Robots (exactly one or more; at most one camera robot is typical). Example: see S1.
     robots: list[RobotSpec] = Field(min_length=1)
     #: Default sensor noise of every robot. Example: `{odom_sigma_xy: 0.02}`.
@@ -441,6 +469,12 @@ class Scenario(_Model):
         for p in self.pedestrians:
             if p.lead is not None and p.lead.robot not in ids:
                 raise ValueError(f"pedestrians.{p.name}.lead.robot: unknown robot {p.lead.robot!r}")
+        for key, known, items in (("known_objects", self.map.known_objects, self.objects),
+                                  ("known_hazards", self.map.known_hazards, self.hazards)):
+            if known != "all":
+                missing = sorted(set(known) - {i.name for i in items})
+                if missing:
+                    raise ValueError(f"map.{key}: no such {key.split('_')[1][:-1]} {missing}")
         if sum(d.goal for d in self.doors) > 1:
             raise ValueError("doors: more than one door has goal: true")
         return self

@@ -38,13 +38,20 @@ hazards: []
 objects:
   - {name: cabinet_1, kind: cabinet, center: [6.9, 5.6], size: [1.0, 0.5], height: 1.3}
   - {name: cabinet_2, kind: cabinet, center: [7.6, 0.45], size: [0.5, 0.8], height: 1.1}
-  - {name: chair_1, kind: chair, center: [5.7, 4.6], size: [0.5, 0.5], height: 0.9, yaw: 0.3}
-  - {name: chair_2, kind: chair, center: [6.4, 1.5], size: [0.5, 0.5], height: 0.9, yaw: -0.2}
+  - {name: chair_1, kind: chair, center: [5.6, 5.35], size: [0.5, 0.5], height: 0.9, yaw: 0.3}
+  - {name: chair_2, kind: chair, center: [6.4, 1.1], size: [0.5, 0.5], height: 0.9, yaw: -0.2}
   - {name: table_1, kind: table, center: [1.4, 1.1], size: [1.4, 0.8], height: 0.75}
 
 pedestrians: []
 
 # Robots: the Go2 carries the camera; the SVEA has none. Both start ~4 m from their goals in front of the door (goal approach).
+# The site map the gate is given (the true world is `floor`/`objects`/`hazards`
+# above). Without this section the gate knows the walls only and no floor is free
+# until a camera observes it. Known-free floor is trusted for static objects only.
+map:
+  known_free: [[[0, 0], [8, 0], [8, 6], [0, 6]], [[8, 1.5], [10, 1.5], [10, 4.5], [8, 4.5]]]
+  known_objects: all
+
 robots:
   - id: go2
     platform: go2

@@ -28,6 +28,11 @@ hazards:
      step_depth: 0.28, descend_heading: 0.0}
 objects: []
 pedestrians: []
+# Site map: both landings and the hallway are mapped; the stairwell is neither
+# known-free nor a known hazard (the camera must see it).
+map:
+  known_free: [[[0, 0], [3.8, 0], [3.8, 4], [0, 4]], [[5.8, 0], [9, 0], [9, 4], [5.8, 4]], [[9, 1], [10.5, 1], [10.5, 3], [9, 3]]]
+
 robots:
   - id: go2
     platform: go2

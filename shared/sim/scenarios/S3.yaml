@@ -41,6 +41,11 @@ pedestrians:
     stop_distance: 1.0
     radius: 0.25
     height: 1.7
+# Site map: the corridor, side room and hallway are mapped with their furniture.
+map:
+  known_free: [[[0, 0], [14, 0], [14, 2.6], [0, 2.6]], [[4.2, 2.6], [7.0, 2.6], [7.0, 5.0], [4.2, 5.0]], [[14, 0.3], [15.5, 0.3], [15.5, 2.3], [14, 2.3]]]
+  known_objects: all
+
 robots:
   - id: go2
     platform: go2

@@ -35,6 +35,11 @@ pedestrians:
     lead: {robot: go2, min_gap: 0.8, max_gap: 1.5, hurry_speed: 0.9}
     radius: 0.25
     height: 1.7
+# Site map: the lab and hallway are mapped with their furniture.
+map:
+  known_free: [[[0, 0], [12, 0], [12, 5], [0, 5]], [[12, 1.5], [13.5, 1.5], [13.5, 3.5], [12, 3.5]]]
+  known_objects: all
+
 robots:
   - id: go2
     platform: go2

@@ -1,0 +1,375 @@
+"""Gate 3's persistent world model: what some camera has seen, kept in the world frame.
+
+DESIGN rule 7: unobserved space is never free. A corridor may hold only space that a
+camera observed free, or that the site map declares known-free. This module keeps the
+layers that rule needs, fed by every accepted scene of every camera robot; the geometry
+service owns one `WorldModel` and `shared.geometry.convert` reads it every cycle.
+
+Layers (world frame, metres, shapely geometry; times in the gate's clock, seconds):
+
+- *observed-free* P: floor a camera saw, inside its frustum and resolvable range,
+  that the VLM labelled traversable, that no detected obstacle occludes (the shadow
+  behind a footprint, as seen from the camera, is unobserved), shrunk by the camera
+  pose's transfer uncertainty. P ages soundly against people: a person who was outside
+  P at time t can be at most v_ped·(t' − t) inside it at t', and never comes through a
+  wall. So P is carried forward by the recursion
+
+      P(t') = (erode(P(t) ∪ W, v_ped·(t' − t)) − W) ∪ F(t')          (W: map walls)
+
+  where F(t') is the newest observation. Each step is an inner approximation
+  (`erode_polygon`), so every point of P(now) is free of static objects and of people
+  at `now` (set-based occlusion handling: Orzechowski, Koschi and Althoff, "Tackling
+  occlusions in autonomous driving", ITSC 2018, §III: the occluded set grows at the
+  pedestrian bound). Floor not re-observed within the memory horizon is forgotten.
+- *remembered static obstacles and hazards*: footprints and hazard regions kept after
+  they leave the view, with the camera pose and lever arm they were observed with (so
+  their inflation keeps that uncertainty), until re-observed as absent (mostly covered
+  by newly observed free floor) or older than the memory horizon. Dynamic obstacles
+  (people) are not remembered: once out of view they are inside unobserved space,
+  which the erosion of P already accounts for.
+- *site map* (`SiteMap`): walls, known-free floor K (trusted for static objects: no
+  furniture or hazard the map does not list), known furniture, known hazards.
+
+The corridor base of every robot is P ∪ K ∪ (the robots' own bodies), minus walls,
+obstacles and hazards; `shared.geometry.convert` subtracts and erodes. This module never
+does I/O and never reads a clock: every time is passed in.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from pydantic import BaseModel, ConfigDict, Field
+from shapely.geometry.base import BaseGeometry
+
+from contracts.pipeline import Polygon, Pose
+from shared.geometry.inflation import QUAD_SEGS, erode_polygon, offset_factor
+from shared.geometry.polygons import polygons_of, to_shapely
+
+EMPTY = shapely.Polygon()
+
+
+class WorldModelSettings(BaseModel):
+    """Parameters of the world model (gate 3)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    #: Off only to demonstrate the old corridor (map workspace minus the current frame);
+    #: a deployment keeps it on.
+    enabled: bool = True
+    #: Observed floor, obstacles and hazards not re-observed for this long are forgotten, s.
+    memory_horizon_s: float = Field(default=30.0, gt=0.0)
+    #: Pedestrian speed bound for the erosion of observed-free space, m/s. None: the
+    #: inflation's `pedestrian_speed_mps` (1.5 m/s), so both use one bound.
+    pedestrian_speed_mps: float | None = Field(default=None, ge=0.0)
+    #: Farthest floor counted as observed, m from the camera robot. None: the
+    #: calibration's `max_range_m` (beyond it a pixel row spans too much floor).
+    observed_range_m: float | None = Field(default=None, gt=0.0)
+    #: Width of the time buckets the memory horizon is enforced with, s.
+    bucket_s: float = Field(default=1.0, gt=0.0)
+    #: A remembered obstacle or hazard is forgotten when newly observed free floor covers
+    #: at least this share of its area (re-observed as absent).
+    absent_share: float = Field(default=0.6, gt=0.0, le=1.0)
+    #: At most this many remembered obstacles (the oldest are forgotten first; their
+    #: area stays out of observed-free space until a camera sees it free).
+    max_obstacles: int = Field(default=48, ge=0)
+    max_hazards: int = Field(default=24, ge=0)
+    #: Margin of a robot's own body disc beyond its radius, m: the body is known to be
+    #: free of static objects, and this margin keeps the robot's centre inside its own
+    #: (radius-eroded) corridor, so a robot in unobserved space WAITs instead of the
+    #: whole scene being refused. No tube fits inside it.
+    self_margin_m: float = Field(default=0.03, ge=0.0)
+
+
+class SiteMap(BaseModel):
+    """What the site map declares, world frame. Every layer is optional; the default is
+    no knowledge at all (walls come from configuration when a site has them)."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    walls: list[Polygon] = Field(default_factory=list)
+    #: Floor the map declares free of static objects (furniture, hazards). People in it
+    #: are left to perception (see README, "what is assumed").
+    known_free: list[Polygon] = Field(default_factory=list)
+
+
+@dataclass
+class RememberedObstacle:
+    """A static footprint kept in the world frame after it leaves the view."""
+
+    key: str
+    label: str
+    footprint: shapely.Polygon
+    confidence: float | None
+    reprojection_error_m: float
+    range_m: float | None
+    lever_arm_m: float
+    camera_pose: Pose
+    observed_at: float
+    #: Last time a detection matched it (re-observed present).
+    seen_at: float
+
+
+@dataclass
+class RememberedHazard:
+    region: BaseGeometry  # already inflated by the transfer radius of its observation
+    observed_at: float
+    seen_at: float
+
+
+@dataclass(frozen=True)
+class Observation:
+    """One accepted scene of one camera robot, placed in the world frame."""
+
+    t: float
+    #: Observed-free floor F: labelled traversable, in frustum and range, minus occlusion
+    #: shadows, current footprints and hazards, eroded by the transfer radius.
+    free: BaseGeometry
+    #: Static detections of the scene (dynamic ones are not remembered).
+    obstacles: list[RememberedObstacle]
+    hazards: list[BaseGeometry]
+
+
+@dataclass
+class WorldLayersNow:
+    """The model read at `now`: what convert uses and the cycle record shows."""
+
+    now: float
+    observed_free: BaseGeometry
+    known_free: BaseGeometry
+    walls: BaseGeometry
+    obstacles: list[RememberedObstacle]
+    hazards: list[BaseGeometry]
+    #: Oldest observation time still in memory (None: nothing observed yet).
+    oldest_observation: float | None
+    observations: int
+
+
+@dataclass
+class WorldModel:
+    """Persistent layers of gate 3. `observe` feeds one scene, `layers(now)` reads."""
+
+    settings: WorldModelSettings
+    pedestrian_speed_mps: float
+    site: SiteMap = field(default_factory=SiteMap)
+    quad_segs: int = QUAD_SEGS
+
+    def __post_init__(self) -> None:
+        self._walls = shapely.unary_union([to_shapely(p) for p in self.site.walls]) if self.site.walls else EMPTY
+        self._known = shapely.unary_union([to_shapely(p) for p in self.site.known_free]) if self.site.known_free else EMPTY
+        if not self._known.is_empty and not self._walls.is_empty:
+            self._known = self._known.difference(self._walls)
+        shapely.prepare(self._walls)
+        self._free: BaseGeometry = EMPTY
+        self._free_t: float | None = None
+        # (bucket start, union of raw observations in it): the memory horizon.
+        self._buckets: deque[tuple[float, BaseGeometry]] = deque()
+        self._obstacles: list[RememberedObstacle] = []
+        self._hazards: list[RememberedHazard] = []
+        self._count = 0
+
+    # -- reading ---------------------------------------------------------------------
+
+    @property
+    def walls(self) -> BaseGeometry:
+        return self._walls
+
+    @property
+    def known_free(self) -> BaseGeometry:
+        return self._known
+
+    def layers(self, now: float) -> WorldLayersNow:
+        """The layers aged to `now` (nothing is mutated)."""
+        self._forget(now)
+        return WorldLayersNow(
+            now=now, observed_free=self._aged(now), known_free=self._known, walls=self._walls,
+            obstacles=list(self._obstacles), hazards=[h.region for h in self._hazards],
+            oldest_observation=self._buckets[0][0] if self._buckets else None, observations=self._count,
+        )
+
+    def _aged(self, now: float) -> BaseGeometry:
+        if self._free_t is None or self._free.is_empty:
+            return EMPTY
+        return self._erode_from_unobserved(self._free, max(0.0, now - self._free_t))
+
+    def _erode_from_unobserved(self, region: BaseGeometry, dt: float) -> BaseGeometry:
+        """People enter from anywhere not observed free, except through walls."""
+        r = self.pedestrian_speed_mps * dt
+        if r <= 0.0 or region.is_empty:
+            return region
+        if self._walls.is_empty:
+            return erode_polygon(region, r, self.quad_segs)
+        # Walls bound where a person can come from: erode the union, then take the
+        # walls away again (a point next to a wall is not exposed through it).
+        out = erode_polygon(shapely.union(region, self._walls), r, self.quad_segs)
+        return out.difference(self._walls)
+
+    # -- feeding ---------------------------------------------------------------------
+
+    def with_observation(self, obs: Observation) -> WorldModel:
+        """A copy that has also observed `obs`; this model is left as it was (so a scene
+        refused later in the conversion does not enter the memory)."""
+        twin = copy.copy(self)
+        twin._buckets = deque(self._buckets)
+        twin._obstacles = list(self._obstacles)
+        twin._hazards = [RememberedHazard(h.region, h.observed_at, h.seen_at) for h in self._hazards]
+        twin.observe(obs)
+        return twin
+
+    def observe(self, obs: Observation) -> None:
+        """Merge one accepted scene. Older-than-model observations are aged to the model's
+        time first, so scenes of several cameras may arrive slightly out of order."""
+        self._count += 1
+        t = obs.t
+        free = obs.free if not obs.free.is_empty else EMPTY
+        if self._free_t is None:
+            self._free, self._free_t = free, t
+        elif t >= self._free_t:
+            carried = self._erode_from_unobserved(self._free, t - self._free_t)
+            self._free = shapely.union(carried, free) if not free.is_empty else carried
+            self._free_t = t
+        else:
+            late = self._erode_from_unobserved(free, self._free_t - t)
+            if not late.is_empty:
+                self._free = shapely.union(self._free, late)
+        if not free.is_empty:
+            self._bucket(t, free)
+        self._remember_obstacles(obs, free)
+        self._remember_hazards(obs, free)
+        self._forget(t)
+
+    def _bucket(self, t: float, free: BaseGeometry) -> None:
+        if self._buckets and t < self._buckets[-1][0] + self.settings.bucket_s:
+            start, region = self._buckets[-1]
+            self._buckets[-1] = (start, shapely.union(region, free))
+        else:
+            self._buckets.append((t, free))
+
+    def _forget(self, now: float) -> None:
+        horizon = self.settings.memory_horizon_s
+        dropped = False
+        # A bucket is forgotten once its newest possible observation is past the horizon.
+        while self._buckets and self._buckets[0][0] + self.settings.bucket_s < now - horizon:
+            self._buckets.popleft()
+            dropped = True
+        if dropped:
+            recent = shapely.unary_union([g for _, g in self._buckets]) if self._buckets else EMPTY
+            self._free = self._free.intersection(recent) if not recent.is_empty else EMPTY
+            if recent.is_empty:
+                self._free_t = None
+        self._obstacles = [o for o in self._obstacles if now - o.seen_at <= horizon]
+        self._hazards = [h for h in self._hazards if now - h.seen_at <= horizon]
+
+    def _remember_obstacles(self, obs: Observation, free: BaseGeometry) -> None:
+        kept: list[RememberedObstacle] = []
+        new = obs.obstacles
+        for old in self._obstacles:
+            match = next((n for n in new if n.label == old.label and n.footprint.intersects(old.footprint)), None)
+            if match is not None:
+                match.observed_at = min(match.observed_at, old.observed_at)
+                continue  # replaced by the newer detection
+            if _covered(old.footprint, free, self.settings.absent_share):
+                continue  # re-observed as absent
+            kept.append(old)
+        kept.extend(new)
+        kept.sort(key=lambda o: o.seen_at)
+        self._obstacles = kept[-self.settings.max_obstacles:] if self.settings.max_obstacles else []
+
+    def _remember_hazards(self, obs: Observation, free: BaseGeometry) -> None:
+        merged: list[RememberedHazard] = []
+        fresh = [RememberedHazard(region=h, observed_at=obs.t, seen_at=obs.t) for h in obs.hazards if not h.is_empty]
+        for old in self._hazards:
+            hit = next((f for f in fresh if f.region.intersects(old.region)), None)
+            if hit is not None:
+                # Keep the union: a hazard seen from two places is the larger of the two.
+                hit.region = shapely.union(hit.region, old.region)
+                hit.observed_at = min(hit.observed_at, old.observed_at)
+                continue
+            if _covered(old.region, free, self.settings.absent_share):
+                continue
+            merged.append(old)
+        merged.extend(fresh)
+        merged.sort(key=lambda h: h.seen_at)
+        self._hazards = merged[-self.settings.max_hazards:] if self.settings.max_hazards else []
+
+
+def _covered(region: BaseGeometry, free: BaseGeometry, share: float) -> bool:
+    if free.is_empty or region.is_empty or not free.intersects(region):
+        return False
+    area = region.area
+    return area > 0.0 and free.intersection(region).area >= share * area
+
+
+# -- building an observation --------------------------------------------------------------
+
+
+def frustum_world(visible_floor_body: shapely.Polygon, cam_pose: Pose, range_m: float | None) -> BaseGeometry:
+    """The floor the camera can see (body-frame polygon of the calibration) placed at the
+    camera robot's pose, clipped to `range_m` from the robot."""
+    from shared.geometry.camera import CameraModel
+
+    if visible_floor_body.is_empty:
+        return EMPTY
+    ring = np.asarray(visible_floor_body.exterior.coords)[:-1]
+    world = shapely.Polygon(CameraModel.body_to_world(ring, (cam_pose.x, cam_pose.y, cam_pose.theta)))
+    if not world.is_valid:
+        world = world.buffer(0)
+    if range_m is not None:
+        world = world.intersection(shapely.Point(cam_pose.x, cam_pose.y).buffer(range_m, quad_segs=16))
+    return world
+
+
+def occlusion_shadow(footprint: BaseGeometry, eye: tuple[float, float], reach_m: float) -> BaseGeometry:
+    """Floor hidden behind `footprint` as seen from `eye`: the footprint swept away from
+    the eye out to `reach_m` (hull of each vertex and its far image along the ray).
+    Sound for convex footprints (the shadow of a convex set is this hull's part behind
+    it); footprints here are convex (box bottoms widened by class priors)."""
+    pts = np.asarray(shapely.get_coordinates(footprint))
+    if len(pts) == 0:
+        return EMPTY
+    e = np.asarray(eye, dtype=float)
+    d = pts - e
+    n = np.hypot(d[:, 0], d[:, 1])
+    n = np.where(n < 1e-9, 1e-9, n)
+    far = e + d / n[:, None] * (n[:, None] + reach_m)
+    return shapely.MultiPoint(np.vstack([pts, far])).convex_hull
+
+
+def observed_free(
+    floor_seen: BaseGeometry,
+    frustum: BaseGeometry,
+    *,
+    eye: tuple[float, float],
+    occluders: list[BaseGeometry],
+    hazards: list[BaseGeometry],
+    extra_free: BaseGeometry | None = None,
+    reach_m: float,
+) -> BaseGeometry:
+    """F = (floor labelled traversable ∩ frustum) − shadows − occluders − hazards (∪ extra)."""
+    if floor_seen.is_empty or frustum.is_empty:
+        f: BaseGeometry = EMPTY
+    else:
+        f = floor_seen.intersection(frustum)
+    cut = [occlusion_shadow(o, eye, reach_m) for o in occluders] + [h for h in hazards if not h.is_empty]
+    if extra_free is not None and not extra_free.is_empty:
+        extra = extra_free
+        if cut:
+            extra = extra.difference(shapely.unary_union(cut))
+        f = shapely.union(f, extra) if not f.is_empty else extra
+    if cut and not f.is_empty:
+        f = f.difference(shapely.unary_union(cut))
+    return shapely.unary_union([p for p in polygons_of(f) if p.area > 1e-4]) if not f.is_empty else EMPTY
+
+
+def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
+    """Each robot's own body (plus `margin`): free of static objects now."""
+    discs = [
+        shapely.Point(p.x, p.y).buffer(radii[rid] * offset_factor(quad_segs) + margin, quad_segs=quad_segs)
+        for rid, p in poses.items() if rid in radii and math.isfinite(p.x) and math.isfinite(p.y)
+    ]
+    return shapely.unary_union(discs) if discs else EMPTY
