@@ -86,6 +86,7 @@ from shared.geometry.world_model import (
     body_discs,
     frustum_world,
     observed_free,
+    occlusion_shadow,
 )
 
 Point = tuple[float, float]
@@ -505,11 +506,32 @@ def _observe(
     blind = None
     if settings.assume_blind_zone_free and frame.robot_id in robots:
         blind = _blind_zone(model, cam_pose, None, robots.get(frame.robot_id), inf.quad_segs)
-    # Every detection occludes, team robots included; static ones are also remembered.
-    occluders = [po.footprint for po in proj.obstacles]
+    # Every detection occludes the floor behind it, except team robots (associated
+    # detections): the floor behind a team robot counts as seen (README, "what is
+    # assumed"), else a robot the camera watches could never leave its own shadow.
+    occluders = [po.footprint for po in perceived]
+    ids = {id(po) for po in perceived}
+    eye_xy = (float(eye[0]), float(eye[1]))
+    mates = [po.footprint for po in proj.obstacles if id(po) not in ids]
+    # Team robots at their known poses (the interpreter may not even label them): a
+    # disc grown by the motion since the frame, and the floor just behind it.
+    for rid, p in poses.items():
+        if rid == frame.robot_id or rid not in robots:
+            continue
+        grow = robots[rid].r_robot + wm.team_shadow_margin_m
+        mates.append(shapely.Point(p.x, p.y).buffer(grow, quad_segs=4))
+    behind = shapely.unary_union([occlusion_shadow(m, eye_xy, wm.team_shadow_m) for m in mates]) if mates else None
+    if behind is not None:
+        behind = behind.intersection(frustum)
+        if world.walls is not None and not world.walls.is_empty:
+            # Never past a wall: keep the part on the robots' side of it.
+            behind = shapely.unary_union([g for g in polygons_of(behind.difference(world.walls))
+                                          if any(g.distance(shapely.Point(p.x, p.y)) < 1e-6 or g.contains(shapely.Point(p.x, p.y))
+                                                 for rid, p in poses.items() if rid != frame.robot_id)])
+    extra = shapely.unary_union([g for g in (blind, behind) if g is not None and not g.is_empty])
     free = observed_free(floor_seen if floor_seen is not None else shapely.Polygon(), frustum,
-                         eye=(float(eye[0]), float(eye[1])), occluders=occluders, hazards=scene_hazards,
-                         extra_free=blind, reach_m=reach + 1.0)
+                         eye=eye_xy, occluders=occluders, hazards=scene_hazards,
+                         extra_free=extra, reach_m=reach + 1.0)
     statics = [
         RememberedObstacle(
             key=f"{frame.robot_id}/{frame.seq}/{po.index}", label=po.cls, footprint=po.footprint,
@@ -519,6 +541,10 @@ def _observe(
         for po in perceived if not po.prior.dynamic
     ]
     return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards))
+
+
+def floor_seen_empty(floor_seen: BaseGeometry | None) -> bool:
+    return floor_seen is None or floor_seen.is_empty
 
 
 def first_unobserved(

@@ -52,6 +52,8 @@ from shared.geometry.inflation import QUAD_SEGS, erode_polygon, offset_factor
 from shared.geometry.polygons import polygons_of, to_shapely
 
 EMPTY = shapely.Polygon()
+#: Observed floor whose edge lies this close to a wall is bounded by the wall, m.
+WALL_CONTACT_M = 0.05
 
 
 class WorldModelSettings(BaseModel):
@@ -79,6 +81,14 @@ class WorldModelSettings(BaseModel):
     #: area stays out of observed-free space until a camera sees it free).
     max_obstacles: int = Field(default=48, ge=0)
     max_hazards: int = Field(default=24, ge=0)
+    #: Gaps between observed floor and a wall narrower than twice this are closed (a
+    #: person's body, radius ≥ 0.2 m, does not fit), m; 0 disables.
+    wall_gap_m: float = Field(default=0.18, ge=0.0)
+    #: Floor hidden behind a team robot (a known body, not an obstacle) counts as
+    #: observed up to this far behind it, m, and the body by its radius plus the margin
+    #: (motion since the frame). An assumption (README): nobody hides there.
+    team_shadow_m: float = Field(default=3.0, ge=0.0)
+    team_shadow_margin_m: float = Field(default=0.2, ge=0.0)
     #: Margin of a robot's own body disc beyond its radius, m: the body is known to be
     #: free of static objects, and this margin keeps the robot's centre inside its own
     #: (radius-eroded) corridor, so a robot in unobserved space WAITs instead of the
@@ -165,6 +175,9 @@ class WorldModel:
         if not self._known.is_empty and not self._walls.is_empty:
             self._known = self._known.difference(self._walls)
         shapely.prepare(self._walls)
+        # Boundary within this of a wall lies against it (people do not come through).
+        self._wall_side = self._walls.buffer(WALL_CONTACT_M, quad_segs=2) if not self._walls.is_empty else EMPTY
+        shapely.prepare(self._wall_side)
         self._free: BaseGeometry = EMPTY
         self._free_t: float | None = None
         # (bucket start, union of raw observations in it): the memory horizon.
@@ -198,16 +211,21 @@ class WorldModel:
         return self._erode_from_unobserved(self._free, max(0.0, now - self._free_t))
 
     def _erode_from_unobserved(self, region: BaseGeometry, dt: float) -> BaseGeometry:
-        """People enter from anywhere not observed free, except through walls."""
+        """People enter from anywhere not observed free, except through walls: remove
+        everything within v_ped·dt of the region's boundary where it does not lie
+        against a wall (a person reaching a point of the region first crossed the
+        boundary within that distance of it)."""
         r = self.pedestrian_speed_mps * dt
         if r <= 0.0 or region.is_empty:
             return region
         if self._walls.is_empty:
             return erode_polygon(region, r, self.quad_segs)
-        # Walls bound where a person can come from: erode the union, then take the
-        # walls away again (a point next to a wall is not exposed through it).
-        out = erode_polygon(shapely.union(region, self._walls), r, self.quad_segs)
-        return out.difference(self._walls)
+        edge = region.boundary.difference(self._wall_side)
+        if edge.is_empty:
+            return region
+        # Outer approximation of the edge's dilation, so the removal is conservative.
+        reach = shapely.buffer(edge, r * offset_factor(self.quad_segs) * (1.0 + 1e-9) + 1e-9, quad_segs=self.quad_segs)
+        return region.difference(reach)
 
     # -- feeding ---------------------------------------------------------------------
 
@@ -226,7 +244,7 @@ class WorldModel:
         time first, so scenes of several cameras may arrive slightly out of order."""
         self._count += 1
         t = obs.t
-        free = obs.free if not obs.free.is_empty else EMPTY
+        free = self._close_to_walls(obs.free) if not obs.free.is_empty else EMPTY
         if self._free_t is None:
             self._free, self._free_t = free, t
         elif t >= self._free_t:
@@ -242,6 +260,20 @@ class WorldModel:
         self._remember_obstacles(obs, free)
         self._remember_hazards(obs, free)
         self._forget(t)
+
+    def _close_to_walls(self, free: BaseGeometry) -> BaseGeometry:
+        """Fill gaps narrower than 2·`wall_gap_m` between observed floor and a wall (left
+        by the pose-transfer erosion and the floor labels' edges): no person fits there,
+        so the wall, not the gap, bounds where people come from."""
+        g = self.settings.wall_gap_m
+        if g <= 0.0 or self._walls.is_empty:
+            return free
+        near = self._walls.intersection(shapely.box(*free.bounds).buffer(2.0 * g, quad_segs=1))
+        if near.is_empty:
+            return free
+        both = shapely.union(free, near)
+        closed = shapely.buffer(shapely.buffer(both, g, quad_segs=2), -g, quad_segs=2)
+        return closed.difference(self._walls)
 
     def _bucket(self, t: float, free: BaseGeometry) -> None:
         if self._buckets and t < self._buckets[-1][0] + self.settings.bucket_s:

@@ -495,16 +495,28 @@ def parse_scenario(data: object, source: str = "") -> Scenario:
         raise ScenarioError(_field_path(tuple(err["loc"])), err["msg"], source) from exc
 
 
+def bundled_files() -> dict[str, Path]:
+    """Bundled scenarios by short name: `S1`..`S4` (the paper's), `W1`..`W4` (the world
+    model's: `W1_unseen_lane.yaml` is `W1`)."""
+    return {p.stem.split("_")[0].upper(): p for p in sorted(SCENARIO_DIR.glob("*.yaml"))}
+
+
+#: The world model's scenarios (issue 8): unobserved lane, diagonal drop-off, person
+#: stepping out of an occlusion shadow, unobserved doorway.
+WORLD_MODEL_SCENARIOS = ("W1", "W2", "W3", "W4")
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load "S1".."S4" (bundled) or a YAML file path.
+    """Load "S1".."S4", "W1".."W4" (bundled) or a YAML file path.
 
     Errors are `ScenarioError` with `.field` the dotted path of the first bad key, e.g.
     `robots.0.v_max: Input should be greater than 0`.
     """
     key = str(name_or_path)
-    path = SCENARIO_DIR / f"{key.upper()}.yaml" if key.upper() in BUNDLED else Path(key)
+    named = bundled_files()
+    path = named[key.upper()] if key.upper() in named else Path(key)
     if not path.is_file():
-        raise ScenarioError("<file>", f"no such scenario file or bundled name: {key!r} (bundled: {', '.join(BUNDLED)})")
+        raise ScenarioError("<file>", f"no such scenario file or bundled name: {key!r} (bundled: {', '.join(named)})")
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:

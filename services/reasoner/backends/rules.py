@@ -58,7 +58,9 @@ class RuleReasoner:
 
     def _view_requests(self, ctx: ReasonerContext, per_robot: dict[str, Action], why: list[str]) -> dict[str, tuple[float, float]]:
         """Ask an idle camera robot to look at the nearest team mate's unobserved way."""
-        cameras = [rid for rid, st in ctx.robots.items() if any(s.stream == "camera" for s in st.streams)]
+        cameras = {rid for rid, st in ctx.robots.items() if any(s.stream == "camera" for s in st.streams)}
+        if ctx.scene.frame is not None:
+            cameras.add(ctx.scene.frame.robot_id)
         views: dict[str, tuple[float, float]] = {}
         for cam in sorted(cameras):
             if per_robot.get(cam) is not Action.HOLD or not self._arrived(ctx, cam):
