@@ -3,7 +3,10 @@
 Builds one synthetic scene (camera robot + one camera-less robot, a map workspace,
 traversable-floor and hazard regions, N detections of objects standing on the floor,
 projected through the camera model so the boxes are geometrically consistent) and
-times `convert` on it. Prints JSON: {"detections", "p50_ms", "p99_ms", ...}.
+times `convert` on it: first without memory (the old corridor, `no_memory_*`), then with
+the world model after `--memory-s` (30) seconds of scenes of a camera sweeping its view
+at 10 Hz, timing each further scene's update and corridor extraction (`p50_ms`, ...).
+Prints JSON: {"detections", "p50_ms", "p99_ms", "no_memory_p50_ms", ...}.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ from shared.geometry.convert import (
     RobotGeometrySpec,
     camera_model,
     convert,
+    convert_with_report,
+    new_world_model,
 )
 
 #: (x, y, class, width) of the benchmark's objects in the camera robot's body frame.
@@ -111,37 +116,88 @@ def synthetic_scene(n_detections: int, *, seed: int = 7, now: float = 100.0, age
     return interp, cal, robots, poses, map_prior, GeometrySettings(), now
 
 
+def _moved(interp: SceneInterpretation, k: int, now: float, period: float) -> tuple[SceneInterpretation, float]:
+    """Frame k at 10 Hz of a camera robot that first looks 0.9 rad to its left for 3 s
+    (what it saw there is remembered once out of view), then ahead."""
+    theta = 0.9 if k * period < 3.0 else 0.0
+    frame = interp.frame.model_copy(update={
+        "seq": k, "stamp": now - 0.3,
+        "camera_pose": interp.frame.camera_pose.model_copy(update={"theta": theta}),
+    })
+    return interp.model_copy(update={"frame": frame, "cycle_id": k}), theta
+
+
 def bench_main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="reachgate bench geometry", description=__doc__.splitlines()[0])
     parser.add_argument("--detections", type=int, default=10)
     parser.add_argument("--repeats", type=int, default=200)
     parser.add_argument("--warmup", type=int, default=10)
     parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--memory-s", type=float, default=30.0,
+                        help="seconds of scenes (10 Hz, sweeping view) fed to the world model before timing")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     if args.detections < 0 or args.repeats < 1:
         parser.error("--detections must be >= 0 and --repeats >= 1")
+    if not args.memory_s >= 0:
+        parser.error("--memory-s must be >= 0")
     interp, cal, robots, poses, map_prior, settings, now = synthetic_scene(args.detections, seed=args.seed)
-    kw = dict(calibration=cal, robots=robots, poses=poses, map_prior=map_prior, settings=settings, now=now, cycle_id=1)
+    kw = dict(calibration=cal, robots=robots, poses=poses, map_prior=map_prior, settings=settings, cycle_id=1)
+
+    # The conversion without memory (the old corridor): the baseline of the same run.
     for _ in range(args.warmup):
-        convert(interp, **kw)
+        convert(interp, now=now, **kw)
+    base = []
+    for _ in range(args.repeats):
+        t0 = time.perf_counter()
+        convert(interp, now=now, **kw)
+        base.append((time.perf_counter() - t0) * 1e3)
+
+    # With the world model: fill `memory_s` of scenes first, then time each further
+    # scene (update + corridor extraction), the memory kept at that depth.
+    period = 0.1
+    world = new_world_model(map_prior, settings)
+    k = 0
+    t = now
+    for _ in range(int(round(args.memory_s / period))):
+        frame, theta = _moved(interp, k, t, period)
+        pose_k = {**poses, "go2": poses["go2"].model_copy(update={"theta": theta})}
+        world = convert_with_report(frame, now=t, world=world, **{**kw, "poses": pose_k}).world or world
+        k += 1
+        t += period
     times = []
     scene = None
     for _ in range(args.repeats):
+        frame, theta = _moved(interp, k, t, period)
+        pose_k = {**poses, "go2": poses["go2"].model_copy(update={"theta": theta})}
         t0 = time.perf_counter()
-        scene = convert(interp, **kw)
+        res = convert_with_report(frame, now=t, world=world, **{**kw, "poses": pose_k})
         times.append((time.perf_counter() - t0) * 1e3)
+        world = res.world or world
+        scene = res.scene
+        k += 1
+        t += period
     arr = np.array(times)
+    old = np.array(base)
+    layers = world.layers(t)
     out = {
         "detections": args.detections,
         "p50_ms": round(float(np.percentile(arr, 50)), 3),
         "p99_ms": round(float(np.percentile(arr, 99)), 3),
         "repeats": args.repeats,
+        "memory_s": args.memory_s,
+        "scenes_observed": layers.observations,
+        "remembered_obstacles": len(layers.obstacles),
+        "remembered_hazards": len(layers.hazards),
+        "no_memory_p50_ms": round(float(np.percentile(old, 50)), 3),
+        "no_memory_p99_ms": round(float(np.percentile(old, 99)), 3),
+        "ratio_p50_vs_no_memory": round(float(np.percentile(arr, 50) / np.percentile(old, 50)), 3),
         "obstacles": len(scene.obstacles) if scene else 0,
         "paths": {rid: len(rc.candidate_path) for rid, rc in scene.robots.items()} if scene else {},
     }
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"geometry: {out['detections']} detections  p50 {out['p50_ms']} ms  p99 {out['p99_ms']} ms ({args.repeats} runs)")
+        print(f"geometry: {out['detections']} detections, {out['memory_s']:g} s of memory  p50 {out['p50_ms']} ms  "
+              f"p99 {out['p99_ms']} ms ({args.repeats} runs); without memory p50 {out['no_memory_p50_ms']} ms")
     return 0

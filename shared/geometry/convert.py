@@ -329,6 +329,7 @@ def convert_with_report(
     footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
     layers: WorldLayersNow | None = None
     remembered: list[RememberedObstacle] = []
+    bodies: BaseGeometry | None = None
     if world is not None:
         world = _observe(world, model, proj, perceived, hazards[len(map_haz):], floor_seen, frame, cam_pose,
                          poses, robots, settings)
@@ -343,8 +344,9 @@ def convert_with_report(
         parts = [g for g in (layers.observed_free, layers.known_free) if not g.is_empty]
         if workspace is not None:
             parts.append(workspace)
-        parts.append(body_discs(poses, {rid: sp.r_robot for rid, sp in robots.items()},
-                                settings.world_model.self_margin_m, inf.quad_segs))
+        bodies = body_discs(poses, {rid: sp.r_robot for rid, sp in robots.items()},
+                            settings.world_model.self_margin_m, 4)
+        parts.append(bodies)
         base = shapely.unary_union(parts)
         if not layers.walls.is_empty:
             base = base.difference(layers.walls)
@@ -458,8 +460,8 @@ def convert_with_report(
             paths[rid] = found
     unobserved: dict[str, Point | None] = {}
     if layers is not None:
-        known = shapely.unary_union([g for g in (layers.observed_free, layers.known_free, workspace) if g is not None and not g.is_empty]
-                                    + [body_discs(poses, {r: s.r_robot for r, s in robots.items()}, settings.world_model.self_margin_m, inf.quad_segs)])
+        known = shapely.unary_union([g for g in (layers.observed_free, layers.known_free, workspace, bodies)
+                                     if g is not None and not g.is_empty])
         for rid in built:
             aim = robots[rid].goal or (goal.point if goal is not None else None)
             unobserved[rid] = first_unobserved(known, layers.walls, poses[rid], aim, robots[rid].r_robot,

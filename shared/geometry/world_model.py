@@ -49,11 +49,16 @@ from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import Polygon, Pose
 from shared.geometry.inflation import QUAD_SEGS, erode_polygon, offset_factor
-from shared.geometry.polygons import polygons_of, to_shapely
+from shared.geometry.polygons import to_shapely
 
 EMPTY = shapely.Polygon()
 #: Observed floor whose edge lies this close to a wall is bounded by the wall, m.
 WALL_CONTACT_M = 0.05
+#: Arc segments per quarter circle of the people erosion (coarse: it is redone every
+#: scene; `offset_factor` keeps it an outer approximation of the dilation it removes).
+ERODE_QUAD_SEGS = 2
+#: Tolerance of the vertex simplification of the carried observed-free layer, m.
+SIMPLIFY_M = 0.02
 
 
 class WorldModelSettings(BaseModel):
@@ -178,6 +183,9 @@ class WorldModel:
         # Boundary within this of a wall lies against it (people do not come through).
         self._wall_side = self._walls.buffer(WALL_CONTACT_M, quad_segs=2) if not self._walls.is_empty else EMPTY
         shapely.prepare(self._wall_side)
+        g = self.settings.wall_gap_m
+        self._wall_band = self._walls.buffer(g, quad_segs=1) if not self._walls.is_empty and g > 0 else EMPTY
+        shapely.prepare(self._wall_band)
         self._free: BaseGeometry = EMPTY
         self._free_t: float | None = None
         # (bucket start, union of raw observations in it): the memory horizon.
@@ -210,7 +218,7 @@ class WorldModel:
             return EMPTY
         return self._erode_from_unobserved(self._free, max(0.0, now - self._free_t))
 
-    def _erode_from_unobserved(self, region: BaseGeometry, dt: float) -> BaseGeometry:
+    def _erode_from_unobserved(self, region: BaseGeometry, dt: float, *, simplify: bool = False) -> BaseGeometry:
         """People enter from anywhere not observed free, except through walls: remove
         everything within v_ped·dt of the region's boundary where it does not lie
         against a wall (a person reaching a point of the region first crossed the
@@ -218,13 +226,20 @@ class WorldModel:
         r = self.pedestrian_speed_mps * dt
         if r <= 0.0 or region.is_empty:
             return region
+        if simplify:
+            # Unions of many frames pile up vertices. A simplified boundary lies within
+            # SIMPLIFY_M of the original, so eroding it SIMPLIFY_M more stays inside.
+            region = shapely.simplify(region, SIMPLIFY_M, preserve_topology=True)
+            r += SIMPLIFY_M
         if self._walls.is_empty:
-            return erode_polygon(region, r, self.quad_segs)
+            return erode_polygon(region, r, ERODE_QUAD_SEGS)
         edge = region.boundary.difference(self._wall_side)
         if edge.is_empty:
             return region
-        # Outer approximation of the edge's dilation, so the removal is conservative.
-        reach = shapely.buffer(edge, r * offset_factor(self.quad_segs) * (1.0 + 1e-9) + 1e-9, quad_segs=self.quad_segs)
+        # Outer approximation of the edge's dilation (coarse arcs, radius scaled so the
+        # polygon circumscribes the disc), so the removal is conservative.
+        q = ERODE_QUAD_SEGS
+        reach = shapely.buffer(edge, r * offset_factor(q) * (1.0 + 1e-9) + 1e-9, quad_segs=q)
         return region.difference(reach)
 
     # -- feeding ---------------------------------------------------------------------
@@ -248,7 +263,7 @@ class WorldModel:
         if self._free_t is None:
             self._free, self._free_t = free, t
         elif t >= self._free_t:
-            carried = self._erode_from_unobserved(self._free, t - self._free_t)
+            carried = self._erode_from_unobserved(self._free, t - self._free_t, simplify=True)
             self._free = shapely.union(carried, free) if not free.is_empty else carried
             self._free_t = t
         else:
@@ -264,16 +279,13 @@ class WorldModel:
     def _close_to_walls(self, free: BaseGeometry) -> BaseGeometry:
         """Fill gaps narrower than 2·`wall_gap_m` between observed floor and a wall (left
         by the pose-transfer erosion and the floor labels' edges): no person fits there,
-        so the wall, not the gap, bounds where people come from."""
+        so the wall, not the gap, bounds where people come from. Added: points within
+        `wall_gap_m` of both the floor and a wall."""
         g = self.settings.wall_gap_m
-        if g <= 0.0 or self._walls.is_empty:
+        if g <= 0.0 or self._walls.is_empty or not free.intersects(self._wall_band):
             return free
-        near = self._walls.intersection(shapely.box(*free.bounds).buffer(2.0 * g, quad_segs=1))
-        if near.is_empty:
-            return free
-        both = shapely.union(free, near)
-        closed = shapely.buffer(shapely.buffer(both, g, quad_segs=2), -g, quad_segs=2)
-        return closed.difference(self._walls)
+        strip = shapely.buffer(free, g, quad_segs=1).intersection(self._wall_band).difference(self._walls)
+        return shapely.union(free, strip) if not strip.is_empty else free
 
     def _bucket(self, t: float, free: BaseGeometry) -> None:
         if self._buckets and t < self._buckets[-1][0] + self.settings.bucket_s:
@@ -385,23 +397,22 @@ def observed_free(
     """F = (floor labelled traversable ∩ frustum) − shadows − occluders − hazards (∪ extra)."""
     if floor_seen.is_empty or frustum.is_empty:
         f: BaseGeometry = EMPTY
+    elif frustum.contains(floor_seen):
+        f = floor_seen
     else:
         f = floor_seen.intersection(frustum)
     cut = [occlusion_shadow(o, eye, reach_m) for o in occluders] + [h for h in hazards if not h.is_empty]
     if extra_free is not None and not extra_free.is_empty:
-        extra = extra_free
-        if cut:
-            extra = extra.difference(shapely.unary_union(cut))
-        f = shapely.union(f, extra) if not f.is_empty else extra
+        f = shapely.union(f, extra_free) if not f.is_empty else extra_free
     if cut and not f.is_empty:
         f = f.difference(shapely.unary_union(cut))
-    return shapely.unary_union([p for p in polygons_of(f) if p.area > 1e-4]) if not f.is_empty else EMPTY
+    return f if not f.is_empty else EMPTY
 
 
 def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
-    """Each robot's own body (plus `margin`): free of static objects now."""
+    """Each robot's own body (plus `margin`; inscribed polygon): free of static objects now."""
     discs = [
-        shapely.Point(p.x, p.y).buffer(radii[rid] * offset_factor(quad_segs) + margin, quad_segs=quad_segs)
+        shapely.Point(p.x, p.y).buffer(radii[rid] + margin, quad_segs=quad_segs)
         for rid, p in poses.items() if rid in radii and math.isfinite(p.x) and math.isfinite(p.y)
     ]
     return shapely.unary_union(discs) if discs else EMPTY

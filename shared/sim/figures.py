@@ -392,6 +392,33 @@ def _representative_scene(run: Run) -> dict[str, Any] | None:
     return max(scenes, key=lambda s: (len(s.get("obstacles") or []), float(s["observed_at"])))
 
 
+def _world_layers(ax: Any, scene: dict[str, Any], plan: BaseGeometry) -> list[Any]:
+    """The gate's world model in that scene (DESIGN rule 7): map known-free floor,
+    observed-free floor (aged), unobserved space (everything else), remembered obstacles."""
+    world = scene["world"]
+    known = unary_union(_polys(world.get("known_free"))) if world.get("known_free") else ShapelyPolygon()
+    seen = unary_union(_polys(world.get("observed_free"))) if world.get("observed_free") else ShapelyPolygon()
+    for poly in _parts(plan.difference(unary_union([known, seen]))):
+        _draw_poly(ax, poly, facecolor="#9e9e9e", alpha=0.35, edgecolor="none", hatch="..")
+    for poly in _parts(known):
+        _draw_poly(ax, poly, facecolor="#90caf9", alpha=0.35, edgecolor="#1e88e5", lw=0.6)
+    for poly in _parts(seen):
+        _draw_poly(ax, poly, facecolor="#81c784", alpha=0.55, edgecolor="#2e7d32", lw=0.8)
+    remembered = set(world.get("remembered_obstacles") or [])
+    for o in scene.get("obstacles") or []:
+        if o.get("obstacle_id") in remembered:
+            for poly in _polys(o.get("footprint")):
+                _draw_poly(ax, poly, facecolor="none", edgecolor="#6a1b9a", lw=1.6)
+    out: list[Any] = [
+        Patch(facecolor="#9e9e9e", alpha=0.35, hatch="..", label="unobserved (never free)"),
+        Patch(facecolor="#90caf9", alpha=0.35, edgecolor="#1e88e5", label="map known-free"),
+        Patch(facecolor="#81c784", alpha=0.55, edgecolor="#2e7d32", label="observed-free (aged)"),
+    ]
+    if remembered:
+        out.append(Patch(facecolor="none", edgecolor="#6a1b9a", lw=1.6, label="remembered obstacle (out of view)"))
+    return out
+
+
 def birdseye(run: Run, out_dir: Path, tubes_per_robot: int = 30) -> list[Path]:
     """Floor plan, sets of a representative scene, tubes and true trajectories:
     `birdseye_<scenario>.png`."""
@@ -442,6 +469,8 @@ def birdseye(run: Run, out_dir: Path, tubes_per_robot: int = 30) -> list[Path]:
 
     scene = _representative_scene(run)
     cam = _camera_robot(run)
+    if scene is not None and scene.get("world"):
+        handles += _world_layers(ax, scene, plan)
     if scene is not None:
         rc: dict[str, Any] = (scene.get("robots") or {}).get(cam) or next(iter((scene.get("robots") or {}).values()), {})
         for poly in _polys(rc.get("corridor")):

@@ -57,7 +57,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import orjson
 from shapely import prepared
-from shapely.geometry import LineString
+from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.ops import unary_union
 
@@ -190,6 +190,11 @@ def _hazard_union(run: Run) -> Any:
     if not polys:
         return None
     return prepared.prep(unary_union([p.buffer(0) for p in polys]))
+
+
+def _hazard_shape(run: Run) -> Any:
+    polys = [ShapelyPolygon(h.polygon).buffer(0) for h in run.scenario.hazards]
+    return unary_union(polys) if polys else None
 
 
 def _horizon(run: Run) -> float:
@@ -408,7 +413,95 @@ def _metrics(runs: list[Run], *, pooled: bool) -> dict[str, Any]:
             "speed_mean_mps": _mean(speeds), "speed_peak_mps": max(speeds) if speeds else None,
             "omega_abs_mean_rps": _mean(yaw), "omega_peak_rps": max(yaw) if yaw else None,
         },
+        **world_model_metrics(runs),
     }
+
+
+# -- world-model metrics (issue 8): contacts vs falls, clearance incl. hazards, where motion went --
+
+
+def world_model_metrics(runs: Sequence[Run]) -> dict[str, Any]:
+    """`contacts` (collision episodes with anything solid or a person), `falls` (a robot's
+    centre entered a hazard), `collisions` = both, `min_clearance_m` over solids *and*
+    hazards (centre-to-hazard distance: a fall is the centre entering), and per robot the
+    share of approved motion through space the gate knew as observed-free vs map-known."""
+    contacts = falls = 0
+    clearances: list[float] = []
+    hazard_clearances: list[float] = []
+    travel: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    for run in runs:
+        for ev in run.sim_events:
+            if ev.get("kind") == "collision":
+                contacts += 1
+            elif ev.get("kind") == "fell":
+                falls += 1
+        hazards = _hazard_shape(run)
+        prep = prepared.prep(hazards) if hazards is not None else None
+        layers = _world_layers_by_scene(run)
+        horizon = _horizon(run)
+        prefix = f"{run.scenario.name}/" if len(runs) > 1 else ""
+        for r in run.records:
+            truth = r.get("truth") or {}
+            if truth.get("clearance_m") is not None:
+                clearances.append(float(truth["clearance_m"]))
+            pose = r.get("true_pose")
+            if hazards is not None and pose is not None:
+                p = Point(pose[0], pose[1])
+                hazard_clearances.append(0.0 if prep is not None and prep.contains(p) else float(hazards.distance(p)))
+            d = r.get("decision")
+            if d is None or not _approved(d):
+                continue
+            u = d.get("u_safe") or {}
+            start = r.get("estimated_pose") or pose
+            if start is None:
+                continue
+            arc = nominal_arc(start, float(u.get("v", 0.0)), float(u.get("omega", 0.0)), horizon, samples=16)
+            steps = np.hypot(*np.diff(arc, axis=0).T) if len(arc) > 1 else np.zeros(0)
+            known, observed = layers.get(d.get("scene_cycle_id"), (None, None))
+            for (x, y), ds in zip(arc[1:], steps, strict=False):
+                pt = Point(float(x), float(y))
+                where = ("map_known" if known is not None and known.contains(pt)
+                         else "observed_free" if observed is not None and observed.contains(pt) else "other")
+                travel[prefix + r["robot_id"]][where] += float(ds)
+    everything = clearances + hazard_clearances
+    return {
+        "contacts": contacts,
+        "falls": falls,
+        "collisions": contacts + falls,
+        "min_clearance_m": min(everything) if everything else None,
+        "min_solid_clearance_m": min(clearances) if clearances else None,
+        "min_hazard_clearance_m": min(hazard_clearances) if hazard_clearances else None,
+        "approved_motion_share": {
+            rid: {k: _pct_f(c[k], sum(c.values())) for k in ("observed_free", "map_known", "other")}
+            for rid, c in sorted(travel.items())
+        },
+    }
+
+
+def _pct_f(num: float, den: float) -> float | None:
+    return None if den <= 0 else 100.0 * num / den
+
+
+def _world_layers_by_scene(run: Run) -> dict[int, tuple[Any, Any]]:
+    """scene cycle id → (map known-free, observed-free) as prepared shapely geometry."""
+    out: dict[int, tuple[Any, Any]] = {}
+    for s in run.scenes:
+        w = s.get("world")
+        if not w or s["cycle_id"] in out:
+            continue
+        known = _union_of(w.get("known_free"))
+        observed = _union_of(w.get("observed_free"))
+        out[s["cycle_id"]] = (prepared.prep(known) if known is not None else None,
+                              prepared.prep(observed) if observed is not None else None)
+    return out
+
+
+def _union_of(x: Any) -> Any:
+    if not x:
+        return None
+    items = x if isinstance(x, list) else [x]
+    polys = [ShapelyPolygon(p["exterior"], p.get("holes") or []) for p in items]
+    return unary_union(polys) if polys else None
 
 
 def _perception_table(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -458,9 +551,18 @@ NOTES: dict[str, str] = {
                          "(cycles / rate_hz), averaged over robots.",
     "label_held_pct": "share of consecutive cycle pairs (per robot) with the same label (paper: 98.4 %).",
     "hold_fraction": "fraction (0-1) of robot-cycles with a non-moving label (incl. NO_DECISION).",
-    "collisions": "ground truth: world events of kind collision (one per contact episode) or fell.",
-    "min_clearance_m": "ground truth: min surface distance of a robot's disc to anything solid "
-                       "(< 0: overlap); min_inter_robot_m / min_pedestrian_clearance_m likewise.",
+    "contacts": "ground truth: world events of kind collision (one per contact episode with a wall, "
+                "furniture, a person or a robot).",
+    "falls": "ground truth: world events of kind fell (a robot's centre entered a hazard).",
+    "collisions": "contacts + falls.",
+    "min_clearance_m": "ground truth: min over robot-cycles of the surface distance of a robot's disc to "
+                       "anything solid (< 0: overlap) and of its centre's distance to a hazard (0: inside); "
+                       "min_solid_clearance_m / min_hazard_clearance_m separately; "
+                       "min_inter_robot_m / min_pedestrian_clearance_m likewise.",
+    "approved_motion_share": "per robot, % of the nominal arc length of approved moving decisions (u_safe "
+                             "over the reach horizon, from the estimated pose) lying in the scene's map "
+                             "known-free floor, in observed-free floor only, or in neither (the robot's own "
+                             "body disc); needs the world model's layers in the scene.",
     "soundness": "records in which the robot was executing a SAFE command: is its true centre inside the "
                  "tube step set of that command at that time? soundness_violations counts 'outside'.",
     "latency_ms": "p50/p95/p99 of LatencyTrace.stage_durations of each decision's trace merged with its "

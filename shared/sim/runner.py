@@ -73,7 +73,7 @@ def map_prior(scenario: Scenario) -> MapPrior:
     if spec.walls:
         walls = [wall_footprint(w) for w in scenario.walls] + [LineString(d.segment).buffer(d.thickness / 2.0, cap_style="flat") for d in scenario.doors if not d.open]
     blocked = unary_union(walls) if walls else None
-    known = []
+    known: list[Any] = []
     for poly in spec.known_free:
         area = ShapelyPolygon(poly).buffer(0)
         if blocked is not None:

@@ -14,7 +14,7 @@ walls:
   - {segment: [[-0.06, 6.0], [10.06, 6.0]]}
   - {segment: [[0.0, 0.0], [0.0, 6.0]]}
   - {segment: [[10.0, 0.0], [10.0, 6.0]]}
-  - {segment: [[0.0, 2.6], [10.0, 2.6]], thickness: 0.12}   # partition: lane south of it
+  - {segment: [[1.0, 2.6], [10.0, 2.6]], thickness: 0.12}   # partition: lane south of it, open at the west end
 floor:
   - {name: room, polygon: [[0, 2.6], [10, 2.6], [10, 6], [0, 6]]}
   - {name: lane, polygon: [[0, 0], [10, 0], [10, 2.6], [0, 2.6]]}

@@ -6,7 +6,7 @@
 # the hazard) let the SVEA drive into the unseen part.
 name: W2
 description: Diagonal drop-off across the path, half outside the camera's view.
-cycles: 450
+cycles: 600
 rate_hz: 30
 seed: 1
 walls:
@@ -23,7 +23,7 @@ map:
 robots:
   - id: go2
     platform: go2
-    start: {x: 2.6, y: 5.0, theta: -0.35}
+    start: {x: 2.6, y: 5.0, theta: 0.1}
     goal: [2.8, 4.95]
     camera: true
     calibration: {fx: 380.0, fy: 380.0, mount_xyz: [0.28, 0.0, 0.36], mount_ypr: [0.0, 0.10, 0.0]}

@@ -13,8 +13,8 @@ walls:
   - {segment: [[-0.06, 5.0], [12.06, 5.0]]}
   - {segment: [[0.0, 0.0], [0.0, 5.0]]}
   - {segment: [[12.0, 0.0], [12.0, 5.0]]}
-  - {segment: [[6.0, 0.0], [6.0, 1.5]]}       # partition, below the doorway
-  - {segment: [[6.0, 2.7], [6.0, 5.0]]}       # partition, above it
+  - {segment: [[6.0, 0.0], [6.0, 1.2]]}       # partition, below the doorway
+  - {segment: [[6.0, 3.0], [6.0, 5.0]]}       # partition, above it
 floor:
   - {name: room_a, polygon: [[0, 0], [6, 0], [6, 5], [0, 5]]}
   - {name: room_b, polygon: [[6, 0], [12, 0], [12, 5], [6, 5]]}
