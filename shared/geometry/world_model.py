@@ -285,7 +285,9 @@ class WorldModel:
         if g <= 0.0 or self._walls.is_empty or not free.intersects(self._wall_band):
             return free
         strip = shapely.buffer(free, g, quad_segs=1).intersection(self._wall_band).difference(self._walls)
-        return shapely.union(free, strip) if not strip.is_empty else free
+        # Only this side of a wall: pieces beyond it do not touch the observed floor.
+        near = [p for p in shapely.get_parts(strip) if p.intersects(free)] if not strip.is_empty else []
+        return shapely.union_all([free, *near]) if near else free
 
     def _bucket(self, t: float, free: BaseGeometry) -> None:
         if self._buckets and t < self._buckets[-1][0] + self.settings.bucket_s:

@@ -1,0 +1,133 @@
+"""Gate 3's world model: what a user of the gate would notice (DESIGN rule 7)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+from contracts.pipeline import Polygon, Pose
+from shared.geometry.convert import GeometrySettings, MapPrior, convert_with_report, new_world_model
+from shared.geometry.world_model import (
+    Observation,
+    RememberedObstacle,
+    SiteMap,
+    WorldModel,
+    WorldModelSettings,
+    occlusion_shadow,
+    observed_free,
+)
+from tests.geometry._scenes import CAL, NOW, ROBOTS, interp_with, poses
+
+POSE = Pose(x=0.0, y=0.0, theta=0.0)
+
+
+def _model(v: float = 1.5, walls: list[Polygon] | None = None, **kw: object) -> WorldModel:
+    return WorldModel(settings=WorldModelSettings(**kw), pedestrian_speed_mps=v, site=SiteMap(walls=walls or []))
+
+
+def _obs(t: float, free: shapely.Polygon, obstacles: list[RememberedObstacle] | None = None) -> Observation:
+    return Observation(t=t, free=free, obstacles=obstacles or [], hazards=[])
+
+
+def _box(x0: float, y0: float, x1: float, y1: float) -> shapely.Polygon:
+    return shapely.box(x0, y0, x1, y1)
+
+
+def test_observed_floor_shrinks_from_unobserved_space_at_the_pedestrian_speed():
+    wm = _model()
+    wm.observe(_obs(0.0, _box(0, 0, 4, 4)))
+    now = wm.layers(1.0).observed_free  # 1.5 m eaten from every open side
+    assert now.covers(shapely.Point(2.0, 2.0))
+    assert not now.covers(shapely.Point(1.4, 2.0)) and not now.covers(shapely.Point(2.0, 2.6))
+    assert wm.layers(2.0).observed_free.is_empty
+
+
+def test_a_wall_is_not_a_source_of_people():
+    wall = Polygon(exterior=[(-0.1, -1.0), (0.0, -1.0), (0.0, 5.0), (-0.1, 5.0)])
+    wm = _model(walls=[wall])
+    wm.observe(_obs(0.0, _box(0, 0, 4, 4)))
+    now = wm.layers(1.0).observed_free
+    assert now.covers(shapely.Point(0.3, 2.0))  # next to the wall: kept
+    assert not now.covers(shapely.Point(3.7, 2.0))  # next to open floor: eroded
+
+
+def test_no_person_can_reach_what_is_kept_randomised():
+    rng = np.random.default_rng(3)
+    wm = _model()
+    region = _box(0, 0, 3, 2).union(_box(2, 0, 5, 4))
+    wm.observe(_obs(0.0, region))
+    for dt in (0.1, 0.4, 0.8):
+        kept = wm.layers(dt).observed_free
+        for _ in range(400):
+            start = rng.uniform(-1, 6, size=2)
+            if region.contains(shapely.Point(*start)):
+                continue  # nobody was inside observed-free floor
+            ang = rng.uniform(0, 2 * np.pi)
+            end = start + 1.5 * dt * rng.uniform(0, 1) * np.array([np.cos(ang), np.sin(ang)])
+            assert not kept.contains(shapely.Point(*end))
+
+
+def test_without_erosion_the_randomised_check_finds_a_person():
+    # Fault injection for the test above: a model that never ages observed floor keeps
+    # space a person outside it can walk into.
+    wm = _model(v=0.0)
+    wm.observe(_obs(0.0, _box(0, 0, 4, 4)))
+    assert wm.layers(0.5).observed_free.covers(shapely.Point(0.2, 2.0))
+
+
+def test_memory_horizon_forgets_observed_floor_and_obstacles():
+    wall = Polygon(exterior=[(-1, -1), (5, -1), (5, 5), (-1, 5)], holes=[[(-0.5, -0.5), (4.5, -0.5), (4.5, 4.5), (-0.5, 4.5)]])
+    wm = _model(walls=[wall], memory_horizon_s=5.0)
+    cab = RememberedObstacle(key="go2/1/0", label="cabinet", footprint=_box(3, 3, 3.5, 3.5), confidence=0.9,
+                             reprojection_error_m=0.05, range_m=3.0, lever_arm_m=3.0, camera_pose=POSE,
+                             observed_at=0.0, seen_at=0.0)
+    wm.observe(_obs(0.0, _box(-0.5, -0.5, 4.5, 4.5), [cab]))  # a closed room: nobody comes in
+    assert not wm.layers(4.0).observed_free.is_empty and len(wm.layers(4.0).obstacles) == 1
+    later = wm.layers(7.0)
+    assert later.observed_free.is_empty and later.obstacles == []
+
+
+def test_an_obstacle_out_of_view_is_remembered_until_seen_absent():
+    wm = _model()
+    cab = RememberedObstacle(key="go2/1/0", label="cabinet", footprint=_box(3, 3, 3.5, 3.5), confidence=0.9,
+                             reprojection_error_m=0.05, range_m=3.0, lever_arm_m=3.0, camera_pose=POSE,
+                             observed_at=0.0, seen_at=0.0)
+    wm.observe(_obs(0.0, _box(0, 0, 2, 2), [cab]))
+    wm.observe(_obs(1.0, _box(0, 0, 2, 2)))  # looked elsewhere: still there
+    assert [o.key for o in wm.layers(1.0).obstacles] == ["go2/1/0"]
+    wm.observe(_obs(2.0, _box(2.5, 2.5, 4, 4)))  # its floor seen free: gone
+    assert wm.layers(2.0).obstacles == []
+
+
+def test_the_floor_behind_an_obstacle_is_not_observed():
+    cab = _box(2.0, -0.3, 2.5, 0.3)
+    f = observed_free(_box(0.5, -2, 6, 2), _box(0, -3, 8, 3), eye=(0.0, 0.0), occluders=[cab], hazards=[], reach_m=8)
+    assert not f.covers(shapely.Point(4.0, 0.0))  # in the shadow
+    assert f.covers(shapely.Point(4.0, 1.5))
+    assert occlusion_shadow(cab, (0.0, 0.0), 5.0).covers(shapely.Point(6.0, 0.0))
+
+
+def test_no_map_and_no_view_of_a_robot_means_it_waits_in_place():
+    # The camera-less robot stands where no camera looks and no map declares free: its
+    # corridor is its own body, it is told its way is unobserved.
+    settings = GeometrySettings()
+    mp = MapPrior(goal=(6.0, -2.0))
+    res = convert_with_report(interp_with([]), calibration=CAL, robots=ROBOTS, poses=poses(), map_prior=mp,
+                              settings=settings, now=NOW, cycle_id=1, world=new_world_model(mp, settings))
+    rid = next(r for r in ROBOTS if r != "go2")
+    rc = res.scene.robots[rid]
+    assert rc.unobserved_ahead is not None
+    assert res.scene.world is not None and res.scene.world.observations == 1
+
+
+@pytest.mark.parametrize("known", [True, False])
+def test_map_known_free_floor_is_in_the_corridor_unobserved_floor_is_not(known):
+    settings = GeometrySettings()
+    area = Polygon(exterior=[(-1.5, -3.5), (9.0, -3.5), (9.0, 3.5), (-1.5, 3.5)])
+    mp = MapPrior(known_free=[area] if known else [], goal=(6.0, -2.0))
+    res = convert_with_report(None, calibration=CAL, robots=ROBOTS, poses=poses(), map_prior=mp, settings=settings,
+                              now=NOW, cycle_id=1, world=new_world_model(mp, settings))
+    free = shapely.unary_union([shapely.Polygon(p.exterior, p.holes) for p in
+                                (res.scene.free_space if isinstance(res.scene.free_space, list) else [res.scene.free_space])])
+    assert free.covers(shapely.Point(7.0, 2.5)) is known
