@@ -14,8 +14,8 @@ from shared.geometry.world_model import (
     SiteMap,
     WorldModel,
     WorldModelSettings,
-    occlusion_shadow,
     observed_free,
+    occlusion_shadow,
 )
 from tests.geometry._scenes import CAL, NOW, ROBOTS, interp_with, poses
 
