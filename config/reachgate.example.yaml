@@ -58,7 +58,10 @@ geometry:
     max_range_m: 8.0
   camera_file: null
   map:
-    workspace: null
+    # The site map (issue 8): without it nothing is free until a camera has seen it.
+    workspace: null        # older name of one known-free polygon
+    known_free: []         # floor free of static objects (people: perception)
+    walls: []              # never traversable; people do not come through them
     obstacles: []
     hazards: []
     goal: null
@@ -139,6 +142,21 @@ geometry:
     carve_unlabelled_floor: false
     robot_association_m: 0.6
     min_free_area_m2: 0.001
+    world_model:
+      enabled: true
+      memory_horizon_s: 30.0
+      pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
+      observed_range_m: null       # null: camera.max_range_m
+      bucket_s: 1.0
+      absent_share: 0.6
+      max_obstacles: 48
+      max_hazards: 24
+      wall_gap_m: 0.18
+      team_shadow_m: 3.0
+      team_shadow_margin_m: 0.2
+      self_margin_m: 0.03
+    path_clearance_m: 0.15
+    unobserved_lookahead_m: 1.5
   map_only: null
   map_rate_hz: 5.0
 reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen3:8b', timeout_s: 2.0,
