@@ -426,7 +426,7 @@ def convert_with_report(
         if settings.path_clearance_m > 0.0 and plus:
             # Plan with room for the tube around the centre line; the exact sets are
             # the fallback when the robot already stands inside that margin.
-            wide = list(shapely.buffer(np.array(plus, dtype=object), settings.path_clearance_m, quad_segs=2))
+            wide = list(shapely.buffer(np.array(plus, dtype=object), settings.path_clearance_m, quad_segs=1))
             wide_sets[rid] = (corridor, wide)
         built[rid] = (inflated, terms, corridor)
     if excluded:
@@ -460,12 +460,11 @@ def convert_with_report(
             paths[rid] = found
     unobserved: dict[str, Point | None] = {}
     if layers is not None:
-        known = shapely.unary_union([g for g in (layers.observed_free, layers.known_free, workspace, bodies)
-                                     if g is not None and not g.is_empty])
-        for rid in built:
+        blocked = [g for g in (layers.walls, *hazards, *footprints) if g is not None and not g.is_empty]
+        for rid, (_, _, corridor) in built.items():
             aim = robots[rid].goal or (goal.point if goal is not None else None)
-            unobserved[rid] = first_unobserved(known, layers.walls, poses[rid], aim, robots[rid].r_robot,
-                                               settings.unobserved_lookahead_m, inf.quad_segs)
+            unobserved[rid] = first_unobserved(corridor, blocked, poses[rid], aim, robots[rid].r_robot,
+                                               settings.unobserved_lookahead_m)
     constraints = {
         rid: RobotConstraints(
             robot_id=rid, inflated=inflated, terms=terms,
@@ -550,12 +549,13 @@ def floor_seen_empty(floor_seen: BaseGeometry | None) -> bool:
 
 
 def first_unobserved(
-    known: BaseGeometry, walls: BaseGeometry, pose: Pose, aim: Point | None, r_robot: float, lookahead: float,
-    quad_segs: int,
+    corridor: BaseGeometry, blocked: list[BaseGeometry], pose: Pose, aim: Point | None, r_robot: float,
+    lookahead: float,
 ) -> Point | None:
     """First point of the straight way toward `aim` (up to `lookahead`) where the robot's
-    disc would leave known space (observed-free ∪ known-free ∪ bodies); walls are known
-    (blocked, not unobserved). None when the way ahead is known or there is no aim."""
+    centre leaves its corridor for a reason other than something known there (a wall,
+    obstacle or hazard within its radius): unobserved space. None when the way ahead is
+    in the corridor, blocked by something known, or there is no aim."""
     if aim is None:
         return None
     dx, dy = aim[0] - pose.x, aim[1] - pose.y
@@ -564,15 +564,17 @@ def first_unobserved(
         return None
     reach = min(lookahead, dist)
     way = shapely.LineString([(pose.x, pose.y), (pose.x + dx / dist * reach, pose.y + dy / dist * reach)])
-    probe = erode_polygon(known, r_robot, quad_segs) if not known.is_empty else known
-    if not walls.is_empty:
-        probe = shapely.union(probe, walls.buffer(r_robot + 0.05, quad_segs=4))
-    outside = way.difference(probe) if not probe.is_empty else way
+    outside = way.difference(corridor) if not corridor.is_empty else way
     if outside.is_empty:
         return None
     start = shapely.Point(pose.x, pose.y)
     nearest = min(polygons_or_lines(outside), key=lambda g: g.distance(start))
     p = shapely.ops.nearest_points(nearest, start)[0]
+    # Where the centre leaves the corridor the body meets its boundary: known things
+    # there make it a blocked way, not an unobserved one.
+    probe = p.buffer(r_robot * 1.25 + 0.05, quad_segs=2)
+    if any(g.intersects(probe) for g in blocked):
+        return None
     return (float(p.x), float(p.y))
 
 
