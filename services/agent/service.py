@@ -27,6 +27,7 @@ from services.agent.robot import RobotInterface
 from shared.bus import Message, Will
 from shared.runtime import Service, ServiceContext
 from shared.settings import RobotConfig
+from shared.signing import load_verify_keys, signature_refusal
 
 
 def agent_will(robot_id: str) -> Will:
@@ -59,12 +60,27 @@ class RobotAgent(Service):
         self.applied = (0.0, 0.0)
         self.reason = "no_command"
         self.log: list[AppliedLog] | None = [] if keep_log else None
+        self._keys = load_verify_keys(config.command_public_keys,
+                                      field=f"robots.{robot_id}.command_public_keys")
 
     async def setup(self, ctx: ServiceContext) -> None:
+        if not self._keys:
+            ctx.log.warning("commands_unauthenticated", robot_id=self.robot_id,
+                            hint="set command_public_keys for this robot to refuse unsigned commands")
         await ctx.subscribe(T.command(self.robot_id), self.on_command, model=CommandPacket)
 
     async def on_command(self, pkt: CommandPacket, raw: Message) -> None:
-        outcome = self.guard.on_packet(pkt, self.ctx.clock.now())
+        now = self.ctx.clock.now()
+        refusal = signature_refusal(pkt, self._keys) if self._keys else None
+        if refusal is not None:
+            # Checked before anything else: an unauthenticated packet changes nothing,
+            # not even the sequence number (the watchdog still stops at expiry).
+            self.ctx.count(f"rejected.{refusal}")
+            self.ctx.log.warning("command_refused", reason=refusal, seq=pkt.seq, robot_id=self.robot_id)
+            held = self.guard.on_tick(now)
+            self._apply(Outcome(held.v, held.omega, refusal, False), pkt.seq)
+            return
+        outcome = self.guard.on_packet(pkt, now)
         if not outcome.accepted:
             self.ctx.count(f"rejected.{outcome.reason}")
             self.ctx.log.info("command_refused", reason=outcome.reason, seq=pkt.seq, robot_id=self.robot_id)
@@ -112,14 +128,18 @@ class RobotAgent(Service):
 
     async def _publish_odom(self) -> None:
         r = self.robot.read_odometry()
+        if r is None:  # nothing new from the robot: never republish an old pose as fresh
+            return
         await self.ctx.publish(T.odom(self.robot_id), Odometry(
-            robot_id=self.robot_id, seq=self._next("odom"), stamp=self.ctx.clock.now(), x=r.x, y=r.y,
+            robot_id=self.robot_id, seq=self._next("odom"), stamp=_stamp(r.stamp, self.ctx.clock.now()), x=r.x, y=r.y,
             theta=r.theta, v=r.v, omega=r.omega, sigma_xy=r.sigma_xy, sigma_theta=r.sigma_theta))
 
     async def _publish_imu(self) -> None:
         r = self.robot.read_imu()
+        if r is None:
+            return
         await self.ctx.publish(T.imu(self.robot_id), Imu(
-            robot_id=self.robot_id, seq=self._next("imu"), stamp=self.ctx.clock.now(),
+            robot_id=self.robot_id, seq=self._next("imu"), stamp=_stamp(r.stamp, self.ctx.clock.now()),
             yaw_rate=r.yaw_rate, accel_x=r.accel_x, accel_y=r.accel_y))
 
     async def _publish_state(self) -> None:
@@ -134,11 +154,27 @@ class RobotAgent(Service):
         if image is None:
             return
         header = CameraFrameHeader(robot_id=self.robot_id, camera_id=image.camera_id, seq=self._next("camera"),
-                                   stamp=stamp, width=image.width, height=image.height)
+                                   stamp=_stamp(image.stamp, stamp), width=image.width, height=image.height)
         await self.ctx.publish(T.camera(self.robot_id), encode_frame(header, image.jpeg))
+
+    async def teardown(self, ctx: ServiceContext) -> None:
+        """A clean stop (SIGTERM, Ctrl-C, `reachgate up` stopping) never leaves the robot
+        moving: command the stop first, then say retained that this agent is offline (the
+        Last Will covers only a lost connection, not a clean disconnect)."""
+        was = self.applied
+        self._apply(Outcome(0.0, 0.0, "agent_stopping", True))
+        ctx.log.info("stopped_on_exit", robot_id=self.robot_id, was_v=was[0], was_omega=was[1])
+        await ctx.publish(T.agent_status(self.robot_id), AgentStatus(
+            robot_id=self.robot_id, stamp=ctx.clock.now(), online=False, reason="agent_stopped",
+            last_cmd_seq=self.guard.last_seq), retain=True)
 
     async def _publish_status(self) -> None:
         await self.ctx.publish(T.agent_status(self.robot_id), AgentStatus(
             robot_id=self.robot_id, stamp=self.ctx.clock.now(), online=True,
             applying="command" if self.applied != (0.0, 0.0) else "zero_velocity",
             reason=self.reason, last_cmd_seq=self.guard.last_seq), retain=True)
+
+
+def _stamp(measured: float | None, now: float) -> float:
+    """The measurement's own stamp (agent clock) when the robot gives one, else now."""
+    return now if measured is None else measured
