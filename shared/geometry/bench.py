@@ -144,14 +144,11 @@ def bench_main(argv: list[str]) -> int:
     interp, cal, robots, poses, map_prior, settings, now = synthetic_scene(args.detections, seed=args.seed)
     kw = dict(calibration=cal, robots=robots, poses=poses, map_prior=map_prior, settings=settings, cycle_id=1)
 
-    # The conversion without memory (the old corridor): the baseline of the same run.
+    # The conversion without memory (the old corridor) is the baseline of the same run,
+    # timed interleaved with the world-model path so both see the same machine load.
     for _ in range(args.warmup):
         convert(interp, now=now, **kw)
     base = []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        convert(interp, now=now, **kw)
-        base.append((time.perf_counter() - t0) * 1e3)
 
     # With the world model: fill `memory_s` of scenes first, then time each further
     # scene (update + corridor extraction), the memory kept at that depth.
@@ -173,6 +170,9 @@ def bench_main(argv: list[str]) -> int:
         t0 = time.perf_counter()
         res = convert_with_report(frame, now=t, world=world, **{**kw, "poses": pose_k})
         times.append((time.perf_counter() - t0) * 1e3)
+        t0 = time.perf_counter()
+        convert(interp, now=now, **kw)
+        base.append((time.perf_counter() - t0) * 1e3)
         world = res.world or world
         scene = res.scene
         k += 1
@@ -192,6 +192,7 @@ def bench_main(argv: list[str]) -> int:
         "no_memory_p50_ms": round(float(np.percentile(old, 50)), 3),
         "no_memory_p99_ms": round(float(np.percentile(old, 99)), 3),
         "ratio_p50_vs_no_memory": round(float(np.percentile(arr, 50) / np.percentile(old, 50)), 3),
+        "ratio_median_paired": round(float(np.median(arr / old)), 3),
         "obstacles": len(scene.obstacles) if scene else 0,
         "paths": {rid: len(rc.candidate_path) for rid, rc in scene.robots.items()} if scene else {},
     }
