@@ -38,6 +38,7 @@ from contracts.pipeline import (
     VelocityCommand,
     Verdict,
     VlmScene,
+    WorldLayers,
 )
 from contracts.telemetry import AgentStatus, CameraFrameHeader, Imu, Odometry, RobotState
 
@@ -88,6 +89,7 @@ __all__ = [
     "VelocityCommand",
     "Verdict",
     "VlmScene",
+    "WorldLayers",
     "ZERO_VELOCITY",
     "decode_frame",
     "encode_frame",
