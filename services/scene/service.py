@@ -55,6 +55,8 @@ class SceneService(Service):
         self.backend = backend if backend is not None else make_backend(settings)
         #: Pixel digest of the last decoded frame per camera (frozen-frame check).
         self._last_digest: dict[tuple[str, str], bytes] = {}
+        #: (seq, stamp) of the last frame per camera: a repeat delivery is not a frozen camera.
+        self._last_frame: dict[tuple[str, str], tuple[int, float]] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[tuple[SyncedPacket, bytes]] = LatestOnly(ctx, "frame")
@@ -89,6 +91,13 @@ class SceneService(Service):
             await ctx.fail("future_stamp", detail=f"frame stamp {frame.stamp:.3f} is {frame.stamp - t_in:.3f} s ahead",
                            cycle_id=packet.cycle_id)
             return
+        key = (frame.robot_id, frame.camera_id)
+        if self._last_frame.get(key) == (frame.seq, frame.stamp):
+            # The same frame delivered again (two sync instances, a broker redelivery): not
+            # a frozen camera, and nothing new to interpret.
+            ctx.count("dropped.duplicate_frame")
+            return
+        self._last_frame[key] = (frame.seq, frame.stamp)
         refusal = check_frame_header(jpeg, frame, max_width=self.cfg.max_width, max_height=self.cfg.max_height)
         if refusal is None:
             pixels = await self._off_loop(ctx, _decode, jpeg)

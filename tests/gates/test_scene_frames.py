@@ -70,7 +70,7 @@ class _Recorder:
 
 
 async def _run(frames: list[bytes], settings: Settings | None = None, *, stamp_ahead: float = 0.0,
-               backend: _Recorder | None = None):
+               backend: _Recorder | None = None, same_seq: bool = False):
     broker = MemoryBroker()
     monitor = broker.client("monitor")
     await monitor.start()
@@ -89,12 +89,13 @@ async def _run(frames: list[bytes], settings: Settings | None = None, *, stamp_a
     clock = SystemClock()
     ctx = await start_service(SceneService(settings or lab_settings(), backend=backend), bus=broker.client("scene"),
                               clock=clock, heartbeat=False)
+    stamp0 = clock.now()
     try:
         for k, jpeg in enumerate(frames):
-            f = _frame(clock.now() + stamp_ahead).model_copy(update={"seq": k})
+            f = _frame(stamp0 if same_seq else clock.now() + stamp_ahead).model_copy(update={"seq": 0 if same_seq else k})
             packet = SyncedPacket(cycle_id=k, stamp=clock.now(), robots={}, frame=f, skew=0.0, trace=LatencyTrace())
             await monitor.publish(T.SYNCED_FRAME, encode_frame(packet, jpeg))
-            for _ in range(200):
+            for _ in range(50 if same_seq else 200):
                 if len(events) + len(scenes) > k:
                     break
                 await asyncio.sleep(0.01)
@@ -116,6 +117,12 @@ async def test_unreadable_frames_are_refused_scenes_and_never_reach_the_model(na
     assert scenes == [] and backend.calls == 0, name
     assert [e.reason for e in events] == [reason]
     assert events[0].frame_stamp is not None  # invalidates older scenes at the reach gate
+
+
+async def test_the_same_frame_delivered_twice_is_not_a_frozen_camera():
+    broker_frames = [grey_jpeg(variant=1)]
+    events, scenes, backend = await _run(broker_frames + broker_frames, same_seq=True)
+    assert events == [] and len(scenes) == 1 and backend.calls == 1
 
 
 async def test_a_frozen_camera_is_refused_after_its_first_frame():
