@@ -78,7 +78,8 @@ _MOVING = frozenset(
 
 
 def _finite_tree(value: dict[str, object]) -> dict[str, object]:
-    refuse_non_finite(value)
+    # A certificate is diagnostic: "for ever" (inf) is a meaning there, NaN never is.
+    refuse_non_finite(value, allow_inf=True)
     return value
 
 
