@@ -19,6 +19,7 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from shared.bus.mqtt import BrokerTls, MqttBus
 from shared.clock import SystemClock
@@ -148,7 +149,9 @@ def write_lab_config(scenario: str, path: Path) -> Path:
     return path
 
 
-def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None) -> int:
+def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None,
+       view: bool = False) -> int:
+    """Start the stack; with `view`, show the live status view (shared/status.py) until it stops."""
     logs = Path(log_dir).resolve()
     logs.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
@@ -168,7 +171,8 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     env.setdefault("REACHGATE_LOG_LEVEL", "info")
     from shared.settings import load_settings
 
-    robots = list(load_settings(config).robots)
+    lab = load_settings(config)
+    robots = list(lab.robots)
     commands = {name: ["serve", name] for name in SERVICES}
     commands.update({f"agent-{r}": ["agent", "--robot", r, "--sim", "--scenario", scenario] for r in robots})
     print(f"reachgate up: broker {broker}" + (f" (started here, pid {broker_proc.pid})" if broker_proc else ""))
@@ -199,16 +203,61 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     started = time.monotonic()
     rc = 0
+    live = _LiveView(broker, sup, lab, robots=tuple(robots)).start() if view else None
     try:
         # A crashed service, agent or broker is restarted with backoff (shared/supervisor.py);
         # meanwhile the robots hold on their own (commands expire, agents stop them).
         while not stop["flag"] and (duration is None or time.monotonic() - started < duration):
             sup.tick()
+            if live is not None:
+                live.refresh()
             time.sleep(0.2)
     finally:
+        if live is not None:
+            live.stop()
         print("reachgate up: stopping …", flush=True)
         sup.stop()  # agents first: each commands its stop before it exits
         for s, h in old.items():
             signal.signal(s, h)
     print(f"reachgate up: stopped; logs in {logs}")
     return rc
+
+
+class _LiveView:
+    """`reachgate up`'s terminal view: the status of the stack it started (rich). The
+    supervisor's own lines (exits, restarts) print above it."""
+
+    def __init__(self, broker: str, sup: Supervisor, settings: Settings, *, robots: tuple[str, ...]) -> None:
+        from rich.live import Live
+
+        from shared.status import BackgroundMonitor, render
+
+        self._render = render
+        self._sup = sup
+        # The dev broker `up` starts is anonymous on loopback; a given broker takes the
+        # credentials of the settings, as the services do.
+        self.monitor = BackgroundMonitor(broker_url=broker, username=settings.mqtt_username,
+                                         password=_password(settings), tls=_tls(settings), robots=robots,
+                                         services=SERVICES)
+        self._live = Live(self._view(), refresh_per_second=4, transient=False)
+
+    def _view(self) -> Any:
+        procs = []
+        for c in self._sup.children:
+            state = "running" if c.proc is not None and c.proc.poll() is None else "restarting"
+            if c.restarts:
+                state += f" (restarted {c.restarts}×)"
+            procs.append((c.name, c.proc.pid if c.proc is not None else 0, state))
+        return self._render(self.monitor.snapshot(), procs)
+
+    def start(self) -> _LiveView:
+        self.monitor.start()
+        self._live.start()
+        return self
+
+    def refresh(self) -> None:
+        self._live.update(self._view())
+
+    def stop(self) -> None:
+        self._live.stop()
+        self.monitor.stop()
