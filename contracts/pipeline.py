@@ -347,10 +347,10 @@ class WorldLayers(Contract):
     #: Ids (in `GeometricScene.obstacles`) of obstacles remembered from earlier frames.
     remembered_obstacles: list[str] = Field(default_factory=list)
     #: Hazard regions remembered from earlier frames (also in `GeometricScene.hazards`).
-    remembered_hazards: int = Field(default=0, ge=0)
+    remembered_hazards: StrictInt = Field(default=0, ge=0)
     #: Oldest observation still in memory (s), and scenes observed so far.
-    oldest_observation: float | None = None
-    observations: int = Field(default=0, ge=0)
+    oldest_observation: FiniteFloat | None = None
+    observations: StrictInt = Field(default=0, ge=0)
 
 
 class GoalRegion(Contract):
