@@ -32,20 +32,18 @@ StrictBool = Annotated[bool, Strict()]
 StrictStr = Annotated[str, Strict()]
 
 
-def refuse_non_finite(value: Any, where: str = "", *, allow_inf: bool = False) -> Any:
-    """Walk a free-form JSON value (dicts, lists, numbers) and refuse NaN (and ±Inf unless
-    `allow_inf`) anywhere.
+def refuse_non_finite(value: Any, where: str = "") -> Any:
+    """Walk a free-form JSON value (dicts, lists, numbers) and refuse NaN/±Inf anywhere.
 
-    For the few contract fields that carry free-form data (a decision's certificate, where
-    an infinite time means "for ever", e.g. a standstill set)."""
-    if isinstance(value, float) and (math.isnan(value) or (not allow_inf and math.isinf(value))):
-        raise ValueError(f"{where or 'value'} must be a {'number' if allow_inf else 'finite number'}, got {value}")
+    For the few contract fields that carry free-form data (a decision's certificate)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"{where or 'value'} must be a finite number, got {value}")
     if isinstance(value, dict):
         for k, v in value.items():
-            refuse_non_finite(v, f"{where}.{k}" if where else str(k), allow_inf=allow_inf)
+            refuse_non_finite(v, f"{where}.{k}" if where else str(k))
     elif isinstance(value, list | tuple):
         for i, v in enumerate(value):
-            refuse_non_finite(v, f"{where}[{i}]", allow_inf=allow_inf)
+            refuse_non_finite(v, f"{where}[{i}]")
     return value
 
 

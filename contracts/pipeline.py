@@ -78,8 +78,7 @@ _MOVING = frozenset(
 
 
 def _finite_tree(value: dict[str, object]) -> dict[str, object]:
-    # A certificate is diagnostic: "for ever" (inf) is a meaning there, NaN never is.
-    refuse_non_finite(value, allow_inf=True)
+    refuse_non_finite(value)
     return value
 
 
