@@ -117,5 +117,8 @@ def test_a_decision_certificate_carrying_nan_is_refused():
     base = {"cycle_id": 1, "robot_id": "go2", "stamp": 1.0, "label": "WAIT", "sigma": "UNSAFE",
             "verdict": None, "reason": "x", "sensor_stamp": 1.0}
     Decision.model_validate_json(json.dumps({**base, "certificate": {"min_clearance": 0.4}}))
+    # "For ever" (a standstill set's end) travels as None, never as inf.
+    with pytest.raises(ValidationError):
+        Decision.model_validate({**base, "certificate": {"violations": [{"t1": float("inf")}]}})
     with pytest.raises(ValidationError):
         Decision.model_validate_json(json.dumps(base | {"certificate": {"a": [1.0]}}).replace("1.0]", "NaN]"))

@@ -97,3 +97,22 @@ def test_robot_intersection_is_stop_and_names_the_robot() -> None:
         and certs[0].robot_id == "svea"
     )
     assert certs[1].verdict == REPLAN  # holding still: no robot conflict, corridor unknown
+
+
+def test_a_violation_against_a_set_held_for_ever_has_no_end_time_in_its_certificate():
+    # Another robot standing in its final set for ever (t1 = inf inside the engine) must
+    # reach the contracts as None: every number in a contract is finite (DESIGN rule 10).
+    import numpy as np
+
+    from shared.reach.decision import certify
+    from shared.reach.predicates import PredicateResult
+
+    def result(ok: bool, t1: float) -> PredicateResult:
+        return PredicateResult(ok=np.array([ok]), violated=np.array([[not ok]]), step=np.array([0 if not ok else -1]),
+                               index=np.array([-1]), t0=np.array([0.3]), t1=np.array([t1]),
+                               robot_id=["svea" if not ok else None])
+
+    (cert,) = certify(result(True, np.nan), result(True, np.nan), result(False, np.inf))
+    (v,) = cert.violations
+    assert v.predicate == "int" and v.t0 == 0.3 and v.t1 is None and v.robot_id == "svea"
+    assert "inf" not in str(cert.to_dict())
