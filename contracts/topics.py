@@ -61,6 +61,12 @@ def events(stage: str) -> str:
 ALL_EVENTS = f"{PREFIX}/events/+"
 
 
+def stage_of(topic: str) -> str | None:
+    """The stage in a `reachgate/events/<stage>` topic, or None for any other topic."""
+    parts = topic.split("/")
+    return parts[2] if len(parts) == 3 and parts[0] == PREFIX and parts[1] == "events" else None
+
+
 def health(service: str) -> str:
     return f"{PREFIX}/health/{service}"
 

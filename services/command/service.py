@@ -58,6 +58,12 @@ class CommandService(Service):
 
     async def on_event(self, event: FailureEvent, raw: Message) -> None:
         ctx = self.ctx
+        if event.stage != T.stage_of(raw.topic):
+            # Each service may write only its own events topic (broker ACL): a payload
+            # claiming another stage speaks for a gate it is not.
+            ctx.count("rejected.event_stage_mismatch")
+            ctx.log.warning("event_refused", reason="event_stage_mismatch", topic=raw.topic, stage=event.stage)
+            return
         if event.stage == "command":
             return  # our own events: the packet was already sent
         now = ctx.clock.now()

@@ -119,6 +119,11 @@ class ReachService(Service):
         self.proposal = proposal
 
     async def on_event(self, event: FailureEvent, raw: Message) -> None:
+        if event.stage != T.stage_of(raw.topic):
+            # The broker ACL lets each service write only its own events topic; a payload
+            # claiming another stage is refused, so no account can speak for another gate.
+            self.ctx.count("rejected.event_stage_mismatch")
+            return
         if event.stage not in SCENE_STAGES or event.frame_stamp is None:
             return
         if not at_most(event.frame_stamp, self.ctx.clock.now() + self._future_allowance(self.settings.camera_robot)):
