@@ -84,16 +84,24 @@ class LatencyTrace(Contract):
     `sync_in` (sync received the newest stream), `sync_out`, `vlm_in`, `vlm_out`,
     `geometry_in`, `geometry_out`, `llm_in`, `llm_out`, `reach_in`, `reach_out`,
     `command_out`. Stage durations are differences of marks (see `stage_durations`).
+    `model` holds what the model servers themselves reported, in seconds (Ollama's
+    total/load/prompt_eval/eval durations), keyed `vlm.total`, `llm.eval`, …: the part
+    of a stage's span the model took, next to the span the service measured.
     """
 
     schema_name = "latency_trace"
     marks: dict[str, float] = Field(default_factory=dict)
+    model: dict[str, float] = Field(default_factory=dict)
 
     def mark(self, name: str, t: float) -> LatencyTrace:
-        return LatencyTrace(marks={**self.marks, name: t})
+        return LatencyTrace(marks={**self.marks, name: t}, model=self.model)
+
+    def with_model(self, stage: str, durations: dict[str, float]) -> LatencyTrace:
+        """This trace plus a model server's own durations for `stage` ("vlm", "llm")."""
+        return LatencyTrace(marks=self.marks, model={**self.model, **{f"{stage}.{k}": v for k, v in durations.items()}})
 
     def merge(self, other: LatencyTrace) -> LatencyTrace:
-        return LatencyTrace(marks={**other.marks, **self.marks})
+        return LatencyTrace(marks={**other.marks, **self.marks}, model={**other.model, **self.model})
 
     def stage_durations(self) -> dict[str, float]:
         """Seconds per pipeline stage (paper eq. 16), for the marks present."""

@@ -61,11 +61,13 @@ def events(stage: str) -> str:
 ALL_EVENTS = f"{PREFIX}/events/+"
 
 
-def health(service: str) -> str:
-    return f"{PREFIX}/health/{service}"
+def health(service: str, instance: str) -> str:
+    """Retained heartbeat of one instance of a service: two scene workers each keep their
+    own, so a dead worker's Last Will ("offline") never overwrites a live one's."""
+    return f"{PREFIX}/health/{service}/{instance}"
 
 
-ALL_HEALTH = f"{PREFIX}/health/+"
+ALL_HEALTH = f"{PREFIX}/health/#"
 
 
 def robot_of(topic: str) -> str:
@@ -83,12 +85,24 @@ def kind_of(topic: str) -> str:
         return f"robots.{parts[2]}"
     if len(parts) >= 3 and parts[1] == "decision":
         return "pipeline.decision"
+    if len(parts) >= 3 and parts[0] == "health":
+        return f"health.{parts[1]}"
     return ".".join(parts)
 
 
 def shared(group: str, topic_filter: str) -> str:
-    """MQTT v5 shared subscription, for scaling model workers out."""
+    """MQTT v5 shared subscription, for scaling model workers out: the broker hands each
+    message to one subscriber of the group (scene workers subscribe to SYNCED_FRAME so)."""
+    if not group or any(c in group for c in "/+#"):
+        raise ValueError(f"share group: expected a name without '/', '+' or '#', got {group!r}")
     return f"$share/{group}/{topic_filter}"
+
+
+def share_group(topic_filter: str) -> str | None:
+    """The group of a `$share/<group>/<filter>` subscription, or None."""
+    if not topic_filter.startswith("$share/"):
+        return None
+    return topic_filter.split("/", 2)[1]
 
 
 def matches(topic_filter: str, topic: str) -> bool:

@@ -41,11 +41,16 @@ def cmd_serve(argv: Sequence[str]) -> int:
     p.add_argument("service", choices=SERVICES)
     p.add_argument("--config", help="YAML settings file (else REACHGATE_CONFIG)")
     p.add_argument("--broker", help="mqtt://HOST:PORT (else REACHGATE_BROKER_URL)")
-    p.add_argument("--instance", default="0", help="instance id when scaling a service out")
+    p.add_argument("--instance", default=None,
+                   help="instance id (client id reachgate-<service>-<instance>, health topic); "
+                        "default <host>-<pid>, unique per process")
     args = p.parse_args(argv)
-    from shared.process import serve_service
+    from shared.process import default_instance, serve_service
 
-    return serve_service(args.service, _settings(args), instance=args.instance)
+    instance = args.instance if args.instance is not None else default_instance()
+    if not instance or any(c in instance for c in "/+#") or len(instance) > 64:
+        p.error(f"--instance: expected 1-64 characters without '/', '+' or '#', got {instance!r}")
+    return serve_service(args.service, _settings(args), instance=instance)
 
 
 def cmd_agent(argv: Sequence[str]) -> int:
@@ -75,13 +80,17 @@ def cmd_up(argv: Sequence[str]) -> int:
     p.add_argument("--log-dir", default="runs/up", help="where each process writes its log")
     p.add_argument("--scenario", default="S1", help="scenario of the simulated robots")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    p.add_argument("--scene-workers", type=int, default=1,
+                   help="scene worker processes sharing the frames ($share subscription)")
     args = p.parse_args(argv)
     if args.duration is not None and args.duration <= 0:
         p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
+    if not 1 <= args.scene_workers <= 16:
+        p.error(f"--scene-workers: expected a whole number from 1 to 16, got {args.scene_workers}")
     from shared.process import up
 
     return up(broker=args.broker, config=args.config, log_dir=args.log_dir, scenario=args.scenario,
-              duration=args.duration)
+              duration=args.duration, scene_workers=args.scene_workers)
 
 
 def cmd_run(argv: Sequence[str]) -> int:

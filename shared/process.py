@@ -33,13 +33,21 @@ def _password(settings: Settings) -> str | None:
     return settings.mqtt_password.get_secret_value() if settings.mqtt_password else None
 
 
-def serve_service(name: str, settings: Settings, *, instance: str = "0") -> int:
+def default_instance() -> str:
+    """Unique per process: two workers of one service never share a client id (the broker
+    would disconnect one for the other, over and over) nor a health topic."""
+    host = socket.gethostname().split(".")[0] or "host"
+    return f"{host}-{os.getpid()}".replace("/", "_").replace("+", "_").replace("#", "_")
+
+
+def serve_service(name: str, settings: Settings, *, instance: str | None = None) -> int:
+    instance = instance if instance is not None else default_instance()
     configure_logging(settings.log_level)
     service = build_service(name, settings)
     bus = MqttBus(url=settings.broker_url, client_id=f"reachgate-{name}-{instance}",
                   will=offline_will(name, instance), username=settings.mqtt_username,
                   password=_password(settings), max_payload=settings.max_payload)
-    asyncio.run(serve_forever([(service, bus)], SystemClock()))
+    asyncio.run(serve_forever([(service, bus)], SystemClock(), instance=instance))
     return 0
 
 
@@ -135,7 +143,8 @@ def write_lab_config(scenario: str, path: Path) -> Path:
     return path
 
 
-def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None) -> int:
+def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None,
+       scene_workers: int = 1) -> int:
     logs = Path(log_dir).resolve()
     logs.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
@@ -156,7 +165,13 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
     from shared.settings import load_settings
 
     robots = list(load_settings(config).robots)
-    commands = {name: ["serve", name] for name in SERVICES}
+    commands: dict[str, list[str]] = {}
+    for name in SERVICES:
+        if name == "scene" and scene_workers > 1:
+            # Workers share the frames through one $share group; each has its own id.
+            commands.update({f"scene-{i}": ["serve", "scene", "--instance", f"up{i}"] for i in range(scene_workers)})
+        else:
+            commands[name] = ["serve", name]
     commands.update({f"agent-{r}": ["agent", "--robot", r, "--sim", "--scenario", scenario] for r in robots})
     children: list[subprocess.Popen[bytes]] = []
     print(f"reachgate up: broker {broker}" + (" (started here)" if broker_proc else ""))

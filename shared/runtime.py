@@ -8,8 +8,8 @@ loop in `run`. The runtime gives it a `ServiceContext` with:
 - `publish(topic, contract)`: counted; a failed publish is logged and counted;
 - `fail(...)`: the fail-closed path: a FailureEvent with a conservative directive, a log
   line and a counter, every time;
-- a heartbeat on `reachgate/health/<service>` with the counters (retained; the Last
-  Will marks the service offline).
+- a heartbeat on `reachgate/health/<service>/<instance>` with the counters (retained;
+  the Last Will marks that instance offline, and only that instance).
 Shutdown: SIGTERM/SIGINT cancel the services, which publish a final `stopping` health.
 """
 
@@ -165,12 +165,12 @@ class Service:
 
 def offline_will(name: str, instance: str) -> Will:
     h = Health(service=name, instance=instance, stamp=0.0, status="offline")
-    return Will(topic=T.health(name), payload=h.to_bytes(), retain=True)
+    return Will(topic=T.health(name, instance), payload=h.to_bytes(), retain=True)
 
 
 async def _heartbeat(ctx: ServiceContext, period: float) -> None:
     while True:
-        await ctx.publish(T.health(ctx.name), ctx.health("ok"), retain=True)
+        await ctx.publish(T.health(ctx.name, ctx.instance), ctx.health("ok"), retain=True)
         await ctx.clock.sleep(period)
 
 
@@ -191,19 +191,19 @@ async def start_service(service: Service, *, bus: Bus, clock: Clock, instance: s
 async def stop_service(ctx: ServiceContext) -> None:
     await ctx.cancel_tasks()
     with contextlib.suppress(BusError, Exception):
-        await ctx.bus.publish(T.health(ctx.name), ctx.health("stopping").to_bytes(), retain=True)
+        await ctx.bus.publish(T.health(ctx.name, ctx.instance), ctx.health("stopping").to_bytes(), retain=True)
     await ctx.bus.close()
     ctx.log.info("service_stopped", counters=dict(ctx.counters))
 
 
-async def serve_forever(services: Sequence[tuple[Service, Bus]], clock: Clock) -> None:
+async def serve_forever(services: Sequence[tuple[Service, Bus]], clock: Clock, *, instance: str = "0") -> None:
     """Run services until SIGTERM/SIGINT, then stop them cleanly (process entry points)."""
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGTERM, signal.SIGINT):
         with contextlib.suppress(NotImplementedError, RuntimeError):
             loop.add_signal_handler(sig, stop.set)
-    ctxs = [await start_service(s, bus=b, clock=clock) for s, b in services]
+    ctxs = [await start_service(s, bus=b, clock=clock, instance=instance) for s, b in services]
     try:
         await stop.wait()
     finally:

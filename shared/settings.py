@@ -107,6 +107,16 @@ class Settings(BaseSettings):
             raise ValueError(f"robots: exactly one camera robot is supported, got {cams}")
         return self
 
+    @model_validator(mode="after")
+    def _timing_fits(self) -> Settings:
+        # Valid values that cannot work together (shared.budget): refuse at start-up.
+        from shared.budget import timing_conflicts
+
+        conflicts = timing_conflicts(self)
+        if conflicts:
+            raise ValueError("settings do not fit together:\n  - " + "\n  - ".join(conflicts))
+        return self
+
     @property
     def camera_robot(self) -> str | None:
         return next((r for r, c in self.robots.items() if c.camera), None)

@@ -8,16 +8,44 @@ and logged by reason.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 from contracts import SceneInterpretation, SyncedPacket
 from contracts import topics as T
 from shared.bus import Message
-from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert_with_report
+from shared.geometry.convert import (
+    GeometryRejection,
+    GeometrySettings,
+    RobotGeometrySpec,
+    convert_with_report,
+)
+from shared.model_grid import model_pixel_scale
 from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
     from shared.settings import Settings
+
+
+def model_grid_conversion(settings: Settings) -> GeometrySettings:
+    """Conversion settings with the reprojection budget in frame pixels.
+
+    The box-edge uncertainty (quantisation + jitter) is a property of the model's answer,
+    so it is in the pixels of the grid the model saw (Qwen2.5-VL's resized image). When
+    that grid is coarser than the frame, one model pixel is `model_pixel_scale` frame
+    pixels and the budget grows by that factor; it never shrinks below the configured one.
+    """
+    conv = settings.geometry.conversion
+    if settings.scene.backend != "ollama" or settings.camera_robot is None:
+        return conv
+    cal = settings.geometry.camera
+    scale = model_pixel_scale(cal.width, cal.height, **settings.scene.image_bounds())
+    if scale <= 1.0:
+        return conv
+    rep = conv.projection.reprojection
+    rep = rep.model_copy(update={"quantisation_px": rep.quantisation_px * scale,
+                                 "box_jitter_px": rep.box_jitter_px * scale})
+    return conv.model_copy(update={"projection": conv.projection.model_copy(update={"reprojection": rep})})
 
 
 class GeometryService(Service):
@@ -31,11 +59,21 @@ class GeometryService(Service):
         self.map_only = self.cfg.map_only if self.cfg.map_only is not None else settings.camera_robot is None
         self.poses: SyncedPacket | None = None
         self.cycle = 0
+        self.conversion = model_grid_conversion(settings)
+        #: Stamp of the newest frame whose scene was taken: with several scene workers an
+        #: older frame's scene can arrive after a newer one, and must not replace it.
+        self.newest_frame: float = -math.inf
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[SceneInterpretation | None] = LatestOnly(ctx, "scene")
 
         async def on_scene(interp: SceneInterpretation, raw: Message) -> None:
+            if not interp.frame.stamp > self.newest_frame:
+                ctx.count("dropped.scene_out_of_order")
+                ctx.log.info("scene_out_of_order", frame_seq=interp.frame.seq, frame_stamp=interp.frame.stamp,
+                             newest_stamp=self.newest_frame)
+                return
+            self.newest_frame = interp.frame.stamp
             self.inbox.offer(interp)
 
         async def on_states(packet: SyncedPacket, raw: Message) -> None:
@@ -68,7 +106,7 @@ class GeometryService(Service):
             result = convert_with_report(
                 interp, calibration=self.cfg.camera, robots=self.specs,
                 poses={r: s.pose for r, s in self.poses.robots.items()}, map_prior=self.cfg.map,
-                settings=self.cfg.conversion, now=t_in,
+                settings=self.conversion, now=t_in,
                 cycle_id=interp.cycle_id if interp is not None else self.cycle)
         except GeometryRejection as exc:
             await ctx.fail(exc.reason, detail=exc.detail, robots=list(exc.robots),

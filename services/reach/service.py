@@ -195,8 +195,11 @@ class ReachService(Service):
         from contracts import LatencyTrace
 
         marks = {}
+        model = {}
         if self.scene is not None:
             marks.update({k: v for k, v in self.scene.trace.marks.items() if k.startswith(("vlm", "geometry"))})
+            model.update({k: v for k, v in self.scene.trace.model.items() if k.startswith("vlm")})
         if self.proposal is not None:
             marks.update({k: v for k, v in self.proposal.trace.marks.items() if k.startswith("llm")})
-        return LatencyTrace(marks=marks)
+            model.update({k: v for k, v in self.proposal.trace.model.items() if k.startswith("llm")})
+        return LatencyTrace(marks=marks, model=model)

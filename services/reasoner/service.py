@@ -10,7 +10,12 @@ from typing import TYPE_CHECKING
 
 from contracts import Action, GeometricScene, Proposal, SyncedPacket
 from contracts import topics as T
-from services.reasoner.backends.base import BackendError, ReasonerBackend, ReasonerContext
+from services.reasoner.backends.base import (
+    BackendError,
+    ModelReply,
+    ReasonerBackend,
+    ReasonerContext,
+)
 from services.reasoner.decide import Refusal, parse_proposal
 from shared.bus import Message
 from shared.runtime import LatestOnly, Service, ServiceContext
@@ -24,7 +29,8 @@ def make_backend(settings: Settings) -> ReasonerBackend:
     if cfg.backend == "ollama":
         from services.reasoner.backends.ollama import OllamaReasonerBackend
 
-        return OllamaReasonerBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s)
+        return OllamaReasonerBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s,
+                                     options=cfg.ollama_options())
     from services.reasoner.backends.rules import RuleReasoner
 
     return RuleReasoner(lookahead_m=cfg.lookahead_m, goal_tolerance_m=cfg.goal_tolerance_m)
@@ -53,9 +59,24 @@ class ReasonerService(Service):
         await ctx.subscribe(T.SYNCED, on_states, model=SyncedPacket)
 
     async def run(self, ctx: ServiceContext) -> None:
+        await self.warm_up(ctx)
         while True:
             scene = await self.inbox.take()
             await self.propose(ctx, scene)
+
+    async def warm_up(self, ctx: ServiceContext) -> None:
+        """Load the model before the first scene; a failure is reported, never fatal."""
+        warm = getattr(self.backend, "warm_up", None)
+        if warm is None or not self.cfg.warm_up:
+            return
+        t0 = ctx.clock.now()
+        try:
+            reply = await warm(self.cfg.warm_up_timeout_s)
+        except BackendError as exc:
+            await ctx.fail(exc.reason, detail=f"warm-up: {exc.detail}")
+            return
+        ctx.log.info("model_warm", model=getattr(self.backend, "model", None), seconds=ctx.clock.now() - t0,
+                     model_durations=reply.durations)
 
     async def propose(self, ctx: ServiceContext, scene: GeometricScene) -> None:
         if self.states is None:
@@ -73,11 +94,15 @@ class ReasonerService(Service):
             return
         if self.cfg.extra_latency_s:
             await ctx.clock.sleep(self.cfg.extra_latency_s)
+        durations: dict[str, float] = {}
+        if isinstance(raw, ModelReply):
+            durations = raw.durations
+            raw = raw.text
         parsed = parse_proposal(raw, list(self.settings.robots))
         if isinstance(parsed, Refusal):
             await self._hold(ctx, scene, parsed.reason, parsed.detail)
             return
-        trace = scene.trace.mark("llm_in", t_in).mark("llm_out", ctx.clock.now())
+        trace = scene.trace.mark("llm_in", t_in).mark("llm_out", ctx.clock.now()).with_model("llm", durations)
         await ctx.publish(T.PROPOSAL, Proposal(
             cycle_id=scene.cycle_id, stamp=ctx.clock.now(), action=parsed.action, per_robot=parsed.per_robot,
             rationale=parsed.rationale, backend=self.backend.name, scene_cycle_id=scene.cycle_id, trace=trace))

@@ -6,6 +6,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from shared.ollama import OllamaOptions
+
 
 class ReasonerSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -14,10 +16,25 @@ class ReasonerSettings(BaseModel):
     backend: Literal["rules", "ollama"] = "rules"
     ollama_host: str = "http://127.0.0.1:11434"
     ollama_model: str = "qwen3:8b"
-    timeout_s: float = Field(2.0, gt=0)
+    #: Model call budget (s); checked at start-up against T_valid and the proposal age limit.
+    timeout_s: float = Field(1.0, gt=0)
+    #: Sampling, context and residency of the Ollama model (sent with every call).
+    ollama_seed: int = 0
+    ollama_temperature: float = Field(0.0, ge=0)
+    ollama_num_predict: int = Field(256, gt=0)
+    ollama_num_ctx: int = Field(4096, gt=0)
+    ollama_keep_alive: str = "30m"
+    #: Load the model with a one-token call at start-up, waiting at most this long (s).
+    warm_up: bool = True
+    warm_up_timeout_s: float = Field(120.0, gt=0)
     #: Added model latency on the service clock (s), as for the scene gate (paper: 300 ms).
     extra_latency_s: float = Field(0.0, ge=0)
     #: Rule reasoner: look-ahead distance along the heading to the goal (m).
     lookahead_m: float = Field(2.0, gt=0)
     #: Rule reasoner: a robot this close to its goal holds (m).
     goal_tolerance_m: float = Field(0.35, gt=0)
+
+    def ollama_options(self) -> OllamaOptions:
+        return OllamaOptions(seed=self.ollama_seed, temperature=self.ollama_temperature,
+                             num_predict=self.ollama_num_predict, num_ctx=self.ollama_num_ctx,
+                             keep_alive=self.ollama_keep_alive)

@@ -2,21 +2,35 @@
 
 Never forwards an output that failed validation: a refusal becomes a HOLD FailureEvent
 carrying the frame stamp, which also invalidates older scenes at the reach gate.
+
+Scale-out: workers subscribe through the MQTT v5 shared subscription
+`$share/<scene.share_group>/reachgate/pipeline/frame`, so the broker hands each frame to
+one worker; each worker keeps only the newest frame it was handed (DESIGN rule 2).
+Within one worker, `scene.max_in_flight` calls may run at once, their starts spaced by
+the measured latency / max_in_flight, so scenes arrive evenly. A call is never waited
+for past the moment its frame's scene would expire (geometry.conversion.scene_expiry_s).
+Results carry their frame (stamp, seq): geometry keeps the newest and drops one that
+arrives late.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import asyncio
+import math
+from typing import TYPE_CHECKING, Any
 
-from contracts import SceneInterpretation, SyncedPacket, decode_frame
+from contracts import FrameRef, SceneInterpretation, SyncedPacket, decode_frame
 from contracts import topics as T
-from services.scene.backends.base import BackendError, SceneBackend
+from services.scene.backends.base import BackendError, ModelReply, SceneBackend
 from services.scene.decide import Refusal, validate_scene
 from shared.bus import Message
 from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
     from shared.settings import Settings
+
+#: Weight of the newest measurement in the latency estimate that spaces call starts.
+LATENCY_SMOOTHING = 0.3
 
 
 def make_backend(settings: Settings) -> SceneBackend:
@@ -28,7 +42,10 @@ def make_backend(settings: Settings) -> SceneBackend:
     if cfg.backend == "ollama":
         from services.scene.backends.ollama import OllamaSceneBackend
 
-        return OllamaSceneBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s)
+        bounds = cfg.image_bounds()
+        return OllamaSceneBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s,
+                                  options=cfg.ollama_options(), image_factor=bounds["factor"],
+                                  image_min_pixels=bounds["min_pixels"], image_max_pixels=bounds["max_pixels"])
     from services.scene.backends.scripted import ScriptedSceneBackend
 
     if cfg.script is None:
@@ -42,7 +59,11 @@ class SceneService(Service):
     def __init__(self, settings: Settings, backend: SceneBackend | None = None) -> None:
         self.settings = settings
         self.cfg = settings.scene
+        self.expiry_s = settings.geometry.conversion.scene_expiry_s
         self.backend = backend if backend is not None else make_backend(settings)
+        #: Expected seconds per call: the configured latency until calls are measured.
+        self.latency_s = self.cfg.model_latency_s
+        self._calls: set[asyncio.Task[None]] = set()
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[tuple[SyncedPacket, bytes]] = LatestOnly(ctx, "frame")
@@ -50,12 +71,60 @@ class SceneService(Service):
         async def on_frame(decoded: tuple[SyncedPacket, bytes], raw: Message) -> None:
             self.inbox.offer(decoded)
 
-        await ctx.subscribe(T.SYNCED_FRAME, on_frame, decode=lambda b: decode_frame(b, SyncedPacket))
+        await ctx.subscribe(T.shared(self.cfg.share_group, T.SYNCED_FRAME), on_frame,
+                            decode=lambda b: decode_frame(b, SyncedPacket))
 
     async def run(self, ctx: ServiceContext) -> None:
-        while True:
-            packet, jpeg = await self.inbox.take()
+        await self.warm_up(ctx)
+        slots = asyncio.Semaphore(self.cfg.max_in_flight)
+        last_start = -math.inf
+        try:
+            while True:
+                await slots.acquire()
+                if self.cfg.max_in_flight > 1:
+                    # Spread starts over the model period so scenes arrive evenly, not in bursts.
+                    wait = last_start + self.latency_s / self.cfg.max_in_flight - ctx.clock.now()
+                    if wait > 0:
+                        await ctx.clock.sleep(wait)
+                packet, jpeg = await self.inbox.take()
+                last_start = ctx.clock.now()
+                call = asyncio.ensure_future(self._interpret_and_release(ctx, packet, jpeg, slots))
+                call.set_name(f"scene[{ctx.instance}].call")
+                self._calls.add(call)
+                call.add_done_callback(self._calls.discard)
+        finally:
+            for call in list(self._calls):
+                call.cancel()
+
+    async def warm_up(self, ctx: ServiceContext) -> None:
+        """Load the model before the first frame; a failure is reported, never fatal (the
+        frames that follow then fail with the same reason, each as a HOLD)."""
+        warm = getattr(self.backend, "warm_up", None)
+        if warm is None or not self.cfg.warm_up:
+            return
+        t0 = ctx.clock.now()
+        try:
+            reply = await warm(self.cfg.warm_up_timeout_s)
+        except BackendError as exc:
+            await ctx.fail(exc.reason, detail=f"warm-up: {exc.detail}")
+            return
+        ctx.log.info("model_warm", model=getattr(self.backend, "model", None), seconds=ctx.clock.now() - t0,
+                     model_durations=reply.durations)
+
+    async def _interpret_and_release(self, ctx: ServiceContext, packet: SyncedPacket, jpeg: bytes,
+                                     slots: asyncio.Semaphore) -> None:
+        try:
             await self.interpret(ctx, packet, jpeg)
+        except Exception as exc:  # noqa: BLE001 - a bug must end in a HOLD, never in silence
+            await ctx.fail("scene_error", detail=f"{type(exc).__name__}: {exc}", cycle_id=packet.cycle_id,
+                           frame_stamp=packet.frame.stamp if packet.frame else None)
+        finally:
+            slots.release()
+
+    def budget_s(self, frame: FrameRef, now: float) -> float:
+        """How long this frame's call may take: the timeout, or less when its scene would
+        expire sooner (a later answer could only be refused as expired)."""
+        return min(self.cfg.timeout_s, frame.stamp + self.expiry_s - now)
 
     async def interpret(self, ctx: ServiceContext, packet: SyncedPacket, jpeg: bytes) -> None:
         frame = packet.frame
@@ -64,18 +133,53 @@ class SceneService(Service):
             ctx.log.warning("frame_without_reference", cycle_id=packet.cycle_id)
             return
         t_in = ctx.clock.now()
+        budget = self.budget_s(frame, t_in)
+        if not budget > 0:
+            await ctx.fail("frame_expired", detail=f"frame is {t_in - frame.stamp:.3f} s old, past the "
+                                                   f"{self.expiry_s:g} s scene expiry before the model was asked",
+                           cycle_id=packet.cycle_id, frame_stamp=frame.stamp)
+            return
         try:
-            raw = await self.backend.interpret(jpeg, frame)
+            raw = await self._call(ctx, jpeg, frame, budget)
         except BackendError as exc:
             await ctx.fail(exc.reason, detail=exc.detail, cycle_id=packet.cycle_id, frame_stamp=frame.stamp)
             return
-        if self.cfg.extra_latency_s:
-            await ctx.clock.sleep(self.cfg.extra_latency_s)
+        t_out = ctx.clock.now()
+        self.latency_s = (1 - LATENCY_SMOOTHING) * self.latency_s + LATENCY_SMOOTHING * (t_out - t_in)
+        durations: dict[str, float] = {}
+        if isinstance(raw, ModelReply):
+            durations = raw.durations
+            raw = raw.text
         result = validate_scene(raw, frame, border_px=self.cfg.border_tolerance_px)
         if isinstance(result, Refusal):
             await ctx.fail(result.reason, detail=result.detail, cycle_id=packet.cycle_id,
                            frame_stamp=frame.stamp)
             return
-        trace = packet.trace.mark("vlm_in", t_in).mark("vlm_out", ctx.clock.now())
+        trace = packet.trace.mark("vlm_in", t_in).mark("vlm_out", t_out).with_model("vlm", durations)
         await ctx.publish(T.SCENE, SceneInterpretation(cycle_id=packet.cycle_id, frame=frame, scene=result,
                                                        backend=self.backend.name, trace=trace))
+
+    async def _call(self, ctx: ServiceContext, jpeg: bytes, frame: FrameRef,
+                    budget: float) -> str | dict[str, Any] | ModelReply:
+        """The backend's answer (plus the simulated lab's added latency) within `budget`
+        seconds on the service clock, or BackendError("timeout")."""
+
+        async def answer() -> str | dict[str, Any] | ModelReply:
+            raw = await self.backend.interpret(jpeg, frame)
+            if self.cfg.extra_latency_s:
+                await ctx.clock.sleep(self.cfg.extra_latency_s)
+            return raw
+
+        work = asyncio.ensure_future(answer())
+        deadline = asyncio.ensure_future(ctx.clock.sleep(budget))
+        try:
+            await asyncio.wait({work, deadline}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            deadline.cancel()
+            if not work.done():
+                work.cancel()
+        if not work.done() or work.cancelled():
+            raise BackendError("timeout", f"no scene for frame #{frame.seq} within {budget:.3f} s "
+                                          f"(scene.timeout_s={self.cfg.timeout_s:g}, or the frame's remaining "
+                                          f"life before the {self.expiry_s:g} s scene expiry)")
+        return work.result()

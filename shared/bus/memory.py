@@ -2,7 +2,10 @@
 
 One `MemoryBroker` plays the broker; each service gets its own `MemoryBus` client from
 it (`broker.client(name)`), so wills, retained messages and per-client ordering behave as
-they do with Mosquitto. The broker counts deliveries in flight; the simulated-time driver
+they do with Mosquitto. Shared subscriptions (`$share/<group>/<filter>`, MQTT v5 §4.8.2)
+too: each matching message goes to exactly one subscriber of the group, in turn
+(round-robin, as Mosquitto does), a disconnected subscriber gets none, and retained
+messages are not sent on a shared subscription. The broker counts deliveries in flight; the simulated-time driver
 waits for that count to reach zero before advancing the clock (see `settle`).
 """
 
@@ -12,7 +15,7 @@ import asyncio
 import contextlib
 from dataclasses import dataclass, field
 
-from contracts.topics import matches
+from contracts.topics import matches, share_group
 from shared.bus import BusError, Handler, Message, NotConnected, Will, check_size
 
 
@@ -32,6 +35,7 @@ class MemoryBroker:
         self.inflight = 0
         self.delivered = 0
         self.handler_errors = 0
+        self._turn: dict[tuple[str, str], int] = {}  # next subscriber of each shared group
 
     def client(self, name: str, *, will: Will | None = None) -> MemoryBus:
         bus = MemoryBus(self, name, will=will)
@@ -44,9 +48,19 @@ class MemoryBroker:
                 self._retained[msg.topic] = msg
             else:
                 self._retained.pop(msg.topic, None)
+        shared: dict[tuple[str, str], list[tuple[MemoryBus, _Subscription]]] = {}
         for c in self._clients:
             if c.connected:
                 c._offer(msg)
+                for sub in c._subs:
+                    group = share_group(sub.topic_filter)
+                    if group is not None and matches(sub.topic_filter, msg.topic):
+                        shared.setdefault((group, sub.topic_filter), []).append((c, sub))
+        for key, members in shared.items():
+            turn = self._turn.get(key, 0)
+            client, sub = members[turn % len(members)]
+            self._turn[key] = turn + 1
+            client._enqueue(sub, msg)
 
     def _retained_for(self, topic_filter: str) -> list[Message]:
         return [m for t, m in self._retained.items() if matches(topic_filter, t)]
@@ -124,15 +138,20 @@ class MemoryBus:
         sub = _Subscription(topic_filter, handler)
         self._subs.append(sub)
         sub.task = asyncio.create_task(self._dispatch(sub), name=f"memorybus[{self.name}]{topic_filter}")
-        for m in self._broker._retained_for(topic_filter):
-            self._broker.inflight += 1
-            sub.queue.put_nowait(m)
+        if share_group(topic_filter) is None:  # retained messages never go to a shared subscription
+            for m in self._broker._retained_for(topic_filter):
+                self._enqueue(sub, m)
 
     def _offer(self, msg: Message) -> None:
+        """Deliver to this client's ordinary subscriptions (the broker picks one member of
+        each shared group itself)."""
         for s in self._subs:
-            if matches(s.topic_filter, msg.topic):
-                self._broker.inflight += 1
-                s.queue.put_nowait(msg)
+            if share_group(s.topic_filter) is None and matches(s.topic_filter, msg.topic):
+                self._enqueue(s, msg)
+
+    def _enqueue(self, sub: _Subscription, msg: Message) -> None:
+        self._broker.inflight += 1
+        sub.queue.put_nowait(msg)
 
     async def _dispatch(self, sub: _Subscription) -> None:
         while True:

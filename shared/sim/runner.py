@@ -104,9 +104,27 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
     return Settings(
         robots=robots, geometry=geometry,
         sync={"rate_hz": scenario.rate_hz},
-        scene={"backend": "pixels", "extra_latency_s": vlm_latency},
+        scene={"backend": "pixels", "extra_latency_s": vlm_latency,
+               **scene_pipeline(vlm_latency, 1.0 / rates.camera + 1.0 / scenario.rate_hz)},
         reasoner={"backend": "rules", "extra_latency_s": llm_latency},
     )
+
+
+def scene_pipeline(vlm_latency: float, frame_allowance_s: float) -> dict[str, Any]:
+    """What a lab would configure for a model this slow (shared.budget): enough calls in
+    flight that a fresh scene replaces the last before it expires, and a timeout above the
+    latency. The scene expiry stays as configured (never lengthened to buy liveness)."""
+    from services.scene.settings import SceneSettings
+    from shared.budget import in_flight_needed
+    from shared.geometry.convert import GeometrySettings
+
+    expiry = GeometrySettings().scene_expiry_s
+    need = in_flight_needed(vlm_latency, expiry, frame_allowance_s)
+    out: dict[str, Any] = {"max_in_flight": min(need, 8) if need is not None else 1}
+    default_timeout = SceneSettings().timeout_s
+    if vlm_latency >= default_timeout:
+        out["timeout_s"] = min(vlm_latency * 1.1, expiry - frame_allowance_s)
+    return out
 
 
 @dataclass

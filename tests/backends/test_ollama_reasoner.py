@@ -199,13 +199,18 @@ async def test_request_is_non_thinking_qwen3_with_schema_and_context(
         out = await backend.propose(_context())
     finally:
         await backend.aclose()
-    assert out == ANSWER
+    assert out.text == ANSWER
+    # The fake reports Ollama's nanosecond durations; the backend hands them on in seconds.
+    assert out.durations == {"total": 0.001, "load": 0.0001, "prompt_eval": 0.0002, "eval": 0.0007}
     body = fake_ollama.last_chat.body
     assert body is not None
     assert body["model"] == "qwen3:8b"
     assert body["think"] is False
     assert body["stream"] is False
     assert body["options"]["temperature"] == 0.0
+    assert body["options"]["seed"] == 0
+    assert body["options"]["num_predict"] == 256 and body["options"]["num_ctx"] == 4096
+    assert body["keep_alive"] == "30m"
     assert body["format"] == proposal_schema(["go2", "svea"])
     assert fake_ollama.last_chat.images == []
     user = body["messages"][-1]

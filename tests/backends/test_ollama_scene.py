@@ -6,6 +6,8 @@ import json
 import socket
 import time
 
+import cv2
+import numpy as np
 import pytest
 
 from contracts import FrameRef, Pose, VlmScene
@@ -13,8 +15,17 @@ from services.scene.backends.base import BackendError
 from services.scene.backends.ollama import OBJECT_LABELS, OllamaSceneBackend, scene_system_prompt
 from tests.fakes.ollama_server import FakeOllama, delay, malformed, reply, status
 
-# Not a decodable picture: the backend must pass bytes through untouched, not decode them.
-JPEG = b"\xff\xd8\xff\xe0" + bytes(range(256)) * 4 + b"\xff\xd9"
+
+def _jpeg(width: int, height: int) -> bytes:
+    img = np.zeros((height, width, 3), np.uint8)
+    img[:, : width // 2] = (40, 90, 200)
+    ok, buf = cv2.imencode(".jpg", img)
+    assert ok
+    return buf.tobytes()
+
+
+# A frame of the lab camera's size (640x480): the model sees it at 644x476.
+JPEG = _jpeg(640, 480)
 
 FRAME = FrameRef(
     robot_id="go2",
@@ -48,18 +59,26 @@ async def test_request_carries_model_image_schema_and_temperature(fake_ollama: F
     finally:
         await backend.aclose()
 
-    assert out == SCENE  # raw content, untouched
+    # Boxes come back in frame pixels: the model answered on its 644x476 grid.
+    assert json.loads(out.text)["objects"][0]["box"] == pytest.approx([10 * 640 / 644, 20 * 480 / 476,
+                                                                      110 * 640 / 644, 400 * 480 / 476])
+    assert out.durations["total"] == pytest.approx(0.001)
     body = fake_ollama.last_chat.body
     assert body is not None
     assert body["model"] == "qwen2.5vl:7b"
     assert body["stream"] is False
     assert body["format"] == VlmScene.model_json_schema()
     assert body["options"]["temperature"] == 0.0
+    assert body["options"]["seed"] == 0
+    assert body["options"]["num_predict"] == 1024 and body["options"]["num_ctx"] == 8192
+    assert body["keep_alive"] == "30m"
     assert "think" not in body  # qwen2.5vl is not a thinking model
-    assert fake_ollama.last_chat.images == [JPEG]
+    (sent,) = fake_ollama.last_chat.images
+    image = cv2.imdecode(np.frombuffer(sent, np.uint8), cv2.IMREAD_COLOR)
+    assert image.shape[:2] == (476, 644)  # resized client-side to the model's own grid
     system = body["messages"][0]
     assert system["role"] == "system"
-    assert "640 pixels wide and 480 pixels high" in system["content"]
+    assert "644 pixels wide and 476 pixels high" in system["content"]
     assert all(label in system["content"] for label in OBJECT_LABELS)
 
 
@@ -81,7 +100,7 @@ async def test_invalid_model_output_passes_through_for_the_gate(fake_ollama: Fak
     fake_ollama.script(reply("not json at all"))
     backend = OllamaSceneBackend(fake_ollama.url)
     try:
-        assert await backend.interpret(JPEG, FRAME) == "not json at all"
+        assert (await backend.interpret(JPEG, FRAME)).text == "not json at all"
     finally:
         await backend.aclose()
 
@@ -193,7 +212,7 @@ async def test_backend_recovers_after_a_timeout(fake_ollama: FakeOllama) -> None
     try:
         with pytest.raises(BackendError):
             await backend.interpret(JPEG, FRAME)
-        assert await backend.interpret(JPEG, FRAME) == SCENE
+        assert json.loads((await backend.interpret(JPEG, FRAME)).text)["summary"] == "a person"
     finally:
         await backend.aclose()
 

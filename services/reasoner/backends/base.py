@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from contracts import GeometricScene, SyncedRobotState
-from services.scene.backends.base import BackendError
+from shared.backend import BackendError, ModelReply
 
-__all__ = ["BackendError", "ReasonerBackend", "ReasonerContext"]
+__all__ = ["BackendError", "ModelReply", "ReasonerBackend", "ReasonerContext"]
 
 
 @dataclass(frozen=True)
@@ -28,4 +28,4 @@ class ReasonerContext:
 class ReasonerBackend(Protocol):
     name: str
 
-    async def propose(self, context: ReasonerContext) -> str | dict[str, Any]: ...
+    async def propose(self, context: ReasonerContext) -> str | dict[str, Any] | ModelReply: ...

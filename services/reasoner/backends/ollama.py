@@ -7,8 +7,9 @@ and whose values are the Action vocabulary. Thinking is off (`think=False`): the
 cannot wait for a reasoning trace, and the proposal is advisory anyway.
 
 This module returns the model's raw text; the reasoner service validates it. It has no
-command authority and never pulls models. Errors are `BackendError`s with the reasons
-of `services.scene.backends.ollama.OllamaChat`.
+command authority and never pulls models. It talks to Ollama through
+`shared.ollama.OllamaChat` (the one Ollama client, shared with the scene backend); errors
+are that client's `BackendError`s.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from typing import Any
 
 from contracts import Action, GeometricScene, Polygon
 from services.reasoner.backends.base import ReasonerContext
-from services.scene.backends.ollama import OllamaBackend
+from shared.backend import ModelReply
+from shared.ollama import OllamaBackend, OllamaOptions
 
 __all__ = [
     "MAX_OBSTACLES",
@@ -226,14 +228,16 @@ class OllamaReasonerBackend(OllamaBackend):
         self,
         host: str,
         model: str = "qwen3:8b",
-        timeout_s: float = 2.0,
+        timeout_s: float = 1.0,
         *,
         temperature: float = 0.0,
-        keep_alive: str | float | None = "30m",
+        options: OllamaOptions | None = None,
     ) -> None:
-        super().__init__(host, model, timeout_s, temperature, keep_alive)
+        opts = options if options is not None else OllamaOptions(temperature=temperature, num_predict=256, num_ctx=4096)
+        super().__init__(host, model, timeout_s, opts)
 
-    async def propose(self, context: ReasonerContext) -> str:
+
+    async def propose(self, context: ReasonerContext) -> ModelReply:
         digest = build_context_json(context)
         messages = [
             {"role": "system", "content": REASONER_SYSTEM_PROMPT},
@@ -242,6 +246,5 @@ class OllamaReasonerBackend(OllamaBackend):
         return await self._chat.chat(
             messages,
             format=proposal_schema(list(context.robots)),
-            options={"temperature": self.temperature},
             think=False,
         )

@@ -10,20 +10,14 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from contracts import FrameRef
+from shared.backend import BackendError, ModelReply
 
-
-class BackendError(RuntimeError):
-    """The backend could not produce an output (timeout, connection, model missing)."""
-
-    def __init__(self, reason: str, detail: str = "") -> None:
-        super().__init__(f"{reason}: {detail}" if detail else reason)
-        self.reason = reason
-        self.detail = detail
+__all__ = ["BackendError", "ModelReply", "SceneBackend"]
 
 
 class SceneBackend(Protocol):
     name: str
 
-    async def interpret(self, jpeg: bytes, frame: FrameRef) -> str | dict[str, Any]:
+    async def interpret(self, jpeg: bytes, frame: FrameRef) -> str | dict[str, Any] | ModelReply:
         """Raw scene description of one JPEG frame."""
         ...

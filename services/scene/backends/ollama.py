@@ -1,162 +1,145 @@
 """Scene backend on a vision-language model served by Ollama (qwen2.5vl by default).
 
-One `/api/chat` request per frame: a system prompt that states the VlmScene schema and
-its conventions, the frame's size, and the JPEG (Ollama carries images as base64 in the
+One `/api/chat` request per frame through `shared.ollama.OllamaChat` (the one Ollama
+client): a system prompt that states the VlmScene schema and its conventions, the size
+of the image the model is given, and that image (Ollama carries images as base64 in the
 message's `images`). Decoding is constrained with `format=VlmScene.model_json_schema()`
-(Ollama structured outputs) and temperature 0.
+(Ollama structured outputs); seed, temperature, num_predict, num_ctx come from settings.
 
-This module returns the model's raw text. It never validates, repairs or retries the
-output (the scene gate does that, in one place), and it never pulls models: a missing
+Qwen2.5-VL geometry. The model's image processor resizes every image so that both sides
+are multiples of 28 (14-px patches merged 2×2) with the pixel count inside
+[min_pixels, max_pixels], aspect ratio kept (`smart_resize`, Qwen2.5-VL's
+`image_processing_qwen2_vl.py`; Ollama's `model/models/qwen25vl` does the same with
+max_pixels = 28·28·1280), and answers in the pixels of *that* image. Sent as is, a
+640×480 frame becomes 644×476 and every coordinate is off by up to 4 px (0.67 m of
+range at 7 m on the lab camera, in the unsafe direction). So this backend resizes the
+frame itself to exactly that size, tells the model that size, and maps every box and
+polygon of the answer back to the original frame (`to_frame_pixels`). The geometry
+gate scales its reprojection budget by the same factor (`model_pixel_scale`).
+
+This module never validates, repairs or retries the output (the scene gate does that,
+in one place); mapping back only rescales numbers where the schema puts coordinates
+and leaves everything else as the model wrote it. It never pulls models: a missing
 model is an operator's job (`ollama pull <model>` on the server) and is reported as
 `BackendError("model_not_found")`.
-
-`OllamaChat` is the one place that talks to Ollama; the reasoner backend reuses it. It
-puts a hard deadline on the whole call and maps every failure to a `BackendError`:
-
-    timeout              no complete reply within timeout_s
-    backend_unreachable  connection refused / host unreachable / connect timed out
-    model_not_found      HTTP 404 (model not pulled on that server)
-    backend_error        any other HTTP error, or a reply that is not Ollama's JSON
 """
 
 from __future__ import annotations
 
-import asyncio
-import json
+from dataclasses import dataclass
 from typing import Any
 
-import httpx
-import ollama
-import pydantic
+import cv2
+import numpy as np
+import orjson
 
 from contracts import FrameRef, VlmScene
-from services.scene.backends.base import BackendError
+from shared.backend import BackendError, ModelReply
+from shared.model_grid import (
+    QWEN_FACTOR,
+    QWEN_MAX_PIXELS,
+    QWEN_MIN_PIXELS,
+    model_pixel_scale,
+    smart_resize,
+)
+from shared.ollama import OllamaBackend, OllamaOptions
 
-__all__ = ["OBJECT_LABELS", "OllamaChat", "OllamaSceneBackend", "scene_system_prompt"]
+__all__ = [
+    "OBJECT_LABELS",
+    "ModelImage",
+    "OllamaSceneBackend",
+    "model_pixel_scale",
+    "scene_system_prompt",
+    "smart_resize",
+    "to_frame_pixels",
+]
 
 #: Object labels the VLM is asked to use; anything else is reported as "unknown".
 OBJECT_LABELS = ("person", "chair", "cabinet", "table", "door", "wall", "box", "unknown")
 
+@dataclass(frozen=True)
+class ModelImage:
+    """The frame as the model is given it, and the factors back to frame pixels."""
 
-class OllamaChat:
-    """One model on one Ollama server: a non-streaming chat call with a hard deadline."""
+    jpeg: bytes
+    width: int
+    height: int
+    sx: float  # frame px per model px, u
+    sy: float  # frame px per model px, v
 
-    def __init__(
-        self,
-        *,
-        host: str,
-        model: str,
-        timeout_s: float,
-        keep_alive: str | float | None = "30m",
-    ) -> None:
-        if not host:
-            raise ValueError("host must be an Ollama URL such as http://ollama:11434")
-        if not model:
-            raise ValueError("model must name an Ollama model tag such as qwen3:8b")
-        if not timeout_s > 0:
-            raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
-        self.host = host
-        self.model = model
-        self.timeout_s = float(timeout_s)
-        self.keep_alive = keep_alive
-        self._client: ollama.AsyncClient | None = None
 
-    def _get_client(self) -> ollama.AsyncClient:
-        if self._client is None:
-            self._client = ollama.AsyncClient(host=self.host, timeout=self.timeout_s)
-        return self._client
+def model_image(jpeg: bytes, frame: FrameRef, *, factor: int = QWEN_FACTOR, min_pixels: int = QWEN_MIN_PIXELS,
+                max_pixels: int = QWEN_MAX_PIXELS, jpeg_quality: int = 90) -> ModelImage:
+    """Resize the frame to the model's own size (unchanged bytes when it already is).
 
-    async def chat(
-        self,
-        messages: list[dict[str, Any]],
-        *,
-        format: dict[str, Any],
-        options: dict[str, Any],
-        think: bool | None = None,
-    ) -> str:
-        """The assistant message's content, raw. Raises BackendError."""
-        client = self._get_client()
-        try:
-            async with asyncio.timeout(self.timeout_s):
-                response = await client.chat(
-                    model=self.model,
-                    messages=messages,
-                    format=format,
-                    options=options,
-                    think=think,
-                    stream=False,
-                    keep_alive=self.keep_alive,
-                )
-        except TimeoutError:
-            raise self._timeout() from None
-        except httpx.ConnectTimeout:
-            raise self._unreachable("connect timed out") from None
-        except httpx.TimeoutException:
-            raise self._timeout() from None
-        except ConnectionError as e:  # what the ollama client raises on httpx.ConnectError
-            raise self._unreachable(str(e)) from None
-        except ollama.ResponseError as e:
-            raise self._response_error(e) from None
-        except (httpx.HTTPError, json.JSONDecodeError, pydantic.ValidationError) as e:
-            raise BackendError(
-                "backend_error",
-                f"unreadable reply from {self.host} for model {self.model}: {type(e).__name__}: {e}",
-            ) from None
-        return response.message.content or ""
+    Raises BackendError("undecodable_frame") when the bytes are not an image of the
+    size the frame reference says: a model must never describe a picture the geometry
+    would place with the wrong calibration.
+    """
+    w, h = smart_resize(frame.width, frame.height, factor=factor, min_pixels=min_pixels, max_pixels=max_pixels)
+    img = cv2.imdecode(np.frombuffer(jpeg, dtype=np.uint8), cv2.IMREAD_COLOR)
+    if img is None:
+        raise BackendError("undecodable_frame", f"frame {frame.robot_id}/{frame.camera_id}#{frame.seq} "
+                                                "is not a decodable image")
+    if img.shape[1] != frame.width or img.shape[0] != frame.height:
+        raise BackendError("undecodable_frame", f"frame #{frame.seq} decodes to {img.shape[1]}x{img.shape[0]}, "
+                                                f"its reference says {frame.width}x{frame.height}")
+    if (w, h) == (frame.width, frame.height):
+        return ModelImage(jpeg, w, h, 1.0, 1.0)
+    # INTER_AREA when shrinking (no aliasing), INTER_LINEAR when growing.
+    interp = cv2.INTER_AREA if w * h < frame.width * frame.height else cv2.INTER_LINEAR
+    resized = cv2.resize(img, (w, h), interpolation=interp)
+    ok, buf = cv2.imencode(".jpg", resized, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+    if not ok:
+        raise BackendError("undecodable_frame", f"frame #{frame.seq} could not be re-encoded at {w}x{h}")
+    return ModelImage(buf.tobytes(), w, h, frame.width / w, frame.height / h)
 
-    async def check(self) -> None:
-        """Fail with BackendError unless the server answers and has the model pulled."""
-        client = self._get_client()
-        try:
-            async with asyncio.timeout(self.timeout_s):
-                tags = await client.list()
-        except (TimeoutError, httpx.TimeoutException):
-            raise self._timeout() from None
-        except ConnectionError as e:
-            raise self._unreachable(str(e)) from None
-        except ollama.ResponseError as e:
-            raise self._response_error(e) from None
-        except (httpx.HTTPError, json.JSONDecodeError, pydantic.ValidationError) as e:
-            raise BackendError(
-                "backend_error", f"unreadable /api/tags from {self.host}: {e}"
-            ) from None
-        names = {m.model for m in tags.models if m.model}
-        wanted = {self.model} if ":" in self.model else {self.model, f"{self.model}:latest"}
-        if not names & wanted:
-            raise self._not_found(f"the server lists {sorted(names)}")
 
-    async def aclose(self) -> None:
-        if self._client is not None:
-            await self._client.close()
-            self._client = None
+def _is_number(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
 
-    # --- error mapping -----------------------------------------------------------
 
-    def _timeout(self) -> BackendError:
-        return BackendError(
-            "timeout",
-            f"no reply from model {self.model} at {self.host} within {self.timeout_s:g} s",
-        )
+def _scale_box(box: Any, sx: float, sy: float) -> Any:
+    if isinstance(box, list) and len(box) == 4 and all(_is_number(c) for c in box):
+        return [box[0] * sx, box[1] * sy, box[2] * sx, box[3] * sy]
+    return box  # not a box: left for the scene gate to refuse
 
-    def _unreachable(self, why: str) -> BackendError:
-        return BackendError(
-            "backend_unreachable", f"cannot connect to Ollama at {self.host}: {why}"
-        )
 
-    def _not_found(self, why: str) -> BackendError:
-        return BackendError(
-            "model_not_found",
-            f"model {self.model!r} is not available on {self.host} ({why}); an operator must pull "
-            f"it once on that server: `ollama pull {self.model}` "
-            f"(compose: `docker compose exec ollama ollama pull {self.model}`)",
-        )
+def _scale_polygon(poly: Any, sx: float, sy: float) -> Any:
+    if isinstance(poly, list) and all(isinstance(p, list) and len(p) == 2 and all(_is_number(c) for c in p)
+                                      for p in poly):
+        return [[p[0] * sx, p[1] * sy] for p in poly]
+    return poly
 
-    def _response_error(self, e: ollama.ResponseError) -> BackendError:
-        if e.status_code == 404:
-            return self._not_found(str(e.error))
-        return BackendError(
-            "backend_error", f"Ollama at {self.host} answered HTTP {e.status_code}: {e.error}"
-        )
+
+def to_frame_pixels(text: str, sx: float, sy: float) -> str:
+    """The model's answer with every box and polygon mapped from model pixels to frame
+    pixels. Text that is not a JSON object, and any field that is not where the schema
+    puts coordinates, is returned as the model wrote it (the scene gate judges it)."""
+    if sx == 1.0 and sy == 1.0:
+        return text
+    try:
+        doc = orjson.loads(text)
+    except orjson.JSONDecodeError:
+        return text
+    if not isinstance(doc, dict):
+        return text
+    for key in ("objects",):
+        items = doc.get(key)
+        if isinstance(items, list):
+            for item in items:
+                if isinstance(item, dict) and "box" in item:
+                    item["box"] = _scale_box(item["box"], sx, sy)
+    for key in ("floor", "hazards"):
+        items = doc.get(key)
+        if isinstance(items, list):
+            for item in items:
+                if isinstance(item, dict) and "polygon" in item:
+                    item["polygon"] = _scale_polygon(item["polygon"], sx, sy)
+    goal = doc.get("goal")
+    if isinstance(goal, dict) and "box" in goal:
+        goal["box"] = _scale_box(goal["box"], sx, sy)
+    return orjson.dumps(doc).decode()
 
 
 def scene_system_prompt(width: int, height: int) -> str:
@@ -196,29 +179,8 @@ floor: stairs, drops, holes, ramps, wet or cluttered floor; "label" names the ha
 """
 
 
-class OllamaBackend:
-    """What every Ollama-served backend shares: one `OllamaChat`, the model name, the
-    sampling temperature, a readiness check and closing."""
-
-    def __init__(self, host: str, model: str, timeout_s: float, temperature: float,
-                 keep_alive: str | float | None) -> None:
-        self._chat = OllamaChat(host=host, model=model, timeout_s=timeout_s, keep_alive=keep_alive)
-        self.temperature = float(temperature)
-
-    @property
-    def model(self) -> str:
-        return self._chat.model
-
-    async def check(self) -> None:
-        """Raise BackendError unless the server is up and the model is pulled."""
-        await self._chat.check()
-
-    async def aclose(self) -> None:
-        await self._chat.aclose()
-
-
 class OllamaSceneBackend(OllamaBackend):
-    """A `SceneBackend` on an Ollama-served VLM."""
+    """A `SceneBackend` on an Ollama-served VLM, answering in frame pixels."""
 
     name = "ollama"
 
@@ -226,31 +188,35 @@ class OllamaSceneBackend(OllamaBackend):
         self,
         host: str,
         model: str = "qwen2.5vl:7b",
-        timeout_s: float = 2.0,
+        timeout_s: float = 1.2,
         temperature: float = 0.0,
         *,
-        keep_alive: str | float | None = "30m",
+        options: OllamaOptions | None = None,
+        image_factor: int = QWEN_FACTOR,
+        image_min_pixels: int = QWEN_MIN_PIXELS,
+        image_max_pixels: int = QWEN_MAX_PIXELS,
     ) -> None:
-        super().__init__(host, model, timeout_s, temperature, keep_alive)
+        opts = options if options is not None else OllamaOptions(temperature=temperature)
+        super().__init__(host, model, timeout_s, opts)
         self._format = VlmScene.model_json_schema()
+        self._bounds = {"factor": image_factor, "min_pixels": image_min_pixels, "max_pixels": image_max_pixels}
 
-
-    async def interpret(self, jpeg: bytes, frame: FrameRef) -> str:
+    async def interpret(self, jpeg: bytes, frame: FrameRef) -> ModelReply:
         if not jpeg:
             raise BackendError(
                 "empty_frame", f"frame {frame.robot_id}/{frame.camera_id}#{frame.seq} has no bytes"
             )
+        image = model_image(jpeg, frame, **self._bounds)
         messages: list[dict[str, Any]] = [
-            {"role": "system", "content": scene_system_prompt(frame.width, frame.height)},
+            {"role": "system", "content": scene_system_prompt(image.width, image.height)},
             {
                 "role": "user",
                 "content": (
                     f"Camera {frame.camera_id} of robot {frame.robot_id}, frame {frame.seq}, "
-                    f"{frame.width}x{frame.height} pixels. Describe the scene as JSON."
+                    f"{image.width}x{image.height} pixels. Describe the scene as JSON."
                 ),
-                "images": [jpeg],
+                "images": [image.jpeg],
             },
         ]
-        return await self._chat.chat(
-            messages, format=self._format, options={"temperature": self.temperature}
-        )
+        reply = await self._chat.chat(messages, format=self._format)
+        return ModelReply(text=to_frame_pixels(reply.text, image.sx, image.sy), durations=reply.durations)

@@ -1,0 +1,91 @@
+"""The latency budget: model latency, timeouts, scene expiry and T_valid checked together.
+
+Each setting is valid on its own; these are the relations between them that a working
+deployment needs, checked once at start-up (`Settings` refuses a configuration that
+breaks one, naming the values and what would fit):
+
+    A  = 1/camera rate + 1/sync rate          age of the newest frame when a model call starts
+    L  = scene model latency                  scene.expected_latency_s (ollama) + extra_latency_s
+    K  = scene.max_in_flight                  calls in flight, starts spaced by L/K
+    E  = geometry.conversion.scene_expiry_s
+    Ts = scene.timeout_s, Tr = reasoner.timeout_s, Tv = command.t_valid_static
+
+    L < Ts                 else every call times out
+    Ts + A ≤ min(E, Tv)    else a call is still waited for when its scene is already expired
+    L·(1 + 1/K) + A ≤ E    else a scene expires before the next one replaces it: the gate
+                           holds with stale_scene for part of every model period
+    Tr ≤ min(Tv, proposal_max_age_s)
+
+The last-but-one is the one that made 27 % of decisions `stale_scene` with a 750 ms model
+and one call in flight. The fix it suggests never lengthens E: a longer expiry would keep
+the corridor of an old frame (observed-free space that a person may have entered since)
+for longer than the inflation accounts for.
+
+Pure functions of the settings; no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from shared.settings import Settings
+
+__all__ = ["frame_allowance_s", "in_flight_needed", "timing_conflicts"]
+
+
+def frame_allowance_s(settings: Settings) -> float:
+    """Oldest the newest synced frame can be when a worker takes it (s)."""
+    cam = settings.camera_robot
+    camera_rate = settings.robots[cam].rates.camera if cam is not None else math.inf
+    return 1.0 / camera_rate + 1.0 / settings.sync.rate_hz
+
+
+def in_flight_needed(latency_s: float, expiry_s: float, allowance_s: float) -> int | None:
+    """Fewest calls in flight with L·(1 + 1/K) + A ≤ E, or None when no K can do it."""
+    room = expiry_s - allowance_s - latency_s
+    if latency_s <= 0:
+        return 1
+    if room <= 0:
+        return None
+    return max(1, math.ceil(latency_s / room - 1e-9))
+
+
+def timing_conflicts(settings: Settings) -> list[str]:
+    """Every broken relation of the budget, as a sentence naming the values and a fit."""
+    sc, rs = settings.scene, settings.reasoner
+    E = settings.geometry.conversion.scene_expiry_s
+    Tv = settings.command.t_valid_static
+    P = settings.reach.proposal_max_age_s
+    A = frame_allowance_s(settings)
+    L, K, Ts = sc.model_latency_s, sc.max_in_flight, sc.timeout_s
+    out: list[str] = []
+    if settings.camera_robot is None:
+        return _reasoner_conflicts(rs.timeout_s, Tv, P)
+    if L > 0 and not Ts > L:
+        out.append(f"scene.timeout_s={Ts:g} is not above the scene model latency {L:g} s "
+                   f"(scene.expected_latency_s + extra_latency_s): every call would time out; "
+                   f"fits: timeout_s between {L:g} and {min(E, Tv) - A:.3g}")
+    if not Ts + A <= min(E, Tv):
+        out.append(f"scene.timeout_s={Ts:g} plus the frame age {A:.3g} s exceeds "
+                   f"min(geometry.conversion.scene_expiry_s={E:g}, command.t_valid_static={Tv:g}): "
+                   f"a reply that late describes an expired scene; fits: scene.timeout_s ≤ {min(E, Tv) - A:.3g}")
+    if L > 0 and not L * (1.0 + 1.0 / K) + A <= E:
+        need = in_flight_needed(L, E, A)
+        l_max = (E - A) / (1.0 + 1.0 / K)
+        fit = (f"scene.max_in_flight ≥ {need} (and OLLAMA_NUM_PARALLEL ≥ {need}), or a model latency ≤ {l_max:.3g} s"
+               if need is not None and need <= 8 else f"a model latency ≤ {l_max:.3g} s")
+        out.append(f"scene model latency {L:g} s with scene.max_in_flight={K}: a scene is up to "
+                   f"{L * (1.0 + 1.0 / K) + A:.3g} s old before the next replaces it, over "
+                   f"geometry.conversion.scene_expiry_s={E:g} (the gate would hold with stale_scene "
+                   f"in every model period); fits: {fit}")
+    return out + _reasoner_conflicts(rs.timeout_s, Tv, P)
+
+
+def _reasoner_conflicts(Tr: float, Tv: float, P: float) -> list[str]:
+    if Tr <= min(Tv, P):
+        return []
+    return [f"reasoner.timeout_s={Tr:g} exceeds min(command.t_valid_static={Tv:g}, "
+            f"reach.proposal_max_age_s={P:g}): a proposal that late is no longer used; "
+            f"fits: reasoner.timeout_s ≤ {min(Tv, P):g}"]
