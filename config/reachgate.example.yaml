@@ -41,8 +41,29 @@ sync:
   max_future: 0.05
   frame_wait: 0.05
   buffer: 16
-scene: {backend: pixels, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen2.5vl:7b', timeout_s: 2.0,
-  script: null, extra_latency_s: 0.0, border_tolerance_px: 4.0}
+scene:
+  backend: pixels
+  ollama_host: 'http://127.0.0.1:11434'
+  ollama_model: 'qwen2.5vl:7b'
+  # Model latency, timeouts, scene expiry and T_valid are checked together at start-up
+  # (shared/budget.py): e.g. expected_latency_s·(1 + 1/max_in_flight) + frame age ≤ scene expiry.
+  timeout_s: 1.2
+  expected_latency_s: 0.5
+  max_in_flight: 1
+  share_group: scene
+  ollama_seed: 0
+  ollama_temperature: 0.0
+  ollama_num_predict: 1024
+  ollama_num_ctx: 8192
+  ollama_keep_alive: 30m
+  warm_up: true
+  warm_up_timeout_s: 120.0
+  image_factor: 28
+  image_min_pixels: 3136
+  image_max_pixels: 1003520
+  script: null
+  extra_latency_s: 0.0
+  border_tolerance_px: 4.0
 geometry:
   camera:
     camera_id: front
@@ -141,8 +162,21 @@ geometry:
     min_free_area_m2: 0.001
   map_only: null
   map_rate_hz: 5.0
-reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen3:8b', timeout_s: 2.0,
-  extra_latency_s: 0.0, lookahead_m: 2.0, goal_tolerance_m: 0.35}
+reasoner:
+  backend: rules
+  ollama_host: 'http://127.0.0.1:11434'
+  ollama_model: 'qwen3:8b'
+  timeout_s: 1.0
+  ollama_seed: 0
+  ollama_temperature: 0.0
+  ollama_num_predict: 256
+  ollama_num_ctx: 4096
+  ollama_keep_alive: 30m
+  warm_up: true
+  warm_up_timeout_s: 120.0
+  extra_latency_s: 0.0
+  lookahead_m: 2.0
+  goal_tolerance_m: 0.35
 reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
   path_lookahead_m: 1.0, turn_label_omega: 0.35}

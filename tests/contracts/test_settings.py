@@ -39,3 +39,55 @@ def test_a_missing_config_file_is_named(monkeypatch):
 def test_cruise_faster_than_the_limit_is_refused():
     with pytest.raises(ValidationError, match="v_cruise"):
         Settings(robots={"r1": {"v_max": 0.5, "v_cruise": 0.8}})
+
+
+# --- settings checked together (shared.budget) --------------------------------------------
+
+
+def test_the_defaults_fit_together():
+    from shared.budget import timing_conflicts
+
+    assert timing_conflicts(Settings()) == []
+
+
+def test_a_model_timeout_longer_than_the_scene_expiry_is_refused_with_a_fit():
+    # The old default: a 2.0 s timeout against a 1.5 s expiry and T_valid.
+    with pytest.raises(ValidationError) as err:
+        Settings(scene={"timeout_s": 2.0})
+    text = str(err.value)
+    assert "scene.timeout_s=2" in text and "scene_expiry_s=1.5" in text and "t_valid_static=1.5" in text
+    assert "fits: scene.timeout_s ≤ 1.37" in text
+
+
+def test_a_750ms_model_with_one_call_in_flight_is_refused_and_two_fit():
+    with pytest.raises(ValidationError) as err:
+        Settings(scene={"backend": "ollama", "expected_latency_s": 0.75})
+    text = str(err.value)
+    assert "scene model latency 0.75 s with scene.max_in_flight=1" in text
+    assert "1.63 s old" in text and "fits: scene.max_in_flight ≥ 2" in text
+    ok = Settings(scene={"backend": "ollama", "expected_latency_s": 0.75, "max_in_flight": 2})
+    assert ok.scene.max_in_flight == 2
+
+
+def test_a_model_slower_than_its_timeout_is_refused():
+    with pytest.raises(ValidationError, match=r"scene.timeout_s=0.4 is not above the scene model latency 0.5 s"):
+        Settings(scene={"backend": "ollama", "timeout_s": 0.4})
+
+
+def test_a_model_that_cannot_beat_the_expiry_names_only_the_latency():
+    with pytest.raises(ValidationError) as err:
+        Settings(scene={"backend": "ollama", "expected_latency_s": 1.3, "timeout_s": 1.35})
+    assert "fits: a model latency ≤" in str(err.value) and "max_in_flight ≥" not in str(err.value)
+
+
+def test_a_reasoner_timeout_past_t_valid_is_refused():
+    with pytest.raises(ValidationError, match=r"reasoner.timeout_s=2 exceeds min\(command.t_valid_static=1.5"):
+        Settings(reasoner={"timeout_s": 2.0})
+
+
+def test_the_checks_follow_the_configured_expiry_and_camera_rate():
+    # A longer expiry lets one call in flight fit; a slower camera makes frames older.
+    Settings(scene={"backend": "ollama", "expected_latency_s": 0.75},
+             geometry={"conversion": {"scene_expiry_s": 1.8}}, command={"t_valid_static": 1.8})
+    with pytest.raises(ValidationError, match="frame age 0.533"):
+        Settings(robots={"go2": {"camera": True, "rates": {"camera": 2.0}}})
