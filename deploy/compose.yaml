@@ -6,6 +6,12 @@
 #   docker compose -f deploy/compose.yaml exec ollama ollama pull qwen2.5vl:7b   # once
 #   docker compose -f deploy/compose.yaml exec ollama ollama pull qwen3:8b       # once
 #
+# More scene workers (one frame each, through the MQTT v5 shared subscription
+# $share/scene/...; each container has its own client id <hostname>-<pid> and its own
+# health topic reachgate/health/scene/<instance>):
+#
+#   docker compose -f deploy/compose.yaml up -d --scale scene=2
+#
 # Robots run `reachgate agent --robot <id>` on board and connect to port 1883 with their
 # own account. For a lab without robots, the "sim-robots" profile runs simulated agents:
 #
@@ -53,10 +59,12 @@ services:
     image: ollama/ollama
     restart: unless-stopped
     environment:
-      # Keep both models resident: a cold load takes seconds, far past the 2 s timeout.
+      # Keep both models resident: a cold load takes seconds, far past the 1.2 s timeout.
       OLLAMA_KEEP_ALIVE: 30m
       OLLAMA_MAX_LOADED_MODELS: "2"
-      OLLAMA_NUM_PARALLEL: "1"
+      # Requests served at once per model: at least scene workers × scene.max_in_flight,
+      # or the extra calls queue inside Ollama and arrive late.
+      OLLAMA_NUM_PARALLEL: ${OLLAMA_NUM_PARALLEL:-2}
     volumes:
       - ollama-models:/root/.ollama
     # Not published: only the scene and reasoner services talk to it. For debugging,
@@ -90,6 +98,10 @@ services:
       <<: *server-env
       REACHGATE_SCENE__BACKEND: ${REACHGATE_SCENE_BACKEND:-ollama}
       REACHGATE_SCENE__OLLAMA_HOST: http://ollama:11434
+      # Measured p95 of the VLM on this GPU, and calls kept in flight per worker: checked
+      # against the scene expiry at start-up (a misfit is refused, naming what would fit).
+      REACHGATE_SCENE__EXPECTED_LATENCY_S: ${REACHGATE_SCENE_EXPECTED_LATENCY_S:-0.5}
+      REACHGATE_SCENE__MAX_IN_FLIGHT: ${REACHGATE_SCENE_MAX_IN_FLIGHT:-1}
     depends_on:
       <<: *needs-broker
       ollama:

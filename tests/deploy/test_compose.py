@@ -138,3 +138,20 @@ def test_dockerfile_is_one_slim_non_root_image_with_help_as_default() -> None:
         if ln.startswith("COPY ") and "--from" not in ln:
             for src in ln.split()[1:-1]:
                 assert (ROOT / src).exists() or src == "README.md", f"COPY source missing: {src}"
+
+
+def test_scene_workers_scale_with_compose() -> None:
+    """`docker compose up --scale scene=N`: nothing in the scene service pins one replica."""
+    scene = _services()["scene"]
+    assert "container_name" not in scene and "ports" not in scene
+    assert "--instance" not in _argv(scene)  # each replica derives its own id (host-pid)
+    import os
+    import socket
+
+    from shared.process import default_instance
+
+    inst = default_instance()
+    assert inst.endswith(f"-{os.getpid()}") and inst.startswith(socket.gethostname().split(".")[0])
+    assert "--scale scene=" in COMPOSE.read_text()
+    parallel = _services()["ollama"]["environment"]["OLLAMA_NUM_PARALLEL"]
+    assert str(parallel).startswith("${OLLAMA_NUM_PARALLEL:-")

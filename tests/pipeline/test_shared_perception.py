@@ -33,6 +33,9 @@ async def test_svea_verdicts_change_when_the_go2_sees_an_obstacle_in_the_svea_pa
                          "svea decisions on a clear scene")
     assert not _svea_obstacle_refusals(clear)
     assert any(d.label is DecisionLabel.PROCEED for d in clear.decisions["svea"])
+    # On one broker the two stacks' scene workers would share the frames ($share group)
+    # and geometry keeps one scene per frame: the clear stack must be gone first.
+    await clear.stop()
 
     seen = await make_stack(settings, starts={"go2": GO2, "svea": SVEA}, scene_outputs=[_scene_with_box()])
     await seen.wait_for(lambda: len(_svea_obstacle_refusals(seen)) > 10, 10.0,

@@ -57,3 +57,20 @@ def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_p
         log = tmp_path / f"{name}.log"
         lines = [json.loads(line) for line in log.read_text().splitlines() if line.startswith("{")]
         assert any(e.get("event") == "service_stopped" for e in lines), f"{name} did not stop cleanly"
+
+
+def test_up_with_two_scene_workers_shares_the_frames_between_them(tmp_path: Path):
+    out = subprocess.run([sys.executable, "-m", "shared.cli", "up", "--duration", "30", "--log-dir", str(tmp_path),
+                          "--scenario", "S1", "--scene-workers", "2"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=120, check=False)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "scene-0" in out.stdout and "scene-1" in out.stdout
+    published = {}
+    for name in ("scene-0", "scene-1"):
+        lines = [json.loads(line) for line in (tmp_path / f"{name}.log").read_text().splitlines()
+                 if line.startswith("{")]
+        stopped = [e for e in lines if e.get("event") == "service_stopped"]
+        assert stopped, f"{name} did not stop cleanly"
+        published[name] = stopped[-1]["counters"].get("published.pipeline.scene", 0)
+        assert not any(e.get("event") == "gate_failure" for e in lines), f"{name} refused frames"
+    assert all(n > 0 for n in published.values()), published  # both workers interpreted frames
