@@ -12,7 +12,10 @@ import asyncio
 import heapq
 import itertools
 import time
-from typing import Protocol, runtime_checkable
+from collections.abc import Awaitable
+from typing import Protocol, TypeVar, runtime_checkable
+
+T = TypeVar("T")
 
 
 @runtime_checkable
@@ -78,3 +81,20 @@ class SimClock:
                 fut.set_result(None)
                 woken += 1
         return woken
+
+
+async def within(clock: Clock, work: Awaitable[T], seconds: float) -> T:
+    """`work`'s result if it completes within `seconds` on `clock`; else it is cancelled
+    and TimeoutError raised. The deadline is on the service clock, so a model call in
+    the simulated lab times out in simulated time exactly as a real one does in real time."""
+    task = asyncio.ensure_future(work)
+    deadline = asyncio.ensure_future(clock.sleep(seconds))
+    try:
+        await asyncio.wait({task, deadline}, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        deadline.cancel()
+        if not task.done():
+            task.cancel()
+    if not task.done() or task.cancelled():
+        raise TimeoutError(f"not done within {seconds:.3f} s")
+    return task.result()

@@ -6,7 +6,7 @@ the proposal never carries velocities, and the reach gate decides motion regardl
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from contracts import Action, GeometricScene, Proposal, SyncedPacket
 from contracts import topics as T
@@ -18,6 +18,7 @@ from services.reasoner.backends.base import (
 )
 from services.reasoner.decide import Refusal, parse_proposal
 from shared.bus import Message
+from shared.clock import within
 from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
@@ -87,13 +88,28 @@ class ReasonerService(Service):
             goals = {r: goals.get(r, scene.goal.point) for r in self.settings.robots}
         context = ReasonerContext(scene=scene, robots=dict(self.states.robots), goals=goals)
         t_in = ctx.clock.now()
-        try:
+        # A proposal about a scene that has expired by the time it arrives is not used by
+        # the reach gate: the call is given no longer than the scene has left.
+        budget = min(self.cfg.timeout_s, scene.expires_at - t_in)
+        if not budget > 0:
+            await self._hold(ctx, scene, "scene_expired", f"scene expired {t_in - scene.expires_at:.3f} s ago")
+            return
+
+        async def answer() -> str | dict[str, Any] | ModelReply:
             raw = await self.backend.propose(context)
+            if self.cfg.extra_latency_s:
+                await ctx.clock.sleep(self.cfg.extra_latency_s)
+            return raw
+
+        try:
+            raw = await within(ctx.clock, answer(), budget)
+        except TimeoutError:
+            await self._hold(ctx, scene, "timeout", f"no proposal within {budget:.3f} s (reasoner.timeout_s="
+                                                    f"{self.cfg.timeout_s:g}, or the scene's remaining life)")
+            return
         except BackendError as exc:
             await self._hold(ctx, scene, exc.reason, exc.detail)
             return
-        if self.cfg.extra_latency_s:
-            await ctx.clock.sleep(self.cfg.extra_latency_s)
         durations: dict[str, float] = {}
         if isinstance(raw, ModelReply):
             durations = raw.durations

@@ -24,6 +24,7 @@ from contracts import topics as T
 from services.scene.backends.base import BackendError, ModelReply, SceneBackend
 from services.scene.decide import Refusal, validate_scene
 from shared.bus import Message
+from shared.clock import within
 from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
@@ -170,16 +171,9 @@ class SceneService(Service):
                 await ctx.clock.sleep(self.cfg.extra_latency_s)
             return raw
 
-        work = asyncio.ensure_future(answer())
-        deadline = asyncio.ensure_future(ctx.clock.sleep(budget))
         try:
-            await asyncio.wait({work, deadline}, return_when=asyncio.FIRST_COMPLETED)
-        finally:
-            deadline.cancel()
-            if not work.done():
-                work.cancel()
-        if not work.done() or work.cancelled():
+            return await within(ctx.clock, answer(), budget)
+        except TimeoutError:
             raise BackendError("timeout", f"no scene for frame #{frame.seq} within {budget:.3f} s "
                                           f"(scene.timeout_s={self.cfg.timeout_s:g}, or the frame's remaining "
-                                          f"life before the {self.expiry_s:g} s scene expiry)")
-        return work.result()
+                                          f"life before the {self.expiry_s:g} s scene expiry)") from None

@@ -254,3 +254,59 @@ async def test_closed_port_is_backend_unreachable() -> None:
     finally:
         await backend.aclose()
     assert err.value.reason == "backend_unreachable"
+
+
+# --- the service: the call's deadline follows the scene's remaining life -------------------
+
+
+async def _propose_once(server: FakeOllama, scene_life_s: float) -> tuple[list, float]:
+    import asyncio
+
+    from contracts import Proposal, SyncedPacket
+    from contracts import topics as T
+    from services.reasoner.service import ReasonerService
+    from shared.bus.memory import MemoryBroker
+    from shared.clock import SystemClock
+    from shared.runtime import start_service, stop_service
+    from shared.settings import Settings
+
+    settings = Settings(reasoner={"backend": "ollama", "ollama_host": server.url, "warm_up": False})
+    broker = MemoryBroker()
+    svc = ReasonerService(settings)
+    ctx = await start_service(svc, bus=broker.client("reasoner"), clock=SystemClock(), instance="r0",
+                              heartbeat=False)
+    context = _context()
+    now = time.time()
+    scene = context.scene.model_copy(update={"observed_at": now - 1.0, "expires_at": now + scene_life_s})
+    svc.states = SyncedPacket(cycle_id=1, stamp=now, robots=context.robots, skew=0.0)
+    got: list[Proposal] = []
+    mon = broker.client("mon")
+    await mon.start()
+
+    async def on_proposal(msg) -> None:  # type: ignore[no-untyped-def]
+        got.append(Proposal.from_bytes(msg.payload))
+
+    await mon.subscribe(T.PROPOSAL, on_proposal)
+    t0 = time.monotonic()
+    await svc.propose(ctx, scene)
+    elapsed = time.monotonic() - t0
+    await asyncio.sleep(0.05)
+    await stop_service(ctx)
+    await svc.backend.aclose()  # type: ignore[attr-defined]
+    return got, elapsed
+
+
+async def test_the_reasoner_does_not_wait_past_its_scenes_expiry(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(delay(3.0, ANSWER))
+    got, elapsed = await _propose_once(fake_ollama, 0.3)  # timeout 1.0 s, scene gone in 0.3 s
+    (proposal,) = got
+    assert proposal.action.value == "HOLD" and proposal.rationale.startswith("timeout")
+    assert 0.25 <= elapsed < 0.7, elapsed
+
+
+async def test_the_reasoner_proposal_carries_the_models_durations(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(reply(ANSWER))
+    got, _ = await _propose_once(fake_ollama, 1.0)
+    (proposal,) = got
+    assert proposal.action.value == "HOLD"  # what ANSWER says
+    assert proposal.trace.model["llm.total"] == 0.001 and "llm.eval" in proposal.trace.model
