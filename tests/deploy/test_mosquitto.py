@@ -115,7 +115,7 @@ def dev_broker(tmp_path: Path) -> Iterator[int]:
 class Client:
     """A paho client that records what it receives; connect() raises on refusal."""
 
-    def __init__(self, port: int, user: str | None, password: str | None = None) -> None:
+    def __init__(self, port: int, user: str | None, password: str | None = None, *, tag: str = "") -> None:
         self.port = port
         self.received: queue.Queue[tuple[str, bytes]] = queue.Queue()
         self._connack: queue.Queue[mqtt.ReasonCode] = queue.Queue()
@@ -123,7 +123,7 @@ class Client:
         self.c = mqtt.Client(
             callback_api_version=mqtt.CallbackAPIVersion.VERSION2,
             protocol=mqtt.MQTTv5,
-            client_id=f"test-{user or 'anon'}-{port}",
+            client_id=f"test-{user or 'anon'}{tag}-{port}",
         )
         if user is not None:
             self.c.username_pw_set(user, password)
@@ -236,3 +236,25 @@ def test_dev_config_accepts_anonymous_on_loopback(dev_broker: int) -> None:
         assert client.until("reachgate/robots/go2/cmd") == [("reachgate/robots/go2/cmd", b"hello")]
     finally:
         client.close()
+
+
+def test_the_server_account_may_use_the_scene_workers_shared_subscription(production_broker: int) -> None:
+    """Scene workers subscribe `$share/scene/...` under the production ACL: each frame once."""
+    from contracts import topics as T
+
+    shared = T.shared("scene", T.SYNCED_FRAME)
+    w1 = Client(production_broker, "reachgate-server", PASSWORDS["reachgate-server"], tag="-w1")
+    assert not w1.connect().is_failure
+    try:
+        with _clients(production_broker, "reachgate-server") as (w0,):
+            assert not any(rc.is_failure for rc in w0.subscribe(shared))
+            assert not any(rc.is_failure for rc in w1.subscribe(shared))
+            for i in range(4):
+                w0.publish(T.SYNCED_FRAME, str(i).encode())
+            time.sleep(0.5)
+            got0 = [m for m in list(w0.received.queue) if m[0] == T.SYNCED_FRAME]
+            got1 = [m for m in list(w1.received.queue) if m[0] == T.SYNCED_FRAME]
+    finally:
+        w1.close()
+    assert sorted(got0 + got1) == [(T.SYNCED_FRAME, str(i).encode()) for i in range(4)]  # each once
+    assert got0 and got1  # shared between the two
