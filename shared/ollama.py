@@ -101,10 +101,12 @@ class OllamaChat:
     def keep_alive(self) -> str | float:
         return self.options.keep_alive
 
-    def _get_client(self, timeout_s: float) -> ollama.AsyncClient:
+    def _get_client(self) -> ollama.AsyncClient:
         if self._client is None:
-            # The socket timeout is a backstop; the asyncio deadline below is the real one.
-            self._client = ollama.AsyncClient(host=self.host, timeout=max(timeout_s, self.timeout_s))
+            # Each call's asyncio deadline is the real limit (the warm-up's is minutes, a
+            # frame's a second); the socket only bounds connecting, so a dead host is
+            # reported as unreachable rather than as a slow model.
+            self._client = ollama.AsyncClient(host=self.host, timeout=httpx.Timeout(None, connect=self.timeout_s))
         return self._client
 
     async def chat(
@@ -122,9 +124,13 @@ class OllamaChat:
         Raises BackendError.
         """
         deadline = self.timeout_s if timeout_s is None else min(self.timeout_s, timeout_s)
+        return await self._call(messages, format=format, think=think, deadline=deadline, options=options)
+
+    async def _call(self, messages: list[dict[str, Any]], *, format: dict[str, Any], think: bool | None,
+                    deadline: float, options: dict[str, Any] | None) -> ModelReply:
         if not deadline > 0:
             raise BackendError("timeout", f"no time left for model {self.model} (budget {deadline:.3f} s)")
-        client = self._get_client(deadline)
+        client = self._get_client()
         try:
             async with asyncio.timeout(deadline):
                 response = await client.chat(
@@ -156,16 +162,12 @@ class OllamaChat:
     async def warm_up(self, timeout_s: float) -> ModelReply:
         """Load the model into memory with a one-token call (a cold load takes seconds:
         better before the first frame than inside its budget). Raises BackendError."""
-        saved, self.timeout_s = self.timeout_s, max(self.timeout_s, timeout_s)
-        try:
-            return await self.chat([{"role": "user", "content": "Reply with {}."}], format={"type": "object"},
-                                   timeout_s=timeout_s, options={"num_predict": 1})
-        finally:
-            self.timeout_s = saved
+        return await self._call([{"role": "user", "content": "Reply with {}."}], format={"type": "object"},
+                                think=None, deadline=timeout_s, options={"num_predict": 1})
 
     async def check(self) -> None:
         """Fail with BackendError unless the server answers and has the model pulled."""
-        client = self._get_client(self.timeout_s)
+        client = self._get_client()
         try:
             async with asyncio.timeout(self.timeout_s):
                 tags = await client.list()

@@ -233,3 +233,20 @@ async def test_empty_frame_is_refused_before_any_request(fake_ollama: FakeOllama
         await backend.aclose()
     assert err.value.reason == "empty_frame"
     assert fake_ollama.requests == []
+
+
+async def test_warm_up_waits_for_a_cold_load_longer_than_a_frames_timeout(fake_ollama: FakeOllama) -> None:
+    fake_ollama.script(delay(0.8, "{}"), delay(0.8, SCENE))
+    backend = OllamaSceneBackend(fake_ollama.url, timeout_s=0.3)
+    try:
+        await backend.check()  # the client exists before the warm-up
+        warm = await backend.warm_up(5.0)  # a cold load may take seconds: waited for
+        assert warm.durations["load"] == pytest.approx(0.0001)
+        with pytest.raises(BackendError) as err:  # a frame still gets only its 0.3 s
+            await backend.interpret(JPEG, FRAME)
+        assert err.value.reason == "timeout"
+    finally:
+        await backend.aclose()
+    warm_body = fake_ollama.chats[0].body
+    assert warm_body is not None and warm_body["options"]["num_predict"] == 1
+    assert warm_body["keep_alive"] == "30m"

@@ -26,6 +26,7 @@ model is an operator's job (`ollama pull <model>` on the server) and is reported
 
 from __future__ import annotations
 
+import asyncio
 from dataclasses import dataclass
 from typing import Any
 
@@ -206,7 +207,9 @@ class OllamaSceneBackend(OllamaBackend):
             raise BackendError(
                 "empty_frame", f"frame {frame.robot_id}/{frame.camera_id}#{frame.seq} has no bytes"
             )
-        image = model_image(jpeg, frame, **self._bounds)
+        # Decoding and re-encoding take milliseconds: off the event loop, so heartbeats and
+        # the frame inbox keep running meanwhile.
+        image = await asyncio.to_thread(model_image, jpeg, frame, **self._bounds)
         messages: list[dict[str, Any]] = [
             {"role": "system", "content": scene_system_prompt(image.width, image.height)},
             {
