@@ -15,6 +15,8 @@ breaks one, naming the values and what would fit):
     L·(1 + 1/K) + A ≤ E    else a scene expires before the next one replaces it: the gate
                            holds with stale_scene for part of every model period
     Tr ≤ min(Tv, proposal_max_age_s)
+    num_ctx ≥ image tokens + num_predict + prompt    (scene backend ollama; image tokens =
+                           (W'/28)·(H'/28) on the model grid, prompt allowance PROMPT_TOKENS)
 
 The last-but-one is the one that made 27 % of decisions `stale_scene` with a 750 ms model
 and one call in flight. The fix it suggests never lengthens E: a longer expiry would keep
@@ -32,7 +34,11 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from shared.settings import Settings
 
-__all__ = ["frame_allowance_s", "in_flight_needed", "timing_conflicts"]
+__all__ = ["PROMPT_TOKENS", "frame_allowance_s", "in_flight_needed", "timing_conflicts"]
+
+#: Tokens allowed for the scene system prompt and the user message (the prompt of
+#: services/scene/backends/ollama.py is about 700).
+PROMPT_TOKENS = 1024
 
 
 def frame_allowance_s(settings: Settings) -> float:
@@ -80,6 +86,17 @@ def timing_conflicts(settings: Settings) -> list[str]:
                    f"{L * (1.0 + 1.0 / K) + A:.3g} s old before the next replaces it, over "
                    f"geometry.conversion.scene_expiry_s={E:g} (the gate would hold with stale_scene "
                    f"in every model period); fits: {fit}")
+    if sc.backend == "ollama":
+        from shared.model_grid import smart_resize
+
+        cal = settings.geometry.camera
+        w, h = smart_resize(cal.width, cal.height, **sc.image_bounds())
+        image_tokens = (w // sc.image_factor) * (h // sc.image_factor)
+        need_ctx = image_tokens + sc.ollama_num_predict + PROMPT_TOKENS
+        if sc.ollama_num_ctx < need_ctx:
+            out.append(f"scene.ollama_num_ctx={sc.ollama_num_ctx} cannot hold a {w}x{h} image ({image_tokens} "
+                       f"tokens) + scene.ollama_num_predict={sc.ollama_num_predict} + the prompt "
+                       f"(~{PROMPT_TOKENS}); fits: ollama_num_ctx ≥ {need_ctx}")
     return out + _reasoner_conflicts(rs.timeout_s, Tv, P)
 
 

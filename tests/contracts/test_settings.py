@@ -91,3 +91,11 @@ def test_the_checks_follow_the_configured_expiry_and_camera_rate():
              geometry={"conversion": {"scene_expiry_s": 1.8}}, command={"t_valid_static": 1.8})
     with pytest.raises(ValidationError, match="frame age 0.533"):
         Settings(robots={"go2": {"camera": True, "rates": {"camera": 2.0}}})
+
+
+def test_a_context_window_too_small_for_the_image_is_refused():
+    # The Go2's 1280x720 frame is 46x26 = 1196 image tokens on Qwen2.5-VL's grid.
+    go2 = {"width": 1280, "height": 720, "fx": 920.0, "fy": 920.0, "cx": 640.0, "cy": 360.0}
+    with pytest.raises(ValidationError, match=r"cannot hold a 1288x728 image \(1196 tokens\)"):
+        Settings(scene={"backend": "ollama", "ollama_num_ctx": 2048}, geometry={"camera": go2})
+    Settings(scene={"backend": "ollama"}, geometry={"camera": go2})  # the default 8192 does
