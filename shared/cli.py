@@ -6,8 +6,9 @@
     reachgate serve X   one service (sync|scene|geometry|reasoner|reach|command) over MQTT
     reachgate agent     a robot agent (paho-mqtt); --sim drives a simulated robot
     reachgate tube      print one candidate's reachable tube as JSON
-    reachgate bench     benchmarks: `bench reach`, `bench geometry`
+    reachgate bench     benchmarks: `bench reach`, `bench geometry`, `bench load`
     reachgate schemas   check or rewrite the committed JSON Schemas
+    reachgate keys      make the Ed25519 key pair that signs commands
 
 Bad arguments exit with status 2 and a message naming the argument.
 """
@@ -46,11 +47,16 @@ def cmd_serve(argv: Sequence[str]) -> int:
                         "default <host>-<pid>, unique per process")
     args = p.parse_args(argv)
     from shared.process import default_instance, serve_service
+    from shared.signing import SigningError
 
     instance = args.instance if args.instance is not None else default_instance()
     if not instance or any(c in instance for c in "/+#") or len(instance) > 64:
         p.error(f"--instance: expected 1-64 characters without '/', '+' or '#', got {instance!r}")
-    return serve_service(args.service, _settings(args), instance=instance)
+    try:
+        return serve_service(args.service, _settings(args), instance=instance)
+    except SigningError as exc:
+        print(f"reachgate: invalid configuration: {exc}", file=sys.stderr)
+        return 2
 
 
 def cmd_agent(argv: Sequence[str]) -> int:
@@ -68,8 +74,13 @@ def cmd_agent(argv: Sequence[str]) -> int:
         p.error("--robot: no hardware adapter is built into reachgate; implement "
                 "services.agent.robot.RobotInterface for your platform, or use --sim")
     from shared.process import serve_agent
+    from shared.signing import SigningError
 
-    return serve_agent(args.robot, settings, scenario=args.scenario)
+    try:
+        return serve_agent(args.robot, settings, scenario=args.scenario)
+    except SigningError as exc:
+        print(f"reachgate: invalid configuration: {exc}", file=sys.stderr)
+        return 2
 
 
 def cmd_up(argv: Sequence[str]) -> int:
@@ -122,8 +133,12 @@ def cmd_tube(argv: Sequence[str]) -> int:
 
 def cmd_bench(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="reachgate bench", description="Benchmarks that print numbers.")
-    p.add_argument("what", choices=("reach", "geometry"))
+    p.add_argument("what", choices=("reach", "geometry", "load"))
     args, rest = p.parse_known_args(argv)
+    if args.what == "load":
+        from shared.loadbench import bench_main as load_bench
+
+        return load_bench(rest)
     if args.what == "reach":
         from shared.reach.cli import bench_main
 
@@ -151,9 +166,26 @@ def cmd_schemas(argv: Sequence[str]) -> int:
     return 0
 
 
+def cmd_keys(argv: Sequence[str]) -> int:
+    p = argparse.ArgumentParser(
+        prog="reachgate keys",
+        description="Write an Ed25519 key pair for command signatures: NAME.key (private, for "
+                    "command.signing_key_file on the server) and NAME.pub (for each robot's "
+                    "command_public_keys).")
+    p.add_argument("--out", required=True, help="folder to write the two files into")
+    p.add_argument("--name", default="command", help="file name stem (default: command)")
+    args = p.parse_args(argv)
+    from shared.signing import generate_keypair
+
+    for path in generate_keypair(args.out, args.name):
+        print(path)
+    return 0
+
+
 SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "agent": cmd_agent,
     "bench": cmd_bench,
+    "keys": cmd_keys,
     "run": cmd_run,
     "schemas": cmd_schemas,
     "serve": cmd_serve,

@@ -60,6 +60,10 @@ class RobotConfig(BaseModel):
     #: Goal point in the world frame, if the robot has a navigation goal.
     goal: tuple[float, float] | None = None
     rates: PublishRates = PublishRates()
+    #: Public keys (PEM files) of the command service this robot's agent accepts commands
+    #: signed by; more than one during a key rotation. Empty: commands are not
+    #: authenticated (development only; the agent says so at start-up).
+    command_public_keys: tuple[str, ...] = ()
 
     @model_validator(mode="after")
     def _cruise(self) -> RobotConfig:
@@ -86,6 +90,11 @@ class Settings(BaseSettings):
     broker_url: str = "mqtt://127.0.0.1:1883"
     mqtt_username: str | None = None
     mqtt_password: SecretStr | None = None
+    #: TLS (used with an `mqtts://` broker_url): CA of the broker's certificate (None: the
+    #: system store) and an optional client certificate + key.
+    mqtt_ca_file: str | None = None
+    mqtt_cert_file: str | None = None
+    mqtt_key_file: str | None = None
     log_level: str = "info"
     log_dir: Path | None = None
     #: Largest payload a client publishes (camera frames), bytes.
