@@ -339,3 +339,14 @@ async def test_geometry_drops_an_older_scene_that_arrives_late() -> None:
     await broker.settle()
     assert ctx.counters["dropped.scene_out_of_order"] == 1
     await stop_service(ctx)
+
+
+def test_serve_refuses_an_instance_name_that_is_not_a_topic_level(capsys) -> None:  # type: ignore[no-untyped-def]
+    import pytest
+
+    from shared.cli import main
+
+    with pytest.raises(SystemExit) as err:
+        main(["serve", "scene", "--instance", "a/b"])
+    assert err.value.code == 2
+    assert "--instance: expected 1-64 characters without '/', '+' or '#'" in capsys.readouterr().err
