@@ -4,7 +4,8 @@
     reachgate run       every service and simulated agents in one process (in-memory bus)
     reachgate sim       a paper scenario in simulated time, with report and figures
     reachgate serve X   one service (sync|scene|geometry|reasoner|reach|command) over MQTT
-    reachgate agent     a robot agent (paho-mqtt); --sim drives a simulated robot
+    reachgate agent     a robot agent (paho-mqtt): its team-file adapter (ros2), or --sim
+    reachgate replay    a rosbag2 through the gates in simulated time (--map TOPICS.yaml)
     reachgate tube      print one candidate's reachable tube as JSON
     reachgate bench     benchmarks: `bench reach`, `bench geometry`, `bench load`
     reachgate schemas   check or rewrite the committed JSON Schemas
@@ -71,8 +72,16 @@ def cmd_agent(argv: Sequence[str]) -> int:
     if args.robot not in settings.robots:
         p.error(f"--robot: expected one of {', '.join(settings.robots)}, got {args.robot!r}")
     if not args.sim:
-        p.error("--robot: no hardware adapter is built into reachgate; implement "
-                "services.agent.robot.RobotInterface for your platform, or use --sim")
+        kind = settings.robots[args.robot].adapter.kind
+        if kind == "ros2":
+            from services.agent.ros2.agent import serve_ros2_agent
+
+            try:
+                return serve_ros2_agent(args.robot, settings)
+            except ValueError as exc:
+                p.error(str(exc))
+        p.error(f"--robot: robots.{args.robot}.adapter is {kind!r}: a ros2 adapter runs here (team file, "
+                "docs/integrators.md), an external robot speaks MQTT itself, a simulated one needs --sim")
     from shared.process import serve_agent
     from shared.signing import SigningError
 
@@ -123,6 +132,12 @@ def cmd_sim(argv: Sequence[str]) -> int:
     from shared.sim.runner import sim_main
 
     return sim_main(list(argv))
+
+
+def cmd_replay(argv: Sequence[str]) -> int:
+    from shared.replay import replay_main
+
+    return replay_main(list(argv))
 
 
 def cmd_tube(argv: Sequence[str]) -> int:
@@ -186,6 +201,7 @@ SUBCOMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "agent": cmd_agent,
     "bench": cmd_bench,
     "keys": cmd_keys,
+    "replay": cmd_replay,
     "run": cmd_run,
     "schemas": cmd_schemas,
     "serve": cmd_serve,

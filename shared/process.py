@@ -43,9 +43,7 @@ def default_instance() -> str:
 
 
 def _tls(settings: Settings) -> BrokerTls | None:
-    if not any((settings.mqtt_ca_file, settings.mqtt_cert_file, settings.mqtt_key_file)):
-        return None
-    return BrokerTls(settings.mqtt_ca_file, settings.mqtt_cert_file, settings.mqtt_key_file)
+    return BrokerTls.configured(settings.mqtt_ca_file, settings.mqtt_cert_file, settings.mqtt_key_file)
 
 
 def serve_service(name: str, settings: Settings, *, instance: str | None = None) -> int:

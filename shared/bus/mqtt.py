@@ -61,6 +61,13 @@ class BrokerTls:
     cert_file: str | None = None
     key_file: str | None = None
 
+    @classmethod
+    def configured(cls, ca_file: str | None, cert_file: str | None, key_file: str | None) -> BrokerTls | None:
+        """From the `mqtt_ca_file`/`mqtt_cert_file`/`mqtt_key_file` settings; None when none is set."""
+        if not any((ca_file, cert_file, key_file)):
+            return None
+        return cls(ca_file, cert_file, key_file)
+
     def context(self) -> ssl.SSLContext:
         """A verifying client context; a missing file is an error that names the field."""
         for field, value in (("mqtt_ca_file", self.ca_file), ("mqtt_cert_file", self.cert_file),
