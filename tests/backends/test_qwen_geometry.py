@@ -28,6 +28,13 @@ MODEL_SIZE = {(640, 480): (644, 476), (1280, 720): (1288, 728)}
 GO2 = "config/cameras/go2_front.yaml"
 
 
+def _lab_camera() -> CameraCalibration:
+    """The simulated lab's Go2 camera (640×480, f = 380 px): the one issue 13 measured on."""
+    from shared.sim.scenario import load_scenario
+
+    return next(r for r in load_scenario("S1").robots if r.camera).camera_calibration
+
+
 def _jpeg(width: int, height: int) -> bytes:
     ok, buf = cv2.imencode(".jpg", np.full((height, width, 3), 120, np.uint8))
     assert ok
@@ -64,7 +71,7 @@ def test_smart_resize_gives_the_sizes_qwen_keeps() -> None:
 
 @pytest.mark.parametrize("calibration", ["lab", "go2"])
 async def test_ranges_from_a_model_answering_in_resized_pixels_stay_in_budget(calibration: str) -> None:
-    cal = CameraCalibration() if calibration == "lab" else load_calibration(GO2)
+    cal = _lab_camera() if calibration == "lab" else load_calibration(GO2)
     model = CameraModel(cal)
     mw, mh = MODEL_SIZE[(cal.width, cal.height)]
     sx, sy = mw / cal.width, mh / cal.height
@@ -102,6 +109,8 @@ async def test_ranges_from_a_model_answering_in_resized_pixels_stay_in_budget(ca
         raw_v = b[3] * sy
         raw_err = abs(_range_of(model, ((b[0] + b[2]) / 2.0) * sx, raw_v) - d)
         assert raw_err > tight, (d, raw_err, tight)
+        if calibration == "lab":  # the issue's numbers: 0.12, 0.34, 0.67 m too far
+            assert raw_err == pytest.approx({3.0: 0.12, 5.0: 0.337, 7.0: 0.673}[d], abs=0.005)
 
 
 def test_a_box_on_the_bottom_edge_of_the_go2_frame_is_kept_once_mapped_back() -> None:
