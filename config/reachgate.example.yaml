@@ -36,6 +36,9 @@ robots:
     credentials: null
     localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
     camera_calibration: null
+    # Stop manoeuvre the platform guarantees (null: the platform's default, here
+    # {decel: 2.0, omega_decel: 3.0, lag_s: 0.15}); every tube ends with it at standstill.
+    stop: null
   svea:
     platform: svea
     camera: false
@@ -56,6 +59,7 @@ robots:
     credentials: null
     localisation: {sigma_xy: 0.02, sigma_theta: 0.01}
     camera_calibration: null
+    stop: null  # SVEA default {decel: 1.5, omega_decel: 3.0, lag_s: 0.2}
 sync:
   rate_hz: 30.0
   tolerance: {odom: 0.05, imu: 0.05, camera: 0.05, state: 0.25}
@@ -201,7 +205,8 @@ reasoner:
   goal_tolerance_m: 0.35
 reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
-  path_lookahead_m: 1.0, turn_label_omega: 0.35}
+  path_lookahead_m: 1.0, turn_label_omega: 0.35, max_clock_offset_s: 0.25, max_clock_offset_error_s: 0.05,
+  clock_drift_bound: 0.0001, clock_window_s: 10.0}
 command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0,
   # Ed25519 private key that signs every command packet (`reachgate keys`); null = unsigned.
   signing_key_file: null}
