@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -69,7 +70,8 @@ def durations_of(response: Any) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, name in _DURATION_KEYS.items():
         ns = getattr(response, key, None)
-        if isinstance(ns, int | float) and ns >= 0:
+        # A server's garbage (negative, NaN, inf) is left out, never carried as a number.
+        if isinstance(ns, int | float) and not isinstance(ns, bool) and math.isfinite(ns) and ns >= 0:
             out[name] = float(ns) / 1e9
     return out
 

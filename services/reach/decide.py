@@ -36,7 +36,7 @@ from contracts import (
 )
 from services.reach.settings import ReachSettings
 from shared.clock_offset import OffsetBounds
-from shared.limits import at_most
+from shared.limits import at_least, at_most
 from shared.reach import (
     CompiledCorridor,
     CompiledObstacles,
@@ -312,7 +312,7 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
         return "robot_not_in_scene"
     if inp.proposal is None:
         return "no_proposal"
-    if inp.now - inp.proposal.stamp > cfg.proposal_max_age_s:
+    if not at_most(inp.now - inp.proposal.stamp, cfg.proposal_max_age_s):
         return f"stale_proposal: {inp.now - inp.proposal.stamp:.3f}s old"
     return None
 
@@ -428,7 +428,7 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
         return decision
     waited = decision.stamp - withheld[0]
-    if waited >= cfg.reapproval_dwell_s:
+    if at_least(waited, cfg.reapproval_dwell_s):
         return decision
     return decision.model_copy(update={
         "label": withheld[1], "sigma": Sigma.UNSAFE, "u_safe": ZERO_VELOCITY, "verified_until": None,

@@ -45,7 +45,7 @@ from shared.bus import Message
 from shared.clock_offset import ClockOffsetEstimator
 from shared.geometry.inflation import inflate_polygon
 from shared.geometry.polygons import to_shapely
-from shared.limits import at_least
+from shared.limits import at_least, at_most
 from shared.reach import (
     CompiledObstacles,
     StepwiseObstacles,
@@ -101,6 +101,12 @@ class ReachService(Service):
         await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket)
 
     async def on_scene(self, scene: GeometricScene, raw: Message) -> None:
+        # A scene from the future would make every later real scene "older" for good.
+        cam = scene.frame.robot_id if scene.frame is not None else None
+        if not at_most(scene.observed_at, self.ctx.clock.now() + self._future_allowance(cam)):
+            self.ctx.count("rejected.future_scene")
+            self.ctx.log.warning("future_scene", observed_at=scene.observed_at, cycle_id=scene.cycle_id)
+            return
         if self.scene is not None and scene.observed_at < self.scene.observed_at:
             self.ctx.count("rejected.older_scene")
             return
@@ -115,8 +121,21 @@ class ReachService(Service):
     async def on_event(self, event: FailureEvent, raw: Message) -> None:
         if event.stage not in SCENE_STAGES or event.frame_stamp is None:
             return
+        if not at_most(event.frame_stamp, self.ctx.clock.now() + self._future_allowance(self.settings.camera_robot)):
+            # It could never be cleared by a real scene: refuse it rather than hold forever.
+            self.ctx.count("rejected.future_event")
+            return
         if self.scene is None or event.frame_stamp > self.scene.observed_at:
             self.invalid = (event.reason, event.frame_stamp)
+
+    def _future_allowance(self, robot_id: str | None) -> float:
+        """How far a stamp on `robot_id`'s clock may lead the gate's: the configured bound
+        plus the upper bound of that robot's clock offset (when estimated, never more
+        than the largest offset the gate accepts at all)."""
+        est = self.offsets.get(robot_id) if robot_id is not None else None
+        bounds = est.bounds(self.ctx.clock.now()) if est is not None else None
+        lead = bounds.high if bounds is not None and at_most(bounds.high, self.cfg.max_clock_offset_s) else 0.0
+        return self.cfg.max_future_s + max(0.0, lead)
 
     def _estimator(self, robot_id: str, topic: str) -> ClockOffsetEstimator | None:
         est = self.offsets.get(robot_id)

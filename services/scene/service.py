@@ -1,7 +1,10 @@
 """Gate 2 wiring: the latest synced frame → backend → validated SceneInterpretation.
 
 Never forwards an output that failed validation: a refusal becomes a HOLD FailureEvent
-carrying the frame stamp, which also invalidates older scenes at the reach gate.
+carrying the frame stamp, which also invalidates older scenes at the reach gate. The
+frame is checked before any model sees it (size from the JPEG header, then decoded off
+the event loop: undecodable, black or frozen frames are refused); a frame that cannot be
+read is a refused scene, never an empty one.
 
 Scale-out: workers subscribe through the MQTT v5 shared subscription
 `$share/<scene.share_group>/reachgate/pipeline/frame`, so the broker hands each frame to
@@ -17,14 +20,19 @@ from __future__ import annotations
 
 import asyncio
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
+
+import cv2
+import numpy as np
 
 from contracts import FrameRef, SceneInterpretation, SyncedPacket, decode_frame
 from contracts import topics as T
 from services.scene.backends.base import BackendError, ModelReply, SceneBackend
-from services.scene.decide import Refusal, validate_scene
+from services.scene.decide import Refusal, check_frame_header, check_frame_pixels, validate_scene
 from shared.bus import Message
-from shared.clock import within
+from shared.clock import SystemClock, within
+from shared.limits import at_most
 from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
@@ -65,6 +73,8 @@ class SceneService(Service):
         #: Expected seconds per call: the configured latency until calls are measured.
         self.latency_s = self.cfg.model_latency_s
         self._calls: set[asyncio.Task[None]] = set()
+        #: Pixel digest of the last decoded frame per camera (frozen-frame check).
+        self._last_digest: dict[tuple[str, str], bytes] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[tuple[SyncedPacket, bytes]] = LatestOnly(ctx, "frame")
@@ -74,6 +84,14 @@ class SceneService(Service):
 
         await ctx.subscribe(T.shared(self.cfg.share_group, T.SYNCED_FRAME), on_frame,
                             decode=lambda b: decode_frame(b, SyncedPacket))
+
+    async def _off_loop(self, ctx: ServiceContext, fn: Callable[[bytes], Any], arg: bytes) -> Any:
+        # Decoding blocks for milliseconds: in real time it runs in a worker thread so the
+        # loop keeps serving. Under simulated time the loop's stall costs no simulated
+        # time, and a thread would let the clock advance mid-decode (not reproducible).
+        if isinstance(ctx.clock, SystemClock):
+            return await asyncio.to_thread(fn, arg)
+        return fn(arg)
 
     async def run(self, ctx: ServiceContext) -> None:
         await self.warm_up(ctx)
@@ -134,9 +152,26 @@ class SceneService(Service):
             ctx.log.warning("frame_without_reference", cycle_id=packet.cycle_id)
             return
         t_in = ctx.clock.now()
-        budget = self.budget_s(frame, t_in)
+        if not at_most(frame.stamp, t_in + self.cfg.max_future_s):
+            # A frame from the future would pin every later, real scene as "older".
+            await ctx.fail("future_stamp", detail=f"frame stamp {frame.stamp:.3f} is {frame.stamp - t_in:.3f} s ahead",
+                           cycle_id=packet.cycle_id)
+            return
+        refusal = check_frame_header(jpeg, frame, max_width=self.cfg.max_width, max_height=self.cfg.max_height)
+        if refusal is None:
+            pixels = await self._off_loop(ctx, _decode, jpeg)
+            refusal, digest = check_frame_pixels(pixels, self._last_digest.get((frame.robot_id, frame.camera_id)),
+                                                 black_level=self.cfg.black_level)
+            if digest is not None:
+                self._last_digest[(frame.robot_id, frame.camera_id)] = digest
+        if refusal is not None:
+            # Never an empty scene: a frame nobody can read says nothing is free.
+            await ctx.fail(refusal.reason, detail=refusal.detail, cycle_id=packet.cycle_id, frame_stamp=frame.stamp)
+            return
+        # What is left of the frame's life after the checks: the model gets no more.
+        budget = self.budget_s(frame, ctx.clock.now())
         if not budget > 0:
-            await ctx.fail("frame_expired", detail=f"frame is {t_in - frame.stamp:.3f} s old, past the "
+            await ctx.fail("frame_expired", detail=f"frame is {ctx.clock.now() - frame.stamp:.3f} s old, past the "
                                                    f"{self.expiry_s:g} s scene expiry before the model was asked",
                            cycle_id=packet.cycle_id, frame_stamp=frame.stamp)
             return
@@ -144,6 +179,11 @@ class SceneService(Service):
             raw = await self._call(ctx, jpeg, frame, budget)
         except BackendError as exc:
             await ctx.fail(exc.reason, detail=exc.detail, cycle_id=packet.cycle_id, frame_stamp=frame.stamp)
+            return
+        except Exception as exc:  # a backend bug is a failed interpretation, not a dead gate
+            ctx.log.exception("backend_failure", error=str(exc)[:200])
+            await ctx.fail("backend_failure", detail=f"{type(exc).__name__}: {str(exc)[:300]}",
+                           cycle_id=packet.cycle_id, frame_stamp=frame.stamp, log=False)
             return
         t_out = ctx.clock.now()
         self.latency_s = (1 - LATENCY_SMOOTHING) * self.latency_s + LATENCY_SMOOTHING * (t_out - t_in)
@@ -177,3 +217,7 @@ class SceneService(Service):
             raise BackendError("timeout", f"no scene for frame #{frame.seq} within {budget:.3f} s "
                                           f"(scene.timeout_s={self.cfg.timeout_s:g}, or the frame's remaining "
                                           f"life before the {self.expiry_s:g} s scene expiry)") from None
+
+
+def _decode(jpeg: bytes) -> Any:
+    return cv2.imdecode(np.frombuffer(jpeg, dtype=np.uint8), cv2.IMREAD_COLOR)

@@ -34,7 +34,7 @@ import cv2
 import numpy as np
 import orjson
 
-from contracts import FrameRef, VlmScene
+from contracts import FrameRef, ObjectLabel, VlmScene
 from shared.backend import BackendError, ModelReply
 from shared.model_grid import (
     QWEN_FACTOR,
@@ -55,8 +55,9 @@ __all__ = [
     "to_frame_pixels",
 ]
 
-#: Object labels the VLM is asked to use; anything else is reported as "unknown".
-OBJECT_LABELS = ("person", "chair", "cabinet", "table", "door", "wall", "box", "unknown")
+#: Object labels the VLM is asked to use (the contract's closed vocabulary, also the enum
+#: of the schema sent as `format`); anything else is read as "unknown".
+OBJECT_LABELS = tuple(label.value for label in ObjectLabel)
 
 @dataclass(frozen=True)
 class ModelImage:
