@@ -81,7 +81,8 @@ async def test_ranges_from_a_model_answering_in_resized_pixels_stay_in_budget(ca
         u, v = _floor_pixel(model, d)
         boxes.append([u - 20.0, v - 60.0, u + 20.0, v])
     answer = json.dumps({"objects": [{"label": "box", "box": [b[0] * sx, b[1] * sy, b[2] * sx, b[3] * sy],
-                                      "confidence": 0.9} for b in boxes], "summary": "three boxes"})
+                                      "confidence": 0.9} for b in boxes], "floor": [], "hazards": [],
+                         "summary": "three boxes"})
     with FakeOllama() as server:
         server.script(reply(answer))
         backend = OllamaSceneBackend(server.url)
@@ -118,7 +119,7 @@ def test_a_box_on_the_bottom_edge_of_the_go2_frame_is_kept_once_mapped_back() ->
     frame = _frame(cal)
     # Qwen2.5-VL reports the bottom edge of its 1288x728 image.
     answer = json.dumps({"objects": [{"label": "box", "box": [600, 500, 700, 728], "confidence": 0.8}],
-                         "summary": "a box at the bottom edge"})
+                         "floor": [], "hazards": [], "summary": "a box at the bottom edge"})
     assert isinstance(validate_scene(answer, frame), Refusal)  # as frame pixels: 8 px outside
     mapped = to_frame_pixels(answer, 1280 / 1288, 720 / 728)
     scene = validate_scene(mapped, frame)

@@ -32,22 +32,23 @@ from shared.runtime import ServiceContext, offline_will, start_service, stop_ser
 from shared.settings import Settings
 from tests.fakes.ollama_server import FakeOllama, delay, reply
 
-SCENE = {"objects": [{"label": "box", "box": [300, 200, 340, 300], "confidence": 0.9}], "summary": "a box"}
+SCENE = {"objects": [{"label": "box", "box": [300, 200, 340, 300], "confidence": 0.9}], "floor": [], "hazards": [],
+         "summary": "a box"}
 
 
-def _jpeg() -> bytes:
-    ok, buf = cv2.imencode(".jpg", np.full((480, 640, 3), 90, np.uint8))
+def _jpeg(seq: int = 0) -> bytes:
+    # Each frame's pixels differ (the scene gate refuses a frozen camera).
+    img = np.full((480, 640, 3), 90, np.uint8)
+    img[:40, :40] = 40 + (seq * 37) % 180
+    ok, buf = cv2.imencode(".jpg", img)
     assert ok
     return buf.tobytes()
-
-
-JPEG = _jpeg()
 
 
 def _frame(seq: int, stamp: float) -> bytes:
     frame = FrameRef(robot_id="go2", camera_id="front", seq=seq, stamp=stamp, width=640, height=480,
                      camera_pose=Pose(x=0.0, y=0.0, theta=0.0))
-    return encode_frame(SyncedPacket(cycle_id=seq, stamp=stamp, robots={}, frame=frame, skew=0.0), JPEG)
+    return encode_frame(SyncedPacket(cycle_id=seq, stamp=stamp, robots={}, frame=frame, skew=0.0), _jpeg(seq))
 
 
 async def _advance(clock: SimClock, broker: MemoryBroker, t_end: float) -> None:
@@ -256,7 +257,7 @@ async def test_a_frame_past_its_expiry_is_refused_without_asking_the_model() -> 
 
 async def test_warm_up_first_then_scenes_carry_the_models_own_durations() -> None:
     with FakeOllama() as server:
-        server.script(reply("{}"), reply('{"objects": [], "summary": "empty room"}'))
+        server.script(reply("{}"), reply('{"objects": [], "floor": [], "hazards": [], "summary": "empty room"}'))
         settings = Settings(scene={"backend": "ollama", "ollama_host": server.url})
         clock = SystemClock()
         broker = MemoryBroker()

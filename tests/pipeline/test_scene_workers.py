@@ -29,11 +29,15 @@ from contracts import topics as T
 pytestmark = [pytest.mark.mqtt, pytest.mark.slow]
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENE = {"objects": [{"label": "box", "box": [300, 200, 340, 300], "confidence": 0.9}], "summary": "a box"}
+SCENE = {"objects": [{"label": "box", "box": [300, 200, 340, 300], "confidence": 0.9}], "floor": [], "hazards": [],
+         "summary": "a box"}
 
 
-def _jpeg() -> bytes:
-    ok, buf = cv2.imencode(".jpg", np.full((480, 640, 3), 90, np.uint8))
+def _jpeg(seq: int) -> bytes:
+    # Each frame's pixels differ (the scene gate refuses a frozen camera).
+    img = np.full((480, 640, 3), 90, np.uint8)
+    img[:40, :40] = 40 + (seq * 37) % 180
+    ok, buf = cv2.imencode(".jpg", img)
     assert ok
     return buf.tobytes()
 
@@ -42,7 +46,7 @@ def _frame_payload(seq: int) -> bytes:
     now = time.time()
     frame = FrameRef(robot_id="go2", camera_id="front", seq=seq, stamp=now, width=640, height=480,
                      camera_pose=Pose(x=0.0, y=0.0, theta=0.0))
-    return encode_frame(SyncedPacket(cycle_id=seq, stamp=now, robots={}, frame=frame, skew=0.0), _jpeg())
+    return encode_frame(SyncedPacket(cycle_id=seq, stamp=now, robots={}, frame=frame, skew=0.0), _jpeg(seq))
 
 
 class Monitor:
