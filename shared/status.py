@@ -135,12 +135,17 @@ class StackStatus:
         with self._lock:
             robots = {rid: self._robot_snapshot(r, now) for rid, r in sorted(self.robots.items())}
             services = {}
+            # One instance of a service shows under the service's name; several (scene
+            # workers, each with its own <host>-<pid> instance) as name[instance].
+            per_name: dict[str, int] = {}
+            for name, _ in self.services:
+                per_name[name] = per_name.get(name, 0) + 1
             for (name, instance), sv in sorted(self.services.items()):
                 age = now - sv.at
                 status: str = sv.health.status
                 if status == "ok" and not at_most(age, self.stale_after_s):
                     status = "stale"
-                key = name if instance == "0" else f"{name}[{instance}]"
+                key = name if per_name[name] == 1 else f"{name}[{instance}]"
                 services[key] = {"status": status, "heartbeat_age_s": round(age, 2),
                                  "counters": dict(sorted(sv.health.counters.items()))}
             for name in self.expected_services:

@@ -64,19 +64,19 @@ def test_a_command_is_in_force_only_while_fresh_and_safe() -> None:
 def test_a_silent_service_reads_stale_never_ok() -> None:
     s = StackStatus(broker_url="mqtt://x:1", stale_after_s=3.0)
     h = Health(service="reach", instance="0", stamp=1.0, status="ok", counters={"published.pipeline.decision": 9})
-    s.on_message(Message(T.health("reach"), h.to_bytes(), retain=True), now=100.0)
+    s.on_message(Message(T.health("reach", "0"), h.to_bytes(), retain=True), now=100.0)
     assert s.snapshot(now=101.0)["services"]["reach"]["status"] == "ok"
     assert s.snapshot(now=104.0)["services"]["reach"]["status"] == "stale"
     assert s.snapshot(now=float("nan"))["services"]["reach"]["status"] == "stale"  # NaN age refuses "ok"
     offline = Health(service="reach", instance="0", stamp=0.0, status="offline")  # its Last Will
-    s.on_message(Message(T.health("reach"), offline.to_bytes(), retain=True), now=105.0)
+    s.on_message(Message(T.health("reach", "0"), offline.to_bytes(), retain=True), now=105.0)
     assert s.snapshot(now=105.0)["services"]["reach"]["status"] == "offline"
 
 
 def test_invalid_payloads_are_counted_not_shown_and_failures_tallied() -> None:
     s = StackStatus(broker_url="mqtt://x:1")
     s.on_message(Message(T.decision("go2"), b'{"robot_id": "go2", "label": "PROCEED"}'), now=1.0)
-    s.on_message(Message(T.health("sync"), b"not json"), now=1.0)
+    s.on_message(Message(T.health("sync", "0"), b"not json"), now=1.0)
     ev = FailureEvent(stage="sync", reason="stale_input", stamp=1.0)
     s.on_message(Message(T.events("sync"), ev.to_bytes()), now=1.0)
     s.on_message(Message(T.events("sync"), ev.to_bytes()), now=1.1)
@@ -106,7 +106,7 @@ def test_the_rendered_view_names_robots_services_and_the_broker() -> None:
 def test_expected_robots_and_services_that_stay_silent_show_as_unseen() -> None:
     s = StackStatus(broker_url="mqtt://x:1", robots=("go2", "svea"), services=("sync", "reach"))
     h = Health(service="sync", instance="0", stamp=1.0, status="ok")
-    s.on_message(Message(T.health("sync"), h.to_bytes()), now=1.0)
+    s.on_message(Message(T.health("sync", "0"), h.to_bytes()), now=1.0)
     snap = s.snapshot(now=1.5)
     assert snap["services"]["reach"] == {"status": "unseen", "heartbeat_age_s": None, "counters": {}}
     assert snap["services"]["sync"]["status"] == "ok"
