@@ -1,6 +1,8 @@
 """Gate 3 wiring: the latest validated scene (+ current robot poses) → GeometricScene.
 
-Refusals of the conversion (implausible footprints, degenerate polygons, a corridor that
+The service owns gate 3's world model (`shared.geometry.world_model`): every accepted
+scene of a camera robot is remembered in it, and every scene it publishes is built from
+it, so space no camera has observed is never free. Refusals of the conversion (implausible footprints, degenerate polygons, a corridor that
 does not contain a robot, an expired scene) become HOLD FailureEvents carrying the frame
 stamp; items dropped inside an accepted scene (a box above the horizon, say) are counted
 and logged by reason.
@@ -19,7 +21,9 @@ from shared.geometry.convert import (
     GeometrySettings,
     RobotGeometrySpec,
     convert_with_report,
+    new_world_model,
 )
+from shared.geometry.world_model import WorldModel
 from shared.model_grid import model_pixel_scale
 from shared.runtime import LatestOnly, Service, ServiceContext
 
@@ -63,6 +67,9 @@ class GeometryService(Service):
         #: Stamp of the newest frame whose scene was taken: with several scene workers an
         #: older frame's scene can arrive after a newer one, and must not replace it.
         self.newest_frame: float = -math.inf
+        # The persistent world model (DESIGN rule 7); None only when switched off.
+        self.world: WorldModel | None = (new_world_model(self.cfg.map, self.conversion)
+                                         if self.conversion.world_model.enabled else None)
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[SceneInterpretation | None] = LatestOnly(ctx, "scene")
@@ -107,11 +114,13 @@ class GeometryService(Service):
                 interp, calibration=self.cfg.camera, robots=self.specs,
                 poses={r: s.pose for r, s in self.poses.robots.items()}, map_prior=self.cfg.map,
                 settings=self.conversion, now=t_in,
-                cycle_id=interp.cycle_id if interp is not None else self.cycle)
+                cycle_id=interp.cycle_id if interp is not None else self.cycle, world=self.world)
         except GeometryRejection as exc:
             await ctx.fail(exc.reason, detail=exc.detail, robots=list(exc.robots),
                            cycle_id=interp.cycle_id if interp else None, frame_stamp=frame_stamp or t_in)
             return
+        if result.world is not None:
+            self.world = result.world  # only an accepted scene enters the memory
         for item in result.rejections:
             # A detection placed along its viewing rays is kept, not dropped: say which.
             kept = item.reason.startswith("placed_along_rays:")

@@ -374,7 +374,12 @@ def decide_robot(
                         reason=reason or "robot_not_in_scene", trace=inp.trace), None
     assert inp.proposal is not None
     mode = inp.proposal.action_for(rid)
-    if mode in (Action.HOLD, Action.STOP, Action.REPLAN):
+    # A view request (issue 8): the reasoner asks this camera robot to look at a team
+    # mate's unobserved way; REPLAN's turn-on-the-spot candidates, steered toward it,
+    # are verified like any other motion.
+    view = inp.proposal.view_targets.get(rid)
+    looking = mode is Action.REPLAN and view is not None
+    if mode in (Action.HOLD, Action.STOP, Action.REPLAN) and not looking:
         # The reasoner asked to hold, stop, or replan (hold position while a
         # corridor-consistent alternative is computed, paper §III-G): no motion to verify.
         label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
@@ -384,7 +389,7 @@ def decide_robot(
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
     goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
     assert inp.scene is not None
-    target = path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal
+    target = view if looking else (path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal)
     result = verify_robot(q, spec, mode.value, target, sets.obstacles, sets.corridor, others, reach_config(cfg),
                           t_now=inp.now)
     label = label_for(mode, result, cfg)
@@ -393,6 +398,8 @@ def decide_robot(
     cert = result.to_dict()
     deciding = result.certificates[result.chosen_index if result.chosen_index is not None else 0]
     cert["obstacle_ids"] = list(sets.obstacle_ids)
+    if looking and view is not None:
+        cert["view_target"] = list(view)
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
         cert["obstacle_id"] = sets.obstacle_ids[deciding.obstacle_index]
     # The execution phase ends after cfg.steps steps; the rest of the tube is the stop.
@@ -409,11 +416,21 @@ def decide_robot(
             timing["valid_until_robot"] = exec_end
     decision = Decision(
         **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
-        verdict=Verdict(result.decision), reason=result.reason if not safe else "verified",
+        verdict=Verdict(result.decision),
+        reason=result.reason if not safe else ("view_request" if looking else "verified"),
         u_safe=u, certificate=cert, tube=tube_steps(result.tube),
         verified_until=exec_end if safe else None, trace=inp.trace, **timing,
     )
-    return decision, result
+    return unobserved_space(decision, inp.scene.robots[rid].unobserved_ahead), result
+
+
+def unobserved_space(decision: Decision, unobserved_ahead: tuple[float, float] | None) -> Decision:
+    """A robot whose way ahead no camera has observed free (DESIGN rule 7) and whose
+    candidates all leave the corridor waits for a camera to look: WAIT `unobserved_space`
+    (the reasoner turns the camera robot toward that point)."""
+    if decision.sigma is Sigma.SAFE or unobserved_ahead is None or not decision.reason.startswith("corridor_exit"):
+        return decision
+    return decision.model_copy(update={"label": DecisionLabel.WAIT, "reason": "unobserved_space"})
 
 
 def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLabel] | None,

@@ -378,6 +378,32 @@ class Rendering(_Model):
     blur_sigma: float = Field(default=0.7, ge=0.0)
 
 
+class SiteMapSpec(_Model):
+    """What the site map given to the gate declares (DESIGN rule 7). The scenario's
+    `floor`, `objects` and `hazards` are the true world (rendering, ground truth); this
+    section is what the gate is told. Without it the gate knows the walls only, and no
+    floor is free until a camera has observed it.
+
+    Example: `{known_free: [[[0, 0], [8, 0], [8, 6], [0, 6]]], known_objects: all, known_hazards: [stairwell]}`
+    """
+
+    #: Give the gate the scenario's walls (and closed doors). Example: `true`.
+    walls: bool = True
+    #: Polygons the map declares free of static objects (trusted for furniture and
+    #: hazards, not for people). Example: `[[[0, 0], [8, 0], [8, 6], [0, 6]]]`.
+    known_free: list[list[Vec2]] = Field(default_factory=list)
+    #: Names of `objects` the map knows (their true footprints), or `all`. Example: `[cabinet_1]`.
+    known_objects: list[str] | Literal["all"] = Field(default_factory=list)
+    #: Names of `hazards` the map knows, or `all`. Example: `[stairwell]`.
+    known_hazards: list[str] | Literal["all"] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _polys(self) -> SiteMapSpec:
+        for i, poly in enumerate(self.known_free):
+            _check_polygon(poly, f"known_free[{i}]")
+        return self
+
+
 class Scenario(_Model):
     """A whole simulated-lab run. See shared/sim/scenarios/S1.yaml for an annotated file."""
 
@@ -406,6 +432,8 @@ class Scenario(_Model):
     objects: list[StaticObject] = Field(default_factory=list)
     #: People. Example: `[{name: p1, waypoints: [[5, 4], [5, 1]], speed: 1.0}]`.
     pedestrians: list[Pedestrian] = Field(default_factory=list)
+    #: The site map the gate is given (default: walls only). Example: see S1.
+    map: SiteMapSpec = SiteMapSpec()
     #: Robots (exactly one or more; at most one camera robot is typical). Example: see S1.
     robots: list[RobotSpec] = Field(min_length=1)
     #: Default sensor noise of every robot. Example: `{odom_sigma_xy: 0.02}`.
@@ -447,6 +475,12 @@ class Scenario(_Model):
         for p in self.pedestrians:
             if p.lead is not None and p.lead.robot not in ids:
                 raise ValueError(f"pedestrians.{p.name}.lead.robot: unknown robot {p.lead.robot!r}")
+        for key, known, items in (("known_objects", self.map.known_objects, self.objects),
+                                  ("known_hazards", self.map.known_hazards, self.hazards)):
+            if known != "all":
+                missing = sorted(set(known) - {i.name for i in items})
+                if missing:
+                    raise ValueError(f"map.{key}: no such {key.split('_')[1][:-1]} {missing}")
         if sum(d.goal for d in self.doors) > 1:
             raise ValueError("doors: more than one door has goal: true")
         return self
@@ -467,16 +501,28 @@ def parse_scenario(data: object, source: str = "") -> Scenario:
         raise ScenarioError(_field_path(tuple(err["loc"])), err["msg"], source) from exc
 
 
+def bundled_files() -> dict[str, Path]:
+    """Bundled scenarios by short name: `S1`..`S4` (the paper's), `W1`..`W4` (the world
+    model's: `W1_unseen_lane.yaml` is `W1`)."""
+    return {p.stem.split("_")[0].upper(): p for p in sorted(SCENARIO_DIR.glob("*.yaml"))}
+
+
+#: The world model's scenarios (issue 8): unobserved lane, diagonal drop-off, person
+#: stepping out of an occlusion shadow, unobserved doorway.
+WORLD_MODEL_SCENARIOS = ("W1", "W2", "W3", "W4")
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load "S1".."S4" (bundled) or a YAML file path.
+    """Load "S1".."S4", "W1".."W4" (bundled) or a YAML file path.
 
     Errors are `ScenarioError` with `.field` the dotted path of the first bad key, e.g.
     `robots.0.v_max: Input should be greater than 0`.
     """
     key = str(name_or_path)
-    path = SCENARIO_DIR / f"{key.upper()}.yaml" if key.upper() in BUNDLED else Path(key)
+    named = bundled_files()
+    path = named[key.upper()] if key.upper() in named else Path(key)
     if not path.is_file():
-        raise ScenarioError("<file>", f"no such scenario file or bundled name: {key!r} (bundled: {', '.join(BUNDLED)})")
+        raise ScenarioError("<file>", f"no such scenario file or bundled name: {key!r} (bundled: {', '.join(named)})")
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
