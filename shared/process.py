@@ -36,17 +36,25 @@ def _password(settings: Settings) -> str | None:
     return settings.mqtt_password.get_secret_value() if settings.mqtt_password else None
 
 
+def default_instance() -> str:
+    """Unique per process: two workers of one service never share a client id (the broker
+    would disconnect one for the other, over and over) nor a health topic."""
+    host = socket.gethostname().split(".")[0] or "host"
+    return f"{host}-{os.getpid()}".replace("/", "_").replace("+", "_").replace("#", "_")
+
+
 def _tls(settings: Settings) -> BrokerTls | None:
     return BrokerTls.configured(settings.mqtt_ca_file, settings.mqtt_cert_file, settings.mqtt_key_file)
 
 
-def serve_service(name: str, settings: Settings, *, instance: str = "0") -> int:
+def serve_service(name: str, settings: Settings, *, instance: str | None = None) -> int:
+    instance = instance if instance is not None else default_instance()
     configure_logging(settings.log_level)
     service = build_service(name, settings)
     bus = MqttBus(url=settings.broker_url, client_id=f"reachgate-{name}-{instance}",
                   will=offline_will(name, instance), username=settings.mqtt_username,
                   password=_password(settings), tls=_tls(settings), max_payload=settings.max_payload)
-    asyncio.run(serve_forever([(service, bus)], SystemClock()))
+    asyncio.run(serve_forever([(service, bus)], SystemClock(), instance=instance))
     return 0
 
 
@@ -66,7 +74,7 @@ def serve_agent(robot_id: str, settings: Settings, *, scenario: str) -> int:
     async def main() -> None:
         stepper = asyncio.create_task(robot.run())
         try:
-            await serve_forever([(agent, bus)], clock)
+            await serve_forever([(agent, bus)], clock, instance=robot_id)  # health per robot
         finally:
             stepper.cancel()
 
@@ -150,7 +158,7 @@ def write_lab_config(scenario: str, path: Path) -> Path:
 
 
 def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, duration: float | None,
-       view: bool = False) -> int:
+       view: bool = False, scene_workers: int = 1) -> int:
     """Start the stack; with `view`, show the live status view (shared/status.py) until it stops."""
     logs = Path(log_dir).resolve()
     logs.mkdir(parents=True, exist_ok=True)
@@ -173,7 +181,13 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
 
     lab = load_settings(config)
     robots = list(lab.robots)
-    commands = {name: ["serve", name] for name in SERVICES}
+    commands: dict[str, list[str]] = {}
+    for name in SERVICES:
+        if name == "scene" and scene_workers > 1:
+            # Workers share the frames through one $share group; each has its own id.
+            commands.update({f"scene-{i}": ["serve", "scene", "--instance", f"up{i}"] for i in range(scene_workers)})
+        else:
+            commands[name] = ["serve", name]
     commands.update({f"agent-{r}": ["agent", "--robot", r, "--sim", "--scenario", scenario] for r in robots})
     print(f"reachgate up: broker {broker}" + (f" (started here, pid {broker_proc.pid})" if broker_proc else ""))
     sup = Supervisor()

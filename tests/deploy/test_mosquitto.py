@@ -274,6 +274,23 @@ def test_dev_config_accepts_anonymous_on_loopback(dev_broker: Broker) -> None:
         client.close()
 
 
+def test_scene_workers_share_the_frames_under_the_production_acl(production_broker: Broker) -> None:
+    """Two scene workers subscribe `$share/scene/...` with the scene account: each frame once."""
+    from contracts import topics as T
+
+    shared = T.shared("scene", T.SYNCED_FRAME)
+    with _clients(production_broker, "reachgate-sync", "reachgate-scene", "reachgate-scene") as (sync, w0, w1):
+        assert not any(rc.is_failure for rc in w0.subscribe(shared))
+        assert not any(rc.is_failure for rc in w1.subscribe(shared))
+        for i in range(4):
+            sync.publish(T.SYNCED_FRAME, str(i).encode())
+        time.sleep(0.5)
+        got0 = [m for m in list(w0.received.queue) if m[0] == T.SYNCED_FRAME]
+        got1 = [m for m in list(w1.received.queue) if m[0] == T.SYNCED_FRAME]
+    assert sorted(got0 + got1) == [(T.SYNCED_FRAME, str(i).encode()) for i in range(4)]  # each once
+    assert got0 and got1  # shared between the two
+
+
 def test_camera_frames_only_from_a_camera_robot(production_broker: Broker) -> None:
     with _clients(production_broker, "reachgate-sync", "go2", "svea") as (sync, go2, svea):
         sync.subscribe("reachgate/robots/+/camera")

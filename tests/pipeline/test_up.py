@@ -79,6 +79,53 @@ def test_up_runs_every_gate_as_a_process_and_both_robots_get_safe_commands(tmp_p
         assert not any(e.get("event") == "commands_unauthenticated" for e in events)
 
 
+def test_up_with_two_scene_workers_shares_the_frames_between_them(tmp_path: Path):
+    # Stopped as soon as both workers' heartbeats count published scenes (see above on load).
+    from contracts import Health
+
+    proc = subprocess.Popen([sys.executable, "-m", "shared.cli", "up", "--duration", "150", "--log-dir",
+                             str(tmp_path), "--scenario", "S1", "--scene-workers", "2"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert proc.stdout is not None
+    first = proc.stdout.readline()
+    port = int(re.search(r"127\.0\.0\.1:(\d+)", first).group(1))  # type: ignore[union-attr]
+    published: dict[str, int] = {}
+    lock = threading.Lock()
+
+    def on_message(client, userdata, msg):  # type: ignore[no-untyped-def]
+        if msg.payload:
+            h = Health.from_bytes(msg.payload)
+            with lock:
+                published[h.instance] = h.counters.get("published.pipeline.scene", 0)
+
+    sub = mqtt.Client(callback_api_version=mqtt.CallbackAPIVersion.VERSION2, client_id="test-up-scene-workers",
+                      protocol=mqtt.MQTTv5)
+    sub.on_message = on_message
+    sub.on_connect = lambda c, *a: c.subscribe("reachgate/health/scene/+")
+    sub.connect("127.0.0.1", port)
+    sub.loop_start()
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            with lock:
+                if len(published) == 2 and all(n > 3 for n in published.values()):
+                    break
+            time.sleep(0.2)
+    finally:
+        sub.loop_stop()
+        sub.disconnect()
+        proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=40)
+    assert proc.returncode == 0, out
+    assert "scene-0" in out and "scene-1" in out
+    assert sorted(published) == ["up0", "up1"], published  # one health topic per worker
+    assert all(n > 3 for n in published.values()), published  # both workers interpreted frames
+    for name in ("scene-0", "scene-1"):
+        lines = [json.loads(line) for line in (tmp_path / f"{name}.log").read_text().splitlines()
+                 if _is_json_object(line)]
+        assert any(e.get("event") == "service_stopped" for e in lines), f"{name} did not stop cleanly"
+
+
 def _is_json_object(line: str) -> bool:
     try:
         return isinstance(json.loads(line), dict)

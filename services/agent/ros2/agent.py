@@ -54,7 +54,7 @@ def serve_ros2_agent(robot_id: str, settings: Settings) -> int:
     bus = PahoBus(url=settings.broker_url, client_id=f"reachgate-agent-{robot_id}", will=agent_will(robot_id),
                   username=username, password=password, tls=tls, max_payload=settings.max_payload)
     try:
-        asyncio.run(serve_forever([(agent, bus)], clock))
+        asyncio.run(serve_forever([(agent, bus)], clock, instance=robot_id))  # health per robot
     finally:
         robot.close()
     return 0
