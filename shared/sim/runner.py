@@ -39,6 +39,7 @@ from contracts import (
     decode_frame,
 )
 from contracts import topics as T
+from services.agent.decide import CommandGuard, Outcome
 from services.agent.service import RobotAgent, agent_will
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
@@ -52,6 +53,7 @@ from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
 from shared.sim.robots import SimulatedRobot, make_robots
 from shared.sim.scenario import RobotSpec, Scenario, load_scenario
+from shared.sim.soundness import PendingRollout, rollout, summarise
 from shared.sim.world import World, wall_footprint
 from shared.stack import SERVICES, build_service
 
@@ -124,6 +126,26 @@ class Run:
     frames: list[tuple[float, bytes, dict[str, Any]]] = field(default_factory=list)
     counters: dict[str, dict[str, int]] = field(default_factory=dict)
     trajectories: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+    #: Full-horizon soundness (shared.sim.soundness.summarise) and its per-command rows.
+    horizon: dict[str, Any] = field(default_factory=dict)
+    horizon_rows: list[dict[str, Any]] = field(default_factory=list)
+
+
+class ReceiptGuard(CommandGuard):
+    """The agent's own guard, noting when it accepted each SAFE command (simulated time).
+
+    Ground truth for the full-horizon rollout only: the robot switches to a command when
+    its guard accepts it, which the downlink's delay and loss decide."""
+
+    def __init__(self, robot_id: str, receipts: dict[tuple[str, int], float]) -> None:
+        super().__init__(robot_id)
+        self._receipts = receipts
+
+    def on_packet(self, pkt: CommandPacket, now: float) -> Outcome:
+        outcome = super().on_packet(pkt, now)
+        if outcome.accepted and pkt.sigma is Sigma.SAFE:
+            self._receipts.setdefault((self.robot_id, pkt.seq), now)
+        return outcome
 
 
 def point_in_zonotope(p: tuple[float, float], center: tuple[float, float], gens: list[tuple[float, float]]) -> float:
@@ -162,6 +184,8 @@ class Recorder:
         self._seen_events = 0
         self._frame_every = frame_every
         self._next_frame = 0
+        #: SAFE commands with the true state at their issue time, rolled out after the run.
+        self.pending: list[PendingRollout] = []
 
     async def attach(self, bus: Any) -> None:
         await bus.start()
@@ -210,6 +234,25 @@ class Recorder:
             self.run.frames.append((packet.frame.stamp, jpeg, {"packet": packet.to_dict()}))
             self._next_frame = packet.cycle_id + self._frame_every
 
+    def _note_commands(self, rid: str, commands: list[CommandPacket]) -> None:
+        if self.world.is_frozen(rid):
+            return
+        for c in commands:
+            if c.sigma is not Sigma.SAFE:
+                continue
+            src = self.by_cycle.get((rid, c.cycle_id))
+            if src is None or not src.tube:
+                continue
+            self.pending.append(PendingRollout(
+                robot_id=rid, cycle_id=c.cycle_id, seq=c.seq, t_k=c.t_k, t_valid=c.T_valid,
+                u=(c.u_safe.v, c.u_safe.omega), state=self.world.true_state(rid), state_time=self.world.now,
+                # The gate records centre-point sets (obstacles inflated and the corridor
+                # eroded by the robot's radius, paper eq. 4): the true body lies in set ⊕
+                # footprint iff the true centre lies in the set, so the disc added is 0.
+                radius=0.0,
+                steps=tuple((s.t0, s.t1, (s.center[0], s.center[1]), tuple((g[0], g[1]) for g in s.generators))
+                            for s in src.tube)))
+
     def sample(self, cycle: int, t: float) -> None:
         world = self.world
         for rid in self.robots:
@@ -219,6 +262,7 @@ class Recorder:
             decision = self.new_decisions.pop(rid, None)
             commands = self.new_commands.pop(rid, [])
             agent = self.agents[rid]
+            self._note_commands(rid, commands)
             active = agent.guard.active
             sound: dict[str, Any] = {"checked": False}
             if active is not None and active.sigma is Sigma.SAFE:
@@ -266,8 +310,15 @@ async def run_scenario(
     cycles: int | None = None,
     keep_frames: int = 12,
     progress: Callable[[int, int], None] | None = None,
+    shrink_tubes: float = 0.0,
 ) -> Run:
-    """Run one scenario to completion in simulated time and return what was recorded."""
+    """Run one scenario to completion in simulated time and return what was recorded.
+
+    `shrink_tubes` (fault injection, in [0, 1)) shrinks every recorded step set about its
+    centre by that fraction before the full-horizon soundness check; the gate is untouched.
+    """
+    if not (0.0 <= shrink_tubes < 1.0):
+        raise ValueError(f"shrink_tubes: expected a fraction in [0, 1), got {shrink_tubes!r}")
     settings = settings or sim_settings(scenario)
     n_cycles = cycles if cycles is not None else scenario.cycles
     clock = SimClock(0.0)
@@ -280,8 +331,10 @@ async def run_scenario(
         ctxs.append(await start_service(build_service(name, settings),
                                         bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
     agents: dict[str, RobotAgent] = {}
+    receipts: dict[tuple[str, int], float] = {}
     for rid, robot in robots.items():
         agent = RobotAgent(rid, robot, settings.robots[rid])
+        agent.guard = ReceiptGuard(rid, receipts)
         agents[rid] = agent
         bus = LinkBus(broker.client(f"agent-{rid}", will=agent_will(rid)), clock,
                       up=Link(scenario.network, scenario.seed, name=f"{rid}/up"),
@@ -307,7 +360,24 @@ async def run_scenario(
             run.counters[f"{ctx.name}" + (f"-{ctx.instance}" if ctx.name == "agent" else "")] = dict(ctx.counters)
             await stop_service(ctx)
         await recorder.bus.close()
+    full_horizon_soundness(run, world, recorder.pending, receipts,
+                           watchdog_hz={rid: a.watchdog_hz for rid, a in agents.items()}, shrink=shrink_tubes)
     return run
+
+
+def full_horizon_soundness(run: Run, world: World, pending: list[PendingRollout],
+                           receipts: dict[tuple[str, int], float], *, watchdog_hz: dict[str, float],
+                           shrink: float = 0.0) -> None:
+    """Roll out every SAFE command (shared.sim.soundness) and store the summary on `run`."""
+    results = []
+    for p in pending:
+        index = world.robot_ids.index(p.robot_id)
+        res = rollout(p, world.params[p.robot_id], dt=world.dt, received_at=receipts.get((p.robot_id, p.seq)),
+                      watchdog_hz=watchdog_hz[p.robot_id], seed=(run.scenario.seed, 7919, index, p.cycle_id, p.seq),
+                      shrink=shrink)
+        results.append(res)
+    run.horizon = summarise(results, shrink=shrink)
+    run.horizon_rows = [r.to_dict() for r in results]
 
 
 async def _advance_until(clock: SimClock, broker: MemoryBroker, world: World, t_end: float) -> None:
@@ -336,6 +406,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the paper's cycles)")
     p.add_argument("--vlm-latency", type=float, default=DEFAULT_VLM_LATENCY, help="simulated VLM latency (s)")
     p.add_argument("--llm-latency", type=float, default=DEFAULT_LLM_LATENCY, help="simulated LLM latency (s)")
+    p.add_argument("--shrink-tubes", type=float, default=0.0, metavar="F",
+                   help="FAULT INJECTION, for validating the soundness check only: shrink every recorded "
+                        "tube step set by the fraction F in [0, 1) about its centre before the full-horizon "
+                        "check (the gate is unchanged); the report then shows violations")
     p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -355,6 +429,8 @@ def sim_main(argv: list[str]) -> int:
     for name in ("vlm_latency", "llm_latency"):
         if getattr(args, name) < 0:
             p.error(f"--{name.replace('_', '-')}: expected a non-negative number of seconds")
+    if not (0.0 <= args.shrink_tubes < 1.0):
+        p.error(f"--shrink-tubes: expected a fraction in [0, 1), got {args.shrink_tubes}")
     from shared.sim.report import write_outputs
     from shared.sim.scenario import ScenarioError
 
@@ -369,22 +445,23 @@ def sim_main(argv: list[str]) -> int:
             scenario = scenario.model_copy(update={"seed": args.seed})
         cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
         settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency)
-        runs.append(_run_with_progress(scenario, settings, cycles, quiet=args.quiet))
+        runs.append(_run_with_progress(scenario, settings, cycles, quiet=args.quiet, shrink_tubes=args.shrink_tubes))
     write_outputs(runs, out, figures=not args.no_figures)
     return 0
 
 
-def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool) -> Run:
+def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool,
+                       shrink_tubes: float = 0.0) -> Run:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     total = cycles if cycles is not None else scenario.cycles
     if quiet or not sys.stderr.isatty():
         print(f"reachgate sim: {scenario.name} ({total} cycles) …", file=sys.stderr, flush=True)
-        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles))
+        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes))
     with Progress(TextColumn(f"{scenario.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("cycles"),
                   TimeElapsedColumn(), transient=False) as bar:
         task = bar.add_task(scenario.name, total=total)
-        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles,
+        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes,
                                         progress=lambda k, n: bar.update(task, completed=k)))
 
 
