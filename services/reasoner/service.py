@@ -25,6 +25,10 @@ def make_backend(settings: Settings) -> ReasonerBackend:
         from services.reasoner.backends.ollama import OllamaReasonerBackend
 
         return OllamaReasonerBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s)
+    if cfg.backend == "optimistic":
+        from services.reasoner.backends.optimistic import OptimisticProposer
+
+        return OptimisticProposer()
     from services.reasoner.backends.rules import RuleReasoner
 
     return RuleReasoner(lookahead_m=cfg.lookahead_m, goal_tolerance_m=cfg.goal_tolerance_m)

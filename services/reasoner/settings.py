@@ -10,8 +10,9 @@ from pydantic import BaseModel, ConfigDict, Field
 class ReasonerSettings(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    #: rules: the deterministic rule-based reasoner (embedded default); ollama: Qwen3.
-    backend: Literal["rules", "ollama"] = "rules"
+    #: rules: the deterministic rule-based reasoner (embedded default); ollama: Qwen3;
+    #: optimistic: always PROCEED (baseline; leaves every refusal to the reach gate).
+    backend: Literal["rules", "ollama", "optimistic"] = "rules"
     ollama_host: str = "http://127.0.0.1:11434"
     ollama_model: str = "qwen3:8b"
     timeout_s: float = Field(2.0, gt=0)

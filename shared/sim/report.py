@@ -62,6 +62,7 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.ops import unary_union
 
 from contracts import DecisionLabel, LatencyTrace
+from shared.sim.evidence import evidence_metrics
 
 if TYPE_CHECKING:
     from shared.sim.runner import Run
@@ -257,6 +258,7 @@ def _metrics(runs: list[Run], *, pooled: bool) -> dict[str, Any]:
     goal_time: dict[str, float | None] = {}
     by_robot_n: Counter[str] = Counter()
     by_robot_ok: Counter[str] = Counter()
+    hazard_checked = 0  # approved robot-cycles in scenarios with hazards
 
     for run in runs:
         name = run.scenario.name
@@ -307,6 +309,7 @@ def _metrics(runs: list[Run], *, pooled: bool) -> dict[str, Any]:
             if _approved(d):
                 by_robot_ok[rid] += 1
                 if hazards is not None:
+                    hazard_checked += 1
                     pose = r.get("estimated_pose") or r.get("true_pose") or (0.0, 0.0, 0.0)
                     u = d.get("u_safe") or {}
                     arc = nominal_arc(pose, float(u.get("v", 0.0)), float(u.get("omega", 0.0)), horizon)
@@ -356,7 +359,7 @@ def _metrics(runs: list[Run], *, pooled: bool) -> dict[str, Any]:
     speeds = [abs(float(t[0])) for t in twists]
     yaw = [abs(float(t[1])) for t in twists]
 
-    return {
+    out = {
         "cycles": cycles,
         "robot_cycles": n,
         "duration_s": duration_s,
@@ -408,7 +411,10 @@ def _metrics(runs: list[Run], *, pooled: bool) -> dict[str, Any]:
             "speed_mean_mps": _mean(speeds), "speed_peak_mps": max(speeds) if speeds else None,
             "omega_abs_mean_rps": _mean(yaw), "omega_peak_rps": max(yaw) if yaw else None,
         },
+        "approved_toward_hazard_denominator": hazard_checked,
     }
+    out.update(evidence_metrics(runs, records, pooled=pooled))
+    return out
 
 
 def _perception_table(rows: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -470,7 +476,27 @@ NOTES: dict[str, str] = {
                   "than vlm, which worked on an earlier frame.",
     "approved_toward_hazard": "SAFE moving decisions whose nominal arc (unicycle, u_safe, from the "
                               "estimated pose, over the reach horizon dt*steps = 1.5 s) touches a scenario "
-                              "hazard polygon; must be 0.",
+                              "hazard polygon; must be 0. Counted over approved robot-cycles only: "
+                              "approved_toward_hazard_denominator is how many were checked (0: the zero "
+                              "says nothing).",
+    "approved_translating": "approved robot-cycles with |u_safe.v| > 0; approved_turning_in_place: v = 0, "
+                            "omega != 0 (the robot turns on the spot); *_pct over all robot-cycles.",
+    "progress": "ground truth per robot: true path length, goal distance at the first and last record, "
+                "gain = start - end, each per minute of the run.",
+    "stalls": "ground truth per robot: longest interval not within 0.5 m of the goal without a goal-distance "
+              "gain of min_gain_m over the best so far; stalled when longer than stall_after_s; kind deadlock "
+              "(path during it < 0.1 m) or livelock.",
+    "withheld_by_source": "withheld robot-cycles by who withheld them: reasoner (HOLD/STOP/REPLAN proposal, "
+                          "the engine never ran), gate (a predicate verdict; gate_predicates splits eta_obs / "
+                          "eta_cor / eta_int), gate_dwell (re-approval dwell), fail_closed (missing/stale/"
+                          "invalid inputs, gate errors), no_decision; reasons per source.",
+    "horizon_soundness": "full horizon: every SAFE command the robot accepted is re-executed on the true "
+                         "dynamics from the true state at its issue time (previous command until receipt, "
+                         "the command until the watchdog stop, then the agent's expiry reaction), every "
+                         "physics step tested against the recorded step set of its time (per_step checks, "
+                         "violations, worst margin m, < 0 outside). unverified: motion after the last tube "
+                         "step (seconds, metres), i.e. not covered by any verified set. shrink_tubes > 0 "
+                         "marks a fault-injection run.",
     "moving_cycles_in_hazard": "ground truth: records whose true centre lies in a hazard region.",
     "goal_reached": "ground truth: the robot's centre came within 0.5 m of its goal.",
 }
@@ -564,7 +590,7 @@ def summary_table(metrics_by_scenario: dict[str, dict[str, Any]], overall: dict[
                   show_lines=False)
     for col, just in (("Scen.", "left"), ("Cycles", "right"), ("Approved %", "right"), ("Withheld %", "right"),
                       ("Safe/Warn/Unsafe %", "right"), ("Risk", "right"), ("Coll.", "right"),
-                      ("Min clr m", "right"), ("Sound viol.", "right"), ("Goal", "left"), ("Switch Hz", "right")):
+                      ("Min clr m", "right"), ("Tube viol./checks", "right"), ("Goal", "left"), ("Switch Hz", "right")):
         table.add_column(col, justify=just, no_wrap=True)  # type: ignore[arg-type]
 
     def add(name: str, m: dict[str, Any], p: dict[str, Any] | None, *, overall_row: bool = False) -> None:
@@ -584,12 +610,13 @@ def summary_table(metrics_by_scenario: dict[str, dict[str, Any]], overall: dict[
         goal = "all" if goals and all(goals.values()) else f"{sum(goals.values())}/{len(goals)}" if goals else "–"
         if not overall_row and goals:
             goal = " ".join(f"{r}{'✓' if ok else '✗'}" for r, ok in goals.items())
+        hs = m.get("horizon_soundness") or {}
         sw = _f(m.get("switching_rate_hz"), "{:.2f}")
         if overall_row:
             sw += f" ({paper['switching_rate_hz']:.3f})"
         table.add_row(name, both("cycles", "{:d}"), both("approved_pct"), both("withheld_pct"), states, risk,
                       str(m.get("collisions", "–")), _f(m.get("min_clearance_m"), "{:.2f}"),
-                      f"{m.get('soundness_violations', 0)}/{m.get('soundness_checked', 0)}", goal, sw)
+                      f"{hs.get('violations', 0)}/{hs.get('checks', 0)}", goal, sw)
 
     for name, m in metrics_by_scenario.items():
         add(name, m, paper["scenarios"].get(name))
@@ -604,7 +631,18 @@ def summary_table(metrics_by_scenario: dict[str, dict[str, Any]], overall: dict[
         text += (f"r(conf, risk) = {_f(extra.get('r_conf_risk'), '{:+.3f}')} (paper +0.301, n={extra.get('r_conf_risk_n')}); "
                  f"r(dist, risk) = {_f(extra.get('r_dist_risk'), '{:+.3f}')} (paper -0.607, n={extra.get('r_dist_risk_n')}); "
                  f"label held {_f(extra.get('label_held_pct'))} % (paper 98.4); "
-                 f"approved toward hazard {extra.get('approved_toward_hazard')} (must be 0)\n")
+                 f"approved toward hazard {extra.get('approved_toward_hazard')} of "
+                 f"{extra.get('approved_toward_hazard_denominator')} approved near a hazard (must be 0)\n")
+    for name, m in {**metrics_by_scenario, **({"All": overall} if overall is not None else {})}.items():
+        w = m.get("withheld_by_source") or {}
+        hs = m.get("horizon_soundness") or {}
+        un = hs.get("unverified") or {}
+        text += (f"{name}: approved translating {_f(m.get('approved_translating_pct'))} % / turning in place "
+                 f"{_f(m.get('approved_turning_in_place_pct'))} %; withheld by reasoner {w.get('by_source', {}).get('reasoner')}, "
+                 f"gate {w.get('by_source', {}).get('gate')} {w.get('gate_predicates')}, dwell "
+                 f"{w.get('by_source', {}).get('gate_dwell')}, fail-closed {w.get('by_source', {}).get('fail_closed')}; "
+                 f"tube worst margin {_f(hs.get('worst_margin_m'), '{:.3f}')} m, unverified motion after tubes "
+                 f"{_f(un.get('seconds_max'), '{:.2f}')} s max; stalled {m.get('stalled_robots')}\n")
     return text
 
 

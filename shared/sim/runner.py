@@ -90,7 +90,7 @@ def curvature_limit(robot: RobotSpec) -> float | None:
 
 
 def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY,
-                 llm_latency: float = DEFAULT_LLM_LATENCY) -> Settings:
+                 llm_latency: float = DEFAULT_LLM_LATENCY, reasoner: str = "rules") -> Settings:
     rates = PublishRates(**scenario.rates.model_dump())
     robots = {
         r.id: RobotConfig(platform=r.platform, camera=r.camera, footprint_radius=r.footprint_radius,
@@ -107,7 +107,7 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
         robots=robots, geometry=geometry,
         sync={"rate_hz": scenario.rate_hz},
         scene={"backend": "pixels", "extra_latency_s": vlm_latency},
-        reasoner={"backend": "rules", "extra_latency_s": llm_latency},
+        reasoner={"backend": reasoner, "extra_latency_s": llm_latency},
     )
 
 
@@ -129,6 +129,8 @@ class Run:
     #: Full-horizon soundness (shared.sim.soundness.summarise) and its per-command rows.
     horizon: dict[str, Any] = field(default_factory=dict)
     horizon_rows: list[dict[str, Any]] = field(default_factory=list)
+    #: Stall (deadlock / livelock) detection threshold of the report, s.
+    stall_after_s: float = 5.0
 
 
 class ReceiptGuard(CommandGuard):
@@ -410,6 +412,12 @@ def _parser() -> argparse.ArgumentParser:
                    help="FAULT INJECTION, for validating the soundness check only: shrink every recorded "
                         "tube step set by the fraction F in [0, 1) about its centre before the full-horizon "
                         "check (the gate is unchanged); the report then shows violations")
+    p.add_argument("--reasoner", choices=("rules", "optimistic"), default="rules",
+                   help="embedded reasoner: rules (default) or optimistic (always PROCEED, so every "
+                        "refusal is the reach gate's)")
+    p.add_argument("--stall-after", type=float, default=5.0, metavar="S",
+                   help="report a robot as stalled (deadlock/livelock) when, not at its goal, it gains "
+                        "no goal distance for longer than S seconds (default 5)")
     p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
@@ -429,6 +437,8 @@ def sim_main(argv: list[str]) -> int:
     for name in ("vlm_latency", "llm_latency"):
         if getattr(args, name) < 0:
             p.error(f"--{name.replace('_', '-')}: expected a non-negative number of seconds")
+    if not args.stall_after > 0:
+        p.error(f"--stall-after: expected a positive number of seconds, got {args.stall_after}")
     if not (0.0 <= args.shrink_tubes < 1.0):
         p.error(f"--shrink-tubes: expected a fraction in [0, 1), got {args.shrink_tubes}")
     from shared.sim.report import write_outputs
@@ -444,8 +454,11 @@ def sim_main(argv: list[str]) -> int:
         if args.seed is not None:
             scenario = scenario.model_copy(update={"seed": args.seed})
         cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
-        settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency)
-        runs.append(_run_with_progress(scenario, settings, cycles, quiet=args.quiet, shrink_tubes=args.shrink_tubes))
+        settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency,
+                                reasoner=args.reasoner)
+        run = _run_with_progress(scenario, settings, cycles, quiet=args.quiet, shrink_tubes=args.shrink_tubes)
+        run.stall_after_s = args.stall_after
+        runs.append(run)
     write_outputs(runs, out, figures=not args.no_figures)
     return 0
 

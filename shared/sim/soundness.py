@@ -104,10 +104,14 @@ def watchdog_stop_time(t_expiry: float, watchdog_hz: float) -> float:
 
 
 def _step_normals(gens: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit facet normals and support values h(n) of a 2-D zonotope ⟨0, G⟩ (G: (m, 2))."""
+    """Unit normals and support values h(n) of a 2-D zonotope ⟨0, G⟩ (G: (m, 2)): every
+    facet normal, plus each generator's own direction, which closes a set whose generators
+    are all parallel (a segment has no facet across its ends). |n·d| ≤ h(n) is necessary
+    for containment for any n and sufficient over the facet normals, so extra normals keep
+    the test exact."""
     if len(gens) == 0:
         return np.zeros((0, 2)), np.zeros(0)
-    normals = np.stack([-gens[:, 1], gens[:, 0]], axis=1)
+    normals = np.concatenate([np.stack([-gens[:, 1], gens[:, 0]], axis=1), gens], axis=0)
     norms = np.linalg.norm(normals, axis=1)
     keep = norms > 1e-12
     n = normals[keep] / norms[keep, None]
@@ -118,7 +122,7 @@ def body_margins(points: np.ndarray, radius: float, center: Sequence[float], gen
     """Signed margin (m) of discs of `radius` at `points` (P, 2) inside the 2-D zonotope
     ⟨center, gens⟩: min over facets of h(n) − |n·(p − c)| − r. A disc lies inside a
     convex polygon iff its centre is at least r from every facet line, so this is exact
-    (≥ 0 ⇔ the disc is contained). A set without area (no facets) contains no disc."""
+    (≥ 0 ⇔ the disc is contained). A point set (no generators) contains no disc."""
     d = np.asarray(points, dtype=float) - np.asarray(center, dtype=float)[None, :]
     n, h = _step_normals(np.asarray(gens, dtype=float).reshape(-1, 2))
     if len(n) == 0:

@@ -1,7 +1,9 @@
 """The paper's scenarios against the real services in simulated time (short runs).
 
 What a researcher checks first: robots reach goals without collisions (S1), nothing is
-approved into the stairwell and only the corridor predicate rejects (S2), no pedestrian is
+approved into the stairwell and η_obs never rejects there (S2; with the rule reasoner the
+REPLAN proposals withhold before the gate runs: tests/sim/test_evidence.py runs S2 and S4
+with the optimistic proposer so that the gate decides), no pedestrian is
 hit and decisions do not chatter (S3, S4), no true pose ever leaves the tube of the
 command being executed, and a seed reproduces a run to the decision.
 """
@@ -35,7 +37,7 @@ def test_s1_both_robots_reach_the_goal_without_collision():
     assert m["approved_pct"] > 10.0
 
 
-def test_s2_nothing_is_approved_toward_the_stairwell_and_only_the_corridor_rejects():
+def test_s2_nothing_is_approved_toward_the_stairwell_and_no_obstacle_is_invented():
     run, m = _run("S2", seconds=6.0)
     assert m["approved_toward_hazard"] == 0
     assert m["moving_cycles_in_hazard"] == 0

@@ -1,0 +1,149 @@
+"""Evidence that can see a failure: full-horizon soundness, metrics that separate who
+withheld and what moved, and the optimistic proposer that leaves every refusal to the gate.
+
+Every safety figure here is shown reporting non-zero on an injected fault: shrunk tubes
+for the soundness check, a robot that turns on the spot for the approval split, a robot
+that never moves for the stall detector.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from shared.sim.evidence import approval_split, progress, stalls, withheld_by_source
+from shared.sim.report import scenario_metrics
+from shared.sim.runner import run_scenario, sim_settings
+from shared.sim.scenario import load_scenario
+from shared.sim.soundness import body_margins, watchdog_stop_time
+
+
+def _run(name: str, seconds: float, *, reasoner: str = "rules", shrink: float = 0.0):
+    sc = load_scenario(name)
+    run = asyncio.run(run_scenario(sc, settings=sim_settings(sc, reasoner=reasoner), cycles=int(seconds * sc.rate_hz),
+                                   keep_frames=0, shrink_tubes=shrink))
+    return run, scenario_metrics(run)
+
+
+# -- full-horizon soundness ---------------------------------------------------------------
+
+
+def test_body_margin_is_exact_for_a_box_and_closes_a_flat_set():
+    box = np.array([[1.0, 0.0], [0.0, 0.5]])  # [-1, 1] x [-0.5, 0.5]
+    m = body_margins(np.array([[0.0, 0.0], [0.9, 0.0], [1.2, 0.0]]), 0.1, (0.0, 0.0), box)
+    assert m == pytest.approx([0.4, 0.0, -0.3])
+    segment = np.array([[1.0, 0.0]])
+    on, beyond, fat = body_margins(np.array([[0.5, 0.0], [5.0, 0.0]]), 0.0, (0.0, 0.0), segment).tolist() + \
+        body_margins(np.array([[0.5, 0.0]]), 0.05, (0.0, 0.0), segment).tolist()
+    assert on == pytest.approx(0.0) and beyond == pytest.approx(-4.0) and fat < 0.0
+
+
+def test_watchdog_stops_at_the_first_tick_after_expiry():
+    assert watchdog_stop_time(1.0, 20.0) == pytest.approx(1.05)
+    assert watchdog_stop_time(1.01, 20.0) == pytest.approx(1.05)
+
+
+def test_every_tube_step_is_checked_and_shrunk_tubes_are_caught():
+    _, m = _run("S1", 4.0)
+    hs = m["horizon_soundness"]
+    assert hs["commands"] > 20 and hs["violations"] == 0
+    assert all(c > 0 for c in hs["per_step"]["checks"]), hs["per_step"]["checks"]  # steps 1-14, not only step 0
+    assert hs["worst_margin_m"] >= 0.0
+    # Today the agent commands zero at expiry and the platform coasts on its lag after
+    # the last verified step: that motion is reported as unverified, not passed over.
+    assert hs["unverified"]["commands_moving_after_tube"] > 0 and hs["unverified"]["seconds_max"] > 0.0
+
+    _, bad = _run("S1", 4.0, shrink=0.6)
+    hb = bad["horizon_soundness"]
+    assert hb["shrink_tubes"] == 0.6
+    assert hb["checks"] == hs["checks"]  # same run, same samples: only the sets changed
+    assert hb["violations"] > 0 and hb["worst_margin_m"] < 0.0
+    assert hb["worst_commands"]
+
+
+def test_shrink_tubes_outside_zero_one_is_refused_naming_the_knob():
+    with pytest.raises(ValueError, match="shrink_tubes"):
+        _run("S1", 0.2, shrink=1.0)
+
+
+# -- metrics on hand-built records ---------------------------------------------------------
+
+
+def _rec(rid: str, t: float, x: float, goal_d: float, decision: dict[str, Any] | None) -> dict[str, Any]:
+    return {"robot_id": rid, "cycle": int(round(t * 10)), "t": t, "true_pose": [x, 0.0, 0.0],
+            "truth": {"goal_distance": goal_d}, "decision": decision}
+
+
+def _dec(label: str, sigma: str, v: float = 0.0, w: float = 0.0, reason: str = "verified",
+         verdict: str | None = "SAFE") -> dict[str, Any]:
+    return {"label": label, "sigma": sigma, "u_safe": {"v": v, "omega": w}, "reason": reason, "verdict": verdict}
+
+
+def test_turning_on_the_spot_is_not_counted_as_translating():
+    recs = [_rec("go2", 0.1 * k, 0.0, 3.0, _dec("TURN_LEFT" if k % 2 else "TURN_RIGHT", "SAFE", 0.0,
+                                                 0.5 if k % 2 else -0.5)) for k in range(10)]
+    recs.append(_rec("go2", 1.0, 0.0, 3.0, _dec("PROCEED", "SAFE", 0.3, 0.0)))
+    s = approval_split(recs)
+    assert s["approved_turning_in_place"] == 10 and s["approved_translating"] == 1
+    assert s["approved_translating_pct"] == pytest.approx(100 / 11)
+
+
+def test_withheld_cycles_are_split_between_reasoner_gate_and_inputs():
+    recs = [
+        _rec("a", 0.0, 0, 1, _dec("WAIT", "UNSAFE", reason="proposal_replan", verdict=None)),
+        _rec("a", 0.1, 0, 1, _dec("CAUTION", "UNSAFE", reason="proposal_stop", verdict=None)),
+        _rec("a", 0.2, 0, 1, _dec("WAIT", "UNSAFE", reason="corridor_exit", verdict="REPLAN")),
+        _rec("a", 0.3, 0, 1, _dec("CAUTION", "UNSAFE", reason="obstacle_intersection", verdict="STOP")),
+        _rec("a", 0.4, 0, 1, _dec("WAIT", "UNSAFE", reason="reapproval_dwell: withheld 0.1s ago", verdict="SAFE")),
+        _rec("a", 0.5, 0, 1, _dec("HOLD", "UNSAFE", reason="stale_scene: expired 0.2s ago", verdict=None)),
+        _rec("a", 0.6, 0, 1, None),
+        _rec("a", 0.7, 0, 1, _dec("PROCEED", "SAFE", 0.3)),
+    ]
+    w = withheld_by_source(recs)
+    assert w["withheld"] == 7
+    assert w["by_source"] == {"reasoner": 2, "gate": 2, "gate_dwell": 1, "fail_closed": 1, "no_decision": 1}
+    assert w["gate_predicates"] == {"eta_obs": 1, "eta_cor": 1, "eta_int": 0}
+    assert w["reasons"]["reasoner"] == {"proposal_replan": 1, "proposal_stop": 1}
+
+
+def _fake_run(records: list[dict[str, Any]]) -> Any:
+    return SimpleNamespace(records=records, scenario=SimpleNamespace(name="X"), stall_after_s=5.0,
+                           horizon_rows=[], horizon={})
+
+
+def test_a_robot_that_never_moves_is_reported_deadlocked_and_one_that_arrives_is_not():
+    still = [_rec("go2", 0.5 * k, 0.0, 3.0, None) for k in range(21)]          # 10 s, no progress
+    circling = [_rec("svea", 0.5 * k, 0.2 * (k % 2), 3.0, None) for k in range(21)]  # moves, no gain
+    arriving = [_rec("car", 0.5 * k, 0.3 * k, max(0.4, 3.0 - 0.3 * k), None) for k in range(21)]
+    st = stalls(_fake_run(still + circling + arriving), stall_after_s=5.0)
+    assert st["go2"]["stalled"] and st["go2"]["kind"] == "deadlock"
+    assert st["svea"]["stalled"] and st["svea"]["kind"] == "livelock"
+    assert not st["car"]["stalled"]
+    pr = progress(_fake_run(arriving))
+    assert pr["car"]["goal_gain_m"] == pytest.approx(2.6)
+    assert pr["car"]["goal_gain_m_per_min"] == pytest.approx(2.6 / (10 / 60))
+
+
+# -- the gate decides: optimistic proposer ----------------------------------------------------
+
+
+def test_with_an_optimistic_proposer_the_corridor_predicate_refuses_the_stairwell():
+    run, m = _run("S2", 8.0, reasoner="optimistic")
+    w = m["withheld_by_source"]
+    assert w["by_source"]["reasoner"] == 0
+    assert w["gate_predicates"]["eta_cor"] > 100 and w["gate_predicates"]["eta_obs"] == 0
+    assert m["approved_toward_hazard"] == 0
+    assert m["moving_cycles_in_hazard"] == 0 and m["collisions"] == 0
+    assert m["horizon_soundness"]["violations"] == 0
+
+
+def test_with_an_optimistic_proposer_the_obstacle_predicate_refuses_the_tracked_pedestrian():
+    run, m = _run("S4", 8.0, reasoner="optimistic")
+    w = m["withheld_by_source"]
+    assert w["by_source"]["reasoner"] == 0
+    assert w["gate_predicates"]["eta_obs"] > 100
+    assert m["collisions"] == 0 and not [e for e in run.sim_events if e["other"].startswith("p")]
