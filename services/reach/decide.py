@@ -44,7 +44,7 @@ from shared.reach import (
     RobotReachSpec,
     StepwiseObstacles,
     Tube,
-    other_robot_tube,
+    other_robot_tubes,
     verify_robot,
 )
 
@@ -114,7 +114,8 @@ def others_tubes(
     """Tubes of every other robot: one per command it may still be executing (its last
     unexpired command and anything approved earlier this cycle), or standing still."""
     rc = reach_config(cfg)
-    out: list[tuple[str, Tube]] = []
+    ids: list[str] = []
+    items = []
     for rid, model in robots.items():
         if rid == robot_id or rid not in states:
             continue
@@ -122,8 +123,10 @@ def others_tubes(
         spec = reach_spec(model, state, initial_radius(state, model, latency, cfg))
         q = (state.pose.x, state.pose.y, state.pose.theta)
         for u in executing.get(rid) or [(0.0, 0.0)]:
-            out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
-    return out
+            ids.append(rid)
+            items.append((q, spec, u))
+    # One batch for all of them (same sets as one `other_robot_tube` call each).
+    return list(zip(ids, other_robot_tubes(items, rc, t_start=now), strict=True))
 
 
 def risk_score(clearance_m: float | None, corridor_margin_m: float | None, cfg: ReachSettings) -> float:

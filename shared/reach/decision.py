@@ -13,7 +13,7 @@ candidate whose predicates were not all evaluated and true.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -103,9 +103,13 @@ class Certificate:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable dict (plain types only)."""
-        d = asdict(self)
-        d["violations"] = [asdict(v) for v in self.violations]
-        return d
+        # Field by field: dataclasses.asdict deep-copies recursively and was a tenth of
+        # the reach service's cycle (9 certificates per robot per cycle).
+        return {"verdict": self.verdict, "reason": self.reason, "eta_obs": self.eta_obs, "eta_cor": self.eta_cor,
+                "eta_int": self.eta_int, "min_clearance": self.min_clearance,
+                "violations": [{"predicate": v.predicate, "step": v.step, "t0": v.t0, "t1": v.t1,
+                                "obstacle_index": v.obstacle_index, "robot_id": v.robot_id}
+                               for v in self.violations]}
 
 
 def _violation(pred: str, r: PredicateResult, i: int, *, obstacle: bool = False) -> Violation:

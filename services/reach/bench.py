@@ -1,0 +1,170 @@
+"""Benchmark of the reach SERVICE's work for one synced packet (`reachgate bench reach`).
+
+Times `ReachService.on_packet` itself, the code gate 4 runs per synced packet: for
+each robot in turn the executing-command set, the other robots' committed tubes, the
+robot's compiled sets (per-robot O⁺; dynamic obstacles re-inflated band by band every
+cycle), `decide_robot`, the re-approval dwell and publishing the Decision (JSON encoding
+included) on an in-memory bus. Nothing is stubbed: the scene is the geometry gate's own
+`convert` output for a synthetic camera frame (shared.geometry.bench), with R robots
+placed on free floor, each given a PROCEED/AVOID_AND_PROCEED proposal and a still
+unexpired SAFE command, so η_int meets every other robot's tube.
+
+Two scenes: `static` (furniture only: compiled sets are cached per scene, as in the
+service) and `dynamic` (a person among the detections: re-inflated every packet).
+`new_scene` times the first packet after a scene arrives (cache empty). Wall-clock
+via `time.perf_counter`, one core, after warm-up.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from typing import Any
+
+import numpy as np
+
+from contracts import (
+    Action,
+    CommandPacket,
+    DecisionLabel,
+    GeometricScene,
+    Pose,
+    Proposal,
+    Sigma,
+    StreamStamp,
+    SyncedPacket,
+    SyncedRobotState,
+    VelocityCommand,
+)
+from services.reach.service import ReachService
+from shared.bus.memory import MemoryBroker
+from shared.clock import SimClock
+from shared.geometry.bench import synthetic_scene
+from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert
+from shared.runtime import ServiceContext
+from shared.settings import RobotConfig, Settings
+
+__all__ = ["service_bench"]
+
+#: Detections of the two scenes: the first 8 of the geometry bench's layout are
+#: furniture; the 9th is a person (dynamic), 10 adds one more box.
+STATIC_DETECTIONS = 8
+DYNAMIC_DETECTIONS = 10
+
+
+def _robot_ids(n: int) -> list[str]:
+    return ["go2", "svea", *(f"robot{i}" for i in range(2, n))][:n]
+
+
+def bench_scene(robots: int, dynamic: bool, *, seed: int = 7) -> tuple[GeometricScene, dict[str, Pose], float]:
+    """The geometry gate's scene for `robots` robots on free floor, and their poses."""
+    interp, cal, specs, poses, map_prior, gsettings, now = synthetic_scene(
+        DYNAMIC_DETECTIONS if dynamic else STATIC_DETECTIONS, seed=seed)
+    rng = np.random.default_rng(seed)
+    specs = dict(specs)
+    poses = dict(poses)
+    for rid in _robot_ids(robots)[2:]:
+        specs[rid] = RobotGeometrySpec(robot_id=rid, r_robot=0.3, v_max=1.0)
+    candidates = [(x, y) for x in np.arange(-1.0, 8.5, 0.9) for y in np.arange(-3.0, 3.1, 0.9)]
+    order = rng.permutation(len(candidates))
+    placed = [(p.x, p.y) for p in poses.values()]
+    for rid in _robot_ids(robots)[2:]:
+        for k in order:
+            x, y = candidates[k]
+            if all(np.hypot(x - a, y - b) > 0.9 for a, b in placed):
+                poses[rid] = Pose(x=float(x), y=float(y), theta=float(rng.uniform(-np.pi, np.pi)),
+                                  sigma_xy=0.03, sigma_theta=0.01)
+                placed.append((x, y))
+                break
+    specs = {r: specs[r] for r in _robot_ids(robots)}
+    # A robot placed inside an inflated obstacle has no corridor and the gate would hold
+    # it without work: move such robots until the geometry gate accepts every one.
+    for _ in range(50):
+        try:
+            scene = convert(interp, calibration=cal, robots=specs, poses={r: poses[r] for r in specs},
+                            map_prior=map_prior, settings=gsettings, now=now, cycle_id=1)
+        except GeometryRejection as exc:
+            bad = getattr(exc, "robots", ()) or ()
+            if not bad:
+                raise
+            for rid in bad:
+                k = int(rng.integers(len(candidates)))
+                x, y = candidates[k]
+                poses[rid] = poses[rid].model_copy(update={"x": float(x), "y": float(y)})
+            continue
+        missing = [r for r, rc in scene.robots.items() if rc.corridor is None]
+        if not missing:
+            return scene, {r: poses[r] for r in specs}, now
+        for rid in missing:
+            x, y = candidates[int(rng.integers(len(candidates)))]
+            poses[rid] = poses[rid].model_copy(update={"x": float(x), "y": float(y)})
+    raise RuntimeError("bench: could not place the robots on free floor")
+
+
+def _settings(scene: GeometricScene) -> Settings:
+    robots = {}
+    for rid in scene.robots:
+        goal = (7.5, 0.0)
+        if rid == "svea":
+            robots[rid] = RobotConfig(platform="svea", footprint_radius=0.30, v_max=1.0, omega_max=1.0,
+                                      v_cruise=0.4, goal=goal, max_curvature=1.5)
+        else:
+            robots[rid] = RobotConfig(platform="go2" if rid == "go2" else "generic", camera=rid == "go2",
+                                      footprint_radius=0.35 if rid == "go2" else 0.3, v_max=0.8,
+                                      omega_max=1.0, v_cruise=0.4, goal=goal)
+    return Settings(robots=robots)
+
+
+def _packet(poses: dict[str, Pose], now: float, cycle: int) -> SyncedPacket:
+    states = {
+        rid: SyncedRobotState(robot_id=rid, pose=p, v=0.3, omega=0.05, yaw_rate=0.05, mode="active",
+                              streams=[StreamStamp(stream="odom", seq=cycle, stamp=now - 0.02)])
+        for rid, p in poses.items()
+    }
+    return SyncedPacket(cycle_id=cycle, stamp=now - 0.02, robots=states, skew=0.0)
+
+
+async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int) -> dict[str, Any]:
+    scene, poses, t_scene = bench_scene(robots, dynamic)
+    settings = _settings(scene)
+    service = ReachService(settings)
+    now = t_scene + 0.05  # a fresh scene (observed 0.3 s before `t_scene`)
+    clock = SimClock(now)
+    bus = MemoryBroker(max_payload=settings.max_payload).client("reach-bench")
+    await bus.start()
+    service.ctx = ServiceContext(name="reach", instance="bench", bus=bus, clock=clock)
+    service.scene = scene
+    service.proposal = Proposal(
+        cycle_id=1, stamp=now - 0.1, backend="bench", action=Action.PROCEED,
+        per_robot={rid: (Action.PROCEED if i % 2 == 0 else Action.AVOID_AND_PROCEED)
+                   for i, rid in enumerate(scene.robots)})
+    for k, rid in enumerate(scene.robots):
+        service.commands[rid] = CommandPacket(
+            robot_id=rid, seq=k, cycle_id=0, t_k=now - 0.03, T_valid=1.0, u_safe=VelocityCommand(v=0.3, omega=0.05),
+            d=DecisionLabel.PROCEED, sigma=Sigma.SAFE, reason="verified")
+    warm, new_scene = [], []
+    labels: dict[str, int] = {}
+    for i in range(warmup + repeats):
+        packet = _packet(poses, now, i)
+        t0 = time.perf_counter()
+        await service.on_packet(packet, None)  # type: ignore[arg-type]
+        warm.append(time.perf_counter() - t0)
+        service._static_sets.clear()
+        t0 = time.perf_counter()
+        await service.on_packet(packet, None)  # type: ignore[arg-type]
+        new_scene.append(time.perf_counter() - t0)
+        service.withheld.clear()  # keep every cycle an approving one, not a dwell
+    for key, n in service.ctx.counters.items():
+        if key.startswith("decisions."):
+            labels[key.split(".", 1)[1]] = n
+    await bus.close()
+    w = np.asarray(warm[warmup:]) * 1e3
+    n = np.asarray(new_scene[warmup:]) * 1e3
+    return {"p50_ms": float(np.percentile(w, 50)), "p99_ms": float(np.percentile(w, 99)),
+            "new_scene_p50_ms": float(np.percentile(n, 50)), "obstacles": len(scene.obstacles),
+            "dynamic_obstacles": sum(o.dynamic for o in scene.obstacles), "decisions": labels}
+
+
+def service_bench(robots: int, *, repeats: int = 100, warmup: int = 10, dynamic: bool = False) -> dict[str, Any]:
+    """Time `ReachService.on_packet` for one realistic scene (see module docstring)."""
+    return asyncio.run(_time_service(robots, dynamic, repeats, warmup))
