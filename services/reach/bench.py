@@ -12,7 +12,8 @@ unexpired SAFE command, so η_int meets every other robot's tube.
 Two scenes: `static` (furniture only: compiled sets are cached per scene, as in the
 service) and `dynamic` (a person among the detections: re-inflated every packet).
 `new_scene` times the first packet after a scene arrives (cache empty). Wall-clock
-via `time.perf_counter`, one core, after warm-up.
+via `time.perf_counter` (p50/p99) and this process's CPU time (`cpu_p50_ms`, steadier
+on a shared machine), one thread, after warm-up.
 """
 
 from __future__ import annotations
@@ -38,13 +39,36 @@ from contracts import (
 )
 from services.reach.service import ReachService
 from shared.bus.memory import MemoryBroker
-from shared.clock import SimClock
 from shared.geometry.bench import synthetic_scene
 from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert
 from shared.runtime import ServiceContext
 from shared.settings import RobotConfig, Settings
 
 __all__ = ["service_bench"]
+
+
+class ReplayClock:
+    """Wall-clock time that restarts at the same instant for every timed packet.
+
+    Inside a packet `now()` advances with the real elapsed time (as the service's clock
+    does in a deployment, so per-robot times differ), while every packet sees the same
+    scene age: the scene never expires during a long run."""
+
+    def __init__(self, start: float) -> None:
+        self.start = start
+        self._wall = time.perf_counter()
+
+    def restart(self) -> None:
+        self._wall = time.perf_counter()
+
+    def now(self) -> float:
+        return self.start + (time.perf_counter() - self._wall)
+
+    async def sleep(self, seconds: float) -> None:
+        await asyncio.sleep(max(0.0, seconds))
+
+    async def sleep_until(self, t: float) -> None:
+        await asyncio.sleep(max(0.0, t - self.now()))
 
 #: Detections of the two scenes: the first 8 of the geometry bench's layout are
 #: furniture; the 9th is a person (dynamic), 10 adds one more box.
@@ -129,7 +153,7 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int) -
     settings = _settings(scene)
     service = ReachService(settings)
     now = t_scene + 0.05  # a fresh scene (observed 0.3 s before `t_scene`)
-    clock = SimClock(now)
+    clock = ReplayClock(now)
     bus = MemoryBroker(max_payload=settings.max_payload).client("reach-bench")
     await bus.start()
     service.ctx = ServiceContext(name="reach", instance="bench", bus=bus, clock=clock)
@@ -142,25 +166,31 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int) -
         service.commands[rid] = CommandPacket(
             robot_id=rid, seq=k, cycle_id=0, t_k=now - 0.03, T_valid=1.0, u_safe=VelocityCommand(v=0.3, omega=0.05),
             d=DecisionLabel.PROCEED, sigma=Sigma.SAFE, reason="verified")
-    warm, new_scene = [], []
+    warm, new_scene, cpu = [], [], []
     labels: dict[str, int] = {}
     for i in range(warmup + repeats):
         packet = _packet(poses, now, i)
-        t0 = time.perf_counter()
+        clock.restart()
+        t0, c0 = time.perf_counter(), time.process_time()
         await service.on_packet(packet, None)  # type: ignore[arg-type]
         warm.append(time.perf_counter() - t0)
-        service._static_sets.clear()
+        cpu.append(time.process_time() - c0)
+        service._static_sets.clear()  # as on_scene does when a new scene arrives
+        service._inflation.clear()
+        clock.restart()
         t0 = time.perf_counter()
         await service.on_packet(packet, None)  # type: ignore[arg-type]
         new_scene.append(time.perf_counter() - t0)
         service.withheld.clear()  # keep every cycle an approving one, not a dwell
-    for key, n in service.ctx.counters.items():
+    for key, count in service.ctx.counters.items():
         if key.startswith("decisions."):
-            labels[key.split(".", 1)[1]] = n
+            labels[key.split(".", 1)[1]] = count
     await bus.close()
     w = np.asarray(warm[warmup:]) * 1e3
     n = np.asarray(new_scene[warmup:]) * 1e3
+    c = np.asarray(cpu[warmup:]) * 1e3
     return {"p50_ms": float(np.percentile(w, 50)), "p99_ms": float(np.percentile(w, 99)),
+            "cpu_p50_ms": float(np.percentile(c, 50)),
             "new_scene_p50_ms": float(np.percentile(n, 50)), "obstacles": len(scene.obstacles),
             "dynamic_obstacles": sum(o.dynamic for o in scene.obstacles), "decisions": labels}
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
@@ -95,10 +96,17 @@ def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, c
 def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float, float, float]) -> RobotReachSpec:
     """The robot's own envelope for this cycle. Its measured (v, ω) is the input it applies
     now: with actuator lag the true input moves from there to the new command."""
+    return _spec(robot, tuple(x_radius), (state.v, state.omega))
+
+
+@lru_cache(maxsize=1024)
+def _spec(robot: RobotModel, x_radius: tuple[float, float, float], current: tuple[float, float]) -> RobotReachSpec:
+    # Pure and frozen: every robot's cycle builds the same spec for each other robot of
+    # the packet (its committed tubes), and validating a spec is not free (R² per packet).
     return RobotReachSpec(robot_id=robot.robot_id, footprint=Disc(robot.footprint_radius), v_max=robot.v_max,
                           omega_max=robot.omega_max, v_cruise=robot.v_cruise, dv=robot.dv, domega=robot.domega,
                           disturbance=robot.disturbance, x_radius=x_radius, max_curvature=robot.max_curvature,
-                          current_input=(state.v, state.omega))
+                          current_input=current)
 
 
 def others_tubes(

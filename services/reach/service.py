@@ -8,6 +8,7 @@ approved earlier in the cycle is part of the inter-robot check of the next ones.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 from shapely.ops import unary_union
@@ -18,9 +19,7 @@ from contracts import (
     DecisionLabel,
     FailureEvent,
     GeometricScene,
-    Obstacle,
     Proposal,
-    RobotConstraints,
     Sigma,
     SyncedPacket,
 )
@@ -33,8 +32,8 @@ from services.reach.decide import (
     decide_robot,
     others_tubes,
 )
+from services.reach.stepwise import StepwiseInflation
 from shared.bus import Message
-from shared.geometry.inflation import inflate_polygon
 from shared.geometry.polygons import to_shapely
 from shared.reach import CompiledObstacles, StepwiseObstacles, compile_corridor, compile_obstacles
 from shared.runtime import Service, ServiceContext
@@ -65,6 +64,7 @@ class ReachService(Service):
         self.invalid: tuple[str, float] | None = None  # (reason, frame stamp)
         self.commands: dict[str, CommandPacket] = {}
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
+        self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
@@ -80,6 +80,7 @@ class ReachService(Service):
             return
         self.scene = scene
         self._static_sets.clear()
+        self._inflation.clear()
         if self.invalid is not None and scene.observed_at >= self.invalid[1]:
             self.invalid = None
 
@@ -114,13 +115,19 @@ class ReachService(Service):
         key = (scene.cycle_id, robot_id)
         cached = self._static_sets.get(key)
         dynamic = any(o.dynamic for o in scene.obstacles)
-        if cached is not None and not dynamic:
-            return cached
+        if cached is not None:
+            if not dynamic:
+                return cached
+            # Only the dynamic obstacles' growth depends on `now` (rule 2).
+            return dataclasses.replace(cached, obstacles=self._inflation[key].at(now))
         rc = scene.robots[robot_id]
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
         ids = tuple(o.obstacle_id for o in members)
         if dynamic:
-            obstacles: CompiledObstacles | StepwiseObstacles = self._stepwise(members, rc, now)
+            self._inflation[key] = StepwiseInflation(
+                members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt, steps=self.cfg.steps,
+                bands=self.cfg.dynamic_bands)
+            obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(now)
         else:
             obstacles = compile_obstacles([to_shapely(rc.inflated[o.obstacle_id]) for o in members])
         corridor_shape = None
@@ -135,25 +142,6 @@ class ReachService(Service):
                          corridor_shape=corridor_shape if corridor is not None else None)
         self._static_sets[key] = sets
         return sets
-
-    def _stepwise(self, members: list[Obstacle], rc: RobotConstraints, now: float) -> StepwiseObstacles:
-        """Rule 2, step by step: a pedestrian may have moved v_ped·(t − t_observed) by
-        time t, so band [a, b) of the tube (ending at now + b·Δt) gets that much."""
-        n, per = self.cfg.steps, max(1, -(-self.cfg.steps // self.cfg.dynamic_bands))
-        bands = []
-        for start in range(0, n, per):
-            stop = min(n, start + per)
-            t_end = now + stop * self.cfg.dt
-            polys = []
-            for obs in members:
-                if obs.dynamic:
-                    terms = rc.terms[obs.obstacle_id]
-                    r = terms.r_safe - terms.r_motion + self.pedestrian_speed * max(0.0, t_end - obs.observed_at)
-                    polys.append(inflate_polygon(to_shapely(obs.footprint), r))
-                else:
-                    polys.append(to_shapely(rc.inflated[obs.obstacle_id]))
-            bands.append((start, stop, compile_obstacles(polys)))
-        return StepwiseObstacles(tuple(bands))
 
     async def on_packet(self, packet: SyncedPacket, raw: Message) -> None:
         ctx = self.ctx

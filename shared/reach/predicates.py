@@ -50,6 +50,7 @@ __all__ = [
     "StepwiseObstacles",
     "compile_corridor",
     "compile_obstacles",
+    "concat_obstacles",
     "eta_cor",
     "eta_int",
     "eta_obs",
@@ -203,6 +204,33 @@ def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
         return CompiledObstacles(0, seg, empty, empty, np.zeros(1, dtype=np.int64))
     seg = _make_segments(np.concatenate(a_all), np.concatenate(b_all), np.concatenate(owner))
     return CompiledObstacles(K, seg, np.array(lo), np.array(hi), np.array(starts, dtype=np.int64))
+
+
+def concat_obstacles(parts: Sequence[CompiledObstacles]) -> CompiledObstacles:
+    """The obstacles of `parts`, in order, as one compiled set (no geometry recomputed).
+
+    Equal to ``compile_obstacles`` of the concatenated polygon lists; lets a caller
+    compile what does not change (static obstacles) once and recompile only the rest
+    (dynamic obstacles re-inflated every cycle)."""
+    if isinstance(parts, CompiledObstacles) or not all(isinstance(p, CompiledObstacles) for p in parts):
+        raise ReachInputError("parts", "a sequence of CompiledObstacles", type(parts).__name__)
+    parts = [p for p in parts if p.count > 0]
+    if not parts:
+        return compile_obstacles([])
+    if len(parts) == 1:
+        return parts[0]
+    offsets = np.cumsum([0] + [p.count for p in parts])
+    seg_offsets = np.cumsum([0] + [int(p.seg_start[-1]) for p in parts])
+
+    def cat(name: str) -> FloatArray:
+        return np.concatenate([getattr(p.seg, name) for p in parts], axis=0)
+
+    seg = _Segments(mid=cat("mid"), half=cat("half"), normal=cat("normal"), lo=cat("lo"), hi=cat("hi"),
+                    a=cat("a"), b=cat("b"),
+                    owner=np.concatenate([p.seg.owner + off for p, off in zip(parts, offsets, strict=False)]))
+    starts = np.concatenate([[0]] + [p.seg_start[1:] + off for p, off in zip(parts, seg_offsets, strict=False)])
+    return CompiledObstacles(int(offsets[-1]), seg, np.concatenate([p.lo for p in parts]),
+                             np.concatenate([p.hi for p in parts]), starts.astype(np.int64))
 
 
 def compile_corridor(geom: Any) -> CompiledCorridor:

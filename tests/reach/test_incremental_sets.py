@@ -1,0 +1,62 @@
+"""The reach service's incremental compilation gives the same sets as compiling anew.
+
+`concat_obstacles` and `StepwiseInflation` exist for speed only (compile static
+obstacles once per scene, re-inflate only pedestrians each cycle): these tests pin them
+to the direct computation they replace, array for array.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import Polygon, box
+
+from services.reach.bench import bench_scene
+from services.reach.stepwise import StepwiseInflation
+from shared.geometry.inflation import inflate_polygon
+from shared.geometry.polygons import to_shapely
+from shared.reach import CompiledObstacles, ReachInputError, compile_obstacles, concat_obstacles
+
+
+def _same(a: CompiledObstacles, b: CompiledObstacles) -> None:
+    assert a.count == b.count
+    np.testing.assert_array_equal(a.lo, b.lo)
+    np.testing.assert_array_equal(a.hi, b.hi)
+    np.testing.assert_array_equal(a.seg_start, b.seg_start)
+    for f in ("mid", "half", "normal", "lo", "hi", "a", "b", "owner"):
+        np.testing.assert_array_equal(getattr(a.seg, f), getattr(b.seg, f))
+
+
+def test_concatenated_obstacles_equal_one_compilation():
+    polys = [box(0, 0, 1, 1), Polygon([(2, 0), (3, 0), (2.5, 1)]), box(4, 4, 6, 6).difference(box(4.5, 4.5, 5, 5)),
+             box(-3, -1, -2, 2)]
+    whole = compile_obstacles(polys)
+    _same(concat_obstacles([compile_obstacles([p]) for p in polys]), whole)
+    _same(concat_obstacles([compile_obstacles(polys[:2]), compile_obstacles([]), compile_obstacles(polys[2:])]), whole)
+    assert concat_obstacles([]).count == 0
+    with pytest.raises(ReachInputError, match="parts"):
+        concat_obstacles(whole)  # type: ignore[arg-type]
+
+
+def test_stepwise_inflation_equals_inflating_every_member_every_cycle():
+    scene, _, t_scene = bench_scene(2, dynamic=True)
+    assert any(o.dynamic for o in scene.obstacles)
+    speed, dt, steps, bands = 1.5, 0.1, 15, 5
+    for rid, rc in scene.robots.items():
+        members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
+        inc = StepwiseInflation(members, rc, pedestrian_speed=speed, dt=dt, steps=steps, bands=bands)
+        for now in (t_scene + 0.05, t_scene + 0.4):
+            got = inc.at(now)
+            per = -(-steps // bands)
+            for (start, stop, obs), k in zip(got.bands, range(0, steps, per), strict=True):
+                assert (start, stop) == (k, min(steps, k + per))
+                t_end = now + stop * dt
+                polys = []
+                for o in members:
+                    if o.dynamic:
+                        terms = rc.terms[o.obstacle_id]
+                        r = terms.r_safe - terms.r_motion + speed * max(0.0, t_end - o.observed_at)
+                        polys.append(inflate_polygon(to_shapely(o.footprint), r))
+                    else:
+                        polys.append(to_shapely(rc.inflated[o.obstacle_id]))
+                _same(obs, compile_obstacles(polys))
