@@ -1,6 +1,14 @@
 """Benchmark of one reach-gate cycle (``reachgate bench reach``).
 
-One cycle = the committed tubes of all R robots (their last commands, input
+Two paths, side by side in one JSON object:
+
+* ``p50_ms`` / ``p99_ms``: the reach SERVICE's work for one synced packet
+  (``ReachService.on_packet`` on scenes from the geometry gate, robots verified one
+  after another with per-robot O⁺, dynamic obstacles re-inflated per cycle; see
+  :mod:`services.reach.bench`), ``--scene static|dynamic``.  This is what a cycle costs.
+* ``kernel_p50_ms`` / ``kernel_p99_ms``: the engine kernel alone, below.
+
+Kernel: one cycle = the committed tubes of all R robots (their last commands, input
 intervals widened to cover stopping early) + the gate for all R robots
 (9 arcs × 15 steps each, η_obs against K random convex obstacles, η_cor
 against a non-convex corridor with a hole, η_int pairwise against every other
@@ -8,11 +16,13 @@ robot's committed tube), evaluated as one vectorised batch
 (:func:`~shared.reach.gate.verify_cycle`).  Scenes are compiled once, outside
 the timed region, as the reach service does per scene.
 
-``lp_reference_ratio``: time per zonotope–zonotope intersection test by the
+``lp_reference_ratio``: time of one zonotope–zonotope intersection test by the
 LP method (min t s.t. [G1 −G2]ξ = c2 − c1, ‖ξ‖∞ ≤ t; intersect iff t ≤ 1;
-``scipy.optimize.linprog``/HiGHS) divided by this engine's time per test
-(:func:`~shared.reach.predicates.sets_intersect_sets`, batched) on the same
-pairs in the same run.  Wall-clock via ``time.perf_counter``.
+``scipy.optimize.linprog``/HiGHS), one call per pair, divided by the time of one
+call of this engine's test (:func:`~shared.reach.predicates.sets_intersect_sets`)
+on one pair: like with like, both per call (``lp_reference_basis``).  The engine's
+amortised time per pair in one batched call is ``engine_us_per_test_batched``
+(the LP has no batched form).  Wall-clock via ``time.perf_counter``.
 """
 
 from __future__ import annotations
@@ -154,17 +164,24 @@ def run_bench(
     t = time.perf_counter()
     for _ in range(reps):
         ours = sets_intersect_sets(pc[i], pG[i], c2, pG[j])
-    our_time = (time.perf_counter() - t) / (reps * lp_pairs)
+    batched_time = (time.perf_counter() - t) / (reps * lp_pairs)
+    t = time.perf_counter()
+    single = np.array([bool(sets_intersect_sets(pc[i[k]][None], pG[i[k]][None], c2[k][None], pG[j[k]][None])[0])
+                       for k in range(lp_pairs)])
+    call_time = (time.perf_counter() - t) / lp_pairs
     return {
         "robots": robots,
         "obstacles": obstacles,
         "repeats": repeats,
-        "p50_ms": round(float(np.percentile(ms, 50)), 4),
-        "p99_ms": round(float(np.percentile(ms, 99)), 4),
-        "lp_reference_ratio": round(float(lp_time / our_time), 1),
+        "kernel_p50_ms": round(float(np.percentile(ms, 50)), 4),
+        "kernel_p99_ms": round(float(np.percentile(ms, 99)), 4),
+        "lp_reference_ratio": round(float(lp_time / call_time), 1),
+        "lp_reference_basis": "per_call: one linprog call vs one sets_intersect_sets call, one pair each",
         "lp_us_per_test": round(lp_time * 1e6, 2),
-        "engine_us_per_test": round(our_time * 1e6, 4),
+        "engine_us_per_test": round(call_time * 1e6, 3),
+        "engine_us_per_test_batched": round(batched_time * 1e6, 4),
         "lp_agreement": float(np.mean(lp == ours)),
+        "lp_agreement_per_call": float(np.mean(lp == single)),
         "decisions": [r.decision for r in results],
     }
 
@@ -181,6 +198,8 @@ def bench_main(argv: list[str]) -> int:
     )
     parser.add_argument("--repeats", type=int, default=200, help="timed cycles (>= 1)")
     parser.add_argument("--seed", type=int, default=0, help="random seed")
+    parser.add_argument("--scene", choices=["static", "dynamic"], default="static",
+                        help="service path: furniture only, or with a pedestrian (re-inflated every cycle)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     if args.robots < 1:
@@ -189,19 +208,27 @@ def bench_main(argv: list[str]) -> int:
         parser.error("argument --obstacles: expected an integer >= 0")
     if args.repeats < 1:
         parser.error("argument --repeats: expected an integer >= 1")
-    out = run_bench(args.robots, args.obstacles, args.repeats, seed=args.seed)
+    from services.reach.bench import service_bench
+
+    svc = service_bench(args.robots, repeats=args.repeats, dynamic=args.scene == "dynamic")
+    out = {"robots": args.robots, "scene": args.scene,
+           "p50_ms": round(svc["p50_ms"], 4), "p99_ms": round(svc["p99_ms"], 4),
+           "cpu_p50_ms": round(svc["cpu_p50_ms"], 4), "new_scene_p50_ms": round(svc["new_scene_p50_ms"], 4),
+           "service_obstacles": svc["obstacles"], "service_decisions": svc["decisions"]}
+    out |= run_bench(args.robots, args.obstacles, args.repeats, seed=args.seed)
     if args.json:
-        print(
-            json.dumps(
-                {k: out[k] for k in ("robots", "p50_ms", "p99_ms", "lp_reference_ratio")} | out
-            )
-        )
+        print(json.dumps(out))
     else:
         print(f"{'robots':<22}{out['robots']}")
-        print(f"{'obstacles':<22}{out['obstacles']}")
+        print(f"{'scene (service)':<22}{out['scene']} ({out['service_obstacles']} obstacles)")
         print(f"{'repeats':<22}{out['repeats']}")
-        print(f"{'cycle p50 [ms]':<22}{out['p50_ms']:.3f}")
-        print(f"{'cycle p99 [ms]':<22}{out['p99_ms']:.3f}")
+        print(f"{'service p50 [ms]':<22}{out['p50_ms']:.3f}")
+        print(f"{'service p99 [ms]':<22}{out['p99_ms']:.3f}")
+        print(f"{'service CPU p50 [ms]':<22}{out['cpu_p50_ms']:.3f}")
+        print(f"{'new scene p50 [ms]':<22}{out['new_scene_p50_ms']:.3f}")
+        print(f"{'kernel obstacles':<22}{out['obstacles']}")
+        print(f"{'kernel p50 [ms]':<22}{out['kernel_p50_ms']:.3f}")
+        print(f"{'kernel p99 [ms]':<22}{out['kernel_p99_ms']:.3f}")
         print(f"{'LP test [us]':<22}{out['lp_us_per_test']:.2f}")
         print(f"{'engine test [us]':<22}{out['engine_us_per_test']:.4f}")
         print(f"{'lp_reference_ratio':<22}{out['lp_reference_ratio']:.1f}")

@@ -118,4 +118,7 @@ def test_bench_cli_prints_json_summary(capsys: pytest.CaptureFixture[str]) -> No
     )
     out = json.loads(capsys.readouterr().out)
     assert out["robots"] == 2 and out["p50_ms"] > 0 and out["lp_reference_ratio"] > 1
-    assert out["lp_agreement"] > 0.95
+    assert out["kernel_p50_ms"] > 0 and out["lp_reference_basis"].startswith("per_call")
+    # The service path really verified both robots (the scene is the geometry gate's).
+    assert sum(out["service_decisions"].values()) > 0 and out["service_obstacles"] > 0
+    assert out["lp_agreement"] > 0.95 and out["lp_agreement_per_call"] > 0.95
