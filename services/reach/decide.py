@@ -36,6 +36,7 @@ from contracts import (
     Verdict,
 )
 from services.reach.settings import ReachSettings
+from shared.limits import at_most
 from shared.reach import (
     CompiledCorridor,
     CompiledObstacles,
@@ -183,9 +184,10 @@ class CycleInputs:
 
 def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
     """Why the engine must not even be asked, or None."""
+    # Written as admissibility tests (shared.limits): a NaN time refuses (rule 10).
     if inp.scene is None:
         return "no_scene"
-    if inp.now > inp.scene.expires_at:
+    if not at_most(inp.now, inp.scene.expires_at):
         return f"stale_scene: expired {inp.now - inp.scene.expires_at:.3f}s ago"
     if inp.scene_invalid is not None:
         return f"scene_invalid:{inp.scene_invalid}"
@@ -193,7 +195,7 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
         return "robot_not_in_scene"
     if inp.proposal is None:
         return "no_proposal"
-    if inp.now - inp.proposal.stamp > cfg.proposal_max_age_s:
+    if not at_most(inp.now - inp.proposal.stamp, cfg.proposal_max_age_s):
         return f"stale_proposal: {inp.now - inp.proposal.stamp:.3f}s old"
     return None
 
@@ -228,9 +230,15 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
 
 
 def tube_steps(tube: Tube) -> list[StepSet]:
-    d = tube.to_dict(0)
-    return [StepSet(t0=s["t0"], t1=s["t1"], center=tuple(s["center"]),
-                    generators=[tuple(g) for g in s["generators"]]) for s in d["steps"]]
+    """The first candidate's 2-D step sets as contracts (what `Tube.to_dict(0)` lists),
+    converted with whole-array `tolist` calls: per-element float() was a measurable part
+    of the service's cycle."""
+    one = tube.candidate(0)
+    t0, t1 = tube.t0.tolist(), tube.t1.tolist()
+    centers = one.pos_centers[0].tolist()
+    gens = one.pos_generators[0].transpose(0, 2, 1).tolist()
+    return [StepSet(t0=t0[k], t1=t1[k], center=tuple(centers[k]), generators=[tuple(g) for g in gens[k]])
+            for k in range(len(t0))]
 
 
 def decide_robot(

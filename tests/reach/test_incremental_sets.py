@@ -42,7 +42,7 @@ def test_stepwise_inflation_equals_inflating_every_member_every_cycle():
     scene, _, t_scene = bench_scene(2, dynamic=True)
     assert any(o.dynamic for o in scene.obstacles)
     speed, dt, steps, bands = 1.5, 0.1, 15, 5
-    for rid, rc in scene.robots.items():
+    for rc in scene.robots.values():
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
         inc = StepwiseInflation(members, rc, pedestrian_speed=speed, dt=dt, steps=steps, bands=bands)
         for now in (t_scene + 0.05, t_scene + 0.4):

@@ -1,0 +1,193 @@
+"""Gate 4's decision module (services/reach/decide.py) and the service's command ledger,
+on a scene produced by the geometry gate itself (services.reach.bench.bench_scene).
+
+What a reviewer asks of the only code allowed to say SAFE: it refuses before the engine
+on every missing, stale, invalid or NaN input, with the reason; it never verifies motion
+the reasoner asked to withhold; its approvals carry the verified tube; the inter-robot
+check sees exactly the commands another robot may still execute; and an exception in the
+engine ends in an explicit HOLD with a counter, never in silence.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from typing import Any
+
+import pytest
+
+from contracts import (
+    Action,
+    CommandPacket,
+    Decision,
+    DecisionLabel,
+    LatencyTrace,
+    Proposal,
+    Sigma,
+    StreamStamp,
+    SyncedPacket,
+    SyncedRobotState,
+    VelocityCommand,
+)
+from contracts import topics as T
+from services.reach.bench import _settings, bench_scene
+from services.reach.decide import CycleInputs, decide_robot, fail_closed_reason, others_tubes
+from services.reach.service import ReachService
+from shared.bus.memory import MemoryBroker
+from shared.clock import SimClock
+from shared.runtime import ServiceContext
+
+
+@pytest.fixture(scope="module")
+def lab() -> dict[str, Any]:
+    scene, poses, t_scene = bench_scene(2, dynamic=False)
+    settings = _settings(scene)
+    return {"scene": scene, "poses": poses, "now": t_scene + 0.05, "settings": settings}
+
+
+def _state(lab: dict[str, Any], rid: str, v: float = 0.0, omega: float = 0.0) -> SyncedRobotState:
+    return SyncedRobotState(robot_id=rid, pose=lab["poses"][rid], v=v, omega=omega, yaw_rate=omega, mode="active",
+                            streams=[StreamStamp(stream="odom", seq=1, stamp=lab["now"] - 0.02)])
+
+
+def _proposal(lab: dict[str, Any], action: Action = Action.PROCEED, age: float = 0.1) -> Proposal:
+    return Proposal(cycle_id=1, stamp=lab["now"] - age, action=action, backend="test")
+
+
+def _inputs(lab: dict[str, Any], rid: str = "go2", **over: Any) -> CycleInputs:
+    base = dict(cycle_id=7, now=lab["now"], sensor_stamp=lab["now"] - 0.02, state=_state(lab, rid),
+                scene=lab["scene"], scene_invalid=None, proposal=_proposal(lab), trace=LatencyTrace())
+    base.update(over)
+    return CycleInputs(**base)  # type: ignore[arg-type]
+
+
+def _decide(lab: dict[str, Any], inp: CycleInputs, rid: str = "go2") -> tuple[Decision, Any]:
+    svc = ReachService(lab["settings"])
+    svc.scene = inp.scene if inp.scene is not None else lab["scene"]
+    others = others_tubes(rid, svc.robots, {r: _state(lab, r) for r in svc.robots}, {}, now=lab["now"],
+                          latency=0.07, cfg=svc.cfg)
+    return decide_robot(inp, svc.robots[rid], svc.robot_sets(rid, lab["now"]), others, svc.cfg, latency=0.07)
+
+
+# -- fail_closed_reason ----------------------------------------------------------------
+
+
+def test_good_inputs_reach_the_engine(lab):
+    assert fail_closed_reason(_inputs(lab), lab["settings"].reach) is None
+
+
+@pytest.mark.parametrize(("over", "reason"), [
+    ({"scene": None}, "no_scene"),
+    ({"now_shift": 10.0}, "stale_scene"),
+    ({"now_shift": math.nan}, "stale_scene"),
+    ({"scene_invalid": "schema_invalid"}, "scene_invalid:schema_invalid"),
+    ({"robot": "ghost"}, "robot_not_in_scene"),
+    ({"proposal": None}, "no_proposal"),
+    ({"proposal_age": 5.0}, "stale_proposal"),
+])
+def test_missing_stale_invalid_or_nan_inputs_refuse_with_their_reason(lab, over, reason):
+    over = dict(over)
+    kw: dict[str, Any] = {}
+    if "now_shift" in over:
+        kw["now"] = lab["now"] + over.pop("now_shift")
+    if "robot" in over:
+        kw["state"] = _state(lab, "go2").model_copy(update={"robot_id": over.pop("robot")})
+    if "proposal_age" in over:
+        kw["proposal"] = _proposal(lab, age=over.pop("proposal_age"))
+    kw.update(over)
+    got = fail_closed_reason(_inputs(lab, **kw), lab["settings"].reach)
+    assert got is not None and got.startswith(reason)
+    d, result = _decide(lab, _inputs(lab, **kw))
+    assert d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE and result is None
+    assert d.reason.startswith(reason) and d.u_safe.v == 0.0 and d.u_safe.omega == 0.0
+
+
+# -- decide_robot ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("action", "label"), [(Action.HOLD, DecisionLabel.WAIT), (Action.REPLAN, DecisionLabel.WAIT),
+                                               (Action.STOP, DecisionLabel.CAUTION)])
+def test_a_withholding_proposal_is_never_verified_into_motion(lab, action, label):
+    d, result = _decide(lab, _inputs(lab, proposal=_proposal(lab, action)))
+    assert result is None and d.verdict is None
+    assert d.label is label and d.sigma is Sigma.UNSAFE and d.reason == f"proposal_{action.value.lower()}"
+
+
+def test_an_approval_carries_its_verified_tube_and_input(lab):
+    d, result = _decide(lab, _inputs(lab))
+    assert d.sigma is Sigma.SAFE and d.label.moves and result is not None and result.decision == "SAFE"
+    assert (d.u_safe.v, d.u_safe.omega) == result.chosen_input and (d.u_safe.v, d.u_safe.omega) != (0.0, 0.0)
+    assert len(d.tube) == lab["settings"].reach.steps
+    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.verified_until == pytest.approx(d.tube[-1].t1)
+    assert d.certificate and d.certificate["decision"] == "SAFE"
+
+
+def test_with_no_corridor_left_the_gate_refuses(lab):
+    scene = lab["scene"]
+    rc = scene.robots["go2"].model_copy(update={"corridor": None})
+    bare = scene.model_copy(update={"robots": {**scene.robots, "go2": rc}})
+    d, _ = _decide(lab, _inputs(lab, scene=bare))
+    assert d.sigma is Sigma.UNSAFE and not d.label.moves
+
+
+# -- the service: executing-command ledger and the gate_error path ----------------------------
+
+
+def _cmd(rid: str, t_k: float, T_valid: float = 1.0, sigma: Sigma = Sigma.SAFE, v: float = 0.3) -> CommandPacket:
+    safe = sigma is Sigma.SAFE
+    return CommandPacket(robot_id=rid, seq=1, cycle_id=1, t_k=t_k, T_valid=T_valid,
+                         u_safe=VelocityCommand(v=v if safe else 0.0, omega=0.0),
+                         d=DecisionLabel.PROCEED if safe else DecisionLabel.HOLD, sigma=sigma, reason="t")
+
+
+def test_the_executing_set_holds_unexpired_safe_commands_and_this_cycles_approvals(lab):
+    svc = ReachService(lab["settings"])
+    now = lab["now"]
+
+    async def feed(pkt: CommandPacket) -> None:
+        await svc.on_command(pkt, None)  # type: ignore[arg-type]
+
+    asyncio.run(feed(_cmd("go2", now - 0.5)))
+    asyncio.run(feed(_cmd("svea", now - 2.0)))  # expired
+    assert svc._executing(now, {}) == {"go2": [(0.3, 0.0)]}
+    assert svc._executing(now, {"svea": (0.2, 0.1)}) == {"go2": [(0.3, 0.0)], "svea": [(0.2, 0.1)]}
+    # Seen from 1 s earlier, go2's command lies in the future (not counted), svea's is live.
+    assert svc._executing(now - 1.0, {}) == {"svea": [(0.3, 0.0)]}
+    asyncio.run(feed(_cmd("go2", now - 0.1, sigma=Sigma.UNSAFE)))  # a HOLD replaces it
+    assert svc._executing(now, {}) == {}
+
+
+class _BrokenSets(ReachService):
+    """Fault injection at the service's seam: compiling the sets raises."""
+
+    def robot_sets(self, robot_id, now):  # type: ignore[override]
+        raise ZeroDivisionError("injected")
+
+
+def test_an_engine_exception_ends_in_an_explicit_hold_with_a_counter(lab):
+    async def go() -> tuple[list[Decision], dict[str, int]]:
+        broker = MemoryBroker()
+        svc = _BrokenSets(lab["settings"])
+        bus = broker.client("reach")
+        await bus.start()
+        svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=SimClock(lab["now"]))
+        svc.scene, svc.proposal = lab["scene"], _proposal(lab)
+        seen: list[Decision] = []
+        probe = broker.client("probe")
+        await probe.start()
+
+        async def on(msg: Any) -> None:
+            seen.append(Decision.from_bytes(msg.payload))
+
+        await probe.subscribe(T.ALL_DECISIONS, on)
+        packet = SyncedPacket(cycle_id=3, stamp=lab["now"] - 0.02, skew=0.0,
+                              robots={r: _state(lab, r) for r in svc.robots})
+        await svc.on_packet(packet, None)  # type: ignore[arg-type]
+        await broker.settle()
+        return seen, dict(svc.ctx.counters)
+
+    seen, counters = asyncio.run(go())
+    assert {d.robot_id for d in seen} == {"go2", "svea"}
+    assert all(d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE for d in seen)
+    assert all(d.reason == "gate_error:ZeroDivisionError" for d in seen)
+    assert counters["rejected.gate_error"] == 2
