@@ -1,12 +1,13 @@
 # Thin targets; the work is in the reachgate CLI and pytest.
 #   make demo   - create .venv, install, run scenario S3 end to end, print the report
 #   make test   - create .venv, install test extras and Mosquitto, run the test suite
+#   make test-fast - the same without the tests marked slow (the inner loop)
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PYTEST_ARGS ?=
 
-.PHONY: demo test lint bench schemas up clean mosquitto
+.PHONY: demo test test-fast lint bench schemas up clean mosquitto
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "reachgate needs Python >= 3.11, found " + sys.version.split()[0]'
@@ -22,6 +23,9 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed mosquitto
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+test-fast: $(VENV)/.installed mosquitto
+	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
 mosquitto:
 	@sh deploy/ensure-mosquitto.sh

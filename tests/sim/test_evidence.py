@@ -47,6 +47,7 @@ def test_watchdog_stops_at_the_first_tick_after_expiry():
     assert watchdog_stop_time(1.01, 20.0) == pytest.approx(1.05)
 
 
+@pytest.mark.slow
 def test_every_tube_step_is_checked_and_shrunk_tubes_are_caught():
     _, m = _run("S1", 4.0)
     hs = m["horizon_soundness"]
@@ -131,6 +132,7 @@ def test_a_robot_that_never_moves_is_reported_deadlocked_and_one_that_arrives_is
 # -- the gate decides: optimistic proposer ----------------------------------------------------
 
 
+@pytest.mark.slow
 def test_with_an_optimistic_proposer_the_corridor_predicate_refuses_the_stairwell():
     run, m = _run("S2", 8.0, reasoner="optimistic")
     w = m["withheld_by_source"]
@@ -141,6 +143,7 @@ def test_with_an_optimistic_proposer_the_corridor_predicate_refuses_the_stairwel
     assert m["horizon_soundness"]["violations"] == 0
 
 
+@pytest.mark.slow
 def test_with_an_optimistic_proposer_the_obstacle_predicate_refuses_the_tracked_pedestrian():
     run, m = _run("S4", 8.0, reasoner="optimistic")
     w = m["withheld_by_source"]
