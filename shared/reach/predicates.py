@@ -308,6 +308,16 @@ def _set_data(c: FloatArray, G: FloatArray) -> _SetData:
     )
 
 
+def _tube_box(tube: Tube) -> tuple[FloatArray, FloatArray]:
+    """Axis-aligned box (lo, hi) of every position set of a tube, cached on the tube."""
+    cached = tube._cache.get("box")
+    if cached is None:
+        r = np.abs(tube.pos_generators).sum(axis=-1)  # (B, N, 2) half-widths
+        cached = ((tube.pos_centers - r).reshape(-1, 2).min(axis=0), (tube.pos_centers + r).reshape(-1, 2).max(axis=0))
+        tube._cache["box"] = cached
+    return cached  # type: ignore[return-value]
+
+
 def _tube_sets(tube: Tube) -> _SetData:
     """Set data of all (B·N) position sets of a tube, computed once per tube."""
     cached = tube._cache.get("sets")
@@ -647,7 +657,14 @@ def _eta_int(
         return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
     oc_l, oG_l, ot0_l, ot1_l, oown_l = [], [], [], [], []
     m_max = max(int(t.pos_generators.shape[-1]) for _, t in others)
+    # Prefilter: a tube whose bounding box over all its steps misses this tube's box
+    # cannot meet it (every set lies in its box), so it never enters the pair tests.
+    # Only the work shrinks: `oown` keeps each entry's index in `others`.
+    lo, hi = _tube_box(tube)
     for j, (_, ot) in enumerate(others):
+        olo, ohi = _tube_box(ot)
+        if np.any(olo > hi + TOL) or np.any(ohi < lo - TOL):
+            continue
         Bo, No = ot.pos_centers.shape[:2]
         G = ot.pos_generators
         if G.shape[-1] < m_max:
@@ -657,6 +674,8 @@ def _eta_int(
         ot0_l.append(np.tile(ot.t0, Bo))
         ot1_l.append(np.tile(ot.t1, Bo))
         oown_l.append(np.full(Bo * No, j, dtype=np.int64))
+    if not oc_l:
+        return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
     oc = np.concatenate(oc_l)
     oG = np.concatenate(oG_l)
     ot0 = np.concatenate(ot0_l)

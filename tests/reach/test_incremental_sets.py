@@ -60,3 +60,21 @@ def test_stepwise_inflation_equals_inflating_every_member_every_cycle():
                     else:
                         polys.append(to_shapely(rc.inflated[o.obstacle_id]))
                 _same(obs, compile_obstacles(polys))
+
+
+def test_far_tubes_skipped_by_the_box_prefilter_keep_the_verdict_and_the_index():
+    from shared.reach import ReachConfig, eta_int, reach_tube
+
+    def tube(x: float, y: float, v: float = 0.4) -> object:
+        return reach_tube([x, y, 0.0], [[v, 0.0]], x_radius=[0.05, 0.05, 0.02], du=[0.05, 0.05],
+                          dt=ReachConfig().dt, steps=ReachConfig().steps)
+
+    me = tube(0.0, 0.0)
+    near = tube(0.3, 0.0, 0.0)  # in the way
+    far = [("far1", tube(50.0, 50.0)), ("far2", tube(-40.0, 3.0))]
+    alone = eta_int(me, [("near", near)])
+    mixed = eta_int(me, [*far, ("near", near), ("far3", tube(0.0, 30.0))])
+    assert not alone.ok.any() and not mixed.ok.any()
+    np.testing.assert_array_equal(alone.step, mixed.step)
+    assert list(mixed.index) == [2] and mixed.robot_id == ("near",)
+    assert eta_int(me, far).ok.all()
