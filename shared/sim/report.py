@@ -468,7 +468,9 @@ NOTES: dict[str, str] = {
     "min_clearance_m": "ground truth: min surface distance of a robot's disc to anything solid "
                        "(< 0: overlap); min_inter_robot_m / min_pedestrian_clearance_m likewise.",
     "soundness": "records in which the robot was executing a SAFE command: is its true centre inside the "
-                 "tube step set of that command at that time? soundness_violations counts 'outside'.",
+                 "tube step set of that command at that time? soundness_violations counts 'outside'. "
+                 "Commands are replaced at the cycle rate, so this sees almost only step 0: the "
+                 "full-horizon check is horizon_soundness.",
     "latency_ms": "p50/p95/p99 of LatencyTrace.stage_durations of each decision's trace merged with its "
                   "command packet's trace, on the simulated clock: service computation takes no simulated "
                   "time, so geometry/reach/command are ~0 and vlm/llm are the configured model latencies; "

@@ -17,7 +17,7 @@ import pytest
 
 from shared.sim.evidence import approval_split, progress, stalls, withheld_by_source
 from shared.sim.report import scenario_metrics
-from shared.sim.runner import run_scenario, sim_settings
+from shared.sim.runner import run_scenario, sim_main, sim_settings
 from shared.sim.scenario import load_scenario
 from shared.sim.soundness import body_margins, watchdog_stop_time
 
@@ -66,9 +66,13 @@ def test_every_tube_step_is_checked_and_shrunk_tubes_are_caught():
     assert hb["worst_commands"]
 
 
-def test_shrink_tubes_outside_zero_one_is_refused_naming_the_knob():
+def test_shrink_tubes_outside_zero_one_is_refused_naming_the_knob(tmp_path, capsys):
     with pytest.raises(ValueError, match="shrink_tubes"):
         _run("S1", 0.2, shrink=1.0)
+    for bad in ("1.0", "-0.1", "nan"):
+        with pytest.raises(SystemExit) as exc:
+            sim_main(["--scenario", "S1", "--out", str(tmp_path), "--shrink-tubes", bad])
+        assert exc.value.code == 2 and "--shrink-tubes" in capsys.readouterr().err
 
 
 # -- metrics on hand-built records ---------------------------------------------------------

@@ -34,7 +34,9 @@ def test_s1_both_robots_reach_the_goal_without_collision():
     assert m["goal_reached"] == {"go2": True, "svea": True}
     assert m["collisions"] == 0
     assert m["soundness_violations"] == 0 and m["soundness_checked"] > 100
-    assert m["approved_pct"] > 10.0
+    hs = m["horizon_soundness"]
+    assert hs["violations"] == 0 and all(c > 1000 for c in hs["per_step"]["checks"])
+    assert m["approved_pct"] > 10.0 and m["approved_translating"] > m["approved_turning_in_place"]
 
 
 def test_s2_nothing_is_approved_toward_the_stairwell_and_no_obstacle_is_invented():
@@ -65,3 +67,5 @@ def test_a_seed_reproduces_the_run_to_the_decision():
     b, _ = _run("S3", seconds=3.0, seed=11)
     assert decisions(a) == decisions(b)
     assert any(d for _, _, d in decisions(a))
+    # The full-horizon rollouts draw from their own seeded generators: reproducible too.
+    assert a.horizon_rows == b.horizon_rows and a.horizon["checks"] > 0
