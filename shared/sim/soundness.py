@@ -19,7 +19,9 @@ and the true body is tested against the recorded step set whose time interval co
 each sample (the gate records centre-point sets, paper eq. 4, so the body is inside
 set ⊕ footprint exactly when the true centre is inside the set). Samples after
 the last tube step while the robot still moves are *unverified*: no set was checked for
-them. That is reported, not hidden.
+them. That is reported, not hidden. A sample on the boundary of two steps' time
+intervals belongs to both (closed intervals) and counts once, for the one with the
+larger margin.
 
 The rollout draws its disturbances from its own generator, seeded from the scenario
 seed, the robot and the command, so the check is deterministic and never perturbs the

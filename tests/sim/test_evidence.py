@@ -154,3 +154,25 @@ def test_with_an_optimistic_proposer_the_obstacle_predicate_refuses_the_tracked_
     assert w["by_source"]["reasoner"] == 0
     assert w["gate_predicates"]["eta_obs"] > 100
     assert m["collisions"] == 0 and not [e for e in run.sim_events if e["other"].startswith("p")]
+
+
+def test_a_rollout_checks_every_physics_step_and_reports_the_coast_after_the_tube():
+    from shared.sim.dynamics import DynamicsParams, UnicycleSlipState
+    from shared.sim.soundness import PendingRollout, rollout
+
+    params = DynamicsParams(platform="go2", v_max=1.0, omega_max=1.0, tau_v=0.12, tau_omega=0.1,
+                            slip_sigma=0.01, speed_sigma=0.01, yaw_sigma=0.01)
+    # Ten 0.1 s steps along +x: boxes from the start to 0.4 m/s · t1 (+ 5 cm), 10 cm wide.
+    steps = tuple((0.1 * k, 0.1 * (k + 1), (0.2 * 0.1 * (k + 1), 0.0),
+                   ((0.2 * 0.1 * (k + 1) + 0.05, 0.0), (0.0, 0.05))) for k in range(10))
+    pending = PendingRollout(robot_id="go2", cycle_id=1, seq=1, t_k=0.0, t_valid=0.95, u=(0.4, 0.0),
+                             state=UnicycleSlipState(x=0.0, y=0.0, theta=0.0), state_time=0.0, radius=0.0,
+                             steps=steps)
+    ok = rollout(pending, params, dt=0.005, received_at=0.01, watchdog_hz=20.0, seed=(1, 2))
+    assert ok.checks == [20] * 10 and sum(ok.violations) == 0 and min(ok.worst_margin_m) >= 0.0  # type: ignore[type-var]
+    # Watchdog stop at 1.0 s = the tube's end, then the lag carries the robot on: unverified.
+    assert ok.unverified_s > 0.3 and ok.unverified_m > 0.01
+    again = rollout(pending, params, dt=0.005, received_at=0.01, watchdog_hz=20.0, seed=(1, 2))
+    assert again == ok  # seeded
+    shrunk = rollout(pending, params, dt=0.005, received_at=0.01, watchdog_hz=20.0, seed=(1, 2), shrink=0.9)
+    assert sum(shrunk.violations) > 0 and sum(shrunk.checks) == sum(ok.checks)
