@@ -93,6 +93,8 @@ def _robot_series(run: Run) -> dict[str, list[tuple[float, float, float, float]]
     """Per robot: (t, x, y, true goal distance) per recorded cycle, in time order."""
     out: dict[str, list[tuple[float, float, float, float]]] = defaultdict(list)
     for r in sorted(run.records, key=lambda r: (r["robot_id"], r["cycle"])):
+        if not r.get("true_pose"):
+            continue  # no ground truth (a replayed bag): no progress figures, never invented
         x, y = float(r["true_pose"][0]), float(r["true_pose"][1])
         g = (r.get("truth") or {}).get("goal_distance")
         out[r["robot_id"]].append((float(r["t"]), x, y, float(g) if g is not None else math.nan))

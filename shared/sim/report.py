@@ -616,7 +616,7 @@ def summary_table(metrics_by_scenario: dict[str, dict[str, Any]], overall: dict[
         sw = _f(m.get("switching_rate_hz"), "{:.2f}")
         if overall_row:
             sw += f" ({paper['switching_rate_hz']:.3f})"
-        table.add_row(name, both("cycles", "{:d}"), both("approved_pct"), both("withheld_pct"), states, risk,
+        table.add_row(name, _f(m.get("cycles"), "{:d}"), both("approved_pct"), both("withheld_pct"), states, risk,
                       str(m.get("collisions", "–")), _f(m.get("min_clearance_m"), "{:.2f}"),
                       f"{hs.get('violations', 0)}/{hs.get('checks', 0)}", goal, sw)
 

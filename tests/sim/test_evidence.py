@@ -176,3 +176,9 @@ def test_a_rollout_checks_every_physics_step_and_reports_the_coast_after_the_tub
     assert again == ok  # seeded
     shrunk = rollout(pending, params, dt=0.005, received_at=0.01, watchdog_hz=20.0, seed=(1, 2), shrink=0.9)
     assert sum(shrunk.violations) > 0 and sum(shrunk.checks) == sum(ok.checks)
+
+
+def test_records_without_ground_truth_give_no_progress_figures_rather_than_invented_ones():
+    recs = [{"robot_id": "go2", "cycle": k, "t": k / 30, "true_pose": None, "truth": {}, "decision": None}
+            for k in range(10)]
+    assert progress(_fake_run(recs)) == {} and stalls(_fake_run(recs)) == {}
