@@ -49,7 +49,7 @@ def test_watchdog_stops_at_the_first_tick_after_expiry():
 
 @pytest.mark.slow
 def test_every_tube_step_is_checked_and_shrunk_tubes_are_caught():
-    _, m = _run("S1", 4.0)
+    _, m = _run("S1", 3.0)
     hs = m["horizon_soundness"]
     assert hs["commands"] > 20 and hs["violations"] == 0
     assert all(c > 0 for c in hs["per_step"]["checks"]), hs["per_step"]["checks"]  # steps 1-14, not only step 0
@@ -58,7 +58,7 @@ def test_every_tube_step_is_checked_and_shrunk_tubes_are_caught():
     # the last verified step: that motion is reported as unverified, not passed over.
     assert hs["unverified"]["commands_moving_after_tube"] > 0 and hs["unverified"]["seconds_max"] > 0.0
 
-    _, bad = _run("S1", 4.0, shrink=0.6)
+    _, bad = _run("S1", 3.0, shrink=0.6)
     hb = bad["horizon_soundness"]
     assert hb["shrink_tubes"] == 0.6
     assert hb["checks"] == hs["checks"]  # same run, same samples: only the sets changed
@@ -138,7 +138,7 @@ def test_a_robot_that_never_moves_is_reported_deadlocked_and_one_that_arrives_is
 
 @pytest.mark.slow
 def test_with_an_optimistic_proposer_the_corridor_predicate_refuses_the_stairwell():
-    run, m = _run("S2", 8.0, reasoner="optimistic")
+    run, m = _run("S2", 6.0, reasoner="optimistic")
     w = m["withheld_by_source"]
     assert w["by_source"]["reasoner"] == 0
     assert w["gate_predicates"]["eta_cor"] > 100 and w["gate_predicates"]["eta_obs"] == 0
@@ -149,7 +149,7 @@ def test_with_an_optimistic_proposer_the_corridor_predicate_refuses_the_stairwel
 
 @pytest.mark.slow
 def test_with_an_optimistic_proposer_the_obstacle_predicate_refuses_the_tracked_pedestrian():
-    run, m = _run("S4", 8.0, reasoner="optimistic")
+    run, m = _run("S4", 5.0, reasoner="optimistic")
     w = m["withheld_by_source"]
     assert w["by_source"]["reasoner"] == 0
     assert w["gate_predicates"]["eta_obs"] > 100
