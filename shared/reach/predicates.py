@@ -361,6 +361,14 @@ def _segment_hits(sd: _SetData, seg: _Segments) -> tuple[BoolArray, IntArray, In
     return ok1 & ok2, pi, si
 
 
+def _segment_subset(seg: _Segments, keep: BoolArray) -> _Segments:
+    """The segments where `keep` is True (owner indices unchanged)."""
+    if keep.all():
+        return seg
+    return _Segments(mid=seg.mid[keep], half=seg.half[keep], normal=seg.normal[keep], lo=seg.lo[keep],
+                     hi=seg.hi[keep], a=seg.a[keep], b=seg.b[keep], owner=seg.owner[keep])
+
+
 def _points_in_rings(p: FloatArray, seg: _Segments) -> BoolArray:
     """Even-odd rule: (P, S) crossing flags of a horizontal ray from p to +x."""
     ay, by = seg.a[None, :, 1], seg.b[None, :, 1]
@@ -550,10 +558,18 @@ def eta_cor(tube: Tube, corridor: CompiledCorridor) -> PredicateResult:
     P = B * N
     sd = _tube_sets(tube)
     c = sd.c
-    hit, pi, _ = _segment_hits(sd, corridor.seg)
+    seg = corridor.seg
+    # Only boundary segments near the tube can matter (both filters keep a superset of
+    # the segments the exact tests below could count, so the result is unchanged): the
+    # set tests need a segment meeting the tubes' box, the even-odd ray from a centre
+    # only crosses segments spanning its height.
+    lo_all, hi_all = (c - sd.r).min(axis=0) - TOL, (c + sd.r).max(axis=0) + TOL
+    near = np.all((seg.hi >= lo_all) & (seg.lo <= hi_all), axis=-1)
+    level = (seg.hi[:, 1] >= c[:, 1].min()) & (seg.lo[:, 1] <= c[:, 1].max())
+    hit, pi, _ = _segment_hits(sd, _segment_subset(seg, near))
     touches = np.zeros(P, dtype=np.bool_)
     touches[pi[hit]] = True
-    inside = _points_in_rings(c, corridor.seg).sum(axis=1) % 2 == 1
+    inside = _points_in_rings(c, _segment_subset(seg, level)).sum(axis=1) % 2 == 1
     outside_box = np.any((c - sd.r < corridor.lo) | (c + sd.r > corridor.hi), axis=-1)
     bad = touches | ~inside | outside_box
     viol = np.where(bad, 0, -1).reshape(B, N)
