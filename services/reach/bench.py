@@ -26,16 +26,12 @@ import numpy as np
 
 from contracts import (
     Action,
-    CommandPacket,
-    DecisionLabel,
     GeometricScene,
     Pose,
     Proposal,
-    Sigma,
     StreamStamp,
     SyncedPacket,
     SyncedRobotState,
-    VelocityCommand,
 )
 from services.reach.service import ReachService
 from shared.bus.memory import MemoryBroker
@@ -162,10 +158,13 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int) -
         cycle_id=1, stamp=now - 0.1, backend="bench", action=Action.PROCEED,
         per_robot={rid: (Action.PROCEED if i % 2 == 0 else Action.AVOID_AND_PROCEED)
                    for i, rid in enumerate(scene.robots)})
-    for k, rid in enumerate(scene.robots):
-        service.commands[rid] = CommandPacket(
-            robot_id=rid, seq=k, cycle_id=0, t_k=now - 0.03, T_valid=1.0, u_safe=VelocityCommand(v=0.3, omega=0.05),
-            d=DecisionLabel.PROCEED, sigma=Sigma.SAFE, reason="verified")
+    for rid in scene.robots:
+        # Each robot has a recent approved command in the gate's ledger (η_int meets it)
+        # and a clock the gate can place (telemetry stamped on a robot clock equal to it).
+        service.ledger.approve(rid, (0.3, 0.05), now + 1.0, 0)
+        for k in range(20):
+            service.offsets[rid].telemetry(now - 0.02 - 0.05 * k, now - 0.05 * k)
+            service.offsets[rid].echo(now - 0.06 - 0.05 * k, now - 0.04 - 0.05 * k, now - 0.05 * k)
     warm, new_scene, cpu = [], [], []
     labels: dict[str, int] = {}
     for i in range(warmup + repeats):

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
 import math
 import sys
 from collections import defaultdict
@@ -43,7 +44,7 @@ from services.agent.decide import CommandGuard, Outcome
 from services.agent.service import RobotAgent, agent_will
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
-from shared.clock import SimClock
+from shared.clock import OffsetClock, SimClock
 from shared.geometry.convert import MapPrior
 from shared.geometry.polygons import polygon_contract
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
@@ -133,20 +134,27 @@ class Run:
     stall_after_s: float = 5.0
 
 
+@dataclass
 class ReceiptGuard(CommandGuard):
-    """The agent's own guard, noting when it accepted each SAFE command (simulated time).
+    """The agent's own guard (same limits and state), noting on the SIMULATED clock when
+    it accepted each SAFE command.
 
     Ground truth for the full-horizon rollout only: the robot switches to a command when
     its guard accepts it, which the downlink's delay and loss decide."""
 
-    def __init__(self, robot_id: str, receipts: dict[tuple[str, int], float]) -> None:
-        super().__init__(robot_id)
-        self._receipts = receipts
+    receipts: dict[tuple[str, int], float] = field(default_factory=dict)
+    sim_now: Callable[[], float] | None = None
+
+    @classmethod
+    def around(cls, guard: CommandGuard, receipts: dict[tuple[str, int], float],
+               sim_now: Callable[[], float]) -> ReceiptGuard:
+        own = {f.name: getattr(guard, f.name) for f in dataclasses.fields(guard)}
+        return cls(**own, receipts=receipts, sim_now=sim_now)
 
     def on_packet(self, pkt: CommandPacket, now: float) -> Outcome:
         outcome = super().on_packet(pkt, now)
         if outcome.accepted and pkt.sigma is Sigma.SAFE:
-            self._receipts.setdefault((self.robot_id, pkt.seq), now)
+            self.receipts.setdefault((self.robot_id, pkt.seq), self.sim_now() if self.sim_now else now)
         return outcome
 
 
@@ -246,7 +254,7 @@ class Recorder:
             if src is None or not src.tube:
                 continue
             self.pending.append(PendingRollout(
-                robot_id=rid, cycle_id=c.cycle_id, seq=c.seq, t_k=c.t_k, t_valid=c.T_valid,
+                robot_id=rid, cycle_id=c.cycle_id, seq=c.seq, t_k=c.t_k, t_valid=c.T_valid, t_state=c.t_state,
                 u=(c.u_safe.v, c.u_safe.omega), state=self.world.true_state(rid), state_time=self.world.now,
                 # The gate records centre-point sets (obstacles inflated and the corridor
                 # eroded by the robot's radius, paper eq. 4): the true body lies in set ⊕
@@ -265,16 +273,22 @@ class Recorder:
             commands = self.new_commands.pop(rid, [])
             agent = self.agents[rid]
             self._note_commands(rid, commands)
-            active = agent.guard.active
+            # The command the robot follows: the one in force, or the last one applied
+            # while the stop manoeuvre after it (expiry, HOLD, STOP) runs to standstill;
+            # its recorded tube covers both phases (DESIGN rule 8).
+            following = agent.guard.following
             sound: dict[str, Any] = {"checked": False}
-            if active is not None and active.sigma is Sigma.SAFE:
-                src = self.by_cycle.get((rid, active.cycle_id))
+            if following is not None and following.sigma is Sigma.SAFE:
+                src = self.by_cycle.get((rid, following.cycle_id))
                 if src is not None and src.tube:
-                    step = next((s for s in src.tube if s.t0 - 1e-9 <= t <= s.t1 + 1e-9), None)
-                    if step is not None:
+                    k = next((i for i, s in enumerate(src.tube) if s.t0 - 1e-9 <= t <= s.t1 + 1e-9), None)
+                    if k is not None:
+                        step = src.tube[k]
                         excess = point_in_zonotope((x, y), step.center, step.generators)
+                        stopping = src.verified_until is not None and step.t0 >= src.verified_until - 1e-9
                         sound = {"checked": True, "inside": excess <= 1e-9, "excess_m": max(0.0, excess),
-                                 "cycle_id": active.cycle_id}
+                                 "cycle_id": following.cycle_id, "step": k,
+                                 "phase": "stop" if stopping else "execute"}
             clearance = world.clearance(rid)
             hazard = world.in_hazard(rid)
             est = self.packet.robots.get(rid) if self.packet is not None else None
@@ -334,14 +348,19 @@ async def run_scenario(
                                         bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
     agents: dict[str, RobotAgent] = {}
     receipts: dict[tuple[str, int], float] = {}
+    robot_clocks: dict[str, OffsetClock] = {}
     for rid, robot in robots.items():
         agent = RobotAgent(rid, robot, settings.robots[rid])
-        agent.guard = ReceiptGuard(rid, receipts)
+        agent.guard = ReceiptGuard.around(agent.guard, receipts, clock.now)
         agents[rid] = agent
         bus = LinkBus(broker.client(f"agent-{rid}", will=agent_will(rid)), clock,
                       up=Link(scenario.network, scenario.seed, name=f"{rid}/up"),
                       down=Link(scenario.network, scenario.seed, name=f"{rid}/down"))
-        ctxs.append(await start_service(agent, bus=bus, clock=clock, heartbeat=False))
+        # Each robot runs on its own clock (scenario offset and drift, DESIGN rule 9).
+        spec = scenario.robot(rid)
+        robot_clock = OffsetClock(clock, offset=spec.clock_offset_s, drift=spec.clock_drift_ppm * 1e-6)
+        robot_clocks[rid] = robot_clock
+        ctxs.append(await start_service(agent, bus=bus, clock=robot_clock, heartbeat=False))
     recorder = Recorder(run, world, robots, agents, keep_frames,
                         frame_every=max(1, n_cycles // max(1, keep_frames)))
     await recorder.attach(broker.client("recorder"))
@@ -363,20 +382,32 @@ async def run_scenario(
             await stop_service(ctx)
         await recorder.bus.close()
     full_horizon_soundness(run, world, recorder.pending, receipts,
-                           watchdog_hz={rid: a.watchdog_hz for rid, a in agents.items()}, shrink=shrink_tubes)
+                           watchdog_hz={rid: a.watchdog_hz for rid, a in agents.items()}, shrink=shrink_tubes,
+                           robot_clocks=robot_clocks)
     return run
+
+
+def watchdog_stop(p: PendingRollout, robot_clock: OffsetClock) -> float | None:
+    """Simulated time at which the agent stops command `p`: its watchdog wakes at the
+    exact expiry t_state + T_valid on the robot's clock (services/agent/service.py) and
+    commands zero; the robot clock's sleep wakes 1 ns late on the base clock."""
+    if p.t_state is None:
+        return None
+    return robot_clock.to_base(p.t_state + p.t_valid) + 1e-9
 
 
 def full_horizon_soundness(run: Run, world: World, pending: list[PendingRollout],
                            receipts: dict[tuple[str, int], float], *, watchdog_hz: dict[str, float],
-                           shrink: float = 0.0) -> None:
+                           shrink: float = 0.0, robot_clocks: dict[str, OffsetClock] | None = None) -> None:
     """Roll out every SAFE command (shared.sim.soundness) and store the summary on `run`."""
     results = []
     for p in pending:
         index = world.robot_ids.index(p.robot_id)
+        clock = (robot_clocks or {}).get(p.robot_id)
+        stop_at = watchdog_stop(p, clock) if clock is not None else None
         res = rollout(p, world.params[p.robot_id], dt=world.dt, received_at=receipts.get((p.robot_id, p.seq)),
                       watchdog_hz=watchdog_hz[p.robot_id], seed=(run.scenario.seed, 7919, index, p.cycle_id, p.seq),
-                      shrink=shrink)
+                      shrink=shrink, stop_at=stop_at)
         results.append(res)
     run.horizon = summarise(results, shrink=shrink)
     run.horizon_rows = [r.to_dict() for r in results]

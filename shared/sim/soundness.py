@@ -11,7 +11,8 @@ command's issue time is rolled forward at the world's physics rate, executing
 
 1. the robot's previous actuator command until the command was received (the real
    receipt time on the simulated clock, as the agent's guard saw it),
-2. the command until its watchdog expiry (the first watchdog tick after t_k + T_valid),
+2. the command until its expiry (the agent's watchdog wakes at t_state + T_valid on the
+   robot's own clock),
 3. then what the simulated agent does after expiry (`expiry_reaction`: today zero
    velocity; a stop manoeuvre once the agent has one),
 
@@ -79,6 +80,8 @@ class PendingRollout:
     radius: float
     #: Recorded step sets: (t0, t1, centre (2,), generators (m, 2)).
     steps: tuple[tuple[float, float, tuple[float, float], tuple[tuple[float, float], ...]], ...]
+    #: The robot's own stamp of the state the command was computed from (robot clock).
+    t_state: float | None = None
 
 
 @dataclass
@@ -97,12 +100,6 @@ class RolloutResult:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
-
-
-def watchdog_stop_time(t_expiry: float, watchdog_hz: float) -> float:
-    """First watchdog tick strictly after `t_expiry` (the agent's ticks are k / hz)."""
-    k = math.floor(t_expiry * watchdog_hz + 1e-9) + 1
-    return k / watchdog_hz
 
 
 def _step_normals(gens: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -133,8 +130,13 @@ def body_margins(points: np.ndarray, radius: float, center: Sequence[float], gen
 
 
 def rollout(pending: PendingRollout, params: DynamicsParams, *, dt: float, received_at: float | None,
-            watchdog_hz: float, seed: Sequence[int], shrink: float = 0.0) -> RolloutResult:
-    """Roll the true dynamics from `pending.state` and test every sample (see module doc)."""
+            watchdog_hz: float, seed: Sequence[int], shrink: float = 0.0,
+            stop_at: float | None = None) -> RolloutResult:
+    """Roll the true dynamics from `pending.state` and test every sample (see module doc).
+
+    `stop_at`: simulated time of the agent's stop (its expiry on the robot clock, mapped
+    back); None: t_k + T_valid on the simulated clock. `watchdog_hz` is kept for callers
+    whose agent only checks expiry on its ticks."""
     steps = pending.steps
     n_steps = len(steps)
     res = RolloutResult(pending.robot_id, pending.cycle_id, pending.seq, delivered=received_at is not None,
@@ -148,7 +150,7 @@ def rollout(pending: PendingRollout, params: DynamicsParams, *, dt: float, recei
         return int(math.floor(t / dt + 1e-9))
 
     received = received_at if received_at is not None else pending.t_k
-    t_stop = watchdog_stop_time(pending.t_k + pending.t_valid, watchdog_hz)
+    t_stop = stop_at if stop_at is not None else pending.t_k + pending.t_valid
     j_recv, j_stop = tick(received), tick(t_stop)
     j = tick(pending.state_time)
     state = dataclasses.replace(pending.state, _noise=list(pending.state._noise))

@@ -42,24 +42,26 @@ def test_stepwise_inflation_equals_inflating_every_member_every_cycle():
     scene, _, t_scene = bench_scene(2, dynamic=True)
     assert any(o.dynamic for o in scene.obstacles)
     speed, dt, steps, bands = 1.5, 0.1, 15, 5
+    per = -(-steps // bands)
     for rc in scene.robots.values():
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
-        inc = StepwiseInflation(members, rc, pedestrian_speed=speed, dt=dt, steps=steps, bands=bands)
-        for now in (t_scene + 0.05, t_scene + 0.4):
-            got = inc.at(now)
-            per = -(-steps // bands)
-            for (start, stop, obs), k in zip(got.bands, range(0, steps, per), strict=True):
-                assert (start, stop) == (k, min(steps, k + per))
+        inc = StepwiseInflation(members, rc, pedestrian_speed=speed, dt=dt, band_steps=per)
+        for now, n, shift in ((t_scene + 0.05, steps, 0.0), (t_scene + 0.4, 12, 0.02)):
+            got = inc.at(now, n, shift)
+            for (start, stop, obs), k in zip(got.bands, range(0, n, per), strict=True):
+                assert (start, stop) == (k, min(n, k + per))
                 t_end = now + stop * dt
                 polys = []
                 for o in members:
                     if o.dynamic:
                         terms = rc.terms[o.obstacle_id]
-                        r = terms.r_safe - terms.r_motion + speed * max(0.0, t_end - o.observed_at)
+                        r = terms.r_safe - terms.r_motion + speed * (t_end - (o.observed_at - shift))
                         polys.append(inflate_polygon(to_shapely(o.footprint), r))
                     else:
                         polys.append(to_shapely(rc.inflated[o.obstacle_id]))
                 _same(obs, compile_obstacles(polys))
+        with pytest.raises(ValueError, match="clock_offset"):
+            inc.at(t_scene - 10.0, steps)  # observed after the tube's steps: refused, never clipped
 
 
 def test_far_tubes_skipped_by_the_box_prefilter_keep_the_verdict_and_the_index():

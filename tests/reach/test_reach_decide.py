@@ -18,7 +18,6 @@ import pytest
 
 from contracts import (
     Action,
-    CommandPacket,
     Decision,
     DecisionLabel,
     LatencyTrace,
@@ -27,7 +26,6 @@ from contracts import (
     StreamStamp,
     SyncedPacket,
     SyncedRobotState,
-    VelocityCommand,
 )
 from contracts import topics as T
 from services.reach.bench import _settings, bench_scene
@@ -65,7 +63,7 @@ def _decide(lab: dict[str, Any], inp: CycleInputs, rid: str = "go2") -> tuple[De
     svc = ReachService(lab["settings"])
     svc.scene = inp.scene if inp.scene is not None else lab["scene"]
     others = others_tubes(rid, svc.robots, {r: _state(lab, r) for r in svc.robots}, {}, now=lab["now"],
-                          latency=0.07, cfg=svc.cfg)
+                          latency={r: 0.07 for r in svc.robots}, cfg=svc.cfg)
     return decide_robot(inp, svc.robots[rid], svc.robot_sets(rid, lab["now"]), others, svc.cfg, latency=0.07)
 
 
@@ -79,13 +77,15 @@ def test_good_inputs_reach_the_engine(lab):
 @pytest.mark.parametrize(("over", "reason"), [
     ({"scene": None}, "no_scene"),
     ({"now_shift": 10.0}, "stale_scene"),
-    ({"now_shift": math.nan}, "stale_scene"),
+    ({"now_shift": math.nan}, ("stale_scene", "clock_offset")),
+    ({"proposal_age": math.nan}, "stale_proposal"),
     ({"scene_invalid": "schema_invalid"}, "scene_invalid:schema_invalid"),
     ({"robot": "ghost"}, "robot_not_in_scene"),
     ({"proposal": None}, "no_proposal"),
     ({"proposal_age": 5.0}, "stale_proposal"),
 ])
 def test_missing_stale_invalid_or_nan_inputs_refuse_with_their_reason(lab, over, reason):
+    # A NaN `now` is refused as an unplaceable scene age; a NaN proposal age as stale.
     over = dict(over)
     kw: dict[str, Any] = {}
     if "now_shift" in over:
@@ -118,7 +118,8 @@ def test_an_approval_carries_its_verified_tube_and_input(lab):
     assert d.sigma is Sigma.SAFE and d.label.moves and result is not None and result.decision == "SAFE"
     assert (d.u_safe.v, d.u_safe.omega) == result.chosen_input and (d.u_safe.v, d.u_safe.omega) != (0.0, 0.0)
     assert len(d.tube) == lab["settings"].reach.steps
-    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.verified_until == pytest.approx(d.tube[-1].t1)
+    # Executing until verified_until, then the stop manoeuvre inside the same tube.
+    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.tube[0].t0 < d.verified_until <= d.tube[-1].t1
     assert d.certificate and d.certificate["decision"] == "SAFE"
 
 
@@ -133,34 +134,26 @@ def test_with_no_corridor_left_the_gate_refuses(lab):
 # -- the service: executing-command ledger and the gate_error path ----------------------------
 
 
-def _cmd(rid: str, t_k: float, T_valid: float = 1.0, sigma: Sigma = Sigma.SAFE, v: float = 0.3) -> CommandPacket:
-    safe = sigma is Sigma.SAFE
-    return CommandPacket(robot_id=rid, seq=1, cycle_id=1, t_k=t_k, T_valid=T_valid,
-                         u_safe=VelocityCommand(v=v if safe else 0.0, omega=0.0),
-                         d=DecisionLabel.PROCEED if safe else DecisionLabel.HOLD, sigma=sigma, reason="t")
+def test_the_ledger_holds_every_unexpired_approval_until_the_robot_reports_a_newer_one():
+    from services.reach.decide import CommandLedger
 
-
-def test_the_executing_set_holds_unexpired_safe_commands_and_this_cycles_approvals(lab):
-    svc = ReachService(lab["settings"])
-    now = lab["now"]
-
-    async def feed(pkt: CommandPacket) -> None:
-        await svc.on_command(pkt, None)  # type: ignore[arg-type]
-
-    asyncio.run(feed(_cmd("go2", now - 0.5)))
-    asyncio.run(feed(_cmd("svea", now - 2.0)))  # expired
-    assert svc._executing(now, {}) == {"go2": [(0.3, 0.0)]}
-    assert svc._executing(now, {"svea": (0.2, 0.1)}) == {"go2": [(0.3, 0.0)], "svea": [(0.2, 0.1)]}
-    # Seen from 1 s earlier, go2's command lies in the future (not counted), svea's is live.
-    assert svc._executing(now - 1.0, {}) == {"svea": [(0.3, 0.0)]}
-    asyncio.run(feed(_cmd("go2", now - 0.1, sigma=Sigma.UNSAFE)))  # a HOLD replaces it
-    assert svc._executing(now, {}) == {}
+    now = 100.0
+    ledger = CommandLedger({})
+    ledger.approve("go2", (0.3, 0.0), now + 0.5, cycle_id=1)
+    ledger.approve("go2", (0.2, 0.1), now + 0.8, cycle_id=2)
+    ledger.approve("svea", (0.4, 0.0), now - 0.1, cycle_id=1)  # already expired
+    assert [e.u for e in ledger.executing("go2", now)] == [(0.3, 0.0), (0.2, 0.1)]
+    assert ledger.executing("svea", now) == []
+    assert [e.u for e in ledger.executing("go2", now + 0.6)] == [(0.2, 0.1)]  # the first expired
+    ledger.approve("go2", (0.1, 0.0), now + 2.0, cycle_id=3)
+    ledger.applied("go2", 3)  # the robot applied cycle 3: it never returns to older ones
+    assert [e.u for e in ledger.executing("go2", now + 0.6)] == [(0.1, 0.0)]
 
 
 class _BrokenSets(ReachService):
     """Fault injection at the service's seam: compiling the sets raises."""
 
-    def robot_sets(self, robot_id, now):  # type: ignore[override]
+    def robot_sets(self, robot_id, now, **kw):  # type: ignore[override]
         raise ZeroDivisionError("injected")
 
 
@@ -172,6 +165,9 @@ def test_an_engine_exception_ends_in_an_explicit_hold_with_a_counter(lab):
         await bus.start()
         svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=SimClock(lab["now"]))
         svc.scene, svc.proposal = lab["scene"], _proposal(lab)
+        for est in svc.offsets.values():  # clocks the gate can place: the engine is reached
+            est.telemetry(lab["now"] - 0.05, lab["now"] - 0.03)
+            est.echo(lab["now"] - 0.06, lab["now"] - 0.04, lab["now"] - 0.03)
         seen: list[Decision] = []
         probe = broker.client("probe")
         await probe.start()

@@ -19,7 +19,7 @@ from shared.sim.evidence import approval_split, progress, stalls, withheld_by_so
 from shared.sim.report import scenario_metrics
 from shared.sim.runner import run_scenario, sim_main, sim_settings
 from shared.sim.scenario import load_scenario
-from shared.sim.soundness import body_margins, watchdog_stop_time
+from shared.sim.soundness import body_margins
 
 
 def _run(name: str, seconds: float, *, reasoner: str = "rules", shrink: float = 0.0):
@@ -40,11 +40,6 @@ def test_body_margin_is_exact_for_a_box_and_closes_a_flat_set():
     on, beyond, fat = body_margins(np.array([[0.5, 0.0], [5.0, 0.0]]), 0.0, (0.0, 0.0), segment).tolist() + \
         body_margins(np.array([[0.5, 0.0]]), 0.05, (0.0, 0.0), segment).tolist()
     assert on == pytest.approx(0.0) and beyond == pytest.approx(-4.0) and fat < 0.0
-
-
-def test_watchdog_stops_at_the_first_tick_after_expiry():
-    assert watchdog_stop_time(1.0, 20.0) == pytest.approx(1.05)
-    assert watchdog_stop_time(1.01, 20.0) == pytest.approx(1.05)
 
 
 @pytest.mark.slow
@@ -165,13 +160,14 @@ def test_a_rollout_checks_every_physics_step_and_reports_the_coast_after_the_tub
     # Ten 0.1 s steps along +x: boxes from the start to 0.4 m/s · t1 (+ 5 cm), 10 cm wide.
     steps = tuple((0.1 * k, 0.1 * (k + 1), (0.2 * 0.1 * (k + 1), 0.0),
                    ((0.2 * 0.1 * (k + 1) + 0.05, 0.0), (0.0, 0.05))) for k in range(10))
-    pending = PendingRollout(robot_id="go2", cycle_id=1, seq=1, t_k=0.0, t_valid=0.95, u=(0.4, 0.0),
+    pending = PendingRollout(robot_id="go2", cycle_id=1, seq=1, t_k=0.0, t_valid=1.0, u=(0.4, 0.0),
                              state=UnicycleSlipState(x=0.0, y=0.0, theta=0.0), state_time=0.0, radius=0.0,
                              steps=steps)
     ok = rollout(pending, params, dt=0.005, received_at=0.01, watchdog_hz=20.0, seed=(1, 2))
     assert ok.checks == [20] * 10 and sum(ok.violations) == 0 and min(ok.worst_margin_m) >= 0.0  # type: ignore[type-var]
-    # Watchdog stop at 1.0 s = the tube's end, then the lag carries the robot on: unverified.
-    assert ok.unverified_s > 0.3 and ok.unverified_m > 0.01
+    # The agent commands zero at the expiry = the tube's end; the lag carries the robot on:
+    # motion that no verified set covers, reported as unverified.
+    assert ok.unverified_s > 0.1 and ok.unverified_m > 0.01
     again = rollout(pending, params, dt=0.005, received_at=0.01, watchdog_hz=20.0, seed=(1, 2))
     assert again == ok  # seeded
     shrunk = rollout(pending, params, dt=0.005, received_at=0.01, watchdog_hz=20.0, seed=(1, 2), shrink=0.9)
