@@ -49,9 +49,9 @@ def test_every_tube_step_is_checked_and_shrunk_tubes_are_caught():
     assert hs["commands"] > 20 and hs["violations"] == 0
     assert all(c > 0 for c in hs["per_step"]["checks"]), hs["per_step"]["checks"]  # steps 1-14, not only step 0
     assert hs["worst_margin_m"] >= 0.0
-    # Today the agent commands zero at expiry and the platform coasts on its lag after
-    # the last verified step: that motion is reported as unverified, not passed over.
-    assert hs["unverified"]["commands_moving_after_tube"] > 0 and hs["unverified"]["seconds_max"] > 0.0
+    # Every tube runs to standstill (the stop manoeuvre, DESIGN rule 8): no motion is left
+    # after the last verified step (the rollout unit test below shows it reported if any).
+    assert hs["unverified"]["commands_moving_after_tube"] == 0 and hs["unverified"]["seconds_total"] == 0.0
 
     _, bad = _run("S1", 3.0, shrink=0.6)
     hb = bad["horizon_soundness"]
