@@ -68,7 +68,8 @@ sync:
   frame_wait: 0.05
   buffer: 16
 scene: {backend: pixels, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen2.5vl:7b', timeout_s: 2.0,
-  script: null, extra_latency_s: 0.0, border_tolerance_px: 4.0}
+  script: null, extra_latency_s: 0.0, border_tolerance_px: 4.0, max_width: 1920, max_height: 1200,
+  black_level: 16.0, max_future_s: 0.05}
 geometry:
   camera:
     camera_id: front
@@ -84,7 +85,10 @@ geometry:
     max_range_m: 8.0
   camera_file: null
   map:
-    workspace: null
+    # The site map (issue 8): without it nothing is free until a camera has seen it.
+    workspace: null        # older name of one known-free polygon
+    known_free: []         # floor free of static objects (people: perception)
+    walls: []              # never traversable; people do not come through them
     obstacles: []
     hazards: []
     goal: null
@@ -145,7 +149,7 @@ geometry:
             depth_m: 0.6
             typical_width_m: [0.2, 1.0]
             plausible_width_m: [0.05, 5.0]
-            dynamic: false
+            dynamic: true   # the most dangerous class: must be dynamic
             aliases: [object, obstacle]
       reprojection: {quantisation_px: 0.5, box_jitter_px: 3.0}
       truncation_margin_px: 2.0
@@ -165,6 +169,21 @@ geometry:
     carve_unlabelled_floor: false
     robot_association_m: 0.6
     min_free_area_m2: 0.001
+    world_model:
+      enabled: true
+      memory_horizon_s: 30.0
+      pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
+      observed_range_m: null       # null: camera.max_range_m
+      bucket_s: 1.0
+      absent_share: 0.6
+      max_obstacles: 48
+      max_hazards: 24
+      wall_gap_m: 0.18
+      team_shadow_m: 3.0
+      team_shadow_margin_m: 0.2
+      self_margin_m: 0.03
+    path_clearance_m: 0.15
+    unobserved_lookahead_m: 1.5
   map_only: null
   map_rate_hz: 5.0
 reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 'qwen3:8b', timeout_s: 2.0,
@@ -172,7 +191,7 @@ reasoner: {backend: rules, ollama_host: 'http://127.0.0.1:11434', ollama_model: 
 reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
   path_lookahead_m: 1.0, turn_label_omega: 0.35, max_clock_offset_s: 0.25, max_clock_offset_error_s: 0.05,
-  clock_drift_bound: 0.0001, clock_window_s: 10.0}
+  clock_drift_bound: 0.0001, clock_window_s: 10.0, max_future_s: 0.05}
 command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0,
   # Ed25519 private key that signs every command packet (`reachgate keys`); null = unsigned.
   signing_key_file: null}

@@ -5,7 +5,7 @@ robots that are not written in Python; `tests/contracts/test_schemas.py` fails w
 drift. Regenerate with `reachgate schemas --write`.
 """
 
-from contracts._base import Contract
+from contracts._base import Contract, FiniteFloat, StrictInt
 from contracts.frames import FrameDecodeError, decode_frame, encode_frame
 from contracts.pipeline import (
     ZERO_VELOCITY,
@@ -22,6 +22,7 @@ from contracts.pipeline import (
     ImageRegion,
     InflationTerms,
     LatencyTrace,
+    ObjectLabel,
     Obstacle,
     Polygon,
     Pose,
@@ -37,6 +38,7 @@ from contracts.pipeline import (
     VelocityCommand,
     Verdict,
     VlmScene,
+    WorldLayers,
 )
 from contracts.telemetry import AgentStatus, CameraFrameHeader, Imu, Odometry, RobotState
 
@@ -56,6 +58,7 @@ __all__ = [
     "Decision",
     "DecisionLabel",
     "FailureEvent",
+    "FiniteFloat",
     "FrameDecodeError",
     "FrameRef",
     "GeometricScene",
@@ -67,6 +70,7 @@ __all__ = [
     "InflationTerms",
     "LatencyTrace",
     "MESSAGES",
+    "ObjectLabel",
     "Obstacle",
     "Odometry",
     "Polygon",
@@ -79,11 +83,13 @@ __all__ = [
     "Sigma",
     "StepSet",
     "StreamStamp",
+    "StrictInt",
     "SyncedPacket",
     "SyncedRobotState",
     "VelocityCommand",
     "Verdict",
     "VlmScene",
+    "WorldLayers",
     "ZERO_VELOCITY",
     "decode_frame",
     "encode_frame",

@@ -17,6 +17,8 @@ from __future__ import annotations
 import argparse
 import asyncio
 import dataclasses
+import importlib
+import json
 import math
 import sys
 from collections import defaultdict
@@ -26,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from shapely.geometry import LineString
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.ops import unary_union
 
@@ -55,7 +58,7 @@ from shared.sim.network import Link
 from shared.sim.robots import SimulatedRobot, make_robots
 from shared.sim.scenario import RobotSpec, Scenario, load_scenario
 from shared.sim.soundness import PendingRollout, rollout, summarise
-from shared.sim.world import World, wall_footprint
+from shared.sim.world import World, box_footprint, wall_footprint
 from shared.stack import SERVICES, build_service
 
 #: Model latencies of the simulated lab (s): the low ends of the paper's ranges
@@ -66,19 +69,35 @@ DEFAULT_LLM_LATENCY = 0.12
 
 
 def map_prior(scenario: Scenario) -> MapPrior:
-    """The map a lab would configure: the room's open floor (traversable or not) minus
-    the walls, and the goal. Furniture, people and hazards come from perception only."""
-    floors = [ShapelyPolygon(f.polygon) for f in scenario.floor] + [ShapelyPolygon(h.polygon) for h in scenario.hazards]
-    walls = [wall_footprint(w) for w in scenario.walls]
-    area = unary_union(floors).difference(unary_union(walls)) if walls else unary_union(floors)
-    parts = [area] if area.geom_type == "Polygon" else sorted(area.geoms, key=lambda g: -g.area)
-    workspace = polygon_contract(parts[0].buffer(0)) if parts else None
+    """The site map a lab would configure, from the scenario's `map` section: walls (and
+    closed doors), known-free floor, known furniture and hazards, and the goal door.
+    Without a `map` section: walls only (nothing is free until a camera has seen it).
+    What the map does not list comes from perception only."""
+    spec = scenario.map
+    walls: list[Any] = []
+    if spec.walls:
+        walls = [wall_footprint(w) for w in scenario.walls] + [LineString(d.segment).buffer(d.thickness / 2.0, cap_style="flat") for d in scenario.doors if not d.open]
+    blocked = unary_union(walls) if walls else None
+    known: list[Any] = []
+    for poly in spec.known_free:
+        area = ShapelyPolygon(poly).buffer(0)
+        if blocked is not None:
+            area = area.difference(blocked)
+        known.extend(p for p in (area.geoms if hasattr(area, "geoms") else [area]) if p.area > 1e-6)
+    objects = [o for o in scenario.objects if spec.known_objects == "all" or o.name in spec.known_objects]
+    hazards = [h for h in scenario.hazards if spec.known_hazards == "all" or h.name in spec.known_hazards]
     door = scenario.goal_door
     goal = None
     if door is not None:
         (x0, y0), (x1, y1) = door.segment
         goal = ((x0 + x1) / 2.0, (y0 + y1) / 2.0)
-    return MapPrior(workspace=workspace, goal=goal)
+    return MapPrior(
+        walls=[polygon_contract(w.buffer(0)) for w in walls if w.area > 0],
+        known_free=[polygon_contract(p) for p in known],
+        obstacles=[(o.kind, polygon_contract(box_footprint(o.center, o.size, o.yaw))) for o in objects],
+        hazards=[polygon_contract(ShapelyPolygon(h.polygon).buffer(0)) for h in hazards],
+        goal=goal,
+    )
 
 
 def curvature_limit(robot: RobotSpec) -> float | None:
@@ -451,6 +470,8 @@ def _parser() -> argparse.ArgumentParser:
                         "no goal distance for longer than S seconds (default 5)")
     p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", action="store_true",
+                   help="also show the services' log lines live on stderr (always in OUT/logs/sim.log)")
     return p
 
 
@@ -472,36 +493,58 @@ def sim_main(argv: list[str]) -> int:
         p.error(f"--stall-after: expected a positive number of seconds, got {args.stall_after}")
     if not (0.0 <= args.shrink_tubes < 1.0):
         p.error(f"--shrink-tubes: expected a fraction in [0, 1), got {args.shrink_tubes}")
+    import structlog
+
+    from shared.logs import configure_logging
+    from shared.sim.notices import print_notices, run_notices
     from shared.sim.report import write_outputs
     from shared.sim.scenario import ScenarioError
 
+    # The extras a run needs are checked before it, not found missing after it.
+    for module in ("rich", *(() if args.no_figures else ("matplotlib",))):
+        importlib.import_module(module)
     out = Path(args.out)
-    runs = []
+    scenarios = []
     for name in scenario_names(args.scenario):
         try:
-            scenario = load_scenario(name)
+            scenarios.append(load_scenario(name))
         except (ScenarioError, FileNotFoundError) as exc:
             p.error(f"--scenario: {exc}")
-        if args.seed is not None:
-            scenario = scenario.model_copy(update={"seed": args.seed})
-        cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
-        settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency,
-                                reasoner=args.reasoner)
-        run = _run_with_progress(scenario, settings, cycles, quiet=args.quiet, shrink_tubes=args.shrink_tubes)
-        run.stall_after_s = args.stall_after
-        runs.append(run)
-    write_outputs(runs, out, figures=not args.no_figures)
+    # The services' log lines go to a file; the terminal gets the bar and the table.
+    log_file = out / "logs" / "sim.log"
+    configure_logging("info", file=log_file, console=args.verbose)
+    runs = []
+    try:
+        for scenario in scenarios:
+            if args.seed is not None:
+                scenario = scenario.model_copy(update={"seed": args.seed})
+            cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
+            settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency,
+                                    reasoner=args.reasoner)
+            with structlog.contextvars.bound_contextvars(scenario=scenario.name):
+                run = _run_with_progress(scenario, settings, cycles, quiet=args.quiet or args.verbose,
+                                         shrink_tubes=args.shrink_tubes)
+            run.stall_after_s = args.stall_after
+            runs.append(run)
+        write_outputs(runs, out, figures=not args.no_figures, list_files=False)
+    except ModuleNotFoundError:
+        raise  # a missing optional package: the CLI names the extra to install
+    except Exception as exc:
+        structlog.get_logger("reachgate.sim").exception("sim_failed")
+        print(f"reachgate sim: failed: {type(exc).__name__}: {exc} (traceback in {log_file})", file=sys.stderr)
+        return 1
+    print_notices(run_notices(runs, json.loads((out / "report.json").read_text())["scenarios"]))
     return 0
 
 
 def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool,
                        shrink_tubes: float = 0.0) -> Run:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     total = cycles if cycles is not None else scenario.cycles
     if quiet or not sys.stderr.isatty():
         print(f"reachgate sim: {scenario.name} ({total} cycles) …", file=sys.stderr, flush=True)
         return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes))
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     with Progress(TextColumn(f"{scenario.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("cycles"),
                   TimeElapsedColumn(), transient=False) as bar:
         task = bar.add_task(scenario.name, total=total)
@@ -518,6 +561,10 @@ def run_main(args: argparse.Namespace) -> int:
         scenario = scenario.model_copy(update={"seed": args.seed})
     cycles = max(1, int(round(args.duration * scenario.rate_hz)))
     run = _run_with_progress(scenario, sim_settings(scenario), cycles, quiet=False)
-    print(summary_table({scenario.name: scenario_metrics(run)}))
+    metrics = {scenario.name: scenario_metrics(run)}
+    print(summary_table(metrics))
+    from shared.sim.notices import print_notices, run_notices
+
+    print_notices(run_notices([run], metrics))
     return 0
 

@@ -48,13 +48,9 @@ PASSWORDS = {
     "svea": "svea-pw",
 }
 
-pytestmark = [
-    pytest.mark.mqtt,
-    pytest.mark.skipif(
-        MOSQUITTO is None or MOSQUITTO_PASSWD is None,
-        reason="needs the mosquitto and mosquitto_passwd binaries",
-    ),
-]
+# Marked mqtt: without Mosquitto these fail with the line saying what to install (never a
+# silent skip). mosquitto_passwd ships in the same Debian package.
+pytestmark = [pytest.mark.mqtt]
 
 
 def _free_port() -> int:
