@@ -737,16 +737,6 @@ def summary_table(metrics_by_scenario: dict[str, dict[str, Any]], overall: dict[
                  f"label held {_f(extra.get('label_held_pct'))} % (paper 98.4); "
                  f"approved toward hazard {extra.get('approved_toward_hazard')} of "
                  f"{extra.get('approved_toward_hazard_denominator')} approved near a hazard (must be 0)\n")
-    for name, m in {**metrics_by_scenario, **({"All": overall} if overall is not None else {})}.items():
-        w = m.get("withheld_by_source") or {}
-        hs = m.get("horizon_soundness") or {}
-        un = hs.get("unverified") or {}
-        text += (f"{name}: approved translating {_f(m.get('approved_translating_pct'))} % / turning in place "
-                 f"{_f(m.get('approved_turning_in_place_pct'))} %; withheld by reasoner {w.get('by_source', {}).get('reasoner')}, "
-                 f"gate {w.get('by_source', {}).get('gate')} {w.get('gate_predicates')}, dwell "
-                 f"{w.get('by_source', {}).get('gate_dwell')}, fail-closed {w.get('by_source', {}).get('fail_closed')}; "
-                 f"tube worst margin {_f(hs.get('worst_margin_m'), '{:.3f}')} m, unverified motion after tubes "
-                 f"{_f(un.get('seconds_max'), '{:.2f}')} s max; stalled {m.get('stalled_robots')}\n")
     return text
 
 
