@@ -2,12 +2,13 @@
 # extras it uses (pyproject.toml): the server itself needs none of them.
 #   make demo   - create .venv, install .[sim], run scenario S3 end to end, print the report
 #   make test   - check for Mosquitto, create .venv, install .[test,sim,bench,ros2], run the suite
+#   make test-fast - the same without the tests marked slow (the inner loop)
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PYTEST_ARGS ?=
 
-.PHONY: demo test lint bench schemas up clean mosquitto
+.PHONY: demo test test-fast lint bench schemas up clean mosquitto
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "reachgate needs Python >= 3.11, found " + sys.version.split()[0]'
@@ -31,6 +32,9 @@ demo: $(SIM_ENV)
 # The Mosquitto check comes first: it fails in a second, the install takes minutes.
 test: mosquitto $(TEST_ENV)
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+test-fast: mosquitto $(TEST_ENV)
+	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
 mosquitto:
 	@sh deploy/ensure-mosquitto.sh

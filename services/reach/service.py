@@ -10,6 +10,7 @@ robot approved earlier in the cycle is in the ledger for the next ones.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 from shapely.ops import unary_union
@@ -19,10 +20,8 @@ from contracts import (
     DecisionLabel,
     FailureEvent,
     GeometricScene,
-    Obstacle,
     Odometry,
     Proposal,
-    RobotConstraints,
     RobotState,
     Sigma,
     SyncedPacket,
@@ -41,11 +40,11 @@ from services.reach.decide import (
     others_tubes,
     state_age_bound,
 )
+from services.reach.stepwise import StepwiseInflation
 from shared.bus import Message
 from shared.clock_offset import ClockOffsetEstimator
-from shared.geometry.inflation import inflate_polygon
 from shared.geometry.polygons import to_shapely
-from shared.limits import at_least, at_most
+from shared.limits import at_most
 from shared.reach import (
     CompiledObstacles,
     StepwiseObstacles,
@@ -90,6 +89,7 @@ class ReachService(Service):
         self.proposal: Proposal | None = None
         self.invalid: tuple[str, float] | None = None  # (reason, frame stamp)
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
+        self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
@@ -112,6 +112,7 @@ class ReachService(Service):
             return
         self.scene = scene
         self._static_sets.clear()
+        self._inflation.clear()
         if self.invalid is not None and scene.observed_at >= self.invalid[1]:
             self.invalid = None
 
@@ -186,14 +187,21 @@ class ReachService(Service):
         key = (scene.cycle_id, robot_id)
         cached = self._static_sets.get(key)
         dynamic = any(o.dynamic for o in scene.obstacles)
-        if cached is not None and not dynamic:
-            return cached
+        if cached is not None:
+            if not dynamic:
+                return cached
+            # Only the dynamic obstacles' growth depends on `now` (rule 2).
+            return dataclasses.replace(
+                cached, obstacles=self._inflation[key].at(now, steps or self.cfg.steps, scene_shift))
         rc = scene.robots[robot_id]
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
         ids = tuple(o.obstacle_id for o in members)
         if dynamic:
-            obstacles: CompiledObstacles | StepwiseObstacles = self._stepwise(
-                members, rc, now, steps or self.cfg.steps, scene_shift)
+            self._inflation[key] = StepwiseInflation(
+                members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt,
+                band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands))
+            obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(
+                now, steps or self.cfg.steps, scene_shift)
         else:
             obstacles = compile_obstacles([to_shapely(rc.inflated[o.obstacle_id]) for o in members])
         corridor_shape = None
@@ -208,36 +216,6 @@ class ReachService(Service):
                          corridor_shape=corridor_shape if corridor is not None else None)
         self._static_sets[key] = sets
         return sets
-
-    def _stepwise(self, members: list[Obstacle], rc: RobotConstraints, now: float, n: int,
-                  scene_shift: float) -> StepwiseObstacles:
-        """Rule 2, step by step: a pedestrian may have moved v_ped·(t − t_observed) by
-        time t, so band [a, b) of the tube (ending at now + b·Δt) gets that much.
-
-        The bands cover `n` steps, the whole tube up to standstill, so the inflation holds
-        for as long as the command and its stop manoeuvre last (its validity ends no later
-        than the observation time plus the age the inflation was computed for).
-        t_observed is the frame's stamp on the camera robot's clock, mapped to its
-        earliest server time with `scene_shift` (the upper bound of that clock's offset);
-        a negative age is refused, never clipped."""
-        per = max(1, -(-self.cfg.steps // self.cfg.dynamic_bands))
-        bands = []
-        for start in range(0, n, per):
-            stop = min(n, start + per)
-            t_end = now + stop * self.cfg.dt
-            polys = []
-            for obs in members:
-                if obs.dynamic:
-                    terms = rc.terms[obs.obstacle_id]
-                    age = t_end - (obs.observed_at - scene_shift)
-                    if not at_least(age, 0.0):
-                        raise ValueError(f"clock_offset: obstacle {obs.obstacle_id} observed after the tube's step")
-                    r = terms.r_safe - terms.r_motion + self.pedestrian_speed * age
-                    polys.append(inflate_polygon(to_shapely(obs.footprint), r))
-                else:
-                    polys.append(to_shapely(rc.inflated[obs.obstacle_id]))
-            bands.append((start, stop, compile_obstacles(polys)))
-        return StepwiseObstacles(tuple(bands))
 
     async def on_packet(self, packet: SyncedPacket, raw: Message) -> None:
         ctx = self.ctx

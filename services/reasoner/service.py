@@ -32,6 +32,10 @@ def make_backend(settings: Settings) -> ReasonerBackend:
 
         return OllamaReasonerBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s,
                                      options=cfg.ollama_options())
+    if cfg.backend == "optimistic":
+        from services.reasoner.backends.optimistic import OptimisticProposer
+
+        return OptimisticProposer()
     from services.reasoner.backends.rules import RuleReasoner
 
     return RuleReasoner(lookahead_m=cfg.lookahead_m, goal_tolerance_m=cfg.goal_tolerance_m)

@@ -50,6 +50,7 @@ __all__ = [
     "StepwiseObstacles",
     "compile_corridor",
     "compile_obstacles",
+    "concat_obstacles",
     "eta_cor",
     "eta_int",
     "eta_obs",
@@ -205,6 +206,33 @@ def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
     return CompiledObstacles(K, seg, np.array(lo), np.array(hi), np.array(starts, dtype=np.int64))
 
 
+def concat_obstacles(parts: Sequence[CompiledObstacles]) -> CompiledObstacles:
+    """The obstacles of `parts`, in order, as one compiled set (no geometry recomputed).
+
+    Equal to ``compile_obstacles`` of the concatenated polygon lists; lets a caller
+    compile what does not change (static obstacles) once and recompile only the rest
+    (dynamic obstacles re-inflated every cycle)."""
+    if isinstance(parts, CompiledObstacles) or not all(isinstance(p, CompiledObstacles) for p in parts):
+        raise ReachInputError("parts", "a sequence of CompiledObstacles", type(parts).__name__)
+    parts = [p for p in parts if p.count > 0]
+    if not parts:
+        return compile_obstacles([])
+    if len(parts) == 1:
+        return parts[0]
+    offsets = np.cumsum([0] + [p.count for p in parts])
+    seg_offsets = np.cumsum([0] + [int(p.seg_start[-1]) for p in parts])
+
+    def cat(name: str) -> FloatArray:
+        return np.concatenate([getattr(p.seg, name) for p in parts], axis=0)
+
+    seg = _Segments(mid=cat("mid"), half=cat("half"), normal=cat("normal"), lo=cat("lo"), hi=cat("hi"),
+                    a=cat("a"), b=cat("b"),
+                    owner=np.concatenate([p.seg.owner + off for p, off in zip(parts, offsets, strict=False)]))
+    starts = np.concatenate([[0]] + [p.seg_start[1:] + off for p, off in zip(parts, seg_offsets, strict=False)])
+    return CompiledObstacles(int(offsets[-1]), seg, np.concatenate([p.lo for p in parts]),
+                             np.concatenate([p.hi for p in parts]), starts.astype(np.int64))
+
+
 def compile_corridor(geom: Any) -> CompiledCorridor:
     """Compile the safe corridor (shapely Polygon/MultiPolygon or (k, 2) vertices) once per scene."""
     if geom is None:
@@ -280,6 +308,16 @@ def _set_data(c: FloatArray, G: FloatArray) -> _SetData:
     )
 
 
+def _tube_box(tube: Tube) -> tuple[FloatArray, FloatArray]:
+    """Axis-aligned box (lo, hi) of every position set of a tube, cached on the tube."""
+    cached = tube._cache.get("box")
+    if cached is None:
+        r = np.abs(tube.pos_generators).sum(axis=-1)  # (B, N, 2) half-widths
+        cached = ((tube.pos_centers - r).reshape(-1, 2).min(axis=0), (tube.pos_centers + r).reshape(-1, 2).max(axis=0))
+        tube._cache["box"] = cached
+    return cached  # type: ignore[return-value]
+
+
 def _tube_sets(tube: Tube) -> _SetData:
     """Set data of all (B·N) position sets of a tube, computed once per tube."""
     cached = tube._cache.get("sets")
@@ -321,6 +359,14 @@ def _segment_hits(sd: _SetData, seg: _Segments) -> tuple[BoolArray, IntArray, In
     hs = np.abs(np.einsum("qk,qkm->qm", ns, sd.G[pi])).sum(axis=-1)
     ok2 = ds <= hs + TOL
     return ok1 & ok2, pi, si
+
+
+def _segment_subset(seg: _Segments, keep: BoolArray) -> _Segments:
+    """The segments where `keep` is True (owner indices unchanged)."""
+    if keep.all():
+        return seg
+    return _Segments(mid=seg.mid[keep], half=seg.half[keep], normal=seg.normal[keep], lo=seg.lo[keep],
+                     hi=seg.hi[keep], a=seg.a[keep], b=seg.b[keep], owner=seg.owner[keep])
 
 
 def _points_in_rings(p: FloatArray, seg: _Segments) -> BoolArray:
@@ -516,10 +562,18 @@ def eta_cor(tube: Tube, corridor: CompiledCorridor) -> PredicateResult:
     P = B * N
     sd = _tube_sets(tube)
     c = sd.c
-    hit, pi, _ = _segment_hits(sd, corridor.seg)
+    seg = corridor.seg
+    # Only boundary segments near the tube can matter (both filters keep a superset of
+    # the segments the exact tests below could count, so the result is unchanged): the
+    # set tests need a segment meeting the tubes' box, the even-odd ray from a centre
+    # only crosses segments spanning its height.
+    lo_all, hi_all = (c - sd.r).min(axis=0) - TOL, (c + sd.r).max(axis=0) + TOL
+    near = np.all((seg.hi >= lo_all) & (seg.lo <= hi_all), axis=-1)
+    level = (seg.hi[:, 1] >= c[:, 1].min()) & (seg.lo[:, 1] <= c[:, 1].max())
+    hit, pi, _ = _segment_hits(sd, _segment_subset(seg, near))
     touches = np.zeros(P, dtype=np.bool_)
     touches[pi[hit]] = True
-    inside = _points_in_rings(c, corridor.seg).sum(axis=1) % 2 == 1
+    inside = _points_in_rings(c, _segment_subset(seg, level)).sum(axis=1) % 2 == 1
     outside_box = np.any((c - sd.r < corridor.lo) | (c + sd.r > corridor.hi), axis=-1)
     bad = touches | ~inside | outside_box
     viol = np.where(bad, 0, -1).reshape(B, N)
@@ -623,7 +677,14 @@ def _eta_int(
         return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
     oc_l, oG_l, ot0_l, ot1_l, oown_l = [], [], [], [], []
     m_max = max(int(t.pos_generators.shape[-1]) for _, t in others)
+    # Prefilter: a tube whose bounding box over all its steps misses this tube's box
+    # cannot meet it (every set lies in its box), so it never enters the pair tests.
+    # Only the work shrinks: `oown` keeps each entry's index in `others`.
+    lo, hi = _tube_box(tube)
     for j, (_, ot) in enumerate(others):
+        olo, ohi = _tube_box(ot)
+        if np.any(olo > hi + TOL) or np.any(ohi < lo - TOL):
+            continue
         Bo, No = ot.pos_centers.shape[:2]
         G = ot.pos_generators
         if G.shape[-1] < m_max:
@@ -633,6 +694,8 @@ def _eta_int(
         ot0_l.append(np.tile(ot.t0, Bo))
         ot1_l.append(np.tile(ot.t1, Bo))
         oown_l.append(np.full(Bo * No, j, dtype=np.int64))
+    if not oc_l:
+        return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
     oc = np.concatenate(oc_l)
     oG = np.concatenate(oG_l)
     ot0 = np.concatenate(ot0_l)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
 import importlib
 import json
 import math
@@ -42,6 +43,7 @@ from contracts import (
     decode_frame,
 )
 from contracts import topics as T
+from services.agent.decide import CommandGuard, Outcome
 from services.agent.service import RobotAgent, agent_will
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
@@ -55,6 +57,7 @@ from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
 from shared.sim.robots import SimulatedRobot, make_robots
 from shared.sim.scenario import RobotSpec, Scenario, load_scenario
+from shared.sim.soundness import PendingRollout, rollout, summarise
 from shared.sim.world import World, box_footprint, wall_footprint
 from shared.stack import SERVICES, build_service
 
@@ -107,7 +110,7 @@ def curvature_limit(robot: RobotSpec) -> float | None:
 
 
 def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY,
-                 llm_latency: float = DEFAULT_LLM_LATENCY) -> Settings:
+                 llm_latency: float = DEFAULT_LLM_LATENCY, reasoner: str = "rules") -> Settings:
     rates = PublishRates(**scenario.rates.model_dump())
     robots = {
         r.id: RobotConfig(platform=r.platform, camera=r.camera, footprint_radius=r.footprint_radius,
@@ -125,7 +128,7 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
         sync={"rate_hz": scenario.rate_hz},
         scene={"backend": "pixels", "extra_latency_s": vlm_latency,
                **scene_pipeline(vlm_latency, 1.0 / rates.camera + 1.0 / scenario.rate_hz)},
-        reasoner={"backend": "rules", "extra_latency_s": llm_latency},
+        reasoner={"backend": reasoner, "extra_latency_s": llm_latency},
     )
 
 
@@ -161,6 +164,35 @@ class Run:
     frames: list[tuple[float, bytes, dict[str, Any]]] = field(default_factory=list)
     counters: dict[str, dict[str, int]] = field(default_factory=dict)
     trajectories: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
+    #: Full-horizon soundness (shared.sim.soundness.summarise) and its per-command rows.
+    horizon: dict[str, Any] = field(default_factory=dict)
+    horizon_rows: list[dict[str, Any]] = field(default_factory=list)
+    #: Stall (deadlock / livelock) detection threshold of the report, s.
+    stall_after_s: float = 5.0
+
+
+@dataclass
+class ReceiptGuard(CommandGuard):
+    """The agent's own guard (same limits and state), noting on the SIMULATED clock when
+    it accepted each SAFE command.
+
+    Ground truth for the full-horizon rollout only: the robot switches to a command when
+    its guard accepts it, which the downlink's delay and loss decide."""
+
+    receipts: dict[tuple[str, int], float] = field(default_factory=dict)
+    sim_now: Callable[[], float] | None = None
+
+    @classmethod
+    def around(cls, guard: CommandGuard, receipts: dict[tuple[str, int], float],
+               sim_now: Callable[[], float]) -> ReceiptGuard:
+        own = {f.name: getattr(guard, f.name) for f in dataclasses.fields(guard)}
+        return cls(**own, receipts=receipts, sim_now=sim_now)
+
+    def on_packet(self, pkt: CommandPacket, now: float) -> Outcome:
+        outcome = super().on_packet(pkt, now)
+        if outcome.accepted and pkt.sigma is Sigma.SAFE:
+            self.receipts.setdefault((self.robot_id, pkt.seq), self.sim_now() if self.sim_now else now)
+        return outcome
 
 
 def point_in_zonotope(p: tuple[float, float], center: tuple[float, float], gens: list[tuple[float, float]]) -> float:
@@ -199,6 +231,8 @@ class Recorder:
         self._seen_events = 0
         self._frame_every = frame_every
         self._next_frame = 0
+        #: SAFE commands with the true state at their issue time, rolled out after the run.
+        self.pending: list[PendingRollout] = []
 
     async def attach(self, bus: Any) -> None:
         await bus.start()
@@ -247,6 +281,25 @@ class Recorder:
             self.run.frames.append((packet.frame.stamp, jpeg, {"packet": packet.to_dict()}))
             self._next_frame = packet.cycle_id + self._frame_every
 
+    def _note_commands(self, rid: str, commands: list[CommandPacket]) -> None:
+        if self.world.is_frozen(rid):
+            return
+        for c in commands:
+            if c.sigma is not Sigma.SAFE:
+                continue
+            src = self.by_cycle.get((rid, c.cycle_id))
+            if src is None or not src.tube:
+                continue
+            self.pending.append(PendingRollout(
+                robot_id=rid, cycle_id=c.cycle_id, seq=c.seq, t_k=c.t_k, t_valid=c.T_valid, t_state=c.t_state,
+                u=(c.u_safe.v, c.u_safe.omega), state=self.world.true_state(rid), state_time=self.world.now,
+                # The gate records centre-point sets (obstacles inflated and the corridor
+                # eroded by the robot's radius, paper eq. 4): the true body lies in set ⊕
+                # footprint iff the true centre lies in the set, so the disc added is 0.
+                radius=0.0,
+                steps=tuple((s.t0, s.t1, (s.center[0], s.center[1]), tuple((g[0], g[1]) for g in s.generators))
+                            for s in src.tube)))
+
     def sample(self, cycle: int, t: float) -> None:
         world = self.world
         for rid in self.robots:
@@ -256,6 +309,7 @@ class Recorder:
             decision = self.new_decisions.pop(rid, None)
             commands = self.new_commands.pop(rid, [])
             agent = self.agents[rid]
+            self._note_commands(rid, commands)
             # The command the robot follows: the one in force, or the last one applied
             # while the stop manoeuvre after it (expiry, HOLD, STOP) runs to standstill;
             # its recorded tube covers both phases (DESIGN rule 8).
@@ -309,8 +363,15 @@ async def run_scenario(
     cycles: int | None = None,
     keep_frames: int = 12,
     progress: Callable[[int, int], None] | None = None,
+    shrink_tubes: float = 0.0,
 ) -> Run:
-    """Run one scenario to completion in simulated time and return what was recorded."""
+    """Run one scenario to completion in simulated time and return what was recorded.
+
+    `shrink_tubes` (fault injection, in [0, 1)) shrinks every recorded step set about its
+    centre by that fraction before the full-horizon soundness check; the gate is untouched.
+    """
+    if not (0.0 <= shrink_tubes < 1.0):
+        raise ValueError(f"shrink_tubes: expected a fraction in [0, 1), got {shrink_tubes!r}")
     settings = settings or sim_settings(scenario)
     n_cycles = cycles if cycles is not None else scenario.cycles
     clock = SimClock(0.0)
@@ -323,8 +384,11 @@ async def run_scenario(
         ctxs.append(await start_service(build_service(name, settings),
                                         bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
     agents: dict[str, RobotAgent] = {}
+    receipts: dict[tuple[str, int], float] = {}
+    robot_clocks: dict[str, OffsetClock] = {}
     for rid, robot in robots.items():
         agent = RobotAgent(rid, robot, settings.robots[rid])
+        agent.guard = ReceiptGuard.around(agent.guard, receipts, clock.now)
         agents[rid] = agent
         bus = LinkBus(broker.client(f"agent-{rid}", will=agent_will(rid)), clock,
                       up=Link(scenario.network, scenario.seed, name=f"{rid}/up"),
@@ -332,6 +396,7 @@ async def run_scenario(
         # Each robot runs on its own clock (scenario offset and drift, DESIGN rule 9).
         spec = scenario.robot(rid)
         robot_clock = OffsetClock(clock, offset=spec.clock_offset_s, drift=spec.clock_drift_ppm * 1e-6)
+        robot_clocks[rid] = robot_clock
         ctxs.append(await start_service(agent, bus=bus, clock=robot_clock, heartbeat=False))
     recorder = Recorder(run, world, robots, agents, keep_frames,
                         frame_every=max(1, n_cycles // max(1, keep_frames)))
@@ -353,7 +418,36 @@ async def run_scenario(
             run.counters[f"{ctx.name}" + (f"-{ctx.instance}" if ctx.name == "agent" else "")] = dict(ctx.counters)
             await stop_service(ctx)
         await recorder.bus.close()
+    full_horizon_soundness(run, world, recorder.pending, receipts,
+                           watchdog_hz={rid: a.watchdog_hz for rid, a in agents.items()}, shrink=shrink_tubes,
+                           robot_clocks=robot_clocks)
     return run
+
+
+def watchdog_stop(p: PendingRollout, robot_clock: OffsetClock) -> float | None:
+    """Simulated time at which the agent stops command `p`: its watchdog wakes at the
+    exact expiry t_state + T_valid on the robot's clock (services/agent/service.py) and
+    commands zero; the robot clock's sleep wakes 1 ns late on the base clock."""
+    if p.t_state is None:
+        return None
+    return robot_clock.to_base(p.t_state + p.t_valid) + 1e-9
+
+
+def full_horizon_soundness(run: Run, world: World, pending: list[PendingRollout],
+                           receipts: dict[tuple[str, int], float], *, watchdog_hz: dict[str, float],
+                           shrink: float = 0.0, robot_clocks: dict[str, OffsetClock] | None = None) -> None:
+    """Roll out every SAFE command (shared.sim.soundness) and store the summary on `run`."""
+    results = []
+    for p in pending:
+        index = world.robot_ids.index(p.robot_id)
+        clock = (robot_clocks or {}).get(p.robot_id)
+        stop_at = watchdog_stop(p, clock) if clock is not None else None
+        res = rollout(p, world.params[p.robot_id], dt=world.dt, received_at=receipts.get((p.robot_id, p.seq)),
+                      watchdog_hz=watchdog_hz[p.robot_id], seed=(run.scenario.seed, 7919, index, p.cycle_id, p.seq),
+                      shrink=shrink, stop_at=stop_at)
+        results.append(res)
+    run.horizon = summarise(results, shrink=shrink)
+    run.horizon_rows = [r.to_dict() for r in results]
 
 
 async def _advance_until(clock: SimClock, broker: MemoryBroker, world: World, t_end: float) -> None:
@@ -382,6 +476,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the paper's cycles)")
     p.add_argument("--vlm-latency", type=float, default=DEFAULT_VLM_LATENCY, help="simulated VLM latency (s)")
     p.add_argument("--llm-latency", type=float, default=DEFAULT_LLM_LATENCY, help="simulated LLM latency (s)")
+    p.add_argument("--shrink-tubes", type=float, default=0.0, metavar="F",
+                   help="FAULT INJECTION, for validating the soundness check only: shrink every recorded "
+                        "tube step set by the fraction F in [0, 1) about its centre before the full-horizon "
+                        "check (the gate is unchanged); the report then shows violations")
+    p.add_argument("--reasoner", choices=("rules", "optimistic"), default="rules",
+                   help="embedded reasoner: rules (default) or optimistic (always PROCEED, so every "
+                        "refusal is the reach gate's)")
+    p.add_argument("--stall-after", type=float, default=5.0, metavar="S",
+                   help="report a robot as stalled (deadlock/livelock) when, not at its goal, it gains "
+                        "no goal distance for longer than S seconds (default 5)")
     p.add_argument("--no-figures", action="store_true", help="skip figures (faster)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--verbose", action="store_true",
@@ -403,6 +507,10 @@ def sim_main(argv: list[str]) -> int:
     for name in ("vlm_latency", "llm_latency"):
         if getattr(args, name) < 0:
             p.error(f"--{name.replace('_', '-')}: expected a non-negative number of seconds")
+    if not args.stall_after > 0:
+        p.error(f"--stall-after: expected a positive number of seconds, got {args.stall_after}")
+    if not (0.0 <= args.shrink_tubes < 1.0):
+        p.error(f"--shrink-tubes: expected a fraction in [0, 1), got {args.shrink_tubes}")
     import structlog
 
     from shared.logs import configure_logging
@@ -429,9 +537,13 @@ def sim_main(argv: list[str]) -> int:
             if args.seed is not None:
                 scenario = scenario.model_copy(update={"seed": args.seed})
             cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
-            settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency)
+            settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency,
+                                    reasoner=args.reasoner)
             with structlog.contextvars.bound_contextvars(scenario=scenario.name):
-                runs.append(_run_with_progress(scenario, settings, cycles, quiet=args.quiet or args.verbose))
+                run = _run_with_progress(scenario, settings, cycles, quiet=args.quiet or args.verbose,
+                                         shrink_tubes=args.shrink_tubes)
+            run.stall_after_s = args.stall_after
+            runs.append(run)
         write_outputs(runs, out, figures=not args.no_figures, list_files=False)
     except ModuleNotFoundError:
         raise  # a missing optional package: the CLI names the extra to install
@@ -443,17 +555,18 @@ def sim_main(argv: list[str]) -> int:
     return 0
 
 
-def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool) -> Run:
+def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool,
+                       shrink_tubes: float = 0.0) -> Run:
     total = cycles if cycles is not None else scenario.cycles
     if quiet or not sys.stderr.isatty():
         print(f"reachgate sim: {scenario.name} ({total} cycles) …", file=sys.stderr, flush=True)
-        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles))
+        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes))
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn(f"{scenario.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("cycles"),
                   TimeElapsedColumn(), transient=False) as bar:
         task = bar.add_task(scenario.name, total=total)
-        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles,
+        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes,
                                         progress=lambda k, n: bar.update(task, completed=k)))
 
 
