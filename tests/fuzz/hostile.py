@@ -288,9 +288,13 @@ def refused_valid_messages(now: float) -> list[Hostile]:
                 "refused_valid", "future_event", "scene failure 10^6 s ahead"),
     ]
     frame: SyncedPacket = s["frame"]  # type: ignore[assignment]
-    for jpeg, reason in ((BLACK_JPEG, "black_frame"), (LIVE_JPEG[:400], "undecodable_frame"),
-                         (_sof_patched(SMALL_JPEG, 8000, 8000), "oversized_frame"), (SMALL_JPEG, "inconsistent_frame")):
-        out.append(Hostile(T.SYNCED_FRAME, encode_frame(frame, jpeg), "refused_valid", reason, f"synced frame: {reason}"))
+    assert frame.frame is not None
+    for k, (jpeg, reason) in enumerate(((BLACK_JPEG, "black_frame"), (LIVE_JPEG[:400], "undecodable_frame"),
+                                        (_sof_patched(SMALL_JPEG, 8000, 8000), "oversized_frame"),
+                                        (SMALL_JPEG, "inconsistent_frame"))):
+        # A distinct frame each (the scene gate drops a repeat delivery of one frame).
+        f = frame.model_copy(update={"frame": frame.frame.model_copy(update={"seq": 100 + k})})
+        out.append(Hostile(T.SYNCED_FRAME, encode_frame(f, jpeg), "refused_valid", reason, f"synced frame: {reason}"))
     assert frame.frame is not None
     fut = frame.model_copy(update={"frame": frame.frame.model_copy(update={"stamp": ahead})})
     out.append(Hostile(T.SYNCED_FRAME, encode_frame(fut, LIVE_JPEG), "refused_valid", "future_stamp",
