@@ -197,6 +197,7 @@ geometry:
       enabled: true
       memory_horizon_s: 30.0
       pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
+      people_lookahead_s: 3.0      # observed floor kept free of people to scene expiry + tube end
       observed_range_m: null       # null: camera.max_range_m
       bucket_s: 1.0
       absent_share: 0.6

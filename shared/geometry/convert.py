@@ -334,7 +334,8 @@ def convert_with_report(
     if world is not None:
         world = _observe(world, model, proj, perceived, hazards[len(map_haz):], floor_seen, frame, cam_pose,
                          poses, robots, settings)
-        layers = world.layers(now)
+        # Aged to the end of the last tube that may use this scene, not just to now.
+        layers = world.layers(now, people_until=now + settings.world_model.people_lookahead_s)
         current = {f"{frame.robot_id}/{frame.seq}/{po.index}" for po in perceived} if frame is not None else set()
         # A remembered detection of furniture the map knows is that furniture: the map's
         # footprint (exact) stands for it once it is out of view.

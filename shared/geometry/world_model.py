@@ -74,6 +74,11 @@ class WorldModelSettings(BaseModel):
     #: Pedestrian speed bound for the erosion of observed-free space, m/s. None: the
     #: inflation's `pedestrian_speed_mps` (1.5 m/s), so both use one bound.
     pedestrian_speed_mps: float | None = Field(default=None, ge=0.0)
+    #: How far past the scene's time the corridor must stay free of people, s: the scene
+    #: may be used until it expires (1.5 s) and each command's tube runs 1.5 s from then,
+    #: to standstill. Observed-free floor is eroded by v_ped × (age + this), so a person
+    #: stepping out of unobserved space during any tube cannot reach a corridor point.
+    people_lookahead_s: float = Field(default=3.0, ge=0.0)
     #: Farthest floor counted as observed, m from the camera robot. None: the
     #: calibration's `max_range_m` (beyond it a pixel row spans too much floor).
     observed_range_m: float | None = Field(default=None, gt=0.0)
@@ -204,11 +209,13 @@ class WorldModel:
     def known_free(self) -> BaseGeometry:
         return self._known
 
-    def layers(self, now: float) -> WorldLayersNow:
-        """The layers aged to `now` (nothing is mutated)."""
+    def layers(self, now: float, *, people_until: float | None = None) -> WorldLayersNow:
+        """The layers at `now`, observed-free floor eroded for people up to `people_until`
+        (default `now`): the end of the last tube that may use them."""
         self._forget(now)
         return WorldLayersNow(
-            now=now, observed_free=self._aged(now), known_free=self._known, walls=self._walls,
+            now=now, observed_free=self._aged(now if people_until is None else max(now, people_until)),
+            known_free=self._known, walls=self._walls,
             obstacles=list(self._obstacles), hazards=[h.region for h in self._hazards],
             oldest_observation=self._buckets[0][0] if self._buckets else None, observations=self._count,
         )

@@ -131,3 +131,25 @@ def test_map_known_free_floor_is_in_the_corridor_unobserved_floor_is_not(known):
     free = shapely.unary_union([shapely.Polygon(p.exterior, p.holes) for p in
                                 (res.scene.free_space if isinstance(res.scene.free_space, list) else [res.scene.free_space])])
     assert free.covers(shapely.Point(7.0, 2.5)) is known
+
+
+def test_observed_floor_is_kept_free_of_people_until_the_last_tube_that_uses_it_ends():
+    # A scene is used for up to its expiry and each command's tube runs on to standstill:
+    # a person stepping out of unobserved space meanwhile must not reach a corridor point.
+    rng = np.random.default_rng(5)
+    wm = _model()
+    region = _box(0, 0, 5, 4)
+    wm.observe(_obs(0.0, region))
+    now, until = 0.2, 0.2 + 3.0
+    kept = wm.layers(now, people_until=until).observed_free
+    at_now = wm.layers(now).observed_free
+    assert kept.area < at_now.area  # the look-ahead erodes further than the age alone
+    for _ in range(400):
+        start = rng.uniform(-1, 6, size=2)
+        if region.contains(shapely.Point(*start)):
+            continue
+        ang = rng.uniform(0, 2 * np.pi)
+        end = start + 1.5 * until * rng.uniform(0, 1) * np.array([np.cos(ang), np.sin(ang)])
+        assert not kept.contains(shapely.Point(*end))
+    # Fault injection: aged only to `now`, a person walking during the tube gets in.
+    assert at_now.contains(shapely.Point(0.2 + 1.5 * 0.2 + 0.5, 2.0))
