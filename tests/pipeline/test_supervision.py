@@ -139,11 +139,13 @@ def test_killed_processes_are_restarted_robots_hold_meanwhile_and_stop_on_exit(t
             os.kill(pids[victim], signal.SIGKILL)
             time.sleep(3.0)  # let the outage outlast every command in force (T_valid ≤ 2 s)
             monitor.wait_for_pipeline(time.time(), 30)
+            print(f"recovery {victim}: decisions for both robots {time.time() - kills[victim]:.1f} s after the kill")
         # The broker itself: restarted on the same port, every client reconnects.
         kills["mosquitto"] = time.time()
         os.kill(pids["mosquitto"], signal.SIGKILL)
         time.sleep(2.0)
         monitor.wait_for_pipeline(time.time(), 40)
+        print(f"recovery mosquitto: decisions for both robots {time.time() - kills['mosquitto']:.1f} s after the kill")
         proc.send_signal(signal.SIGINT)  # Ctrl-C: the clean stop, agents first
         proc.wait(timeout=60)
         reader.join(timeout=5)
