@@ -31,7 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.n <= 0 or args.seeds <= 0:
         p.error("--n and --seeds: expected positive integers")
     logging.disable(logging.WARNING)
-    from shared.process import free_port, start_mosquitto, stop_processes
+    from shared.process import free_port, start_mosquitto
+    from shared.supervisor import stop_processes
     from tests.fuzz.run import fuzz_stack
 
     broker = None

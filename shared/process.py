@@ -125,19 +125,6 @@ def start_mosquitto(port: int, workdir: Path) -> subprocess.Popen[bytes]:
     return proc
 
 
-def stop_processes(procs: list[subprocess.Popen[bytes]], timeout: float = 5.0) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + timeout
-    for p in procs:
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            p.wait(max(0.0, deadline - time.monotonic()))
-        if p.poll() is None:
-            p.kill()
-            p.wait()
-
-
 def write_lab_config(scenario: str, path: Path) -> Path:
     """Settings for the simulated lab of `scenario`, as YAML (real-time: no added model latency)."""
     import yaml

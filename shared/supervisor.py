@@ -110,19 +110,23 @@ class Supervisor:
     def stop(self, timeout: float = 5.0) -> None:
         """SIGTERM in stop order (agents, services, broker), each rank waited for in turn."""
         for rank in sorted({c.stop_rank for c in self.children}):
-            group = [c.proc for c in self.children if c.stop_rank == rank and c.proc is not None]
-            for p in group:
-                if p.poll() is None:
-                    p.send_signal(signal.SIGTERM)
-            deadline = time.monotonic() + timeout
-            for p in group:
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    p.wait(max(0.0, deadline - time.monotonic()))
-                if p.poll() is None:
-                    p.kill()
-                    p.wait()
+            stop_processes([c.proc for c in self.children if c.stop_rank == rank and c.proc is not None], timeout)
         for c in self.children:
             c.restart_at = None
+
+
+def stop_processes(procs: list[subprocess.Popen[bytes]], timeout: float = 5.0) -> None:
+    """SIGTERM every process, wait up to `timeout` in all, then SIGKILL what is left."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + timeout
+    for p in procs:
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.wait(max(0.0, deadline - time.monotonic()))
+        if p.poll() is None:
+            p.kill()
+            p.wait()
 
 
 def _say(line: str) -> None:

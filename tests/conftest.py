@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from shared.process import free_port, start_mosquitto, stop_processes
+from shared.process import free_port, start_mosquitto
+from shared.supervisor import stop_processes
 from tests.fakes.ollama_server import fake_ollama  # noqa: F401  (registers the fixture)
 
 
