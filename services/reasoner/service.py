@@ -17,6 +17,7 @@ from services.reasoner.backends.base import (
     ReasonerContext,
 )
 from services.reasoner.decide import Refusal, parse_proposal
+from shared.backend import warm_up
 from shared.bus import Message
 from shared.clock import within
 from shared.runtime import LatestOnly, Service, ServiceContext
@@ -70,18 +71,7 @@ class ReasonerService(Service):
             await self.propose(ctx, scene)
 
     async def warm_up(self, ctx: ServiceContext) -> None:
-        """Load the model before the first scene; a failure is reported, never fatal."""
-        warm = getattr(self.backend, "warm_up", None)
-        if warm is None or not self.cfg.warm_up:
-            return
-        t0 = ctx.clock.now()
-        try:
-            reply = await warm(self.cfg.warm_up_timeout_s)
-        except BackendError as exc:
-            await ctx.fail(exc.reason, detail=f"warm-up: {exc.detail}")
-            return
-        ctx.log.info("model_warm", model=getattr(self.backend, "model", None), seconds=ctx.clock.now() - t0,
-                     model_durations=reply.durations)
+        await warm_up(ctx, self.backend, enabled=self.cfg.warm_up, timeout_s=self.cfg.warm_up_timeout_s)
 
     async def propose(self, ctx: ServiceContext, scene: GeometricScene) -> None:
         if self.states is None:

@@ -30,6 +30,7 @@ from contracts import FrameRef, SceneInterpretation, SyncedPacket, decode_frame
 from contracts import topics as T
 from services.scene.backends.base import BackendError, ModelReply, SceneBackend
 from services.scene.decide import Refusal, check_frame_header, check_frame_pixels, validate_scene
+from shared.backend import warm_up
 from shared.bus import Message
 from shared.clock import SystemClock, within
 from shared.limits import at_most
@@ -118,19 +119,7 @@ class SceneService(Service):
                 call.cancel()
 
     async def warm_up(self, ctx: ServiceContext) -> None:
-        """Load the model before the first frame; a failure is reported, never fatal (the
-        frames that follow then fail with the same reason, each as a HOLD)."""
-        warm = getattr(self.backend, "warm_up", None)
-        if warm is None or not self.cfg.warm_up:
-            return
-        t0 = ctx.clock.now()
-        try:
-            reply = await warm(self.cfg.warm_up_timeout_s)
-        except BackendError as exc:
-            await ctx.fail(exc.reason, detail=f"warm-up: {exc.detail}")
-            return
-        ctx.log.info("model_warm", model=getattr(self.backend, "model", None), seconds=ctx.clock.now() - t0,
-                     model_durations=reply.durations)
+        await warm_up(ctx, self.backend, enabled=self.cfg.warm_up, timeout_s=self.cfg.warm_up_timeout_s)
 
     async def _interpret_and_release(self, ctx: ServiceContext, packet: SyncedPacket, jpeg: bytes,
                                      slots: asyncio.Semaphore) -> None:
