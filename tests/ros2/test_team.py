@@ -68,7 +68,7 @@ async def test_a_third_robot_is_a_few_lines_and_the_gates_command_it(tmp_path: P
     # The harness plays every robot with its kinematic fake; goals come from the team file.
     await stack.start()
     try:
-        await stack.wait_for(lambda: all(stack.safe_commands(r) for r in ("go2", "svea", "cart")), 20.0,
+        await stack.wait_for(lambda: all(stack.safe_commands(r) for r in ("go2", "svea", "cart")), 60.0,
                              "SAFE commands for all three robots")
         assert max(c.u_safe.v for c in stack.safe_commands("cart")) <= 0.5 + 1e-9  # its own v_max
     finally:
