@@ -22,10 +22,15 @@ Ring = list[Point]
 
 
 class Action(StrEnum):
-    """Symbolic vocabulary of the reasoner (paper eq. 7). Advisory only."""
+    """Symbolic vocabulary of the reasoner (paper eq. 7, plus YIELD). Advisory only.
+
+    YIELD (issue 12): this robot gives way to another whose way meets its own where they
+    cannot pass; it waits clear of the other's way or backs off (reverse or sidestep
+    candidates, verified by the reach gate like any other motion)."""
 
     PROCEED = "PROCEED"
     AVOID_AND_PROCEED = "AVOID_AND_PROCEED"
+    YIELD = "YIELD"
     REPLAN = "REPLAN"
     HOLD = "HOLD"
     STOP = "STOP"
