@@ -32,14 +32,22 @@ def make_backend(settings: Settings) -> ReasonerBackend:
         from services.reasoner.backends.ollama import OllamaReasonerBackend
 
         return OllamaReasonerBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s,
-                                     options=cfg.ollama_options())
+                                     options=cfg.ollama_options(),
+                                     radii={r: c.footprint_radius for r, c in settings.robots.items()},
+                                     precedence=cfg.precedence_settings(),
+                                     turns_in_place={r: c.max_curvature is None for r, c in settings.robots.items()},
+                                     conflict_lookahead_m=cfg.conflict_lookahead_m,
+                                     goal_tolerance_m=cfg.goal_tolerance_m)
     if cfg.backend == "optimistic":
         from services.reasoner.backends.optimistic import OptimisticProposer
 
         return OptimisticProposer()
     from services.reasoner.backends.rules import RuleReasoner
 
-    return RuleReasoner(lookahead_m=cfg.lookahead_m, goal_tolerance_m=cfg.goal_tolerance_m)
+    return RuleReasoner(lookahead_m=cfg.lookahead_m, goal_tolerance_m=cfg.goal_tolerance_m,
+                        radii={r: c.footprint_radius for r, c in settings.robots.items()},
+                        precedence=cfg.precedence_settings(), conflict_lookahead_m=cfg.conflict_lookahead_m,
+                        turns_in_place={r: c.max_curvature is None for r, c in settings.robots.items()})
 
 
 class ReasonerService(Service):

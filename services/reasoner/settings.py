@@ -6,6 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from services.reasoner.precedence import PrecedenceSettings
 from shared.ollama import OllamaOptions
 
 
@@ -34,6 +35,22 @@ class ReasonerSettings(BaseModel):
     lookahead_m: float = Field(2.0, gt=0)
     #: Rule reasoner: a robot this close to its goal holds (m).
     goal_tolerance_m: float = Field(0.35, gt=0)
+    #: Precedence between robots whose ways meet (services/reasoner/precedence.py):
+    #: `clearing` = the robot closer to clearing the conflict goes first, `fixed` = the
+    #: order of `priority`. The other robot is proposed YIELD (rule reasoner; the LLM is
+    #: told the same precedence). Advisory: the reach gate verifies every motion.
+    precedence: Literal["clearing", "fixed"] = "clearing"
+    #: Robot ids, first goes first (`fixed`; the tie-break of `clearing`). Robots not
+    #: listed follow in configuration order.
+    priority: list[str] = Field(default_factory=list)
+    #: Ways within r_i + r_j + this (m) of the other robot meet (a conflict).
+    conflict_margin_m: float = Field(0.5, ge=0)
+    #: Length (m) of each robot's way ahead tested for conflicts.
+    conflict_lookahead_m: float = Field(3.0, gt=0)
+
+    def precedence_settings(self) -> PrecedenceSettings:
+        return PrecedenceSettings(rule=self.precedence, priority=tuple(self.priority),
+                                  margin_m=self.conflict_margin_m)
 
     def ollama_options(self) -> OllamaOptions:
         return OllamaOptions(seed=self.ollama_seed, temperature=self.ollama_temperature,

@@ -16,11 +16,13 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from contracts import Action, GeometricScene, Polygon
 from services.reasoner.backends.base import ReasonerContext
+from services.reasoner.backends.rules import robot_ways
+from services.reasoner.precedence import Conflict, PrecedenceBook, PrecedenceSettings
 from shared.backend import ModelReply
 from shared.ollama import OllamaBackend, OllamaOptions
 
@@ -47,11 +49,13 @@ exists for this robot), "has_corridor".
 robot (distance from the robot centre to the obstacle's footprint; 0 means overlapping), \
 "r_safe" per robot (required clearance), "conf" (null = unknown).
 - "hazards": non-traversable regions (stairs, drops) with "centroid" and "dist" per robot.
+- "conflicts": pairs of robots whose ways meet where they cannot both pass: "first" goes first, "yields" gives way (decided by the team's precedence rule).
 - "scene_age_s": how old the perception is; "omitted": obstacles not listed.
 
 Actions:
 - PROCEED: the path to the goal is clear (every dist comfortably above r_safe).
 - AVOID_AND_PROCEED: an obstacle is near the path but a candidate path exists around it.
+- YIELD: the robot gives way to another robot it is in conflict with (it is "yields" in "conflicts", or it stands at its goal in another robot's way): it waits clear of the other robot's way or backs off; the gate verifies every such motion. The robot that goes first gets AVOID_AND_PROCEED to pass around it.
 - REPLAN: no candidate path for the robot, or its goal is blocked or inside a hazard.
 - HOLD: the situation is unclear (stale scene, uncertain detections, a person moving \
 nearby whose intent is unclear): wait.
@@ -60,7 +64,7 @@ nearby whose intent is unclear): wait.
 Answer with one JSON object and nothing else: {"action": the action for the team, \
 "per_robot": {robot id: action for that robot, for every robot}, "rationale": one short \
 sentence}. The team action must be the most restrictive of the per-robot actions \
-(STOP > HOLD > REPLAN > AVOID_AND_PROCEED > PROCEED).
+(STOP > HOLD > REPLAN > YIELD > AVOID_AND_PROCEED > PROCEED).
 """
 
 
@@ -143,8 +147,10 @@ def _context_now(context: ReasonerContext) -> float:
     return max(stamps) if stamps else context.scene.observed_at
 
 
-def build_context_json(context: ReasonerContext, now: float | None = None) -> dict[str, Any]:
-    """Compact, deterministic digest of C_k for the prompt.
+def build_context_json(context: ReasonerContext, now: float | None = None,
+                       conflicts: Sequence[Conflict] = ()) -> dict[str, Any]:
+    """Compact, deterministic digest of C_k for the prompt (`conflicts`: the team's
+    precedence between robots whose ways meet, services/reasoner/precedence.py).
 
     `now` defaults to the newest robot stream stamp in the context (the data's own
     clock, so simulated runs and replays give identical prompts). Obstacles and hazards
@@ -216,6 +222,7 @@ def build_context_json(context: ReasonerContext, now: float | None = None) -> di
             [_r(scene.goal.point[0]), _r(scene.goal.point[1])] if scene.goal is not None else None
         ),
         "omitted": max(0, len(obstacles) - MAX_OBSTACLES) + max(0, len(hazards) - MAX_OBSTACLES),
+        "conflicts": [{"first": c.first, "yields": c.yields} for c in conflicts],
     }
 
 
@@ -232,13 +239,26 @@ class OllamaReasonerBackend(OllamaBackend):
         *,
         temperature: float = 0.0,
         options: OllamaOptions | None = None,
+        radii: Mapping[str, float] | None = None,
+        precedence: PrecedenceSettings | None = None,
+        turns_in_place: Mapping[str, bool] | None = None,
+        conflict_lookahead_m: float = 3.0,
+        goal_tolerance_m: float = 0.35,
     ) -> None:
         opts = options if options is not None else OllamaOptions(temperature=temperature, num_predict=256, num_ctx=4096)
         super().__init__(host, model, timeout_s, opts)
+        # The same precedence the rule reasoner applies, told to the model (advisory).
+        self.radii = dict(radii or {})
+        self.turns_in_place = dict(turns_in_place or {})
+        self.book = PrecedenceBook(precedence or PrecedenceSettings())
+        self.conflict_lookahead_m = conflict_lookahead_m
+        self.goal_tolerance_m = goal_tolerance_m
 
 
     async def propose(self, context: ReasonerContext) -> ModelReply:
-        digest = build_context_json(context)
+        ways = robot_ways(context, self.radii, lookahead_m=self.conflict_lookahead_m,
+                          goal_tolerance_m=self.goal_tolerance_m, turns_in_place=self.turns_in_place)
+        digest = build_context_json(context, conflicts=self.book.update(ways))
         messages = [
             {"role": "system", "content": REASONER_SYSTEM_PROMPT},
             {"role": "user", "content": json.dumps(digest, separators=(",", ":"), sort_keys=True)},

@@ -10,36 +10,59 @@ For each robot, in order (the first rule that applies wins):
    a candidate path exists.
 4. REPLAN if such a conflict exists and no candidate path exists.
 5. PROCEED otherwise.
+Robots whose ways meet (issue 12; services/reasoner/precedence.py decides who goes
+first, `clearing` or `fixed`): the robot that gives way gets YIELD instead of PROCEED or
+AVOID_AND_PROCEED (the gate then verifies waiting, reverse and sidestep candidates that
+keep it clear of the other's way). A robot proposed PROCEED whose way passes within the
+conflict margin plus twice `way_half_width_m` of another robot's body (the one yielding
+to it, or one parked at its goal) gets AVOID_AND_PROCEED, so its wide fan can pass
+around it; a robot parked at its goal that near a driving robot's way or body yields
+too (not when it is as near that robot's goal: neighbouring goals would only swap who
+blocks whom). A more restrictive action (REPLAN, HOLD, STOP) is kept.
 View requests (liveness of DESIGN rule 7): when a robot's way ahead is unobserved
 (`unobserved_ahead` in its constraints; the gate makes it WAIT `unobserved_space`) and
 the camera robot's own task allows it — it has arrived at its goal (rule 2) — the camera
 robot gets REPLAN with a view target at that point: the gate verifies turns on the spot
 toward it, so the camera looks where its team mate needs to go.
-The team action is the most restrictive per-robot action (STOP > HOLD > REPLAN >
+The team action is the most restrictive per-robot action (STOP > HOLD > REPLAN > YIELD >
 AVOID_AND_PROCEED > PROCEED). Like the LLM, its output only shapes the candidate set.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from shapely.geometry import LineString, Point
+from shapely.ops import unary_union
 
 from contracts import Action
 from services.reasoner.backends.base import ReasonerContext
+from services.reasoner.precedence import PrecedenceBook, PrecedenceSettings, RobotWay
 from shared.geometry.polygons import to_shapely
+from shared.geometry.ways import way_ahead
 
-RESTRICTIVENESS = [Action.PROCEED, Action.AVOID_AND_PROCEED, Action.REPLAN, Action.HOLD, Action.STOP]
+RESTRICTIVENESS = [Action.PROCEED, Action.AVOID_AND_PROCEED, Action.YIELD, Action.REPLAN, Action.HOLD, Action.STOP]
+
+#: Footprint radius (m) assumed for a robot the reasoner was not told about: large, so
+#: such a robot is in conflict sooner, never later.
+UNKNOWN_RADIUS_M = 0.5
 
 
 class RuleReasoner:
     name = "rules"
 
-    def __init__(self, *, lookahead_m: float = 2.0, goal_tolerance_m: float = 0.35, way_half_width_m: float = 0.15) -> None:
+    def __init__(self, *, lookahead_m: float = 2.0, goal_tolerance_m: float = 0.35, way_half_width_m: float = 0.15,
+                 radii: Mapping[str, float] | None = None, precedence: PrecedenceSettings | None = None,
+                 conflict_lookahead_m: float = 3.0, turns_in_place: Mapping[str, bool] | None = None) -> None:
         self.lookahead_m = lookahead_m
         self.way_half_width_m = way_half_width_m
         self.goal_tolerance_m = goal_tolerance_m
+        self.radii = dict(radii or {})
+        self.book = PrecedenceBook(precedence or PrecedenceSettings())
+        self.conflict_lookahead_m = conflict_lookahead_m
+        self.turns_in_place = dict(turns_in_place or {})
 
     async def propose(self, context: ReasonerContext) -> dict[str, Any]:
         per_robot: dict[str, Action] = {}
@@ -48,6 +71,7 @@ class RuleReasoner:
             action, reason = self._robot_action(context, rid, state.pose.x, state.pose.y)
             per_robot[rid] = action
             why.append(f"{rid}: {reason}")
+        self._precedence(context, per_robot, why)
         views = self._view_requests(context, per_robot, why)
         team = max(per_robot.values(), key=RESTRICTIVENESS.index) if per_robot else Action.HOLD
         out: dict[str, Any] = {"action": team.value, "per_robot": {k: v.value for k, v in per_robot.items()},
@@ -55,6 +79,56 @@ class RuleReasoner:
         if views:
             out["view_targets"] = {k: list(v) for k, v in views.items()}
         return out
+
+    def _precedence(self, ctx: ReasonerContext, per_robot: dict[str, Action], why: list[str]) -> None:
+        """YIELD for the robot that gives way, AVOID_AND_PROCEED for the one that passes."""
+        ways = robot_ways(ctx, self.radii, lookahead_m=self.conflict_lookahead_m,
+                          goal_tolerance_m=self.goal_tolerance_m, turns_in_place=self.turns_in_place)
+        by_id = {w.robot_id: w for w in ways}
+        for c in self.book.update(ways):
+            if per_robot.get(c.yields) in (Action.PROCEED, Action.AVOID_AND_PROCEED):
+                per_robot[c.yields] = Action.YIELD
+                s = c.clearing_m
+                detail = (" (its way is blocked, the other's is free)" if c.one_sided
+                          else f" (clearing {s[c.yields]:.1f} m vs {s[c.first]:.1f} m)" if s else " (fixed priority)")
+                why.insert(0, f"{c.yields}: yields to {c.first}{detail}")
+        self._clear_the_way(ctx, ways, per_robot, why)
+        for rid, action in per_robot.items():
+            me = by_id.get(rid)
+            if action is not Action.PROCEED or me is None or len(me.way) < 2:
+                continue
+            # Another robot's body (one that yields, or one parked at its goal) near the way:
+            # within the conflict margin plus the PROCEED fan's half-width twice over (the
+            # two robots' tubes need about that much room side by side): pass it with the
+            # wide fan, which can also turn on the spot away from it.
+            line = LineString(me.way)
+            reach = self.book.cfg.margin_m + 2.0 * self.way_half_width_m
+            near = [o.robot_id for o in ways if o.robot_id != rid
+                    and line.distance(Point(o.position)) < me.radius + o.radius + reach]
+            if near:
+                per_robot[rid] = Action.AVOID_AND_PROCEED
+                why.append(f"{rid}: passes {', '.join(near)}")
+
+    def _clear_the_way(self, ctx: ReasonerContext, ways: list[RobotWay], per_robot: dict[str, Action],
+                       why: list[str]) -> None:
+        """A robot parked at its goal yields to a robot still driving whose way (or body)
+        it stands near, unless it stands near that robot's goal too (their goals are
+        neighbours: moving off would only swap who blocks whom)."""
+        for me in ways:
+            if len(me.way) >= 2 or per_robot.get(me.robot_id) is not Action.HOLD or not self._arrived(ctx, me.robot_id):
+                continue
+            here = Point(me.position)
+            for other in ways:
+                if other.robot_id == me.robot_id or len(other.way) < 2:
+                    continue
+                reach = me.radius + other.radius + self.book.cfg.margin_m + 2.0 * self.way_half_width_m
+                goal = ctx.goals.get(other.robot_id)
+                near_goal = goal is not None and here.distance(Point(goal)) < reach
+                if not near_goal and (LineString(other.way).distance(here) < reach
+                                      or here.distance(Point(other.position)) < reach):
+                    per_robot[me.robot_id] = Action.YIELD
+                    why.insert(0, f"{me.robot_id}: at goal, clears the way for {other.robot_id}")
+                    break
 
     def _view_requests(self, ctx: ReasonerContext, per_robot: dict[str, Action], why: list[str]) -> dict[str, tuple[float, float]]:
         """Ask an idle camera robot to look at the nearest team mate's unobserved way."""
@@ -109,3 +183,25 @@ class RuleReasoner:
         if constraints.candidate_path:
             return Action.AVOID_AND_PROCEED, f"{len(blocked)} conflict(s) ahead, path around exists"
         return Action.REPLAN, f"{len(blocked)} conflict(s) ahead, no path"
+
+
+def robot_ways(ctx: ReasonerContext, radii: Mapping[str, float], *, lookahead_m: float,
+               goal_tolerance_m: float, turns_in_place: Mapping[str, bool] | None = None) -> list[RobotWay]:
+    """Each robot's way ahead for precedence (sorted by id, so the result is deterministic);
+    a robot at its goal, without a goal or without constraints has no way."""
+    out = []
+    for rid in sorted(ctx.robots):
+        pose = ctx.robots[rid].pose
+        here = (pose.x, pose.y)
+        goal = ctx.goals.get(rid)
+        rc = ctx.scene.robots.get(rid)
+        way: tuple[tuple[float, float], ...] = ()
+        corridor = None
+        if rc is not None and goal is not None and math.dist(here, goal) > goal_tolerance_m:
+            way = way_ahead(rc.candidate_path, here, goal, lookahead_m)
+            if rc.corridor is not None:
+                parts = rc.corridor if isinstance(rc.corridor, list) else [rc.corridor]
+                corridor = unary_union([to_shapely(p) for p in parts])
+        out.append(RobotWay(robot_id=rid, position=here, radius=float(radii.get(rid, UNKNOWN_RADIUS_M)),
+                            way=way, corridor=corridor, turns_in_place=bool((turns_in_place or {}).get(rid))))
+    return out
