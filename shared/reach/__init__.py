@@ -7,7 +7,7 @@ Nothing here approves motion that was not verified on a sound tube
 """
 
 from ._errors import ReachError, ReachInputError
-from .candidates import MODES, generate_candidates, nominal_endpoints, select_best
+from .candidates import MODES, generate_candidates, nominal_endpoints, select_best, select_yield
 from .decision import REPLAN, SAFE, STOP, Certificate, Violation, certify, decide
 from .footprint import Disc, Footprint, Rectangle, footprint_generators
 from .gate import (
@@ -19,6 +19,7 @@ from .gate import (
     other_robot_tube,
     other_robot_tubes,
     verify_cycle,
+    verify_inputs,
     verify_robot,
     verify_robots,
 )
@@ -123,12 +124,14 @@ __all__ = [
     "reach_tube",
     "reduce_girard",
     "select_best",
+    "select_yield",
     "sets_intersect_sets",
     "stop_steps",
     "sup_abs_cos_sin",
     "support",
     "unicycle_sets",
     "verify_cycle",
+    "verify_inputs",
     "verify_robot",
     "verify_robots",
 ]

@@ -45,6 +45,7 @@ __all__ = [
     "other_robot_tube",
     "other_robot_tubes",
     "verify_cycle",
+    "verify_inputs",
     "verify_robot",
     "verify_robots",
 ]
@@ -122,6 +123,18 @@ class RobotReachSpec:
         for e in extra:
             x = np.asarray(e, np.float64)
             lo, hi = np.minimum(lo, x), np.maximum(hi, x)
+        if self.max_curvature is not None:
+            # A car changing gear (forward and reverse both in the hull) may briefly roll
+            # one way with its wheels still steered for the other: ω = v·κ(t) then leaves
+            # the hull of its endpoint inputs. Its yaw rate is still bounded by the
+            # platform's curvature limit, |ω| ≤ κ·|v| (the bound the stop phase uses), so
+            # such rows get ω ∈ ±κ·(V + δv), V = max |v| of the hull. Rows with one
+            # direction of travel (beyond the tracking slack δv) are left as they were.
+            both = (lo[:, 0] < -self.dv) & (hi[:, 0] > self.dv)
+            if both.any():
+                yaw = self.max_curvature * (np.maximum(-lo[:, 0], hi[:, 0]) + self.dv)
+                lo[:, 1] = np.where(both, np.minimum(lo[:, 1], -yaw), lo[:, 1])
+                hi[:, 1] = np.where(both, np.maximum(hi[:, 1], yaw), hi[:, 1])
         return lo, hi
 
 
@@ -346,8 +359,7 @@ def _candidate_batch(
     reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]], config: ReachConfig
 ) -> tuple[list[FloatArray], dict[str, Any]]:
     """Candidate inputs per robot and the stacked per-candidate tube arguments."""
-    inputs_l, centres_l, x0_l, xr_l, du_l, W_l, groups = [], [], [], [], [], [], []
-    specs: list[RobotReachSpec] = []
+    rows = []
     for q, spec, mode, g in reqs:
         u = generate_candidates(
             q,
@@ -359,6 +371,17 @@ def _candidate_batch(
             n_candidates=config.n_candidates,
             turn_in_place=spec.max_curvature is None,
         )
+        rows.append((np.broadcast_to(q, (u.shape[0], 3)), spec, u))
+    return _input_batch(rows, config)
+
+
+def _input_batch(
+    rows: Sequence[tuple[FloatArray, RobotReachSpec, FloatArray]], config: ReachConfig
+) -> tuple[list[FloatArray], dict[str, Any]]:
+    """Tube arguments of given inputs (B, 2) from given states (B, 3), per robot."""
+    inputs_l, centres_l, x0_l, xr_l, du_l, W_l, groups = [], [], [], [], [], [], []
+    specs: list[RobotReachSpec] = []
+    for q, spec, u in rows:
         if spec.max_curvature is not None:
             lim = spec.max_curvature * np.abs(u[:, 0])
             u = np.stack([u[:, 0], np.clip(u[:, 1], -lim, lim)], axis=-1)
@@ -413,6 +436,39 @@ def _with_stop_phase(args: dict[str, Any], specs: Sequence[RobotReachSpec], conf
         us.append(uc)
         dus.append(ud)
     args["u"], args["du"] = us, dus
+
+
+def verify_inputs(
+    states: ArrayLike,
+    spec: RobotReachSpec,
+    inputs: ArrayLike,
+    obstacles: CompiledObstacles | StepwiseObstacles,
+    corridor: CompiledCorridor | None,
+    others: Sequence[tuple[str, Tube]],
+    config: ReachConfig,
+    *,
+    t_now: float = 0.0,
+) -> tuple[Certificate, ...]:
+    """Certificates of given inputs (B, 2), each from its own state (B, 3), for one robot:
+    the same tubes and predicates as :func:`verify_robot`, for hypothetical states (e.g.
+    the headings a turn on the spot would reach). Approves nothing by itself."""
+    q = as_float_array(states, "states", shape=(None, 3), min_ndim=2)
+    u = as_float_array(inputs, "inputs", shape=(None, 2), min_ndim=2)
+    if q.shape[0] != u.shape[0]:
+        raise ReachInputError("states", f"{u.shape[0]} states (one per input)", q.shape[0])
+    if not isinstance(spec, RobotReachSpec):
+        raise ReachInputError("spec", "a RobotReachSpec", type(spec).__name__)
+    _check_scene(obstacles, corridor, config)
+    oth = _check_others(others)
+    t0 = _finite_time(t_now, "t_now")
+    inputs_l, args = _input_batch([(q, spec, u)], config)
+    tubes = _batch_tube([args], config, t0)
+    constrained = tubes.centre_view() if config.sets_in_centre_space else tubes
+    r_obs = eta_obs(constrained, obstacles)
+    r_cor = None if corridor is None else eta_cor(constrained, corridor)
+    r_int = _eta_int(tubes.held_at_end() if spec.stop is not None else tubes, oth,
+                     time_agnostic=config.time_agnostic_int, self_ids=None)
+    return certify(r_obs, r_cor, r_int)
 
 
 def _committed_args(

@@ -147,6 +147,9 @@ def test_candidates_respect_input_limits(mode: str) -> None:
         assert u.tolist() == [[0.0, 0.0]]
     elif mode == "REPLAN":
         assert np.all(u[:, 0] == 0.0) and u.shape == (9, 2)
+    elif mode == "YIELD":
+        # Its own fixed set: waiting, backing off, sidestepping (issue 12).
+        assert u.shape == (11, 2) and (u[:, 0] < 0).any() and not u[0].any()
     else:
         assert u.shape == (9, 2) and np.all(u[:, 0] > 0)
     if mode == "TURN_LEFT":
