@@ -180,8 +180,9 @@ class GeometrySettings(BaseModel):
     min_free_area_m2: float = Field(default=1e-3, ge=0.0)
     #: The persistent world model (observed-free memory, remembered obstacles/hazards).
     world_model: WorldModelSettings = Field(default_factory=lambda: WorldModelSettings())
-    #: Extra clearance from O⁺ the candidate path is planned with (room for the tube
-    #: around the centre line), m; 0 plans against O⁺ itself. Never used for approval.
+    #: Extra clearance from O⁺ and from the corridor's edges the candidate path is planned
+    #: with (room for the tube around the centre line), m; 0 plans against the exact
+    #: sets. Never used for approval.
     path_clearance_m: float = Field(default=0.15, ge=0.0)
     #: How far toward its goal a robot's way is checked for unobserved space, m.
     unobserved_lookahead_m: float = Field(default=1.5, gt=0.0)
@@ -425,11 +426,17 @@ def convert_with_report(
         plus = inflate_polygons([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs)
         inflated = dict(zip((ob.obstacle_id for ob, _, _ in entries), polygon_contracts(list(plus)), strict=True))
         path_sets[rid] = (corridor, plus)
-        if settings.path_clearance_m > 0.0 and plus:
-            # Plan with room for the tube around the centre line; the exact sets are
-            # the fallback when the robot already stands inside that margin.
-            wide = list(shapely.buffer(np.array(plus, dtype=object), settings.path_clearance_m, quad_segs=1))
-            wide_sets[rid] = (corridor, wide)
+        if settings.path_clearance_m > 0.0:
+            # Plan with room for the tube around the centre line, from O⁺ and from the
+            # corridor's edges (so a narrow doorway is crossed through its middle rather
+            # than along the corner a shortest path hugs; issue 12). Near the start the
+            # exact corridor stays usable, so a robot close to a wall still gets this
+            # path; the exact sets are the fallback when there is none.
+            c = settings.path_clearance_m
+            wide = list(shapely.buffer(np.array(plus, dtype=object), c, quad_segs=1)) if plus else []
+            inner = shapely.union(shapely.buffer(corridor, -c, quad_segs=1),
+                                  shapely.intersection(corridor, here.buffer(2.0 * c, quad_segs=2)))
+            wide_sets[rid] = (inner, wide)
         built[rid] = (inflated, terms, corridor)
     if excluded:
         raise GeometryRejection(
