@@ -226,10 +226,19 @@ reasoner:
   extra_latency_s: 0.0
   lookahead_m: 2.0
   goal_tolerance_m: 0.35
+  # Precedence between robots whose ways meet (issue 12): clearing (the robot closer to
+  # clearing the conflict goes first) or fixed (the order of `priority`); the other YIELDs.
+  precedence: clearing
+  priority: []
+  conflict_margin_m: 0.5
+  conflict_lookahead_m: 3.0
 reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
-  proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
+  proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, dwell_exempt_speed_mps: 0.1, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
   path_lookahead_m: 1.0, turn_label_omega: 0.35, max_clock_offset_s: 0.25, max_clock_offset_error_s: 0.05,
-  clock_drift_bound: 0.0001, clock_window_s: 10.0, max_future_s: 0.05}
+  clock_drift_bound: 0.0001, clock_window_s: 10.0, max_future_s: 0.05,
+  # YIELD, passing and the progress rule (issue 12); selection only, every motion verified.
+  yield_margin_m: 0.8, yield_way_m: 4.0, turn_exit_s: 3.0, turn_probe_rad: 0.2, centre_margin_m: 0.3,
+  pass_margin_m: 0.5}
 command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0,
   # Ed25519 private key that signs every command packet (`reachgate keys`); null = unsigned.
   signing_key_file: null}

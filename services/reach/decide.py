@@ -9,16 +9,28 @@ stale or invalidated inputs produce HOLD with the reason, before the engine is a
 Sets are in centre-point space (paper eq. 4): O⁺ already contains this robot's r_robot and
 the corridor is eroded by it, so η_obs/η_cor test the tube of the robot's centre; the
 inter-robot predicate tests bodies (tube ⊕ footprint of each robot).
+
+Liveness without trading soundness (issue 12). A YIELD proposal verifies waiting,
+reverse and sidestep candidates and `choose_yield` keeps the robot clear of the ways of
+the robots it gives way to; PROCEED / AVOID_AND_PROCEED fall back to slow CREEP
+candidates when nothing translates, `progress_rule` accepts a turn on the spot only when
+it leads to a verified translating candidate (else WAIT `no_progress`), and the steering
+target lines up with doorways, keeps to the corridor's middle and moves beside a robot
+to pass. Each of these only chooses among candidates the predicates found SAFE, or
+withholds: none can approve what η_obs, η_cor and η_int refused.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
+from shapely.ops import nearest_points
 
 from contracts import (
     ZERO_VELOCITY,
@@ -36,6 +48,7 @@ from contracts import (
 )
 from services.reach.settings import ReachSettings
 from shared.clock_offset import OffsetBounds
+from shared.geometry.ways import way_ahead
 from shared.limits import at_least, at_most
 from shared.reach import (
     CompiledCorridor,
@@ -48,8 +61,12 @@ from shared.reach import (
     StopManoeuvre,
     Tube,
     committed_tube,
+    nominal_endpoints,
     other_robot_tube,
+    select_best,
+    select_yield,
     stop_steps,
+    verify_inputs,
     verify_robot,
 )
 
@@ -326,7 +343,8 @@ def label_for(mode: Action, result: GateResult, cfg: ReachSettings) -> DecisionL
     v, w = result.chosen_input
     if v == 0.0 and w == 0.0:
         return DecisionLabel.WAIT
-    if mode is Action.AVOID_AND_PROCEED:
+    if mode in (Action.AVOID_AND_PROCEED, Action.YIELD):
+        # A yielding robot's back-off or sidestep deviates from its path to make room.
         return DecisionLabel.AVOID_AND_PROCEED
     if abs(w) > cfg.turn_label_omega or v == 0.0:
         return DecisionLabel.TURN_LEFT if w > 0 else DecisionLabel.TURN_RIGHT
@@ -337,13 +355,42 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
     """The point `lookahead` metres further along the candidate path than the robot.
 
     Candidates steer there rather than straight at the goal, so AVOID_AND_PROCEED follows
-    the corridor around an obstacle (paper §IV-C: the redirected candidate path)."""
+    the corridor around an obstacle (paper §IV-C: the redirected candidate path). A vertex
+    before that point where the path turns by more than CORNER_RAD, and that the robot is
+    more than CORNER_REACHED_M from, is the target instead: steering past it would cut the
+    corner, which in a doorway means the jamb (issue 12). While the robot is still off
+    the next leg's line and short of APPROACH_M before the vertex, the target is that
+    point on the line: it enters a doorway lined up, not at an angle."""
     if len(path) < 2:
         return None
     line = LineString(path)
-    s = line.project(Point(here)) + lookahead
+    s0 = line.project(Point(here))
+    s = s0 + lookahead
+    for a, b, c in zip(path, path[1:], path[2:], strict=False):
+        sb = line.project(Point(b))
+        if not s0 < sb < s or math.dist(here, b) <= CORNER_REACHED_M:
+            continue
+        h1 = math.atan2(b[1] - a[1], b[0] - a[0])
+        h2 = math.atan2(c[1] - b[1], c[0] - b[0])
+        if abs((h2 - h1 + math.pi) % (2.0 * math.pi) - math.pi) > CORNER_RAD:
+            # Line up with the next leg first: aim at the point APPROACH_M before the
+            # corner on that leg's line while the robot is off it and not yet past it.
+            ux, uy = math.cos(h2), math.sin(h2)
+            along = (here[0] - b[0]) * ux + (here[1] - b[1]) * uy
+            off = abs(-(here[0] - b[0]) * uy + (here[1] - b[1]) * ux)
+            if off > CORNER_REACHED_M and along < -APPROACH_M + CORNER_REACHED_M:
+                return (float(b[0] - APPROACH_M * ux), float(b[1] - APPROACH_M * uy))
+            return (float(b[0]), float(b[1]))
     p = line.interpolate(min(s, line.length))
     return (float(p.x), float(p.y))
+
+
+#: `path_target`: a path vertex turning by more than this (rad) is steered to, not past,
+#: until the robot is within CORNER_REACHED_M (m) of it.
+CORNER_RAD = math.radians(30.0)
+CORNER_REACHED_M = 0.1
+#: `path_target`: how far before such a corner (m) a robot lines up with the next leg.
+APPROACH_M = 0.5
 
 
 def tube_steps(tube: Tube) -> list[StepSet]:
@@ -390,8 +437,33 @@ def decide_robot(
     goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
     assert inp.scene is not None
     target = view if looking else (path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal)
-    result = verify_robot(q, spec, mode.value, target, sets.obstacles, sets.corridor, others, reach_config(cfg),
-                          t_now=inp.now)
+    centring = cfg.centre_margin_m
+    if not looking and target is not None and mode in (Action.PROCEED, Action.AVOID_AND_PROCEED):
+        passing = detour_target(target, (q[0], q[1]), robot_bodies(rid, others), robot.footprint_radius,
+                                cfg.pass_margin_m, sets.corridor_shape)
+        # Passing a robot, the room beside it matters more than the corridor's middle
+        # (the detour target is already kept PASS_CENTRE_M inside the corridor).
+        centring = cfg.centre_margin_m if passing == target else PASS_CENTRE_M
+        target = centred_target(target, sets.corridor_shape, centring) if passing == target else passing
+    rc = reach_config(cfg)
+    note: str | None = None
+    if mode is Action.YIELD:
+        result = verify_robot(q, spec, "YIELD", None, sets.obstacles, sets.corridor, others, rc, t_now=inp.now)
+        result, note = choose_yield(result, q, robot, inp, others, cfg)
+    else:
+        result = verify_robot(q, spec, mode.value, target, sets.obstacles, sets.corridor, others, rc,
+                              t_now=inp.now)
+        if mode in (Action.PROCEED, Action.AVOID_AND_PROCEED):
+            if not _translates(result):
+                # Lower speed, shorter arcs, smaller tubes: a narrow gap the fan at cruise
+                # speed cannot prove may still have a provable option (and, for a robot
+                # that can, a turn on the spot where PROCEED's fan has none).
+                creep = verify_robot(q, spec, "CREEP", target, sets.obstacles, sets.corridor, others, rc,
+                                     t_now=inp.now)
+                if _translates(creep) or (result.decision != "SAFE" and creep.decision == "SAFE"):
+                    result = creep
+            result = centred_choice(result, q, target, sets, cfg, margin=centring)
+            result, note = progress_rule(result, q, spec, inp, sets, others, cfg)
     label = label_for(mode, result, cfg)
     safe = result.decision == "SAFE" and result.chosen_input is not None
     u = VelocityCommand(v=result.chosen_input[0], omega=result.chosen_input[1]) if safe and result.chosen_input else ZERO_VELOCITY
@@ -417,11 +489,234 @@ def decide_robot(
     decision = Decision(
         **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
         verdict=Verdict(result.decision),
-        reason=result.reason if not safe else ("view_request" if looking else "verified"),
+        reason=result.reason if not safe else ("view_request" if looking else note or "verified"),
         u_safe=u, certificate=cert, tube=tube_steps(result.tube),
         verified_until=exec_end if safe else None, trace=inp.trace, **timing,
     )
     return unobserved_space(decision, inp.scene.robots[rid].unobserved_ahead), result
+
+
+def _translates(result: GateResult) -> bool:
+    return result.decision == "SAFE" and result.chosen_input is not None and result.chosen_input[0] != 0.0
+
+
+def _choose(result: GateResult, index: int | None, reason: str | None = None) -> GateResult:
+    """`result` with candidate `index` chosen (it must be SAFE), or with nothing chosen
+    (verdict REPLAN: the robot waits) and `reason`."""
+    if index is None:
+        return dataclasses.replace(result, decision="REPLAN", reason=reason or result.reason, chosen_index=None,
+                                   chosen_input=None)
+    tubes = result.candidate_tubes
+    assert tubes is not None and result.certificates[index].verdict == "SAFE"
+    u = result.inputs[index]
+    return dataclasses.replace(result, decision="SAFE", reason=result.certificates[index].reason,
+                               chosen_index=index, chosen_input=(float(u[0]), float(u[1])),
+                               tube=tubes.candidate(index))
+
+
+def robot_bodies(robot_id: str, others: Sequence[tuple[str, Tube]]) -> dict[str, tuple[tuple[float, float], float]]:
+    """Every other robot's position now (its tube's first centre) and the half-extent of
+    its first body set (footprint plus position uncertainty, m)."""
+    out: dict[str, tuple[tuple[float, float], float]] = {}
+    for rid, tube in others:
+        if rid == robot_id:
+            continue
+        pos = (float(tube.pos_centers[0, 0, 0]), float(tube.pos_centers[0, 0, 1]))
+        r = float(np.abs(tube.pos_generators[0, 0]).sum(axis=-1).max())
+        old = out.get(rid)
+        out[rid] = (old[0] if old else pos, max(r, old[1] if old else 0.0))
+    return out
+
+
+def detour_target(target: tuple[float, float], here: tuple[float, float],
+                  bodies: Mapping[str, tuple[tuple[float, float], float]], r_self: float,
+                  margin: float, corridor: ShapelyPolygon | None = None) -> tuple[float, float]:
+    """The steering target moved beside robots standing in the way (issue 12).
+
+    The candidate path is planned without the other robots, so its look-ahead point can
+    lie on a robot that yields or is parked there; the candidates would then steer into
+    it and stop. With u the direction from here to the target: a robot ahead (along u,
+    not beyond the target by more than DETOUR_LEAD·D, D = r_self + r_other + `margin`:
+    early enough to move over gently, which a car-like robot needs) and less than D
+    to the side of the line makes the target a point D across from it on the side away
+    from it (a robot dead ahead is passed on the right), D before it along u (or 0.3 m
+    ahead of this robot once it is that close): the robot has moved over before it comes
+    level and passes with the room the two tubes need. Selection only: it changes which
+    SAFE candidate is best, never what is verified."""
+    tx, ty = target
+    dx, dy = tx - here[0], ty - here[1]
+    n = math.hypot(dx, dy)
+    if n < 1e-9:
+        return target
+    ux, uy = dx / n, dy / n
+    nx, ny = -uy, ux  # left of the way
+    for rid in sorted(bodies, key=lambda k: math.dist(here, bodies[k][0])):
+        (px, py), r = bodies[rid]
+        D = r_self + r + margin
+        along = (px - here[0]) * ux + (py - here[1]) * uy
+        side = (px - here[0]) * nx + (py - here[1]) * ny
+        if not (0.0 < along < n + DETOUR_LEAD * D) or abs(side) >= D:
+            continue
+        if corridor is not None and not corridor.covers(LineString([here, (px, py)])):
+            continue  # not in the same stretch of free space (e.g. beyond a doorway)
+        away = -1.0 if side >= 0.0 else 1.0  # other on the left (or dead ahead): go right
+        ahead = along - min(D, max(0.0, along - 0.3))
+        lateral = side + away * D
+        point = (here[0] + ahead * ux + lateral * nx, here[1] + ahead * uy + lateral * ny)
+        if corridor is None:
+            return point
+        point = centred_target(point, corridor, PASS_CENTRE_M)
+        if corridor.covers(LineString([here, point])):
+            return point  # reachable in a straight line through free space: the detour
+    return target
+
+
+#: `detour_target` starts moving over this many D before the robot to pass, and the
+#: corridor margin (m) kept while passing (instead of `centre_margin_m`).
+DETOUR_LEAD = 1.5
+PASS_CENTRE_M = 0.25
+
+
+def yield_ways(robot_id: str, inp: CycleInputs, others: Sequence[tuple[str, Tube]],
+               cfg: ReachSettings) -> tuple[list[tuple[tuple[float, float], ...]], float]:
+    """Ways of the robots this one gives way to (every other robot not itself proposed
+    YIELD), each from that robot's position to the end of the next `yield_way_m` of its
+    candidate path, and the largest half-extent of their first body sets (m)."""
+    ways: list[tuple[tuple[float, float], ...]] = []
+    radius = 0.0
+    for rid, (pos, r) in robot_bodies(robot_id, others).items():
+        if inp.proposal is not None and inp.proposal.action_for(rid) is Action.YIELD:
+            continue
+        radius = max(radius, r)
+        rc = inp.scene.robots.get(rid) if inp.scene is not None else None
+        way = way_ahead(rc.candidate_path if rc is not None else [], pos, None, cfg.yield_way_m)
+        ways.append(way or (pos,))
+    return ways, radius
+
+
+def choose_yield(result: GateResult, q: tuple[float, float, float], robot: RobotModel, inp: CycleInputs,
+                 others: Sequence[tuple[str, Tube]], cfg: ReachSettings) -> tuple[GateResult, str | None]:
+    """The YIELD choice among the verified candidates (`select_yield`): wait where the
+    robot is clear of the others' ways, else back off or sidestep away from them. Only
+    ever picks a candidate whose certificate is SAFE."""
+    if result.decision != "SAFE":
+        return result, None
+    ways, r_other = yield_ways(robot.robot_id, inp, others, cfg)
+    clear = robot.footprint_radius + r_other + cfg.yield_margin_m
+    best = select_yield(result.inputs, result.certificates, q, ways, clear, horizon=cfg.dt * cfg.steps)
+    if best is None:
+        return _choose(result, None, "yield: nothing verified"), None
+    moving = bool(result.inputs[best].any())
+    return _choose(result, best), ("yield: backing off" if moving else "yield: waiting clear")
+
+
+def centred_target(target: tuple[float, float], corridor: ShapelyPolygon | None,
+                   margin: float) -> tuple[float, float]:
+    """A steering target less than `margin` inside the corridor (or outside it) moves
+    away from the nearest boundary point until it is `margin` inside (at most; a passage
+    narrower than 2·margin gets its middle). Selection only."""
+    if corridor is None or margin <= 0.0:
+        return target
+    p = Point(target)
+    inside = corridor.contains(p)
+    d = corridor.boundary.distance(p)
+    if inside and d >= margin:
+        return target
+    b = nearest_points(corridor.boundary, p)[0]
+    dx, dy = p.x - b.x, p.y - b.y
+    n = math.hypot(dx, dy)
+    if n < 1e-9:
+        return target
+    sign = 1.0 if inside else -1.0  # outside: the inward direction is toward the boundary
+    ux, uy = sign * dx / n, sign * dy / n
+    # Step inward to `margin`, but not across the passage: stop where the far side is as near.
+    step = margin
+    for _ in range(8):
+        c = Point(b.x + ux * step, b.y + uy * step)
+        if corridor.contains(c) and corridor.boundary.distance(c) >= 0.999 * min(step, margin):
+            return (float(c.x), float(c.y))
+        step *= 0.5
+    return target
+
+
+def centred_choice(result: GateResult, q: tuple[float, float, float], target: tuple[float, float] | None,
+                   sets: RobotSets, cfg: ReachSettings, *, margin: float) -> GateResult:
+    """Re-rank the SAFE candidates with the corridor margin of their arc ends: `select_best`'s
+    cost plus max(0, `margin` − their margin) (0 outside the corridor). Selection only:
+    the choice stays among candidates the predicates found SAFE."""
+    if result.decision != "SAFE" or sets.corridor_shape is None or margin <= 0.0:
+        return result
+    horizon = cfg.dt * cfg.steps
+    ends = nominal_endpoints(np.asarray(q, np.float64), result.inputs, horizon)
+    shape = sets.corridor_shape
+    margins = np.array([shape.boundary.distance(Point(x, y)) if shape.contains(Point(x, y)) else 0.0
+                        for x, y in ends])
+    penalty = np.maximum(0.0, margin - margins)
+    best = select_best(result.inputs, result.certificates, q, target, horizon=horizon, penalty=penalty)
+    return result if best is None or best == result.chosen_index else _choose(result, best)
+
+
+def _turn_sign(inp: CycleInputs) -> float:
+    """Direction of a turn on the spot in progress: of the latest such command the robot
+    may still execute, else of its measured yaw rate while it stands (0: none)."""
+    for v, w in reversed(inp.executing):
+        if v == 0.0 and w != 0.0:
+            return math.copysign(1.0, w)
+    if abs(inp.state.v) < 0.05 and abs(inp.state.omega) > 0.1:
+        return math.copysign(1.0, inp.state.omega)
+    return 0.0
+
+
+def turn_exit(q: tuple[float, float, float], spec: RobotReachSpec, omega: float, sets: RobotSets,
+              others: Sequence[tuple[str, Tube]], cfg: ReachSettings, *, t_now: float) -> float | None:
+    """Smallest turn (rad) in the direction of `omega` after which a translating
+    candidate (straight, at creep speed) is verified from the same place, within
+    `turn_exit_s` of turning at |omega|; None when there is none. Probes the headings
+    every `turn_probe_rad` with the robot's own sets, spec and the others' tubes."""
+    k = max(1, int(math.floor(abs(omega) * cfg.turn_exit_s / cfg.turn_probe_rad + 1e-9)))
+    angles = cfg.turn_probe_rad * np.arange(1, k + 1)
+    states = np.stack([np.full(k, q[0]), np.full(k, q[1]), q[2] + math.copysign(1.0, omega) * angles], axis=-1)
+    inputs = np.tile([[0.25 * min(spec.v_cruise, spec.v_max), 0.0]], (k, 1))
+    # The probes start where the turn ends, at rest: what a translating candidate from
+    # there would be verified as once the turn has stopped.
+    probe = dataclasses.replace(spec, current_input=None, executing=())
+    certs = verify_inputs(states, probe, inputs, sets.obstacles, sets.corridor, others, reach_config(cfg),
+                          t_now=t_now)
+    ok = [float(a) for a, c in zip(angles, certs, strict=True) if c.verdict == "SAFE"]
+    return ok[0] if ok else None
+
+
+def progress_rule(result: GateResult, q: tuple[float, float, float], spec: RobotReachSpec, inp: CycleInputs,
+                  sets: RobotSets, others: Sequence[tuple[str, Tube]], cfg: ReachSettings) -> tuple[GateResult, str | None]:
+    """Turning on the spot is chosen only when it leads somewhere (issue 12).
+
+    A chosen SAFE turn on the spot (v = 0) stands only if (1) it keeps the direction of a
+    turn in progress (`_turn_sign`; otherwise the SAFE turn the other way is taken, and
+    without one the robot waits: no ±ω oscillation) and (2) `turn_exit` finds, within
+    `turn_exit_s` of turning on, a heading from which a translating candidate is
+    verified. Otherwise the robot waits: verdict REPLAN, reason `no_progress`. The rule
+    only ever withholds or swaps one SAFE candidate for another, so it cannot approve
+    anything the predicates did not."""
+    if result.decision != "SAFE" or result.chosen_input is None or result.chosen_input[0] != 0.0:
+        return result, None
+    w = result.chosen_input[1]
+    if w == 0.0:
+        return result, None
+    sign = _turn_sign(inp)
+    index = result.chosen_index
+    if sign != 0.0 and math.copysign(1.0, w) != sign:
+        same = [i for i, (u, c) in enumerate(zip(result.inputs, result.certificates, strict=True))
+                if c.verdict == "SAFE" and u[0] == 0.0 and u[1] != 0.0 and math.copysign(1.0, u[1]) == sign]
+        if not same:
+            return _choose(result, None, "no_progress: the turn in progress cannot go on, and turning back "
+                                         "would oscillate"), None
+        index = same[0]
+        w = float(result.inputs[index][1])
+    exit_rad = turn_exit(q, spec, w, sets, others, cfg, t_now=inp.now)
+    if exit_rad is None:
+        return _choose(result, None, f"no_progress: no translating candidate within {cfg.turn_exit_s:g}s of "
+                                     "turning on the spot"), None
+    return _choose(result, index), f"turn_to_exit: {exit_rad:.2f} rad"
 
 
 def unobserved_space(decision: Decision, unobserved_ahead: tuple[float, float] | None) -> Decision:
@@ -440,9 +735,15 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     `withheld` is (time, label) of the robot's last withheld decision; while dwelling the
     robot keeps that label. Only ever turns an approval into a withheld decision (never
     the reverse), so it cannot make the gate less safe; it stops approve/withhold chatter
-    when a detection flickers between frames.
+    when a detection flickers between frames. A creeping approval (0 < |v| ≤
+    `dwell_exempt_speed_mps`) is exempt (issue 12): in a passage whose margins are a few
+    centimetres every second cycle may be withheld, and holding the slowest motion until
+    0.3 s pass without one froze robots there for good; stopping from a creep is a jolt
+    of at most that speed.
     """
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
+        return decision
+    if 0.0 < abs(decision.u_safe.v) <= cfg.dwell_exempt_speed_mps:
         return decision
     waited = decision.stamp - withheld[0]
     if at_least(waited, cfg.reapproval_dwell_s):

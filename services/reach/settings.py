@@ -29,6 +29,8 @@ class ReachSettings(BaseModel):
     #: After a withheld decision a robot waits this long (s) before motion is approved
     #: again (anti-chatter; only ever withholds). 0 disables it.
     reapproval_dwell_s: float = Field(0.3, ge=0)
+    #: Approvals creeping no faster than this (m/s, |v| > 0) skip the dwell (issue 12).
+    dwell_exempt_speed_mps: float = Field(0.1, ge=0)
     #: Risk score: clearance scale (m) of the obstacle term and of the corridor term.
     risk_obstacle_scale_m: float = Field(1.0, gt=0)
     risk_corridor_scale_m: float = Field(0.4, gt=0)
@@ -36,6 +38,24 @@ class ReachSettings(BaseModel):
     path_lookahead_m: float = Field(1.0, gt=0)
     #: A SAFE arc whose |ω| exceeds this (rad/s) is labelled TURN_LEFT / TURN_RIGHT.
     turn_label_omega: float = Field(0.35, ge=0)
+    #: YIELD (issue 12): the yielding robot seeks r_self + r_other + this (m) off the way of
+    #: each robot it gives way to, along the next `yield_way_m` metres of that way.
+    yield_margin_m: float = Field(0.8, ge=0)
+    yield_way_m: float = Field(4.0, gt=0)
+    #: Progress rule: a SAFE turn on the spot is chosen only if turning on in the same
+    #: direction for at most this long (s) reaches a heading from which a translating
+    #: candidate is verified; headings are probed every `turn_probe_rad`. Else the robot
+    #: holds (`no_progress`), and it never reverses the direction of a turn in progress.
+    turn_exit_s: float = Field(3.0, gt=0)
+    turn_probe_rad: float = Field(0.2, gt=0)
+    #: Among SAFE candidates, an arc ending closer than this (m) to the corridor's
+    #: boundary costs the shortfall as metres of progress, and a steering target that
+    #: close moves inward by the shortfall (keeps a robot centred in a narrow passage,
+    #: where its tube has the most room, instead of cutting the corner the shortest path
+    #: hugs). 0 disables both.
+    centre_margin_m: float = Field(0.3, ge=0)
+    #: A robot passing another steers to r_self + r_other + this (m) beside it.
+    pass_margin_m: float = Field(0.5, ge=0)
     #: A scene (or a scene failure event) stamped further than this ahead of the gate's
     #: clock is refused (s): it could otherwise pin the gate ("older_scene" for every real
     #: scene after it).
