@@ -439,8 +439,8 @@ def decide_robot(
     target = view if looking else (path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal)
     centring = cfg.centre_margin_m
     if not looking and target is not None and mode in (Action.PROCEED, Action.AVOID_AND_PROCEED):
-        passing = detour_target(target, (q[0], q[1]), robot_bodies(rid, others), robot.footprint_radius,
-                                cfg.pass_margin_m, sets.corridor_shape)
+        passing = detour_target(target, (q[0], q[1]), robot_bodies(rid, others, standing=True),
+                                robot.footprint_radius, cfg.pass_margin_m, sets.corridor_shape)
         # Passing a robot, the room beside it matters more than the corridor's middle
         # (the detour target is already kept PASS_CENTRE_M inside the corridor).
         centring = cfg.centre_margin_m if passing == target else PASS_CENTRE_M
@@ -514,12 +514,17 @@ def _choose(result: GateResult, index: int | None, reason: str | None = None) ->
                                tube=tubes.candidate(index))
 
 
-def robot_bodies(robot_id: str, others: Sequence[tuple[str, Tube]]) -> dict[str, tuple[tuple[float, float], float]]:
+def robot_bodies(robot_id: str, others: Sequence[tuple[str, Tube]], *,
+                 standing: bool = False) -> dict[str, tuple[tuple[float, float], float]]:
     """Every other robot's position now (its tube's first centre) and the half-extent of
-    its first body set (footprint plus position uncertainty, m)."""
+    its first body set (footprint plus position uncertainty, m); with `standing`, only
+    robots whose tube's centre moves less than STANDING_M (one that drives is followed
+    or met, not passed)."""
     out: dict[str, tuple[tuple[float, float], float]] = {}
     for rid, tube in others:
         if rid == robot_id:
+            continue
+        if standing and float(np.hypot(*(tube.pos_centers[0, -1] - tube.pos_centers[0, 0]))) >= STANDING_M:
             continue
         pos = (float(tube.pos_centers[0, 0, 0]), float(tube.pos_centers[0, 0, 1]))
         r = float(np.abs(tube.pos_generators[0, 0]).sum(axis=-1).max())
@@ -571,6 +576,8 @@ def detour_target(target: tuple[float, float], here: tuple[float, float],
     return target
 
 
+#: A robot whose committed tube's centre moves less than this (m) stands: it is passed.
+STANDING_M = 0.1
 #: `detour_target` starts moving over this many D before the robot to pass, and the
 #: corridor margin (m) kept while passing (instead of `centre_margin_m`).
 DETOUR_LEAD = 1.5
@@ -735,15 +742,16 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     `withheld` is (time, label) of the robot's last withheld decision; while dwelling the
     robot keeps that label. Only ever turns an approval into a withheld decision (never
     the reverse), so it cannot make the gate less safe; it stops approve/withhold chatter
-    when a detection flickers between frames. A creeping approval (0 < |v| ≤
-    `dwell_exempt_speed_mps`) is exempt (issue 12): in a passage whose margins are a few
-    centimetres every second cycle may be withheld, and holding the slowest motion until
-    0.3 s pass without one froze robots there for good; stopping from a creep is a jolt
-    of at most that speed.
+    when a detection flickers between frames. In a scene without dynamic obstacles a
+    creeping approval (0 < |v| ≤ `dwell_exempt_speed_mps`) is exempt (issue 12): in a
+    passage whose margins are a few centimetres every second cycle may be withheld, and
+    holding the slowest motion until 0.3 s pass without one froze robots there for good;
+    stopping from a creep is a jolt of at most that speed. Near people (dynamic
+    obstacles) the dwell stays as it was: there the flicker is the detection's.
     """
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
         return decision
-    if 0.0 < abs(decision.u_safe.v) <= cfg.dwell_exempt_speed_mps:
+    if not decision.dynamic_scene and 0.0 < abs(decision.u_safe.v) <= cfg.dwell_exempt_speed_mps:
         return decision
     waited = decision.stamp - withheld[0]
     if at_least(waited, cfg.reapproval_dwell_s):

@@ -14,9 +14,9 @@ Robots whose ways meet (issue 12; services/reasoner/precedence.py decides who go
 first, `clearing` or `fixed`): the robot that gives way gets YIELD instead of PROCEED or
 AVOID_AND_PROCEED (the gate then verifies waiting, reverse and sidestep candidates that
 keep it clear of the other's way). A robot proposed PROCEED whose way passes within the
-conflict margin plus twice `way_half_width_m` of another robot's body (the one yielding
-to it, or one parked at its goal) gets AVOID_AND_PROCEED, so its wide fan can pass
-around it; a robot parked at its goal that near a driving robot's way or body yields
+conflict margin plus twice `way_half_width_m` of another robot's body that yields or is
+parked at its goal (not one driving ahead of it: that one is followed) gets
+AVOID_AND_PROCEED, so its wide fan can pass around it; a robot parked at its goal that near a driving robot's way or body yields
 too (not when it is as near that robot's goal: neighbouring goals would only swap who
 blocks whom). A more restrictive action (REPLAN, HOLD, STOP) is kept.
 View requests (liveness of DESIGN rule 7): when a robot's way ahead is unobserved
@@ -103,7 +103,10 @@ class RuleReasoner:
             # wide fan, which can also turn on the spot away from it.
             line = LineString(me.way)
             reach = self.book.cfg.margin_m + 2.0 * self.way_half_width_m
+            # Only robots that stand aside for it or stand parked: one driving the same
+            # way is followed, not passed.
             near = [o.robot_id for o in ways if o.robot_id != rid
+                    and (per_robot.get(o.robot_id) is Action.YIELD or len(o.way) < 2)
                     and line.distance(Point(o.position)) < me.radius + o.radius + reach]
             if near:
                 per_robot[rid] = Action.AVOID_AND_PROCEED
