@@ -385,6 +385,9 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
     return (float(p.x), float(p.y))
 
 
+#: The CREEP fallback is tried only by a robot measured no faster than this (m/s).
+CREEP_FROM_MPS = 0.15
+
 #: `path_target`: a path vertex turning by more than this (rad) is steered to, not past,
 #: until the robot is within CORNER_REACHED_M (m) of it.
 CORNER_RAD = math.radians(30.0)
@@ -454,10 +457,16 @@ def decide_robot(
         result = verify_robot(q, spec, mode.value, target, sets.obstacles, sets.corridor, others, rc,
                               t_now=inp.now)
         if mode in (Action.PROCEED, Action.AVOID_AND_PROCEED):
-            if not _translates(result):
+            following = mode is Action.PROCEED and result.reason == "robot_intersection"
+            if not _translates(result) and not dynamic and not following and abs(inp.state.v) <= CREEP_FROM_MPS:
                 # Lower speed, shorter arcs, smaller tubes: a narrow gap the fan at cruise
                 # speed cannot prove may still have a provable option (and, for a robot
-                # that can, a turn on the spot where PROCEED's fan has none).
+                # that can, a turn on the spot where PROCEED's fan has none). Not near
+                # people: there a creep proven one cycle fails the next as the person's
+                # set grows, and the robot only stutters (switching doubled in S3); and only
+                # from (nearly) standing: a moving robot's hull holds its speed anyway. Nor
+                # when PROCEED is refused by another robot ahead (following it): creeping
+                # into its tube only makes both stutter; passing it is AVOID_AND_PROCEED's.
                 creep = verify_robot(q, spec, "CREEP", target, sets.obstacles, sets.corridor, others, rc,
                                      t_now=inp.now)
                 if _translates(creep) or (result.decision != "SAFE" and creep.decision == "SAFE"):
@@ -743,15 +752,17 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     robot keeps that label. Only ever turns an approval into a withheld decision (never
     the reverse), so it cannot make the gate less safe; it stops approve/withhold chatter
     when a detection flickers between frames. In a scene without dynamic obstacles a
-    creeping approval (0 < |v| ≤ `dwell_exempt_speed_mps`) is exempt (issue 12): in a
-    passage whose margins are a few centimetres every second cycle may be withheld, and
-    holding the slowest motion until 0.3 s pass without one froze robots there for good;
+    creeping approval (0 < |v| ≤ `dwell_exempt_speed_mps`) of a robot passing another or
+    giving way (AVOID_AND_PROCEED, YIELD) is exempt (issue 12): squeezing past another
+    robot the margins are a few centimetres, every second cycle may be withheld, and
+    holding the slowest motion until 0.3 s pass without one froze both robots for good;
     stopping from a creep is a jolt of at most that speed. Near people (dynamic
-    obstacles) the dwell stays as it was: there the flicker is the detection's.
+    obstacles) and in plain PROCEED the dwell stays as it was.
     """
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
         return decision
-    if not decision.dynamic_scene and 0.0 < abs(decision.u_safe.v) <= cfg.dwell_exempt_speed_mps:
+    if (not decision.dynamic_scene and decision.proposal in (Action.AVOID_AND_PROCEED, Action.YIELD)
+            and 0.0 < abs(decision.u_safe.v) <= cfg.dwell_exempt_speed_mps):
         return decision
     waited = decision.stamp - withheld[0]
     if at_least(waited, cfg.reapproval_dwell_s):

@@ -227,19 +227,22 @@ def test_a_car_changing_gear_keeps_its_yaw_rate_inside_the_widened_execution_hul
 # -- the re-approval dwell and creeping --------------------------------------------------------
 
 
-def test_creeping_skips_the_reapproval_dwell_only_where_no_person_is_in_the_scene():
+def test_creeping_past_a_robot_skips_the_reapproval_dwell_only_where_no_person_is_in_the_scene():
     from contracts import Decision, DecisionLabel, Sigma, Verdict
     from services.reach.decide import apply_reapproval_dwell
 
-    def decision(v: float, dynamic: bool) -> Decision:
+    def decision(v: float, dynamic: bool, mode: Action = Action.AVOID_AND_PROCEED) -> Decision:
         return Decision(cycle_id=7, robot_id="r", stamp=10.0, sensor_stamp=9.95, label=DecisionLabel.PROCEED,
                         sigma=Sigma.SAFE, verdict=Verdict.SAFE, reason="verified", u_safe={"v": v, "omega": 0.0},
-                        verified_until=11.0, t_state=9.95, valid_until_robot=11.0, dynamic_scene=dynamic)
+                        verified_until=11.0, t_state=9.95, valid_until_robot=11.0, dynamic_scene=dynamic,
+                        proposal=mode)
 
     withheld = (9.95, DecisionLabel.WAIT)
-    assert apply_reapproval_dwell(decision(0.1, False), withheld, CFG).sigma is Sigma.SAFE  # creeping, static
+    assert apply_reapproval_dwell(decision(0.1, False), withheld, CFG).sigma is Sigma.SAFE  # creeping past, static
+    assert apply_reapproval_dwell(decision(0.1, False, Action.YIELD), withheld, CFG).sigma is Sigma.SAFE
     assert apply_reapproval_dwell(decision(0.1, True), withheld, CFG).sigma is Sigma.UNSAFE  # a person near
     assert apply_reapproval_dwell(decision(0.4, False), withheld, CFG).sigma is Sigma.UNSAFE  # not creeping
+    assert apply_reapproval_dwell(decision(0.1, False, Action.PROCEED), withheld, CFG).sigma is Sigma.UNSAFE
     # It never turns a withheld decision into an approval.
     held = decision(0.1, False).model_copy(update={"sigma": Sigma.UNSAFE, "label": DecisionLabel.WAIT})
     assert apply_reapproval_dwell(held, withheld, CFG) == held
