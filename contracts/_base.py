@@ -15,6 +15,7 @@ never hold one.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Annotated, Any, ClassVar, Self
 
@@ -35,15 +36,27 @@ StrictStr = Annotated[str, Strict()]
 def refuse_non_finite(value: Any, where: str = "") -> Any:
     """Walk a free-form JSON value (dicts, lists, numbers) and refuse NaN/±Inf anywhere.
 
-    For the few contract fields that carry free-form data (a decision's certificate)."""
+    For the few contract fields that carry free-form data (a decision's certificate).
+    The C encoder checks the whole value first (a certificate has hundreds of numbers and
+    is built every cycle for every robot); only a refused value is walked, to name where."""
+    if not where:
+        try:
+            json.dumps(value, allow_nan=False)
+            return value
+        except (TypeError, ValueError):
+            pass  # not JSON as such (walked below: only non-finite floats are refused) or non-finite
+    return _walk_non_finite(value, where)
+
+
+def _walk_non_finite(value: Any, where: str) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         raise ValueError(f"{where or 'value'} must be a finite number, got {value}")
     if isinstance(value, dict):
         for k, v in value.items():
-            refuse_non_finite(v, f"{where}.{k}" if where else str(k))
+            _walk_non_finite(v, f"{where}.{k}" if where else str(k))
     elif isinstance(value, list | tuple):
         for i, v in enumerate(value):
-            refuse_non_finite(v, f"{where}[{i}]")
+            _walk_non_finite(v, f"{where}[{i}]")
     return value
 
 

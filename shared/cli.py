@@ -191,9 +191,9 @@ def cmd_bench(argv: Sequence[str]) -> int:
 
         return load_bench(rest)
     if args.what == "reach":
-        from shared.reach.cli import bench_main
+        from services.reach.bench import bench_main
 
-        return bench_main(["reach", *rest])
+        return bench_main(rest)
     from shared.geometry.bench import bench_main as geometry_bench
 
     return geometry_bench(rest)

@@ -1,13 +1,21 @@
 """Benchmark of the reach SERVICE's work for one synced packet (`reachgate bench reach`).
 
-Times `ReachService.on_packet` itself, the code gate 4 runs per synced packet: for
-each robot in turn the executing-command set, the other robots' committed tubes, the
-robot's compiled sets (per-robot O⁺; dynamic obstacles re-inflated band by band every
-cycle), `decide_robot`, the re-approval dwell and publishing the Decision (JSON encoding
-included) on an in-memory bus. Nothing is stubbed: the scene is the geometry gate's own
-`convert` output for a synthetic camera frame (shared.geometry.bench), with R robots
-placed on free floor, each given a PROCEED/AVOID_AND_PROCEED proposal and a still
-unexpired SAFE command, so η_int meets every other robot's tube.
+`p50_ms`/`p99_ms` time `ReachService.on_packet` itself, the code gate 4 runs per synced
+packet: the cycle's inputs (clock views, the ledger, each robot's compiled sets: per-robot
+O⁺, dynamic obstacles re-inflated band by band every cycle), every robot's committed
+tube and candidate tubes (computed once per cycle, batched where shapes agree), each
+robot's predicates in turn against the others' committed tubes, its Decision with
+certificate, the re-approval dwell and publishing it (JSON encoding included) on an
+in-memory bus. Nothing is stubbed: the scene is the geometry gate's own `convert` output
+for a synthetic camera frame (shared.geometry.bench), with R robots placed on free
+floor, each given a PROCEED/AVOID_AND_PROCEED proposal and a recent SAFE command, so
+η_int meets every other robot's tube; each robot reports having applied the command of
+two cycles before (as its state echo does), so the ledger holds what it holds in service.
+
+`kernel_p50_ms`/`kernel_p99_ms`: the engine calls of the same cycles on the same inputs
+(committed tubes, candidate tubes, η_obs/η_cor/η_int per robot), without the service's
+own work around them: what the engine costs inside the service figure, never instead of
+it. The LP reference (shared.reach.bench) runs on those candidate tubes' step sets.
 
 Two scenes: `static` (furniture only: compiled sets are cached per scene, as in the
 service) and `dynamic` (a person among the detections: re-inflated every packet).
@@ -18,7 +26,9 @@ on a shared machine), one thread, after warm-up.
 
 from __future__ import annotations
 
+import argparse
 import asyncio
+import json
 import time
 from typing import Any
 
@@ -33,14 +43,16 @@ from contracts import (
     SyncedPacket,
     SyncedRobotState,
 )
+from services.reach.decide import others_of, reach_config
 from services.reach.service import ReachService
 from shared.bus.memory import MemoryBroker
 from shared.geometry.bench import synthetic_scene
 from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert
+from shared.reach import evaluate_candidates
 from shared.runtime import ServiceContext
 from shared.settings import RobotConfig, Settings
 
-__all__ = ["service_bench"]
+__all__ = ["bench_main", "service_bench"]
 
 
 class ReplayClock:
@@ -70,16 +82,18 @@ class ReplayClock:
 #: furniture; the 9th is a person (dynamic), 10 adds one more box.
 STATIC_DETECTIONS = 8
 DYNAMIC_DETECTIONS = 10
+#: Cycles between a command's approval and the robot's echo that it applied it.
+ECHO_LAG_CYCLES = 2
 
 
 def _robot_ids(n: int) -> list[str]:
     return ["go2", "svea", *(f"robot{i}" for i in range(2, n))][:n]
 
 
-def bench_scene(robots: int, dynamic: bool, *, seed: int = 7) -> tuple[GeometricScene, dict[str, Pose], float]:
+def bench_scene(robots: int, dynamic: bool, *, seed: int = 7, detections: int | None = None) -> tuple[GeometricScene, dict[str, Pose], float]:
     """The geometry gate's scene for `robots` robots on free floor, and their poses."""
     interp, cal, specs, poses, map_prior, gsettings, now = synthetic_scene(
-        DYNAMIC_DETECTIONS if dynamic else STATIC_DETECTIONS, seed=seed)
+        detections if detections is not None else (DYNAMIC_DETECTIONS if dynamic else STATIC_DETECTIONS), seed=seed)
     rng = np.random.default_rng(seed)
     specs = dict(specs)
     poses = dict(poses)
@@ -144,8 +158,9 @@ def _packet(poses: dict[str, Pose], now: float, cycle: int) -> SyncedPacket:
     return SyncedPacket(cycle_id=cycle, stamp=now - 0.02, robots=states, skew=0.0)
 
 
-async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int) -> dict[str, Any]:
-    scene, poses, t_scene = bench_scene(robots, dynamic)
+async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
+                        detections: int | None) -> dict[str, Any]:
+    scene, poses, t_scene = bench_scene(robots, dynamic, detections=detections)
     settings = _settings(scene)
     service = ReachService(settings)
     now = t_scene + 0.05  # a fresh scene (observed 0.3 s before `t_scene`)
@@ -161,14 +176,29 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int) -
     for rid in scene.robots:
         # Each robot has a recent approved command in the gate's ledger (η_int meets it)
         # and a clock the gate can place (telemetry stamped on a robot clock equal to it).
-        service.ledger.approve(rid, (0.3, 0.05), now + 1.0, 0)
+        service.ledger.approve(rid, (0.3, 0.05), now + 0.5, 0)
         for k in range(20):
             service.offsets[rid].telemetry(now - 0.02 - 0.05 * k, now - 0.05 * k)
             service.offsets[rid].echo(now - 0.06 - 0.05 * k, now - 0.04 - 0.05 * k, now - 0.05 * k)
-    warm, new_scene, cpu = [], [], []
+    warm, new_scene, cpu, kernel = [], [], [], []
     labels: dict[str, int] = {}
+    rc = reach_config(service.cfg)
+    tubes = []
     for i in range(warmup + repeats):
+        for rid in scene.robots:
+            service.ledger.applied(rid, i - ECHO_LAG_CYCLES)
         packet = _packet(poses, now, i)
+        # The engine alone, on this cycle's inputs (prepared outside the timed region).
+        clock.restart()
+        cycle = service.prepare_cycle(packet)
+        t0 = time.perf_counter()
+        committed, planned = service.plan_tubes(cycle)
+        for rid, p in planned.items():
+            service_sets = cycle.sets[rid]
+            evaluate_candidates(p, service_sets.obstacles, service_sets.corridor, others_of(rid, committed), rc)
+        kernel.append(time.perf_counter() - t0)
+        if i == warmup:
+            tubes = [p.tubes for p in planned.values()]
         clock.restart()
         t0, c0 = time.perf_counter(), time.process_time()
         await service.on_packet(packet, None)  # type: ignore[arg-type]
@@ -188,12 +218,61 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int) -
     w = np.asarray(warm[warmup:]) * 1e3
     n = np.asarray(new_scene[warmup:]) * 1e3
     c = np.asarray(cpu[warmup:]) * 1e3
+    k = np.asarray(kernel[warmup:]) * 1e3
     return {"p50_ms": float(np.percentile(w, 50)), "p99_ms": float(np.percentile(w, 99)),
             "cpu_p50_ms": float(np.percentile(c, 50)),
+            "kernel_p50_ms": float(np.percentile(k, 50)), "kernel_p99_ms": float(np.percentile(k, 99)),
             "new_scene_p50_ms": float(np.percentile(n, 50)), "obstacles": len(scene.obstacles),
-            "dynamic_obstacles": sum(o.dynamic for o in scene.obstacles), "decisions": labels}
+            "dynamic_obstacles": sum(o.dynamic for o in scene.obstacles), "decisions": labels,
+            "tubes": tubes}
 
 
-def service_bench(robots: int, *, repeats: int = 100, warmup: int = 10, dynamic: bool = False) -> dict[str, Any]:
+def service_bench(robots: int, *, repeats: int = 100, warmup: int = 10, dynamic: bool = False,
+                  detections: int | None = None) -> dict[str, Any]:
     """Time `ReachService.on_packet` for one realistic scene (see module docstring)."""
-    return asyncio.run(_time_service(robots, dynamic, repeats, warmup))
+    return asyncio.run(_time_service(robots, dynamic, repeats, warmup, detections))
+
+
+def bench_main(argv: list[str]) -> int:
+    """``reachgate bench reach --robots R [--obstacles K] [--scene static|dynamic] [--repeats N] [--json]``."""
+    parser = argparse.ArgumentParser(prog="reachgate bench reach",
+                                     description="Time the reach service's work for one synced packet.")
+    parser.add_argument("--robots", type=int, default=2, help="number of robots R (>= 1)")
+    parser.add_argument("--obstacles", type=int, default=None,
+                        help="detections in the camera frame the geometry gate converts (>= 1; default "
+                             f"{STATIC_DETECTIONS} static, {DYNAMIC_DETECTIONS} dynamic)")
+    parser.add_argument("--repeats", type=int, default=200, help="timed cycles (>= 1)")
+    parser.add_argument("--scene", choices=["static", "dynamic"], default="static",
+                        help="furniture only, or with a pedestrian (re-inflated every cycle)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    if args.robots < 1:
+        parser.error("argument --robots: expected an integer >= 1")
+    if args.obstacles is not None and args.obstacles < 1:
+        parser.error("argument --obstacles: expected an integer >= 1")
+    if args.repeats < 1:
+        parser.error("argument --repeats: expected an integer >= 1")
+    from shared.reach.bench import lp_reference  # scipy (extra `bench`) loads only here
+
+    svc = service_bench(args.robots, repeats=args.repeats, dynamic=args.scene == "dynamic",
+                        detections=args.obstacles)
+    out = {"robots": args.robots, "scene": args.scene, "repeats": args.repeats,
+           "p50_ms": round(svc["p50_ms"], 4), "p99_ms": round(svc["p99_ms"], 4),
+           "cpu_p50_ms": round(svc["cpu_p50_ms"], 4), "new_scene_p50_ms": round(svc["new_scene_p50_ms"], 4),
+           "kernel_p50_ms": round(svc["kernel_p50_ms"], 4), "kernel_p99_ms": round(svc["kernel_p99_ms"], 4),
+           "obstacles": svc["obstacles"], "dynamic_obstacles": svc["dynamic_obstacles"],
+           "decisions": svc["decisions"]}
+    out |= lp_reference(svc["tubes"])
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    rows = [("robots", out["robots"]), ("scene", f"{out['scene']} ({out['obstacles']} obstacles)"),
+            ("repeats", out["repeats"]), ("service p50 [ms]", f"{out['p50_ms']:.3f}"),
+            ("service p99 [ms]", f"{out['p99_ms']:.3f}"), ("service CPU p50 [ms]", f"{out['cpu_p50_ms']:.3f}"),
+            ("new scene p50 [ms]", f"{out['new_scene_p50_ms']:.3f}"),
+            ("kernel p50 [ms]", f"{out['kernel_p50_ms']:.3f}"), ("kernel p99 [ms]", f"{out['kernel_p99_ms']:.3f}"),
+            ("LP test [us]", f"{out['lp_us_per_test']:.2f}"), ("engine test [us]", f"{out['engine_us_per_test']:.4f}"),
+            ("lp_reference_ratio", f"{out['lp_reference_ratio']:.1f}"), ("LP agreement", f"{out['lp_agreement']:.3f}")]
+    for name, value in rows:
+        print(f"{name:<22}{value}")
+    return 0

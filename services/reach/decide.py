@@ -42,12 +42,13 @@ from shared.reach import (
     CompiledObstacles,
     Disc,
     GateResult,
+    PlannedCandidates,
     ReachConfig,
     RobotReachSpec,
     StepwiseObstacles,
     StopManoeuvre,
     Tube,
-    committed_tube,
+    committed_tubes,
     other_robot_tube,
     stop_steps,
     verify_robot,
@@ -208,38 +209,73 @@ def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float
                           current_input=(state.v, state.omega), stop=robot.stop, executing=tuple(executing))
 
 
-def others_tubes(
-    robot_id: str,
-    robots: dict[str, RobotModel],
-    states: dict[str, SyncedRobotState],
+def committed_tubes_for(
+    robots: Mapping[str, RobotModel],
+    states: Mapping[str, SyncedRobotState],
     executing: Mapping[str, Sequence[LedgerEntry]],
     *,
     now: float,
     latency: Mapping[str, float],
     cfg: ReachSettings,
-) -> list[tuple[str, Tube]]:
-    """Tubes of every other robot: executing any command of the ledger it may still
-    execute (or the input it applies now, or stopping) until the latest expiry of those,
-    then its stop manoeuvre to standstill, where it stays (DESIGN rules 4 and 8). A robot
-    whose state is not in the packet or whose clock cannot be placed is not skipped: the
-    caller holds every robot then."""
+) -> dict[str, list[Tube]]:
+    """Every robot's committed tubes for this cycle, computed once and shared by all the
+    robots verified against it (issue 16: not once per pair): the robot executes any
+    command of the ledger it may still execute (or the input it applies now, or stops)
+    until the latest expiry of those, then its stop manoeuvre to standstill, where it
+    stays (DESIGN rules 4 and 8). Robots without a stop manoeuvre get one held tube per
+    command instead. A robot whose state is not in `states` gets none: the caller holds
+    every robot then (it could be anywhere)."""
     rc = reach_config(cfg)
-    out: list[tuple[str, Tube]] = []
+    out: dict[str, list[Tube]] = {}
+    batch: list[tuple[str, tuple[tuple[float, float, float], RobotReachSpec, list[tuple[float, float]], float]]] = []
     for rid, model in robots.items():
-        if rid == robot_id or rid not in states:
+        if rid not in states:
             continue
         state = states[rid]
         spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg))
         q = (state.pose.x, state.pose.y, state.pose.theta)
         entries = list(executing.get(rid) or [])
-        until = max((e.until for e in entries), default=now)
         if model.stop is None:
-            for u in [e.u for e in entries] or [(0.0, 0.0)]:
-                out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
+            out[rid] = [other_robot_tube(q, spec, u, rc, t_start=now) for u in [e.u for e in entries] or [(0.0, 0.0)]]
             continue
-        out.append((rid, committed_tube(q, spec, [e.u for e in entries], until, rc, t_start=now,
-                                        min_steps=cfg.steps)))
+        batch.append((rid, (q, spec, [e.u for e in entries], max((e.until for e in entries), default=now))))
+    for (rid, _), tube in zip(batch, committed_tubes([item for _, item in batch], rc, t_start=now,
+                                                     min_steps=cfg.steps), strict=True):
+        out[rid] = [tube]
     return out
+
+
+def others_of(robot_id: str, committed: Mapping[str, Sequence[Tube]]) -> list[tuple[str, Tube]]:
+    """The committed tubes of every robot but `robot_id`, as the engine takes them."""
+    return [(rid, t) for rid, tubes in committed.items() if rid != robot_id for t in tubes]
+
+
+def committed_after_approval(
+    planned: PlannedCandidates,
+    result: GateResult,
+    entries: Sequence[LedgerEntry],
+    robot: RobotModel,
+    state: SyncedRobotState,
+    *,
+    now: float,
+    latency: float,
+    cfg: ReachSettings,
+) -> list[Tube]:
+    """The robot's committed tubes once its new command is in the ledger (`entries`).
+
+    The verified tube of the chosen candidate already is one: its execution hull holds
+    the current input, every ledger command, the new one and 0, for the execution phase
+    (to the new command's expiry), then the stop manoeuvre from that hull; a robot that
+    stops earlier or executes an older command stays inside it (its input moves inside a
+    box that contains 0). That holds only if no older command outlives the new one; then
+    (a clock step, a longer earlier phase) the committed tube is recomputed."""
+    assert result.chosen_index is not None
+    tube = planned.tubes.candidate(result.chosen_index)
+    n_exec = tube.exec_steps if tube.exec_steps is not None else tube.n_steps
+    if robot.stop is not None and all(e.until <= float(tube.t1[n_exec - 1]) for e in entries):
+        return [tube.held_at_end()]
+    return committed_tubes_for({robot.robot_id: robot}, {robot.robot_id: state}, {robot.robot_id: entries},
+                               now=now, latency={robot.robot_id: latency}, cfg=cfg)[robot.robot_id]
 
 
 def risk_score(clearance_m: float | None, corridor_margin_m: float | None, cfg: ReachSettings) -> float:
@@ -352,15 +388,27 @@ def tube_steps(tube: Tube) -> list[StepSet]:
                     generators=[tuple(g) for g in s["generators"]]) for s in d["steps"]]
 
 
-def decide_robot(
-    inp: CycleInputs,
-    robot: RobotModel,
-    sets: RobotSets | None,
-    others: list[tuple[str, Tube]],
-    cfg: ReachSettings,
-    *,
-    latency: float,
-) -> tuple[Decision, GateResult | None]:
+@dataclass(frozen=True)
+class RobotRequest:
+    """What the engine is asked about one robot this cycle (from :func:`prepare_robot`)."""
+
+    state: tuple[float, float, float]
+    spec: RobotReachSpec
+    mode: Action
+    target: tuple[float, float] | None
+    #: A camera robot turning toward a view request (issue 8), not toward its goal.
+    view: tuple[float, float] | None
+    #: Decision fields that do not depend on the engine (risk, clearance, ...).
+    base: Mapping[str, object]
+
+    def engine_request(self) -> tuple[tuple[float, float, float], RobotReachSpec, str, tuple[float, float] | None]:
+        return (self.state, self.spec, self.mode.value, self.target)
+
+
+def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, cfg: ReachSettings, *,
+                  latency: float) -> Decision | RobotRequest:
+    """The Decision this robot gets without asking the engine (missing, stale or invalid
+    inputs; a proposal to hold, stop or replan), or the request to verify."""
     rid = robot.robot_id
     clearance, margin = clearance_of(inp.state, robot, sets)
     risk = risk_score(clearance, margin, cfg)
@@ -371,8 +419,8 @@ def decide_robot(
     reason = fail_closed_reason(inp, cfg)
     if reason is not None or sets is None:
         return Decision(**base, label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
-                        reason=reason or "robot_not_in_scene", trace=inp.trace), None
-    assert inp.proposal is not None
+                        reason=reason or "robot_not_in_scene", trace=inp.trace)
+    assert inp.proposal is not None and inp.scene is not None
     mode = inp.proposal.action_for(rid)
     # A view request (issue 8): the reasoner asks this camera robot to look at a team
     # mate's unobserved way; REPLAN's turn-on-the-spot candidates, steered toward it,
@@ -384,22 +432,26 @@ def decide_robot(
         # corridor-consistent alternative is computed, paper §III-G): no motion to verify.
         label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
         return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,
-                        reason=f"proposal_{mode.value.lower()}", trace=inp.trace), None
+                        reason=f"proposal_{mode.value.lower()}", trace=inp.trace)
     spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg), inp.executing)
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
-    goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
-    assert inp.scene is not None
+    goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene.goal else None)
     target = view if looking else (path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal)
-    result = verify_robot(q, spec, mode.value, target, sets.obstacles, sets.corridor, others, reach_config(cfg),
-                          t_now=inp.now)
-    label = label_for(mode, result, cfg)
+    return RobotRequest(state=q, spec=spec, mode=mode, target=target, view=view if looking else None, base=base)
+
+
+def decision_for(inp: CycleInputs, request: RobotRequest, sets: RobotSets, result: GateResult,
+                 cfg: ReachSettings) -> Decision:
+    """The Decision and certificate of a verified robot (the engine's `result`)."""
+    assert inp.scene is not None
+    label = label_for(request.mode, result, cfg)
     safe = result.decision == "SAFE" and result.chosen_input is not None
     u = VelocityCommand(v=result.chosen_input[0], omega=result.chosen_input[1]) if safe and result.chosen_input else ZERO_VELOCITY
     cert = result.to_dict()
     deciding = result.certificates[result.chosen_index if result.chosen_index is not None else 0]
     cert["obstacle_ids"] = list(sets.obstacle_ids)
-    if looking and view is not None:
-        cert["view_target"] = list(view)
+    if request.view is not None:
+        cert["view_target"] = list(request.view)
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
         cert["obstacle_id"] = sets.obstacle_ids[deciding.obstacle_index]
     # The execution phase ends after cfg.steps steps; the rest of the tube is the stop.
@@ -415,13 +467,33 @@ def decide_robot(
             timing["t_state"] = inp.sensor_stamp
             timing["valid_until_robot"] = exec_end
     decision = Decision(
-        **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
+        **request.base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
         verdict=Verdict(result.decision),
-        reason=result.reason if not safe else ("view_request" if looking else "verified"),
+        reason=result.reason if not safe else ("view_request" if request.view is not None else "verified"),
         u_safe=u, certificate=cert, tube=tube_steps(result.tube),
         verified_until=exec_end if safe else None, trace=inp.trace, **timing,
     )
-    return unobserved_space(decision, inp.scene.robots[rid].unobserved_ahead), result
+    return unobserved_space(decision, inp.scene.robots[request.spec.robot_id].unobserved_ahead)
+
+
+def decide_robot(
+    inp: CycleInputs,
+    robot: RobotModel,
+    sets: RobotSets | None,
+    others: list[tuple[str, Tube]],
+    cfg: ReachSettings,
+    *,
+    latency: float,
+) -> tuple[Decision, GateResult | None]:
+    """One robot, one cycle, on its own (the service batches the same steps for a team:
+    :func:`prepare_robot`, ``plan_candidates``, ``evaluate_candidates``, :func:`decision_for`)."""
+    request = prepare_robot(inp, robot, sets, cfg, latency=latency)
+    if isinstance(request, Decision):
+        return request, None
+    assert sets is not None
+    result = verify_robot(*request.engine_request(), sets.obstacles, sets.corridor, others, reach_config(cfg),
+                          t_now=inp.now)
+    return decision_for(inp, request, sets, result, cfg), result
 
 
 def unobserved_space(decision: Decision, unobserved_ahead: tuple[float, float] | None) -> Decision:

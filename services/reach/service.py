@@ -11,6 +11,7 @@ robot approved earlier in the cycle is in the ledger for the next ones.
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from shapely.ops import unary_union
@@ -20,6 +21,7 @@ from contracts import (
     DecisionLabel,
     FailureEvent,
     GeometricScene,
+    LatencyTrace,
     Odometry,
     Proposal,
     RobotState,
@@ -32,12 +34,18 @@ from services.reach.decide import (
     ClockView,
     CommandLedger,
     CycleInputs,
+    LedgerEntry,
     RobotModel,
+    RobotRequest,
     RobotSets,
     apply_reapproval_dwell,
     clock_reason,
-    decide_robot,
-    others_tubes,
+    committed_after_approval,
+    committed_tubes_for,
+    decision_for,
+    others_of,
+    prepare_robot,
+    reach_config,
     state_age_bound,
 )
 from services.reach.stepwise import StepwiseInflation
@@ -47,10 +55,14 @@ from shared.geometry.polygons import to_shapely
 from shared.limits import at_most
 from shared.reach import (
     CompiledObstacles,
+    PlannedCandidates,
     StepwiseObstacles,
     StopManoeuvre,
+    Tube,
     compile_corridor,
     compile_obstacles,
+    evaluate_candidates,
+    plan_candidates,
 )
 from shared.runtime import Service, ServiceContext
 
@@ -61,8 +73,19 @@ if TYPE_CHECKING:
 SCENE_STAGES = ("sync", "scene", "geometry")
 
 
-class _Held(Exception):
-    """A robot held before the engine is asked (the message is the reason)."""
+@dataclass
+class TeamCycle:
+    """One cycle's inputs before the engine runs (ReachService.prepare_cycle)."""
+
+    now: float
+    states: dict[str, SyncedRobotState]
+    latency: dict[str, float]
+    executing: dict[str, list[LedgerEntry]]
+    inputs: dict[str, CycleInputs] = field(default_factory=dict)
+    #: Decisions that need no engine (held, or a proposal that asks for no motion).
+    early: dict[str, Decision] = field(default_factory=dict)
+    requests: dict[str, RobotRequest] = field(default_factory=dict)
+    sets: dict[str, RobotSets] = field(default_factory=dict)
 
 
 class ReachService(Service):
@@ -218,62 +241,128 @@ class ReachService(Service):
         return sets
 
     async def on_packet(self, packet: SyncedPacket, raw: Message) -> None:
+        """One gate cycle for the team, at one instant (see :meth:`prepare_cycle`).
+
+        The cycle's tubes are computed once (issue 16): every robot's committed tube, and
+        every verified robot's candidate tubes, in as few batches as their shapes allow.
+        Robots are then evaluated one after another in configuration order; an approval
+        puts the robot's new command in the ledger and its verified tube in place of its
+        committed tube before the next robot is evaluated."""
         ctx = self.ctx
-        t_in = ctx.clock.now()
-        views = {rid: self.clock_view(rid, st, t_in) for rid, st in packet.robots.items() if rid in self.robots}
-        # Largest age of each robot's state on the server clock (for the initial-set growth
-        # and the others' tubes); a robot whose clock cannot be placed is held below.
-        latency = {rid: (state_age_bound(v, t_in) if clock_reason(v, t_in, self.cfg) is None else 0.0)
-                   + self.cfg.delivery_allowance_s for rid, v in views.items()}
-        unplaced = [rid for rid, v in views.items() if clock_reason(v, t_in, self.cfg) is not None]
+        cycle = self.prepare_cycle(packet)
+        early, now = cycle.early, cycle.now
+        committed: dict[str, list[Tube]] = {}
+        planned: dict[str, PlannedCandidates] = {}
+        try:
+            committed, planned = self.plan_tubes(cycle)
+        except Exception as exc:
+            for rid in cycle.requests:
+                early[rid] = self._gate_error(packet, rid, cycle.inputs[rid], exc)
         for rid, model in self.robots.items():
-            state = packet.robots.get(rid)
-            if state is None:
-                ctx.count("rejected.robot_missing_from_packet")
-                continue
-            now = ctx.clock.now()
-            view = views[rid]
-            sensor = self._sensor_stamp(view, packet)
-            inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=sensor, state=state,
-                              scene=self.scene, scene_invalid=self.invalid[0] if self.invalid else None,
-                              proposal=self.proposal, trace=packet.trace.merge(self._scene_trace()).mark("reach_in", t_in),
-                              clock=view, executing=tuple(e.u for e in self.ledger.executing(rid, now)))
-            try:
-                if unplaced and rid not in unplaced:
-                    # Another robot's clock cannot be placed: its position in time is
-                    # unknown, so nobody moves near it (fail closed for everyone).
-                    raise _Held(f"clock_offset: clock of {', '.join(unplaced)} cannot be placed")
-                others = others_tubes(rid, self.robots, packet.robots,
-                                      {r: self.ledger.executing(r, now) for r in self.robots},
-                                      now=now, latency=latency, cfg=self.cfg)
-                sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),
-                                       scene_shift=view.scene_shift or 0.0)
-                decision, _ = decide_robot(inp, model, sets, others, self.cfg, latency=latency[rid])
-            except _Held as held:
-                ctx.count("rejected.clock_offset")
-                decision = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
-                                    label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
-                                    reason=str(held), trace=inp.trace)
-            except Exception as exc:
-                # A bug or a malformed scene must still end in an explicit HOLD for this robot.
-                ctx.count("rejected.gate_error")
-                ctx.log.exception("gate_error", robot_id=rid, cycle_id=packet.cycle_id)
-                decision = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
-                                    label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
-                                    reason=f"gate_error:{type(exc).__name__}", trace=inp.trace)
+            decision, result = early.get(rid), None
+            if decision is None:
+                try:
+                    result = evaluate_candidates(planned[rid], cycle.sets[rid].obstacles, cycle.sets[rid].corridor,
+                                                 others_of(rid, committed), reach_config(self.cfg))
+                    decision = decision_for(cycle.inputs[rid], cycle.requests[rid], cycle.sets[rid], result, self.cfg)
+                except Exception as exc:
+                    decision, result = self._gate_error(packet, rid, cycle.inputs[rid], exc), None
             if decision.reason.startswith("clock_offset") and not decision.label.moves:
                 ctx.count("held.clock_offset")
             if not decision.label.moves:
                 self.withheld[rid] = (decision.stamp, decision.label)  # the gate's verdict, before the dwell
             decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
             decision = decision.model_copy(update={"trace": decision.trace.mark("reach_out", ctx.clock.now())})
-            if decision.sigma is Sigma.SAFE and decision.verified_until is not None:
+            if decision.sigma is Sigma.SAFE and decision.verified_until is not None and result is not None:
                 # In the ledger before it is published: the next robot's η_int sees it,
                 # and so does every later cycle until it expires, echo or no echo.
                 self.ledger.approve(rid, (decision.u_safe.v, decision.u_safe.omega), decision.verified_until,
                                    decision.cycle_id)
+                committed[rid] = committed_after_approval(
+                    planned[rid], result, self.ledger.executing(rid, now), model, cycle.states[rid], now=now,
+                    latency=cycle.latency[rid], cfg=self.cfg)
             ctx.count(f"decisions.{decision.label.value.lower()}")
             await ctx.publish(T.decision(rid), decision)
+
+    def prepare_cycle(self, packet: SyncedPacket) -> TeamCycle:
+        """Everything of one cycle that comes before the tubes, at one instant `now`: every
+        robot's tubes, scene age and ledger are taken at it, so they agree (a decision
+        published later only finds its robot further along a tube that already covers the
+        inputs it may apply meanwhile). Robots that cannot be verified get their Decision
+        here (`early`); the others a request to the engine."""
+        ctx = self.ctx
+        now = ctx.clock.now()
+        states = {rid: st for rid, st in packet.robots.items() if rid in self.robots}
+        views = {rid: self.clock_view(rid, st, now) for rid, st in states.items()}
+        # Largest age of each robot's state on the server clock (for the initial-set growth
+        # and the others' tubes); a robot whose clock cannot be placed is held below.
+        latency = {rid: (state_age_bound(v, now) if clock_reason(v, now, self.cfg) is None else 0.0)
+                   + self.cfg.delivery_allowance_s for rid, v in views.items()}
+        unplaced = [rid for rid, v in views.items() if clock_reason(v, now, self.cfg) is not None]
+        missing = [rid for rid in self.robots if rid not in states]
+        cycle = TeamCycle(now=now, states=states, latency=latency,
+                          executing={rid: self.ledger.executing(rid, now) for rid in self.robots})
+        trace = packet.trace.merge(self._scene_trace()).mark("reach_in", now)
+        for rid, model in self.robots.items():
+            state = states.get(rid)
+            if state is None:
+                ctx.count("rejected.robot_missing_from_packet")
+                cycle.early[rid] = self._held(packet, rid, now, packet.trace.marks.get("sensor", packet.stamp),
+                                              trace, f"robot_unplaced: {rid} is not in the synced packet")
+                continue
+            view = views[rid]
+            inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=self._sensor_stamp(view, packet),
+                              state=state, scene=self.scene,
+                              scene_invalid=self.invalid[0] if self.invalid else None, proposal=self.proposal,
+                              trace=trace, clock=view, executing=tuple(e.u for e in cycle.executing[rid]))
+            cycle.inputs[rid] = inp
+            if missing:
+                # A robot the packet does not place could be anywhere: nobody moves.
+                cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace,
+                                              f"robot_unplaced: {', '.join(missing)} not in the synced packet")
+                continue
+            if unplaced and rid not in unplaced:
+                # Another robot's clock cannot be placed: its position in time is
+                # unknown, so nobody moves near it (fail closed for everyone).
+                ctx.count("rejected.clock_offset")
+                cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace,
+                                              f"clock_offset: clock of {', '.join(unplaced)} cannot be placed")
+                continue
+            try:
+                sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),
+                                       scene_shift=view.scene_shift or 0.0)
+                prepared = prepare_robot(inp, model, sets, self.cfg, latency=latency[rid])
+            except Exception as exc:
+                cycle.early[rid] = self._gate_error(packet, rid, inp, exc)
+                continue
+            if isinstance(prepared, Decision):
+                cycle.early[rid] = prepared
+            else:
+                assert sets is not None
+                cycle.requests[rid], cycle.sets[rid] = prepared, sets
+        return cycle
+
+    def plan_tubes(self, cycle: TeamCycle) -> tuple[dict[str, list[Tube]], dict[str, PlannedCandidates]]:
+        """The cycle's committed tubes (every robot) and candidate tubes (robots to verify)."""
+        if not cycle.requests:
+            return {}, {}
+        committed = committed_tubes_for(self.robots, cycle.states, cycle.executing, now=cycle.now,
+                                        latency=cycle.latency, cfg=self.cfg)
+        planned = plan_candidates([r.engine_request() for r in cycle.requests.values()], reach_config(self.cfg),
+                                  t_now=cycle.now)
+        return committed, dict(zip(cycle.requests, planned, strict=True))
+
+    def _held(self, packet: SyncedPacket, rid: str, now: float, sensor: float, trace: LatencyTrace,
+              reason: str) -> Decision:
+        """HOLD before the engine is asked (the reason names what is missing)."""
+        return Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
+                        label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None, reason=reason, trace=trace)
+
+    def _gate_error(self, packet: SyncedPacket, rid: str, inp: CycleInputs, exc: Exception) -> Decision:
+        # A bug or a malformed scene must still end in an explicit HOLD for this robot.
+        self.ctx.count("rejected.gate_error")
+        self.ctx.log.error("gate_error", robot_id=rid, cycle_id=packet.cycle_id, exc_info=exc)
+        return self._held(packet, rid, inp.now, inp.sensor_stamp, inp.trace, f"gate_error:{type(exc).__name__}")
 
     def _sensor_stamp(self, view: ClockView, packet: SyncedPacket) -> float:
         """Earliest server time of the inputs the decision uses (T_total starts here): the
@@ -287,9 +376,7 @@ class ReachService(Service):
             t = min(t, self.scene.observed_at - (view.scene_shift or 0.0))
         return t
 
-    def _scene_trace(self):
-        from contracts import LatencyTrace
-
+    def _scene_trace(self) -> LatencyTrace:
         marks = {}
         model = {}
         if self.scene is not None:

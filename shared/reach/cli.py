@@ -2,7 +2,6 @@
 
 * ``reachgate tube ...``  → :func:`tube_main`: prints the 2-D position (+footprint)
   time-interval sets of one input as JSON, world frame, metres, seconds.
-* ``reachgate bench reach ...`` → :func:`~shared.reach.bench.bench_main`.
 
 Bad arguments exit with status 2 and an argparse-style message naming the
 argument.
@@ -17,7 +16,7 @@ from ._errors import ReachInputError
 from .footprint import Disc
 from .tube import DEFAULT_DISTURBANCE, reach_tube
 
-__all__ = ["bench_main", "tube_main"]
+__all__ = ["tube_main"]
 
 _FLAG = {
     "x0": "--x",
@@ -30,13 +29,6 @@ _FLAG = {
     "radius": "--footprint-radius",
     "pos_generators": "--pos-generators",
 }
-
-
-def bench_main(argv: list[str]) -> int:
-    """``reachgate bench reach ...``; scipy (the LP reference, extra `bench`) loads only here."""
-    from .bench import bench_main as run_bench
-
-    return run_bench(argv)
 
 
 def tube_main(argv: list[str]) -> int:

@@ -41,7 +41,11 @@ __all__ = [
     "ReachConfig",
     "RobotReachSpec",
     "candidate_tube",
+    "PlannedCandidates",
     "committed_tube",
+    "committed_tubes",
+    "evaluate_candidates",
+    "plan_candidates",
     "other_robot_tube",
     "other_robot_tubes",
     "verify_cycle",
@@ -113,16 +117,15 @@ class RobotReachSpec:
         """Bounds (B, 2) of the inputs the robot may apply while candidate rows `u` are
         executed: the candidate, the current input (actuator lag), every command it may
         still be executing and, with a stop manoeuvre, 0 (it may stop at any time)."""
-        lo, hi = u.copy(), u.copy()
         extra = list(self.executing)
         if self.current_input is not None:
             extra.append(self.current_input)
         if self.stop is not None:
             extra.append((0.0, 0.0))
-        for e in extra:
-            x = np.asarray(e, np.float64)
-            lo, hi = np.minimum(lo, x), np.maximum(hi, x)
-        return lo, hi
+        if not extra:
+            return u.copy(), u.copy()
+        x = np.asarray(extra, np.float64)
+        return np.minimum(u, x.min(axis=0)), np.maximum(u, x.max(axis=0))
 
 
 @dataclass(frozen=True)
@@ -292,13 +295,9 @@ def verify_robot(
         config: gate parameters.
         t_now: absolute time of ``state`` [s].
     """
-    q, g = _check_request(state, spec, mode, goal)
     _check_scene(obstacles, corridor, config)
-    oth = _check_others(others)
-    t0 = _finite_time(t_now, "t_now")
-    return _verify_batch(
-        [(q, spec, mode, g)], obstacles, corridor, oth, config, t0, exclude_self=False
-    )[0]
+    planned = plan_candidates([(state, spec, mode, goal)], config, t_now=t_now)[0]
+    return evaluate_candidates(planned, obstacles, corridor, others, config)
 
 
 def verify_robots(
@@ -715,37 +714,149 @@ def committed_tube(
     holds for every later time (it is at rest there), so that step's end time is +∞.
     Without a stop manoeuvre in ``spec`` the hull is held for ``config.steps``.
     """
-    q = _state(state)
-    if not isinstance(spec, RobotReachSpec):
-        raise ReachInputError("spec", "a RobotReachSpec", type(spec).__name__)
+    return committed_tubes([(state, spec, commands, exec_until)], config, t_start=t_start,
+                           min_steps=min_steps)[0]
+
+
+def committed_tubes(
+    items: Sequence[tuple[ArrayLike, RobotReachSpec, Sequence[tuple[float, float]], float]],
+    config: ReachConfig,
+    *,
+    t_start: float,
+    min_steps: int = 0,
+) -> tuple[Tube, ...]:
+    """:func:`committed_tube` of several robots, (state, spec, commands, exec_until) each.
+
+    Robots whose schedules have the same length and execution phase share one tube
+    computation (each row of a tube batch is computed independently, so every tube is
+    the one :func:`committed_tube` gives for that robot alone); a team of similar robots
+    costs one batch instead of one tube per robot."""
     if not isinstance(config, ReachConfig):
         raise ReachInputError("config", "a ReachConfig", type(config).__name__)
     ts = _finite_time(t_start, "t_start")
-    until = _finite_time(exec_until, "exec_until")
+    rows = []
+    for i, item in enumerate(items):
+        if not (isinstance(item, tuple) and len(item) == 4 and isinstance(item[1], RobotReachSpec)):
+            raise ReachInputError(f"items[{i}]", "a (state, RobotReachSpec, commands, exec_until) tuple",
+                                  type(item).__name__)
+        rows.append(_committed_schedule(_state(item[0]), item[1], item[2],
+                                        _finite_time(item[3], "exec_until"), config, ts, int(min_steps)))
+    out: list[Tube | None] = [None] * len(rows)
+    by_shape: dict[tuple[int, int | None], list[int]] = {}
+    for i, row in enumerate(rows):
+        by_shape.setdefault((row["u"].shape[1], row["n_exec"]), []).append(i)
+    for (n, n_exec), idx in by_shape.items():
+        t = _reach_tube(
+            np.stack([rows[i]["q"] for i in idx]),
+            np.ascontiguousarray(np.stack([rows[i]["u"] for i in idx])),
+            np.stack([rows[i]["xr"] for i in idx]),
+            np.ascontiguousarray(np.stack([rows[i]["du"] for i in idx])),
+            np.stack([rows[i]["W"] for i in idx]),
+            float(config.dt), n, [(1, rows[i]["footprint"]) for i in idx], config.max_order,
+            int(config.pos_generators), ts, np.stack([rows[i]["nominal"] for i in idx]),
+        )
+        for k, i in enumerate(idx):
+            one = t.candidates(slice(k, k + 1))
+            out[i] = one if n_exec is None else one.with_exec_steps(n_exec).held_at_end()
+    return tuple(t for t in out if t is not None)
+
+
+def _committed_schedule(q: FloatArray, spec: RobotReachSpec, commands: Sequence[tuple[float, float]],
+                        until: float, config: ReachConfig, ts: float, min_steps: int) -> dict[str, Any]:
+    """Per-step input intervals of one robot's committed tube (see :func:`committed_tube`)."""
     cmds = as_float_array(list(commands) or [(0.0, 0.0)], "commands", shape=(None, 2), min_ndim=2)
     lo, hi = cmds.min(axis=0), cmds.max(axis=0)
     lo, hi = spec.execution_hull(lo[None])[0], spec.execution_hull(hi[None])[1]
     lo, hi = np.minimum(lo, 0.0), np.maximum(hi, 0.0)
     d = np.array([spec.dv, spec.domega], np.float64)
     dt = float(config.dt)
+    n_exec: int | None
     if spec.stop is None:
-        n = max(int(config.steps), int(min_steps))
-        u, du = np.broadcast_to((0.5 * (lo + hi))[None, None], (1, n, 2)), np.broadcast_to(
-            (0.5 * (hi - lo) + d)[None, None], (1, n, 2))
+        n = max(int(config.steps), min_steps)
+        u = np.broadcast_to((0.5 * (lo + hi))[None], (n, 2))
+        du = np.broadcast_to((0.5 * (hi - lo) + d)[None], (n, 2))
+        n_exec = None
     else:
         n_exec = max(0, int(np.ceil((until - ts) / dt - 1e-9)))
         n = max(n_exec + stop_steps(lo, hi, spec.stop, dt, car_like=spec.max_curvature is not None),
-                int(min_steps), 1)
-        u, du = input_schedule(lo, hi, (spec.dv, spec.domega), n_exec, n, dt, spec.stop,
-                               max_curvature=spec.max_curvature)
-    t = _reach_tube(q, np.ascontiguousarray(u), np.asarray(spec.x_radius, np.float64),
-                    np.ascontiguousarray(du), np.asarray(spec.disturbance, np.float64), dt, n,
-                    spec.footprint, config.max_order, int(config.pos_generators), ts,
-                    (0.5 * (lo + hi))[None])
-    if spec.stop is None:
-        return t
-    t = t.with_exec_steps(n_exec) if spec.stop is not None else t
-    return t.held_at_end()
+                min_steps, 1)
+        uk, duk = input_schedule(lo, hi, (spec.dv, spec.domega), n_exec, n, dt, spec.stop,
+                                 max_curvature=spec.max_curvature)
+        u, du = uk[0], duk[0]
+    return {"q": q, "u": u, "du": du, "xr": np.asarray(spec.x_radius, np.float64),
+            "W": np.asarray(spec.disturbance, np.float64), "footprint": spec.footprint,
+            "nominal": 0.5 * (lo + hi), "n_exec": n_exec}
+
+
+@dataclass(frozen=True, eq=False)
+class PlannedCandidates:
+    """One robot's candidate inputs and their (body) tubes for one cycle, computed by
+    :func:`plan_candidates` before the robot is evaluated by :func:`evaluate_candidates`."""
+
+    robot_id: str
+    state: FloatArray
+    spec: RobotReachSpec
+    mode: str
+    goal: FloatArray | None
+    inputs: FloatArray
+    tubes: Tube
+
+
+def plan_candidates(
+    requests: Sequence[tuple[ArrayLike, RobotReachSpec, str, ArrayLike | None]],
+    config: ReachConfig,
+    *,
+    t_now: float,
+) -> tuple[PlannedCandidates, ...]:
+    """Candidate tubes of several robots, (state, spec, mode, goal) each, in as few tube
+    batches as their schedules allow.
+
+    A robot's candidates and schedule are exactly those :func:`verify_robot` builds for it
+    alone (its own execution phase and stop: robots are grouped only when both agree);
+    rows of a batch are computed independently, so batching changes no set. The tubes do
+    not depend on the other robots, which is what lets a team's cycle compute them all at
+    once and then evaluate robots one after another against committed tubes that change
+    as robots are approved."""
+    reqs = []
+    for i, item in enumerate(requests):
+        if not (isinstance(item, tuple) and len(item) == 4):
+            raise ReachInputError(f"requests[{i}]", "a (state, spec, mode, goal) tuple", type(item).__name__)
+        q, g = _check_request(*item)
+        reqs.append((q, item[1], item[2], g))
+    t0 = _finite_time(t_now, "t_now")
+    parts = [_candidate_batch([r], config) for r in reqs]
+    out: list[PlannedCandidates | None] = [None] * len(reqs)
+    by_shape: dict[tuple[int, int | None], list[int]] = {}
+    for i, (_, args) in enumerate(parts):
+        u0 = args["u"][0]
+        by_shape.setdefault((u0.shape[1] if u0.ndim == 3 else 0, args.get("exec_steps")), []).append(i)
+    for idx in by_shape.values():
+        tubes = _batch_tube([parts[i][1] for i in idx], config, t0)
+        start = 0
+        for i in idx:
+            (q, spec, mode, g), u = reqs[i], parts[i][0][0]
+            out[i] = PlannedCandidates(robot_id=spec.robot_id, state=q, spec=spec, mode=mode, goal=g, inputs=u,
+                                       tubes=tubes.candidates(slice(start, start + u.shape[0])))
+            start += u.shape[0]
+    return tuple(p for p in out if p is not None)
+
+
+def evaluate_candidates(
+    planned: PlannedCandidates,
+    obstacles: CompiledObstacles | StepwiseObstacles,
+    corridor: CompiledCorridor | None,
+    others: Sequence[tuple[str, Tube]],
+    config: ReachConfig,
+) -> GateResult:
+    """The predicates and decision rule of :func:`verify_robot` on planned candidates: the
+    same result as ``verify_robot`` with the same arguments."""
+    if not isinstance(planned, PlannedCandidates):
+        raise ReachInputError("planned", "PlannedCandidates (from plan_candidates)", type(planned).__name__)
+    _check_scene(obstacles, corridor, config)
+    oth = _check_others(others)
+    req = (planned.state, planned.spec, planned.mode, planned.goal)
+    return _evaluate([req], [planned.inputs], planned.tubes, obstacles, corridor, oth, config,
+                     exclude_self=False)[0]
 
 
 def candidate_tube(

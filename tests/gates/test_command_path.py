@@ -7,6 +7,7 @@ inter-robot check, cross-clock freshness) and checks that it now refuses or hold
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 
@@ -31,7 +32,12 @@ from services.reach.decide import (
     CommandLedger,
     RobotModel,
     clock_reason,
-    others_tubes,
+    committed_after_approval,
+    committed_tubes_for,
+    initial_radius,
+    others_of,
+    reach_config,
+    reach_spec,
     valid_until_robot,
 )
 from services.reach.settings import ReachSettings
@@ -42,6 +48,8 @@ from shared.reach import (
     RobotReachSpec,
     StopManoeuvre,
     compile_obstacles,
+    evaluate_candidates,
+    plan_candidates,
     verify_robot,
 )
 
@@ -239,8 +247,8 @@ def test_a_lost_hold_cannot_hide_a_command_from_the_next_robots_check() -> None:
     ledger.approve("go2", (0.5, 0.0), until=11.5, cycle_id=1)
     # ... a HOLD for go2 is published and lost: nothing tells the ledger, by design.
     latency = {"go2": 0.05, "svea": 0.05}
-    others = others_tubes("svea", MODEL, states, {r: ledger.executing(r, 10.0) for r in MODEL}, now=10.0,
-                          latency=latency, cfg=cfg)
+    others = others_of("svea", committed_tubes_for(MODEL, states, {r: ledger.executing(r, 10.0) for r in MODEL},
+                                                   now=10.0, latency=latency, cfg=cfg))
     spec = RobotReachSpec(robot_id="svea", footprint=Disc(0.3), v_max=0.6, omega_max=1.0, v_cruise=0.4,
                           dv=0.05, domega=0.05, x_radius=(0.03, 0.03, 0.02), current_input=(0.0, 0.0), stop=STOP)
     rc = ReachConfig(dt=0.1, steps=15, sets_in_centre_space=True)
@@ -250,7 +258,7 @@ def test_a_lost_hold_cannot_hide_a_command_from_the_next_robots_check() -> None:
     assert any(c.reason == "robot_intersection" for c in res.certificates)
     # The old behaviour (the HOLD echo erased go2's command: go2 treated as standing) is
     # the injected fault: then svea's straight candidate crosses go2's path unchecked.
-    erased = others_tubes("svea", MODEL, states, {}, now=10.0, latency=latency, cfg=cfg)
+    erased = others_of("svea", committed_tubes_for(MODEL, states, {}, now=10.0, latency=latency, cfg=cfg))
     res_erased = verify_robot((-1.0, 0.0, 0.0), spec, "PROCEED", (3.0, 0.0), compile_obstacles([]), None,
                               erased, rc, t_now=10.0)
     assert sum(c.reason == "robot_intersection" for c in res_erased.certificates) < sum(
@@ -317,3 +325,36 @@ def test_scene_age_enters_t_total_and_the_inflation_covers_the_whole_tube() -> N
     with pytest.raises(ValueError, match="clock_offset"):
         svc._static_sets.clear()
         svc.robot_sets("svea", 10.0, steps=19, scene_shift=-5.0)
+
+
+def test_an_approved_robot_is_seen_by_the_next_robots_through_its_verified_tube() -> None:
+    """After an approval the cycle reuses the robot's verified tube as its committed tube
+    (its hull holds every ledger command and the new one, then the stop). When an older
+    command outlives the new one (a clock step), that would end the hull too early: the
+    committed tube is recomputed from the ledger instead."""
+    cfg = ReachSettings()
+    state = _state("go2", 0.0, 0.0, 0.0)
+    model = MODEL["go2"]
+    ledger = CommandLedger({})
+    ledger.approve("go2", (0.3, 0.0), until=10.4, cycle_id=1)
+    spec = reach_spec(model, state, initial_radius(state, model, 0.05, cfg), [e.u for e in ledger.executing("go2", 10.0)])
+    planned = plan_candidates([((0.0, 0.0, 0.0), spec, "PROCEED", (3.0, 0.0))], reach_config(cfg), t_now=10.0)[0]
+    result = evaluate_candidates(planned, compile_obstacles([]), None, [], reach_config(cfg))
+    # No corridor: nothing is SAFE, so pick the straight candidate as if it were chosen.
+    chosen = dataclasses.replace(result, chosen_index=len(planned.inputs) // 2)
+    tube = planned.tubes.candidate(chosen.chosen_index)
+    exec_end = float(tube.t1[tube.exec_steps - 1])
+    ledger.approve("go2", tuple(planned.inputs[chosen.chosen_index]), until=exec_end, cycle_id=2)
+    reused = committed_after_approval(planned, chosen, ledger.executing("go2", 10.0), model, state, now=10.0,
+                                      latency=0.05, cfg=cfg)
+    assert len(reused) == 1 and reused[0].t1[-1] == math.inf
+    np.testing.assert_array_equal(reused[0].pos_generators, tube.pos_generators)
+    # An older command that outlives the new one: recomputed, and the tube then covers
+    # executing it until its own expiry (a longer execution phase).
+    ledger.approve("go2", (0.5, 0.0), until=exec_end + 0.5, cycle_id=0)
+    entries = ledger.executing("go2", 10.0)
+    outlived = committed_after_approval(planned, chosen, entries, model, state, now=10.0, latency=0.05, cfg=cfg)
+    expected = committed_tubes_for({"go2": model}, {"go2": state}, {"go2": entries}, now=10.0,
+                                   latency={"go2": 0.05}, cfg=cfg)["go2"]
+    np.testing.assert_array_equal(outlived[0].pos_centers, expected[0].pos_centers)
+    assert outlived[0].exec_steps > tube.exec_steps

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
+from services.reach.bench import bench_main
 from shared.reach import Disc, ReachInputError, reach_tube
-from shared.reach.bench import bench_main
 from shared.reach.cli import tube_main
 
 GOOD = {"x_radius": [0.01] * 3, "du": [0.1, 0.1], "dt": 0.1, "steps": 5}
@@ -114,11 +114,11 @@ def test_tube_cli_bad_input_exits_2_naming_the_argument(
 
 def test_bench_cli_prints_json_summary(capsys: pytest.CaptureFixture[str]) -> None:
     assert (
-        bench_main(["reach", "--robots", "2", "--obstacles", "3", "--repeats", "3", "--json"]) == 0
+        bench_main(["--robots", "2", "--obstacles", "3", "--repeats", "3", "--json"]) == 0
     )
     out = json.loads(capsys.readouterr().out)
     assert out["robots"] == 2 and out["p50_ms"] > 0 and out["lp_reference_ratio"] > 1
     assert out["kernel_p50_ms"] > 0 and out["lp_reference_basis"].startswith("per_call")
     # The service path really verified both robots (the scene is the geometry gate's).
-    assert set(out["service_decisions"]) - {"hold"} and out["service_obstacles"] > 0
+    assert set(out["decisions"]) - {"hold"} and out["obstacles"] > 0
     assert out["lp_agreement"] > 0.95 and out["lp_agreement_per_call"] > 0.95

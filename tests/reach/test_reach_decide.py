@@ -29,7 +29,13 @@ from contracts import (
 )
 from contracts import topics as T
 from services.reach.bench import _settings, bench_scene
-from services.reach.decide import CycleInputs, decide_robot, fail_closed_reason, others_tubes
+from services.reach.decide import (
+    CycleInputs,
+    committed_tubes_for,
+    decide_robot,
+    fail_closed_reason,
+    others_of,
+)
 from services.reach.service import ReachService
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
@@ -62,8 +68,8 @@ def _inputs(lab: dict[str, Any], rid: str = "go2", **over: Any) -> CycleInputs:
 def _decide(lab: dict[str, Any], inp: CycleInputs, rid: str = "go2") -> tuple[Decision, Any]:
     svc = ReachService(lab["settings"])
     svc.scene = inp.scene if inp.scene is not None else lab["scene"]
-    others = others_tubes(rid, svc.robots, {r: _state(lab, r) for r in svc.robots}, {}, now=lab["now"],
-                          latency={r: 0.07 for r in svc.robots}, cfg=svc.cfg)
+    others = others_of(rid, committed_tubes_for(svc.robots, {r: _state(lab, r) for r in svc.robots}, {},
+                                                now=lab["now"], latency={r: 0.07 for r in svc.robots}, cfg=svc.cfg))
     return decide_robot(inp, svc.robots[rid], svc.robot_sets(rid, lab["now"]), others, svc.cfg, latency=0.07)
 
 
