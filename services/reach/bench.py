@@ -27,6 +27,7 @@ on a shared machine), one thread, after warm-up.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import asyncio
 import json
 import time
@@ -84,6 +85,8 @@ STATIC_DETECTIONS = 8
 DYNAMIC_DETECTIONS = 10
 #: Cycles between a command's approval and the robot's echo that it applied it.
 ECHO_LAG_CYCLES = 2
+#: The cycle period of the synced packets (30 Hz).
+PERIOD_S = 1.0 / 30.0
 
 
 def _robot_ids(n: int) -> list[str]:
@@ -158,6 +161,14 @@ def _packet(poses: dict[str, Pose], now: float, cycle: int) -> SyncedPacket:
     return SyncedPacket(cycle_id=cycle, stamp=now - 0.02, robots=states, skew=0.0)
 
 
+def _age_ledger(service: ReachService) -> None:
+    """Every packet starts at the same clock instant (the scene stays fresh), so the cycle
+    period that passes between packets is given to the ledger instead: its commands are
+    one period older at each packet, as in the service."""
+    service.ledger.entries = {rid: [dataclasses.replace(e, until=e.until - PERIOD_S) for e in es]
+                              for rid, es in service.ledger.entries.items()}
+
+
 async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
                         detections: int | None) -> dict[str, Any]:
     scene, poses, t_scene = bench_scene(robots, dynamic, detections=detections)
@@ -180,23 +191,25 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
         for k in range(20):
             service.offsets[rid].telemetry(now - 0.02 - 0.05 * k, now - 0.05 * k)
             service.offsets[rid].echo(now - 0.06 - 0.05 * k, now - 0.04 - 0.05 * k, now - 0.05 * k)
-    warm, new_scene, cpu, kernel = [], [], [], []
+    warm, new_scene, cpu, kernel, kernel_cpu = [], [], [], [], []
     labels: dict[str, int] = {}
     rc = reach_config(service.cfg)
     tubes = []
     for i in range(warmup + repeats):
+        _age_ledger(service)
         for rid in scene.robots:
             service.ledger.applied(rid, i - ECHO_LAG_CYCLES)
         packet = _packet(poses, now, i)
         # The engine alone, on this cycle's inputs (prepared outside the timed region).
         clock.restart()
         cycle = service.prepare_cycle(packet)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         committed, planned = service.plan_tubes(cycle)
         for rid, p in planned.items():
             service_sets = cycle.sets[rid]
             evaluate_candidates(p, service_sets.obstacles, service_sets.corridor, others_of(rid, committed), rc)
         kernel.append(time.perf_counter() - t0)
+        kernel_cpu.append(time.process_time() - c0)
         if i == warmup:
             tubes = [p.tubes for p in planned.values()]
         clock.restart()
@@ -206,6 +219,7 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
         cpu.append(time.process_time() - c0)
         service._static_sets.clear()  # as on_scene does when a new scene arrives
         service._inflation.clear()
+        _age_ledger(service)
         clock.restart()
         t0 = time.perf_counter()
         await service.on_packet(packet, None)  # type: ignore[arg-type]
@@ -219,9 +233,11 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
     n = np.asarray(new_scene[warmup:]) * 1e3
     c = np.asarray(cpu[warmup:]) * 1e3
     k = np.asarray(kernel[warmup:]) * 1e3
+    kc = np.asarray(kernel_cpu[warmup:]) * 1e3
     return {"p50_ms": float(np.percentile(w, 50)), "p99_ms": float(np.percentile(w, 99)),
             "cpu_p50_ms": float(np.percentile(c, 50)),
             "kernel_p50_ms": float(np.percentile(k, 50)), "kernel_p99_ms": float(np.percentile(k, 99)),
+            "kernel_cpu_p50_ms": float(np.percentile(kc, 50)),
             "new_scene_p50_ms": float(np.percentile(n, 50)), "obstacles": len(scene.obstacles),
             "dynamic_obstacles": sum(o.dynamic for o in scene.obstacles), "decisions": labels,
             "tubes": tubes}
@@ -260,6 +276,7 @@ def bench_main(argv: list[str]) -> int:
            "p50_ms": round(svc["p50_ms"], 4), "p99_ms": round(svc["p99_ms"], 4),
            "cpu_p50_ms": round(svc["cpu_p50_ms"], 4), "new_scene_p50_ms": round(svc["new_scene_p50_ms"], 4),
            "kernel_p50_ms": round(svc["kernel_p50_ms"], 4), "kernel_p99_ms": round(svc["kernel_p99_ms"], 4),
+           "kernel_cpu_p50_ms": round(svc["kernel_cpu_p50_ms"], 4),
            "obstacles": svc["obstacles"], "dynamic_obstacles": svc["dynamic_obstacles"],
            "decisions": svc["decisions"]}
     out |= lp_reference(svc["tubes"])
@@ -271,6 +288,7 @@ def bench_main(argv: list[str]) -> int:
             ("service p99 [ms]", f"{out['p99_ms']:.3f}"), ("service CPU p50 [ms]", f"{out['cpu_p50_ms']:.3f}"),
             ("new scene p50 [ms]", f"{out['new_scene_p50_ms']:.3f}"),
             ("kernel p50 [ms]", f"{out['kernel_p50_ms']:.3f}"), ("kernel p99 [ms]", f"{out['kernel_p99_ms']:.3f}"),
+            ("kernel CPU p50 [ms]", f"{out['kernel_cpu_p50_ms']:.3f}"),
             ("LP test [us]", f"{out['lp_us_per_test']:.2f}"), ("engine test [us]", f"{out['engine_us_per_test']:.4f}"),
             ("lp_reference_ratio", f"{out['lp_reference_ratio']:.1f}"), ("LP agreement", f"{out['lp_agreement']:.3f}")]
     for name, value in rows:

@@ -308,6 +308,24 @@ def _set_data(c: FloatArray, G: FloatArray) -> _SetData:
     )
 
 
+def _padded(sd: _SetData, m: int) -> _SetData:
+    """The same sets with zero generators appended up to `m` (a zero generator adds
+    nothing to a set: zero normal, zero support; `rin` ignores it)."""
+    extra = m - sd.G.shape[-1]
+    if extra <= 0:
+        return sd
+    P = sd.c.shape[0]
+    return _SetData(c=sd.c, G=np.concatenate([sd.G, np.zeros((P, 2, extra))], axis=-1),
+                    N=np.concatenate([sd.N, np.zeros((P, extra, 2))], axis=1),
+                    h=np.concatenate([sd.h, np.zeros((P, extra))], axis=-1), r=sd.r, s=sd.s, rin=sd.rin)
+
+
+def _concat_sets(parts: Sequence[_SetData]) -> _SetData:
+    if len(parts) == 1:
+        return parts[0]
+    return _SetData(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("c", "G", "N", "h", "r", "s", "rin")))
+
+
 def _tube_box(tube: Tube) -> tuple[FloatArray, FloatArray]:
     """Axis-aligned box (lo, hi) of every position set of a tube, cached on the tube."""
     cached = tube._cache.get("box")
@@ -675,7 +693,7 @@ def _eta_int(
     B, N = tube.pos_centers.shape[:2]
     if not others:
         return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
-    oc_l, oG_l, ot0_l, ot1_l, oown_l = [], [], [], [], []
+    sd_l, ot0_l, ot1_l, oown_l = [], [], [], []
     m_max = max(int(t.pos_generators.shape[-1]) for _, t in others)
     # Prefilter: a tube whose bounding box over all its steps misses this tube's box
     # cannot meet it (every set lies in its box), so it never enters the pair tests.
@@ -686,23 +704,20 @@ def _eta_int(
         if np.any(olo > hi + TOL) or np.any(ohi < lo - TOL):
             continue
         Bo, No = ot.pos_centers.shape[:2]
-        G = ot.pos_generators
-        if G.shape[-1] < m_max:
-            G = np.concatenate([G, np.zeros(G.shape[:-1] + (m_max - G.shape[-1],))], axis=-1)
-        oc_l.append(ot.pos_centers.reshape(-1, 2))
-        oG_l.append(G.reshape(-1, 2, m_max))
+        # The other tube's set data is computed once per tube (cached on it): a team's
+        # committed tubes are met by every robot of the cycle.
+        sd_l.append(_padded(_tube_sets(ot), m_max))
         ot0_l.append(np.tile(ot.t0, Bo))
         ot1_l.append(np.tile(ot.t1, Bo))
         oown_l.append(np.full(Bo * No, j, dtype=np.int64))
-    if not oc_l:
+    if not sd_l:
         return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
-    oc = np.concatenate(oc_l)
-    oG = np.concatenate(oG_l)
     ot0 = np.concatenate(ot0_l)
     ot1 = np.concatenate(ot1_l)
     oown = np.concatenate(oown_l)
     z_self = _tube_sets(tube)
-    z_oth = _set_data(oc, oG)
+    z_oth = _concat_sets(sd_l)
+    oc = z_oth.c
     # time structure first (N × O, small), then expand to the B candidates
     if time_agnostic:
         tmask = np.ones((N, oc.shape[0]), dtype=np.bool_)

@@ -119,15 +119,23 @@ class Tube:
         +∞): a tube that ends at standstill, for the time-aware inter-robot test."""
         t1 = self.t1.copy()
         t1[-1] = np.inf
-        return Tube(t0=self.t0, t1=t1, centers=self.centers, generators=self.generators,
-                    pos_centers=self.pos_centers, pos_generators=self.pos_generators,
-                    inputs=self.inputs, point_generators=self.point_generators, exec_steps=self.exec_steps)
+        return self._same_sets(Tube(t0=self.t0, t1=t1, centers=self.centers, generators=self.generators,
+                                    pos_centers=self.pos_centers, pos_generators=self.pos_generators,
+                                    inputs=self.inputs, point_generators=self.point_generators,
+                                    exec_steps=self.exec_steps))
+
+    def _same_sets(self, other: Tube) -> Tube:
+        """`other` has this tube's sets (only times or labels differ): it shares what the
+        predicates cached about them."""
+        other._cache.update(self._cache)
+        return other
 
     def with_exec_steps(self, n: int) -> Tube:
         """The same tube, its first `n` steps marked as the execution phase."""
-        return Tube(t0=self.t0, t1=self.t1, centers=self.centers, generators=self.generators,
-                    pos_centers=self.pos_centers, pos_generators=self.pos_generators,
-                    inputs=self.inputs, point_generators=self.point_generators, exec_steps=int(n))
+        return self._same_sets(Tube(t0=self.t0, t1=self.t1, centers=self.centers, generators=self.generators,
+                                    pos_centers=self.pos_centers, pos_generators=self.pos_generators,
+                                    inputs=self.inputs, point_generators=self.point_generators,
+                                    exec_steps=int(n)))
 
     def to_dict(self, index: int = 0) -> dict[str, Any]:
         """JSON-friendly dict of one candidate's 2-D position (+footprint) sets, in time order."""
