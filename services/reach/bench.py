@@ -27,8 +27,8 @@ on a shared machine), one thread, after warm-up.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import asyncio
+import dataclasses
 import json
 import time
 from typing import Any
