@@ -232,11 +232,11 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
     w = np.asarray(warm[warmup:]) * 1e3
     n = np.asarray(new_scene[warmup:]) * 1e3
     c = np.asarray(cpu[warmup:]) * 1e3
-    k = np.asarray(kernel[warmup:]) * 1e3
+    kern = np.asarray(kernel[warmup:]) * 1e3
     kc = np.asarray(kernel_cpu[warmup:]) * 1e3
     return {"p50_ms": float(np.percentile(w, 50)), "p99_ms": float(np.percentile(w, 99)),
             "cpu_p50_ms": float(np.percentile(c, 50)),
-            "kernel_p50_ms": float(np.percentile(k, 50)), "kernel_p99_ms": float(np.percentile(k, 99)),
+            "kernel_p50_ms": float(np.percentile(kern, 50)), "kernel_p99_ms": float(np.percentile(kern, 99)),
             "kernel_cpu_p50_ms": float(np.percentile(kc, 50)),
             "new_scene_p50_ms": float(np.percentile(n, 50)), "obstacles": len(scene.obstacles),
             "dynamic_obstacles": sum(o.dynamic for o in scene.obstacles), "decisions": labels,
