@@ -5,7 +5,11 @@ loop in `run`. The runtime gives it a `ServiceContext` with:
 - `subscribe(filter, handler, model=...)`: payloads are validated against the contract
   at the boundary; an invalid payload (`invalid_payload`) or a handler exception
   (`handler_error`) is logged, counted and published as a HOLD FailureEvent, and
-  isolated (one bad message never kills a service);
+  isolated (one bad message never kills a service); with `latest_only=True` the handler
+  runs on the newest message only (older undelivered ones are replaced and counted as
+  `dropped.superseded.<topic>`), so a slow handler never works through a backlog;
+- `mailbox(filter, ...)`: the same latest-only delivery for a service whose own loop
+  takes the newest message when it is ready for one (the scene workers);
 - the main loop (`run`) is supervised: an exception in it is a HOLD (`run_error`) and
   the loop starts again;
 - `publish(topic, contract)`: counted; a failed publish is logged and counted, and one
@@ -59,30 +63,75 @@ class ServiceContext:
         *,
         model: type[Contract] | None = None,
         decode: Callable[[bytes], Any] | None = None,
+        latest_only: bool = False,
     ) -> None:
-        """Validate each payload with `model` (or `decode`), then call handler(value, msg)."""
+        """Validate each payload with `model` (or `decode`), then call handler(value, msg).
 
-        async def on_message(msg: Message) -> None:
-            try:
-                if model is not None:
-                    value: Any = model.from_bytes(msg.payload)
-                elif decode is not None:
-                    value = decode(msg.payload)
-                else:
-                    value = msg.payload
-            except asyncio.CancelledError:
-                raise
-            except Exception as exc:  # any decoder failure is an invalid payload, not a crash
-                await self._refuse_message("invalid_payload", msg, exc)
-                return
-            try:
-                await handler(value, msg)
-            except asyncio.CancelledError:
-                raise
-            except Exception as exc:
-                await self._refuse_message("handler_error", msg, exc, traceback=True)
+        `latest_only=True`, for inputs where only the newest message matters: the bus's
+        delivery just puts the message in a one-slot `Mailbox` (so the bus never queues
+        behind a slow handler, on either bus), and one worker task of this service takes
+        the newest message, decodes it and runs the handler, one message at a time and in
+        arrival order. A message replaced before the worker took it is counted as
+        `dropped.superseded.<topic>`; the newest is never dropped, and a message that
+        arrives while the handler runs is handled right after it. Invalid payloads and
+        handler errors are refused per message exactly as without the option.
+        """
+        decoder = _decoder(model, decode)
+        if not latest_only:
+            async def on_message(msg: Message) -> None:
+                ok, value = await self._decode(decoder, msg)
+                if ok:
+                    await self._handle(handler, value, msg)
 
-        await self.bus.subscribe(topic_filter, on_message)
+            await self.bus.subscribe(topic_filter, on_message)
+            return
+        box = await self.mailbox(topic_filter, model=model, decode=decode)
+
+        async def work() -> None:
+            while True:
+                try:
+                    value, msg = await box.take()
+                    await self._handle(handler, value, msg)
+                except asyncio.CancelledError:
+                    raise
+                except Exception as exc:  # the refusal itself failed: the worker must live on
+                    self.count("rejected.mailbox_error")
+                    self.log.exception("mailbox_error", topic=topic_filter, error=_short(exc))
+
+        self.spawn(work(), f"latest[{box.name}]")
+
+    async def mailbox(
+        self,
+        topic_filter: str,
+        *,
+        model: type[Contract] | None = None,
+        decode: Callable[[bytes], Any] | None = None,
+    ) -> Mailbox:
+        """Subscribe with latest-only delivery into a `Mailbox` the service takes from."""
+        box = Mailbox(self, topic_filter, _decoder(model, decode))
+
+        async def offer(msg: Message) -> None:
+            box.offer(msg)
+
+        await self.bus.subscribe(topic_filter, offer)
+        return box
+
+    async def _decode(self, decoder: Callable[[bytes], Any], msg: Message) -> tuple[bool, Any]:
+        try:
+            return True, decoder(msg.payload)
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:  # any decoder failure is an invalid payload, not a crash
+            await self._refuse_message("invalid_payload", msg, exc)
+            return False, None
+
+    async def _handle(self, handler: Callable[[Any, Message], Awaitable[None]], value: Any, msg: Message) -> None:
+        try:
+            await handler(value, msg)
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:
+            await self._refuse_message("handler_error", msg, exc, traceback=True)
 
     async def _refuse_message(self, reason: str, msg: Message, exc: BaseException, *, traceback: bool = False) -> None:
         """A message this service could not use: counted, logged, and a published HOLD.
@@ -163,6 +212,24 @@ class ServiceContext:
 
 
 _STAGES = {"sync", "scene", "geometry", "reasoner", "reach", "command", "agent"}
+
+
+def _decoder(model: type[Contract] | None, decode: Callable[[bytes], Any] | None) -> Callable[[bytes], Any]:
+    if model is not None:
+        return model.from_bytes
+    if decode is not None:
+        return decode
+    return lambda payload: payload
+
+
+def mailbox_name(topic_filter: str) -> str:
+    """Counter name of a subscription's mailbox: the filter as `topics.kind_of` writes a
+    topic, without a shared-subscription prefix (`$share/g/reachgate/pipeline/frame` →
+    `pipeline.frame`)."""
+    parts = topic_filter.split("/")
+    if parts[0] == "$share" and len(parts) > 2:
+        topic_filter = "/".join(parts[2:])
+    return T.kind_of(topic_filter)
 
 
 def _short(exc: BaseException) -> str:
@@ -265,11 +332,12 @@ async def serve_forever(services: Sequence[tuple[Service, Bus]], clock: Clock, *
 
 
 class LatestOnly(Generic[T_item]):
-    """A one-item mailbox for model workers: a newer item replaces an older one.
+    """A one-item mailbox: a newer item replaces an older one.
 
-    Model services consume the latest input only (DESIGN rule 2): an item replaced before
-    the worker took it is counted as `dropped.<name>_superseded`, so no backlog builds up
-    behind a slow model and no drop goes unrecorded.
+    Model services consume the latest input only (DESIGN rule 2), and so does the reach
+    gate with synced packets: an item replaced before the consumer took it is counted as
+    `dropped.superseded.<name>`, so no backlog builds up behind a slow consumer and no
+    drop goes unrecorded. One consumer takes items in the order they were offered.
     """
 
     def __init__(self, ctx: ServiceContext, name: str) -> None:
@@ -282,7 +350,7 @@ class LatestOnly(Generic[T_item]):
 
     def offer(self, item: T_item) -> None:
         if self._full:
-            self._ctx.count(f"dropped.{self._name}_superseded")
+            self._ctx.count(f"dropped.superseded.{self._name}")
         self._item = item
         self._full = True
         self._ready.set()
@@ -292,3 +360,29 @@ class LatestOnly(Generic[T_item]):
         self._ready.clear()
         item, self._item, self._full = self._item, None, False
         return item  # type: ignore[return-value]
+
+
+class Mailbox:
+    """Latest-only delivery of one subscription (`ServiceContext.mailbox`): the bus offers
+    raw messages, `take` returns the newest one decoded, with its message.
+
+    Decoding happens on `take`, so a message that is superseded is never even parsed; a
+    payload the decoder refuses is refused (`invalid_payload`, a HOLD) as on any
+    subscription, and `take` waits for the next message.
+    """
+
+    def __init__(self, ctx: ServiceContext, topic_filter: str, decoder: Callable[[bytes], Any]) -> None:
+        self.name = mailbox_name(topic_filter)
+        self._ctx = ctx
+        self._decoder = decoder
+        self._box: LatestOnly[Message] = LatestOnly(ctx, self.name)
+
+    def offer(self, msg: Message) -> None:
+        self._box.offer(msg)
+
+    async def take(self) -> tuple[Any, Message]:
+        while True:
+            msg = await self._box.take()
+            ok, value = await self._ctx._decode(self._decoder, msg)
+            if ok:
+                return value, msg

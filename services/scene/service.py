@@ -8,7 +8,8 @@ read is a refused scene, never an empty one.
 
 Scale-out: workers subscribe through the MQTT v5 shared subscription
 `$share/<scene.share_group>/reachgate/pipeline/frame`, so the broker hands each frame to
-one worker; each worker keeps only the newest frame it was handed (DESIGN rule 2).
+one worker; each worker keeps only the newest frame it was handed (a latest-only
+`Mailbox`, DESIGN rule 2).
 Within one worker, `scene.max_in_flight` calls may run at once, their starts spaced by
 the measured latency / max_in_flight, so scenes arrive evenly. A call is never waited
 for past the moment its frame's scene would expire (geometry.conversion.scene_expiry_s).
@@ -31,10 +32,9 @@ from contracts import topics as T
 from services.scene.backends.base import BackendError, ModelReply, SceneBackend
 from services.scene.decide import Refusal, check_frame_header, check_frame_pixels, validate_scene
 from shared.backend import warm_up
-from shared.bus import Message
 from shared.clock import SystemClock, within
 from shared.limits import at_most
-from shared.runtime import LatestOnly, Service, ServiceContext
+from shared.runtime import Mailbox, Service, ServiceContext
 
 if TYPE_CHECKING:
     from shared.settings import Settings
@@ -80,13 +80,11 @@ class SceneService(Service):
         self._last_frame: dict[tuple[str, str], tuple[int, float]] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
-        self.inbox: LatestOnly[tuple[SyncedPacket, bytes]] = LatestOnly(ctx, "frame")
-
-        async def on_frame(decoded: tuple[SyncedPacket, bytes], raw: Message) -> None:
-            self.inbox.offer(decoded)
-
-        await ctx.subscribe(T.shared(self.cfg.share_group, T.SYNCED_FRAME), on_frame,
-                            decode=lambda b: decode_frame(b, SyncedPacket))
+        # Latest-only delivery (DESIGN rule 2): the run loop takes the newest frame when a
+        # call slot is free; frames replaced meanwhile are counted
+        # (`dropped.superseded.pipeline.frame`) and never decoded.
+        self.inbox: Mailbox = await ctx.mailbox(T.shared(self.cfg.share_group, T.SYNCED_FRAME),
+                                                decode=lambda b: decode_frame(b, SyncedPacket))
 
     async def _off_loop(self, ctx: ServiceContext, fn: Callable[[bytes], Any], arg: bytes) -> Any:
         # Decoding blocks for milliseconds: in real time it runs in a worker thread so the
@@ -108,7 +106,7 @@ class SceneService(Service):
                     wait = last_start + self.latency_s / self.cfg.max_in_flight - ctx.clock.now()
                     if wait > 0:
                         await ctx.clock.sleep(wait)
-                packet, jpeg = await self.inbox.take()
+                (packet, jpeg), _ = await self.inbox.take()
                 last_start = ctx.clock.now()
                 call = asyncio.ensure_future(self._interpret_and_release(ctx, packet, jpeg, slots))
                 call.set_name(f"scene[{ctx.instance}].call")
