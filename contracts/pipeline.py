@@ -143,7 +143,15 @@ class StreamStamp(Contract):
 
 
 class SyncedRobotState(Contract):
-    """One robot's state in an admitted packet: q = (x, y, θ) plus v (paper eq. 1)."""
+    """One robot's state in a packet: q = (x, y, θ) plus v (paper eq. 1).
+
+    Each robot is admitted on its own streams (gate 1). `held` is None for an admitted
+    robot (its streams satisfy eq. 2 pairwise and are fresh); otherwise it is the
+    machine-readable reason the gate holds it (reason word first, e.g. `stale_input:
+    newest svea/odom is 0.800s old > max_age 0.25s`), and the state is the robot's
+    newest one, with the real stamps in `streams`: the reach gate holds this robot and
+    treats it, for every other robot, as a set that grows with the state's age.
+    """
 
     schema_name = "synced_robot_state"
     robot_id: str
@@ -153,6 +161,7 @@ class SyncedRobotState(Contract):
     yaw_rate: FiniteFloat
     mode: str
     streams: list[StreamStamp]
+    held: str | None = None
 
 
 class FrameRef(Contract):
@@ -169,14 +178,18 @@ class FrameRef(Contract):
 
 
 class SyncedPacket(Contract):
-    """A snapshot admitted by gate 1: every required stamp within ε_t (paper eq. 2)."""
+    """A snapshot of gate 1: every configured robot, each admitted on its own streams
+    (their stamps pairwise within ε_t, paper eq. 2, and fresh) or marked `held` with its
+    newest state. Published only when at least one robot is admitted and every robot has
+    delivered every stream at least once."""
 
     schema_name = "synced_packet"
     cycle_id: StrictInt = Field(ge=0)
     stamp: FiniteFloat
     robots: dict[str, SyncedRobotState]
     frame: FrameRef | None = None
-    #: Largest pairwise stamp difference in the packet, seconds.
+    #: Largest pairwise stamp difference within one admitted robot's streams, seconds
+    #: (states of different robots may differ by more: each carries its own stamps).
     skew: FiniteFloat = Field(ge=0.0)
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
 

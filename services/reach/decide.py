@@ -188,10 +188,19 @@ def reach_config(cfg: ReachSettings) -> ReachConfig:
 
 def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings) -> tuple[float, float, float]:
     """Initial-set half-widths: localisation (k·σ) plus the motion possible under the
-    robot's current input until the new command takes over (`latency` seconds)."""
+    robot's current input until the new command takes over (`latency` seconds).
+
+    A robot the sync gate holds (`state.held`) has a state of any age: over that time it
+    may have executed any command approved for it (expired ones included, which the
+    ledger no longer lists) or its stop manoeuvre, so its measured input says nothing of
+    its speed since. Its motion is then bounded by the platform alone: inputs within
+    (v_max, ω_max) (the gate approves nothing beyond them), tracking within (δv, δω), and
+    the disturbance W, for the whole age (see `held_inputs` for the tube after `now`).
+    """
     wx, wy, wt = robot.disturbance
-    v = min(robot.v_max, abs(state.v)) + robot.dv
-    w = min(robot.omega_max, abs(state.omega)) + robot.domega
+    held = state.held is not None
+    v = (robot.v_max if held else min(robot.v_max, abs(state.v))) + robot.dv
+    w = (robot.omega_max if held else min(robot.omega_max, abs(state.omega))) + robot.domega
     rxy = cfg.k_sigma * state.pose.sigma_xy
     return (rxy + (v + wx) * latency, rxy + (v + wy) * latency,
             cfg.k_sigma * state.pose.sigma_theta + (w + wt) * latency)
@@ -208,6 +217,12 @@ def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float
                           current_input=(state.v, state.omega), stop=robot.stop, executing=tuple(executing))
 
 
+def held_inputs(robot: RobotModel) -> list[tuple[float, float]]:
+    """Inputs a held robot may be applying at `now`: the corners of ±(v_max, ω_max), whose
+    hull is every input it can have been commanded (its measured one is too old to say)."""
+    return [(sv * robot.v_max, sw * robot.omega_max) for sv in (1.0, -1.0) for sw in (1.0, -1.0)]
+
+
 def others_tubes(
     robot_id: str,
     robots: dict[str, RobotModel],
@@ -220,24 +235,35 @@ def others_tubes(
 ) -> list[tuple[str, Tube]]:
     """Tubes of every other robot: executing any command of the ledger it may still
     execute (or the input it applies now, or stopping) until the latest expiry of those,
-    then its stop manoeuvre to standstill, where it stays (DESIGN rules 4 and 8). A robot
-    whose state is not in the packet or whose clock cannot be placed is not skipped: the
-    caller holds every robot then."""
+    then its stop manoeuvre to standstill, where it stays (DESIGN rules 4 and 8).
+
+    A robot the sync gate holds (`held`, an old state) is a set that grows with its age:
+    the initial set covers every motion the platform can make over `latency` (its state's
+    age bound, `initial_radius`), and from `now` it may apply any input of `held_inputs`
+    until the latest expiry of its unexpired commands (none: `now`), then stop. This is
+    sound whatever the age, because after that expiry a robot without a fresh SAFE
+    command performs its stop manoeuvre (DESIGN rule 6) and the gate approves nothing
+    for a held robot. A robot with no state at all cannot be placed: that is an error
+    (never a skip), and the caller holds every robot instead (`robot_unplaced`); a robot
+    whose clock cannot be placed is held for everyone by the caller too."""
     rc = reach_config(cfg)
     out: list[tuple[str, Tube]] = []
     for rid, model in robots.items():
-        if rid == robot_id or rid not in states:
+        if rid == robot_id:
             continue
-        state = states[rid]
+        state = states.get(rid)
+        if state is None:
+            raise ValueError(f"robot_unplaced:{rid}: no state for {rid}; every robot near it must hold")
         spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg))
         q = (state.pose.x, state.pose.y, state.pose.theta)
         entries = list(executing.get(rid) or [])
         until = max((e.until for e in entries), default=now)
+        inputs = [e.u for e in entries] + (held_inputs(model) if state.held is not None else [])
         if model.stop is None:
-            for u in [e.u for e in entries] or [(0.0, 0.0)]:
+            for u in inputs or [(0.0, 0.0)]:
                 out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
             continue
-        out.append((rid, committed_tube(q, spec, [e.u for e in entries], until, rc, t_start=now,
+        out.append((rid, committed_tube(q, spec, inputs, until, rc, t_start=now,
                                         min_steps=cfg.steps)))
     return out
 

@@ -62,7 +62,12 @@ SCENE_STAGES = ("sync", "scene", "geometry")
 
 
 class _Held(Exception):
-    """A robot held before the engine is asked (the message is the reason)."""
+    """A robot held before the engine is asked (the message is the reason, `counter` the
+    counter it adds to)."""
+
+    def __init__(self, reason: str, counter: str) -> None:
+        super().__init__(reason)
+        self.counter = counter
 
 
 class ReachService(Service):
@@ -98,7 +103,9 @@ class ReachService(Service):
         await ctx.subscribe(T.ALL_EVENTS, self.on_event, model=FailureEvent)
         await ctx.subscribe(T.ALL_ODOM, self.on_odom, model=Odometry)
         await ctx.subscribe(T.ALL_STATE, self.on_robot_state, model=RobotState)
-        await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket)
+        # Only the newest packet matters: one that arrives while a cycle is being decided
+        # replaces any older one still waiting (counted), so no backlog builds up.
+        await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket, latest_only=True)
 
     async def on_scene(self, scene: GeometricScene, raw: Message) -> None:
         # A scene from the future would make every later real scene "older" for good.
@@ -218,20 +225,48 @@ class ReachService(Service):
         return sets
 
     async def on_packet(self, packet: SyncedPacket, raw: Message) -> None:
+        """Decide every configured robot for this packet.
+
+        Each robot's state carries its own stamps (the sync gate admits robots one by
+        one, and a held robot comes with its newest, older state). Why states of
+        different ages are sound together: `latency[r]` is the largest age of r's state
+        on the server clock at the moment the tubes start (`state_age_bound` from the
+        offset bounds, evaluated at `now` for each robot, plus the delivery allowance),
+        and both r's own initial set and r's set in every other robot's check are grown
+        by the motion possible over exactly that age (`initial_radius`; for a held robot
+        the platform's limits, since its measured input is too old to bound anything).
+        So the packet needs no common stamp: every state is placed in time on its own.
+
+        A held robot gets HOLD `sync:<reason>` and stays in the others' view. A robot
+        configured but absent from the packet cannot be placed at all: it gets HOLD
+        `robot_unplaced:<id>`, and so does every other robot (nobody may move near where
+        it might be), as when a robot's clock cannot be placed.
+        """
         ctx = self.ctx
         t_in = ctx.clock.now()
         views = {rid: self.clock_view(rid, st, t_in) for rid, st in packet.robots.items() if rid in self.robots}
-        # Largest age of each robot's state on the server clock (for the initial-set growth
-        # and the others' tubes); a robot whose clock cannot be placed is held below.
-        latency = {rid: (state_age_bound(v, t_in) if clock_reason(v, t_in, self.cfg) is None else 0.0)
-                   + self.cfg.delivery_allowance_s for rid, v in views.items()}
+        # A robot whose clock cannot be placed is held below, and everyone with it.
         unplaced = [rid for rid, v in views.items() if clock_reason(v, t_in, self.cfg) is not None]
+        missing = [rid for rid in self.robots if rid not in packet.robots]
         for rid, model in self.robots.items():
             state = packet.robots.get(rid)
+            now = ctx.clock.now()
             if state is None:
                 ctx.count("rejected.robot_missing_from_packet")
+                ctx.count("held.robot_unplaced")
+                hold = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now,
+                                sensor_stamp=packet.trace.marks.get("sensor", packet.stamp),
+                                label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
+                                reason=f"robot_unplaced:{rid}",
+                                trace=packet.trace.mark("reach_in", t_in).mark("reach_out", ctx.clock.now()))
+                self.withheld[rid] = (now, DecisionLabel.HOLD)
+                ctx.count("decisions.hold")
+                await ctx.publish(T.decision(rid), hold)
                 continue
-            now = ctx.clock.now()
+            # Largest age of each robot's state on the server clock when this robot's
+            # tubes start (`now`, not `t_in`: deciding earlier robots took time).
+            latency = {r: (state_age_bound(v, now) if r not in unplaced else 0.0) + self.cfg.delivery_allowance_s
+                       for r, v in views.items()}
             view = views[rid]
             sensor = self._sensor_stamp(view, packet)
             inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=sensor, state=state,
@@ -239,10 +274,16 @@ class ReachService(Service):
                               proposal=self.proposal, trace=packet.trace.merge(self._scene_trace()).mark("reach_in", t_in),
                               clock=view, executing=tuple(e.u for e in self.ledger.executing(rid, now)))
             try:
+                if state.held is not None:
+                    # The sync gate holds it (its own streams are stale or out of step).
+                    raise _Held(f"sync:{state.held}", "held.sync")
+                if missing:
+                    raise _Held(f"robot_unplaced:{','.join(missing)}", "held.robot_unplaced")
                 if unplaced and rid not in unplaced:
                     # Another robot's clock cannot be placed: its position in time is
                     # unknown, so nobody moves near it (fail closed for everyone).
-                    raise _Held(f"clock_offset: clock of {', '.join(unplaced)} cannot be placed")
+                    raise _Held(f"clock_offset: clock of {', '.join(unplaced)} cannot be placed",
+                                "rejected.clock_offset")
                 others = others_tubes(rid, self.robots, packet.robots,
                                       {r: self.ledger.executing(r, now) for r in self.robots},
                                       now=now, latency=latency, cfg=self.cfg)
@@ -250,7 +291,7 @@ class ReachService(Service):
                                        scene_shift=view.scene_shift or 0.0)
                 decision, _ = decide_robot(inp, model, sets, others, self.cfg, latency=latency[rid])
             except _Held as held:
-                ctx.count("rejected.clock_offset")
+                ctx.count(held.counter)
                 decision = Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
                                     label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
                                     reason=str(held), trace=inp.trace)

@@ -257,6 +257,32 @@ def test_a_lost_hold_cannot_hide_a_command_from_the_next_robots_check() -> None:
         c.reason == "robot_intersection" for c in res.certificates)
 
 
+def test_a_robot_held_by_sync_is_a_set_that_grows_with_its_age_at_the_platforms_limits() -> None:
+    """svea's telemetry stopped 2 s ago, its last state standing still at (-1, 0); svea's
+    commands may have moved it at up to v_max since. go2 stands 1.3 m away: every
+    candidate must meet svea's set. The fault injected is trusting the old state's
+    measured input (v = 0, as for an admitted robot): then svea's set grows only by the
+    tracking error and the disturbance and go2 gets candidates that ignore where svea can be."""
+    cfg = ReachSettings()
+    held = _state("svea", -1.0, 0.0, 0.0).model_copy(update={"held": "stale_input: newest svea/odom is 2.000s old"})
+    go2 = _state("go2", 0.3, 0.0, math.pi / 2)
+    latency = {"go2": 0.05, "svea": 2.0 + 0.05}
+    spec = RobotReachSpec(robot_id="go2", footprint=Disc(0.3), v_max=0.6, omega_max=1.0, v_cruise=0.4,
+                          dv=0.05, domega=0.05, x_radius=(0.03, 0.03, 0.02), current_input=(0.0, 0.0), stop=STOP)
+    rc = ReachConfig(dt=0.1, steps=15, sets_in_centre_space=True)
+
+    def verify(svea_state: SyncedRobotState):
+        others = others_tubes("go2", MODEL, {"go2": go2, "svea": svea_state}, {}, now=10.0, latency=latency, cfg=cfg)
+        return verify_robot((0.3, 0.0, math.pi / 2), spec, "PROCEED", (0.3, 3.0), compile_obstacles([]), None,
+                            others, rc, t_now=10.0)
+
+    res = verify(held)
+    assert res.decision != "SAFE"
+    assert all(c.reason == "robot_intersection" for c in res.certificates)
+    trusted = verify(held.model_copy(update={"held": None}))
+    assert sum(c.reason == "robot_intersection" for c in trusted.certificates) < len(trusted.certificates)
+
+
 def test_the_ledger_forgets_only_on_expiry_or_the_robots_own_report() -> None:
     ledger = CommandLedger({})
     ledger.approve("go2", (0.4, 0.0), until=11.0, cycle_id=5)

@@ -188,3 +188,102 @@ def test_an_engine_exception_ends_in_an_explicit_hold_with_a_counter(lab):
     assert all(d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE for d in seen)
     assert all(d.reason == "gate_error:ZeroDivisionError" for d in seen)
     assert counters["rejected.gate_error"] == 2
+
+
+# -- partial packets: a robot the sync gate holds, a robot missing from the packet -------
+
+
+def _age_state(lab: dict[str, Any], rid: str, age: float, *, held: str | None = None) -> SyncedRobotState:
+    return _state(lab, rid).model_copy(update={
+        "streams": [StreamStamp(stream=s, seq=1, stamp=lab["now"] - age) for s in ("odom", "imu", "state")],
+        "held": held})
+
+
+async def _run_packet(lab: dict[str, Any], packet: SyncedPacket, svc: ReachService | None = None,
+                      clock: Any = None) -> tuple[list[Decision], dict[str, int]]:
+    broker = MemoryBroker()
+    svc = svc if svc is not None else ReachService(lab["settings"])
+    bus = broker.client("reach")
+    await bus.start()
+    svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=clock or SimClock(lab["now"]))
+    svc.scene, svc.proposal = lab["scene"], _proposal(lab)
+    for est in svc.offsets.values():  # clocks the gate can place: the engine is reached
+        est.telemetry(lab["now"] - 0.05, lab["now"] - 0.03)
+        est.echo(lab["now"] - 0.06, lab["now"] - 0.04, lab["now"] - 0.03)
+    seen: list[Decision] = []
+    probe = broker.client("probe")
+    await probe.start()
+
+    async def on(msg: Any) -> None:
+        seen.append(Decision.from_bytes(msg.payload))
+
+    await probe.subscribe(T.ALL_DECISIONS, on)
+    await svc.on_packet(packet, None)  # type: ignore[arg-type]
+    await broker.settle()
+    return seen, dict(svc.ctx.counters)
+
+
+def test_a_robot_held_by_sync_holds_alone_and_stays_in_the_others_view_with_its_age(lab, monkeypatch):
+    import services.reach.service as reach_service
+
+    seen_states: dict[str, Any] = {}
+    real = reach_service.others_tubes
+
+    def recording(robot_id, robots, states, executing, *, now, latency, cfg):
+        seen_states[robot_id] = (dict(states), dict(latency), now)
+        return real(robot_id, robots, states, executing, now=now, latency=latency, cfg=cfg)
+
+    monkeypatch.setattr(reach_service, "others_tubes", recording)
+    held = "stale_input: newest svea/odom is 0.800s old > max_age 0.25s"
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"], skew=0.0,
+                          robots={"go2": _age_state(lab, "go2", 0.02), "svea": _age_state(lab, "svea", 0.8, held=held)})
+    seen, counters = asyncio.run(_run_packet(lab, packet))
+    by = {d.robot_id: d for d in seen}
+    assert by["svea"].label is DecisionLabel.HOLD and by["svea"].sigma is Sigma.UNSAFE
+    assert by["svea"].reason == f"sync:{held}" and counters["held.sync"] == 1
+    assert not by["go2"].reason.startswith(("sync:", "robot_unplaced"))
+    # go2 was checked against svea's old state, grown by at least its 0.8 s of age.
+    states, latency, now = seen_states["go2"]
+    assert states["svea"].held == held and latency["svea"] >= now - (lab["now"] - 0.8)
+
+
+def test_a_robot_missing_from_the_packet_holds_every_robot(lab):
+    """The old gate skipped a robot absent from the packet (a counter only) and verified
+    the others as if it were not there: fail open once packets can be partial."""
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"], skew=0.0, robots={"go2": _age_state(lab, "go2", 0.02)})
+    seen, counters = asyncio.run(_run_packet(lab, packet))
+    assert {d.robot_id for d in seen} == {"go2", "svea"}
+    assert all(d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE for d in seen)
+    assert all(d.reason.startswith("robot_unplaced:svea") for d in seen)
+    assert counters["held.robot_unplaced"] == 2 and counters["rejected.robot_missing_from_packet"] == 1
+    with pytest.raises(ValueError, match="robot_unplaced:svea"):
+        svc = ReachService(lab["settings"])
+        others_tubes("go2", svc.robots, {"go2": _state(lab, "go2")}, {}, now=lab["now"],
+                     latency={"go2": 0.07}, cfg=svc.cfg)
+
+
+def test_each_robots_latency_covers_the_age_when_its_tubes_start(lab, monkeypatch):
+    """Robots are decided one after another; the old gate measured every state's age once,
+    at the packet's arrival, so a later robot's tubes started after the time its sets
+    (and the others' sets in its check) were grown to."""
+    import services.reach.service as reach_service
+
+    got: list[tuple[float, dict[str, float]]] = []
+    real = reach_service.others_tubes
+
+    def recording(robot_id, robots, states, executing, *, now, latency, cfg):
+        got.append((now, dict(latency)))
+        return real(robot_id, robots, states, executing, now=now, latency=latency, cfg=cfg)
+
+    monkeypatch.setattr(reach_service, "others_tubes", recording)
+    clock = SimClock(lab["now"])
+    ticks = iter(range(1, 1000))
+    real_now = clock.now
+    monkeypatch.setattr(clock, "now", lambda: real_now() + 0.3 * next(ticks))
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"], skew=0.0,
+                          robots={r: _age_state(lab, r, 0.02) for r in ("go2", "svea")})
+    asyncio.run(_run_packet(lab, packet, clock=clock))
+    assert len(got) == 2
+    for now, latency in got:
+        for r in ("go2", "svea"):
+            assert latency[r] >= now - (lab["now"] - 0.02)
