@@ -6,6 +6,15 @@ it, so space no camera has observed is never free. Refusals of the conversion (i
 does not contain a robot, an expired scene) become HOLD FailureEvents carrying the frame
 stamp; items dropped inside an accepted scene (a box above the horizon, say) are counted
 and logged by reason.
+
+Robot poses come from the newest state packet, which holds every configured robot (the
+sync gate publishes none while a robot has never been heard from). A robot the sync
+gate holds (`held`) is there at its newest, older pose; the scene built with it stays
+sound because the reach gate holds that robot and, in every other robot's check, grows
+its set from that pose by everything the platform can do over the state's age: the set
+contains the robot standing still at the old pose (its input hull contains zero), so
+the pose's body disc, which is counted as free space here, and detections associated
+with the robot there are covered by the robot's own set whatever it did since.
 """
 
 from __future__ import annotations

@@ -6,12 +6,16 @@ is evicted when the stream then delivers an older stamp, so it cannot lock the r
 publisher out);
 `assemble` picks, for each required stream, the message closest to a reference time and
 admits the set only if every pair satisfies |t_a − t_b| ≤ max(ε_a, ε_b) and the oldest
-stamp is not older than `max_age`. Everything refused comes back with a reason.
+stamp is not older than `max_age`. `admit_robots` applies `assemble` to each robot's own
+streams: a robot is admitted or held on its own, and a held robot comes back with its
+newest samples (a state whose age the reach gate grows its set by). Everything refused
+comes back with a reason.
 """
 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Any
@@ -142,3 +146,53 @@ def assemble(
     if not at_most(now - oldest, s.max_age):
         return Refusal("stale_input", f"oldest stamp is {now - oldest:.3f}s old > max_age {s.max_age}s")
     return Alignment(picked, newest - oldest, oldest, newest)
+
+
+@dataclass(frozen=True)
+class RobotAdmission:
+    """One robot's streams in one cycle: `held` is None when its own streams satisfy
+    eq. 2 pairwise and `max_age` (then `samples` are the aligned ones); otherwise the
+    refusal, and `samples` are the newest sample of each stream, real stamps and all."""
+
+    robot_id: str
+    samples: dict[StreamKey, Sample]
+    held: Refusal | None
+    skew: float
+
+
+def admit_robots(
+    buffers: StreamBuffers,
+    robots: Iterable[str],
+    streams: Sequence[str],
+    now: float,
+) -> dict[str, RobotAdmission] | Refusal:
+    """Admit each robot on its own `streams` (paper eq. 2 within the robot, `max_age`).
+
+    Cross-robot skew refuses nothing here: each robot's state carries its own stamps and
+    the reach gate grows each robot's initial set (its own and, in the others' tubes, as
+    seen by every team mate) by that state's age bound, so states of different ages in
+    one packet are each sound on their own. Eq. 2 still binds *within* a robot, where the
+    pose (odom), yaw rate (imu) and mode (state) are combined into one state.
+
+    Refused for the whole team (no packet) when some robot has never delivered every
+    stream (its position is unknown, so no one may move near where it might be), or when
+    no robot is admitted (nothing to decide; the first held robot's reason).
+    """
+    out: dict[str, RobotAdmission] = {}
+    for rid in robots:
+        keys = [(rid, st) for st in streams]
+        newest = {k: buffers.latest(k, now) for k in keys}
+        missing = [k for k, x in newest.items() if x is None]
+        if missing:
+            return Refusal("missing_stream", f"no {missing[0][1]} from {rid}")
+        result = assemble(buffers, keys, now)
+        if isinstance(result, Alignment):
+            out[rid] = RobotAdmission(rid, result.samples, None, result.skew)
+        else:
+            samples = {k: x for k, x in newest.items() if x is not None}
+            stamps = [x.stamp for x in samples.values()]
+            out[rid] = RobotAdmission(rid, samples, result, max(stamps) - min(stamps))
+    if not any(a.held is None for a in out.values()):
+        first = next((a.held for a in out.values() if a.held is not None), None)
+        return first if first is not None else Refusal("missing_stream", "no robot configured")
+    return out

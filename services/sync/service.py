@@ -1,9 +1,25 @@
 """Gate 1 wiring: collect robot streams, publish synced packets at the cycle rate.
 
 Two products (DESIGN.md data flow): a SyncedPacket of every robot's odom/imu/state each
-cycle (to the reach gate), and, when the camera robot sends a frame, the frame with the
-streams aligned to its stamp (to the scene gate). Never publishes a packet that violates
-eq. 2: a refused cycle produces a HOLD FailureEvent for every robot instead.
+cycle (to the reach and geometry gates), and, when the camera robot sends a frame, the
+frame with the camera robot's streams aligned to its stamp (to the scene gate).
+
+Per-robot admission: each robot is admitted on its own three streams (eq. 2 pairwise
+within the robot, and `max_age`); one late stream holds only its robot. A held robot
+stays in the packet with `held` set to the reason and its newest state (real stamps),
+and gets an explicit HOLD FailureEvent for itself (`robots=[id]`) every cycle; the
+reach gate holds it and grows its set in the others' tubes by its state's age. Skew
+between robots refuses nothing (each state carries its own stamps; see
+`services.sync.decide.admit_robots`). The whole team is refused (no packet, a HOLD
+FailureEvent for every robot) only when some robot has never delivered all three
+streams (its position is unknown: nobody may move near where it might be) or when no
+robot is admitted.
+
+Frames need only the camera robot: its pose at the frame stamp places the camera
+(FrameRef.camera_pose), and the scene gate reads nothing else of the frame packet, so a
+stale team mate does not block the scene (the frame packet carries the camera robot's
+state only). The robots' poses the geometry gate builds corridors from come from the
+state packets, where every robot is present, held ones at their newest pose.
 """
 
 from __future__ import annotations
@@ -26,7 +42,15 @@ from contracts import (
     encode_frame,
 )
 from contracts import topics as T
-from services.sync.decide import Alignment, Refusal, StreamBuffers, StreamKey, assemble
+from services.sync.decide import (
+    Refusal,
+    RobotAdmission,
+    Sample,
+    StreamBuffers,
+    StreamKey,
+    admit_robots,
+    assemble,
+)
 from shared.bus import Message
 from shared.runtime import Service, ServiceContext
 
@@ -58,8 +82,8 @@ class SyncService(Service):
         self.buffers = StreamBuffers(self.cfg)
         self.cycle_id = 0
         self.pending: _PendingFrame | None = None
-        self._last_refusal: str | None = None
-        self._repeats = 0
+        #: Last refusal reason and its repeats, per robot held (None: the whole team).
+        self._last_refusal: dict[str | None, tuple[str, int]] = {}
         self.required: list[StreamKey] = [(r, s) for r in settings.robots for s in STATE_STREAMS]
 
     async def setup(self, ctx: ServiceContext) -> None:
@@ -113,7 +137,7 @@ class SyncService(Service):
             return
         if self.pending is not None:
             # Latest frame only: the scene gate must never build a backlog.
-            self.ctx.count("dropped.frame_superseded")
+            self.ctx.count("dropped.superseded.camera")
         self.pending = _PendingFrame(header, jpeg, self.ctx.clock.now())
 
     async def run(self, ctx: ServiceContext) -> None:
@@ -130,13 +154,20 @@ class SyncService(Service):
             await self.tick(ctx, now)
 
     async def tick(self, ctx: ServiceContext, now: float) -> None:
-        result = assemble(self.buffers, self.required, now)
+        result = admit_robots(self.buffers, list(self.settings.robots), STATE_STREAMS, now)
         if isinstance(result, Refusal):
+            # One HOLD for the team; per-robot reasons start afresh after it.
+            self._last_refusal = {k: v for k, v in self._last_refusal.items() if k is None}
             await self._refuse(ctx, result)
         else:
-            self._last_refusal = None
-            packet = self._packet(result, now, frame=None)
+            self._last_refusal.pop(None, None)
+            packet = self._packet(list(result.values()), now, frame=None)
             await ctx.publish(T.SYNCED, packet)
+            for rid, adm in result.items():
+                if adm.held is None:
+                    self._last_refusal.pop(rid, None)
+                else:
+                    await self._refuse(ctx, adm.held, robot=rid)
         await self._try_frame(ctx, now)
 
     async def _try_frame(self, ctx: ServiceContext, now: float) -> None:
@@ -144,54 +175,68 @@ class SyncService(Service):
         if pending is None:
             return
         t_frame = pending.header.stamp
+        cam = pending.header.robot_id
+        # Only the camera robot's streams: they place the camera; the others are not read.
+        needed = [(cam, s) for s in STATE_STREAMS]
         caught_up = all(
-            (s := self.buffers.latest(k, now)) is not None and s.stamp >= t_frame for k in self.required
+            (s := self.buffers.latest(k, now)) is not None and s.stamp >= t_frame for k in needed
         )
         if not caught_up and now - t_frame < self.cfg.frame_wait:
             return
         self.pending = None
-        cam_key = (pending.header.robot_id, "camera")
-        result = assemble(self.buffers, [*self.required, cam_key], now, reference=t_frame)
+        cam_key = (cam, "camera")
+        result = assemble(self.buffers, [*needed, cam_key], now, reference=t_frame)
         if isinstance(result, Refusal):
             await ctx.fail(result.reason, detail=f"frame {pending.header.seq}: {result.detail}",
                            cycle_id=self.cycle_id, frame_stamp=t_frame)
             return
-        odom = result.samples[(pending.header.robot_id, "odom")].value.msg
-        frame = FrameRef(robot_id=pending.header.robot_id, camera_id=pending.header.camera_id,
+        odom = result.samples[(cam, "odom")].value.msg
+        frame = FrameRef(robot_id=cam, camera_id=pending.header.camera_id,
                          seq=pending.header.seq, stamp=t_frame, width=pending.header.width,
                          height=pending.header.height,
                          camera_pose=Pose(x=odom.x, y=odom.y, theta=odom.theta,
                                           sigma_xy=odom.sigma_xy, sigma_theta=odom.sigma_theta))
-        packet = self._packet(result, now, frame=frame)
+        packet = self._packet([RobotAdmission(cam, result.samples, None, result.skew)], now, frame=frame)
         await ctx.publish(T.SYNCED_FRAME, encode_frame(packet, pending.jpeg))
 
-    async def _refuse(self, ctx: ServiceContext, refusal: Refusal) -> None:
-        # Every refused cycle is counted and produces a HOLD; the log line is written on
-        # a change of reason and then every 30th repeat, so a dead robot does not flood it.
-        changed = refusal.reason != self._last_refusal
-        self._repeats = 0 if changed else self._repeats + 1
-        self._last_refusal = refusal.reason
-        detail = refusal.detail if changed else f"{refusal.detail} (repeat {self._repeats})"
-        await ctx.fail(refusal.reason, detail=detail, cycle_id=self.cycle_id,
-                       log=changed or self._repeats % 30 == 0)
+    async def _refuse(self, ctx: ServiceContext, refusal: Refusal, *, robot: str | None = None) -> None:
+        """A HOLD for `robot` (None: every robot) with the refusal's reason.
 
-    def _packet(self, al: Alignment, now: float, frame: FrameRef | None) -> SyncedPacket:
+        Every refused cycle is counted and produces a HOLD; the log line is written on a
+        change of reason and then every 30th repeat (per robot), so a dead robot does not
+        flood it.
+        """
+        last = self._last_refusal.get(robot)
+        changed = last is None or refusal.reason != last[0]
+        repeats = 0 if changed or last is None else last[1] + 1
+        self._last_refusal[robot] = (refusal.reason, repeats)
+        detail = refusal.detail if changed else f"{refusal.detail} (repeat {repeats})"
+        await ctx.fail(refusal.reason, detail=detail, cycle_id=self.cycle_id,
+                       robots=[robot] if robot is not None else (), log=changed or repeats % 30 == 0)
+
+    def _packet(self, admitted: list[RobotAdmission], now: float, frame: FrameRef | None) -> SyncedPacket:
+        """A packet of these robots' states. The trace's `sensor` mark is the oldest stamp
+        of the admitted robots: a held robot's old state is its own, carried with its age
+        for the others' tubes, not the start of every robot's latency."""
         robots = {}
-        sync_in = 0.0
-        for rid in self.settings.robots:
-            od_a = al.samples[(rid, "odom")].value
-            im_a = al.samples[(rid, "imu")].value
-            st_a = al.samples[(rid, "state")].value
-            sync_in = max(sync_in, od_a.received, im_a.received, st_a.received)
-            od: Odometry = od_a.msg
+        used: list[Sample] = []
+        for adm in admitted:
+            rid = adm.robot_id
+            od_s, im_s, st_s = (adm.samples[(rid, s)] for s in STATE_STREAMS)
+            if adm.held is None:
+                used.extend(adm.samples.values())
+            od: Odometry = od_s.value.msg
             robots[rid] = SyncedRobotState(
                 robot_id=rid,
                 pose=Pose(x=od.x, y=od.y, theta=od.theta, sigma_xy=od.sigma_xy, sigma_theta=od.sigma_theta),
-                v=od.v, omega=od.omega, yaw_rate=im_a.msg.yaw_rate, mode=st_a.msg.mode,
-                streams=[StreamStamp(stream=k[1], seq=s.seq, stamp=s.stamp)
-                         for k, s in al.samples.items() if k[0] == rid],
+                v=od.v, omega=od.omega, yaw_rate=im_s.value.msg.yaw_rate, mode=st_s.value.msg.mode,
+                streams=[StreamStamp(stream=k[1], seq=x.seq, stamp=x.stamp)
+                         for k, x in adm.samples.items() if k[0] == rid],
+                held=f"{adm.held.reason}: {adm.held.detail}" if adm.held is not None else None,
             )
-        trace = LatencyTrace(marks={"sensor": al.oldest, "sync_in": sync_in, "sync_out": self.ctx.clock.now()})
+        trace = LatencyTrace(marks={"sensor": min(x.stamp for x in used),
+                                    "sync_in": max(x.value.received for x in used),
+                                    "sync_out": self.ctx.clock.now()})
+        skew = max((a.skew for a in admitted if a.held is None), default=0.0)
         return SyncedPacket(cycle_id=self.cycle_id, stamp=now, robots=robots, frame=frame,
-                            skew=al.skew, trace=trace)
-
+                            skew=skew, trace=trace)

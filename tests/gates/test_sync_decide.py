@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from services.sync.decide import Alignment, Refusal, StreamBuffers, assemble
+from services.sync.decide import Alignment, Refusal, StreamBuffers, admit_robots, assemble
 from services.sync.settings import SyncSettings
 
 
@@ -62,3 +62,58 @@ def test_alignment_picks_the_sample_closest_to_the_reference():
     out = assemble(b, [("go2", "odom"), ("go2", "camera")], now=10.1, reference=10.041)
     assert isinstance(out, Alignment)
     assert out.samples[("go2", "odom")].seq == 2
+
+
+# -- per-robot admission ----------------------------------------------------------------
+
+
+def _feed(b: StreamBuffers, rid: str, t: float, *, streams=("odom", "imu", "state"), seq: int = 0) -> None:
+    for s in streams:
+        assert b.ingest((rid, s), seq, t, None, now=t) is None
+
+
+def test_one_robot_whose_odometry_stopped_is_held_alone_with_its_newest_state():
+    b = _buffers()
+    _feed(b, "go2", 10.0)
+    _feed(b, "svea", 10.0)
+    for i in range(1, 9):  # svea's odometry stops after 10.0; everything else goes on
+        t = 10.0 + 0.1 * i
+        _feed(b, "go2", t, seq=i)
+        _feed(b, "svea", t, streams=("imu", "state"), seq=i)
+    out = admit_robots(b, ["go2", "svea"], ("odom", "imu", "state"), now=10.8)
+    assert isinstance(out, dict)
+    assert out["go2"].held is None
+    held = out["svea"].held
+    assert held is not None and held.reason == "stale_input" and "svea/odom" in held.detail
+    # The newest sample of every stream, real stamps, for the reach gate's growing set.
+    assert out["svea"].samples[("svea", "odom")].stamp == 10.0
+    assert abs(out["svea"].samples[("svea", "imu")].stamp - 10.8) < 1e-9
+
+
+def test_skew_between_robots_refuses_nothing_but_within_a_robot_it_holds_that_robot():
+    # The old gate refused the whole team (`sync_violation`) for 0.12 s between robots.
+    b = _buffers()
+    _feed(b, "go2", 10.00)
+    _feed(b, "svea", 10.12)
+    out = admit_robots(b, ["go2", "svea"], ("odom", "imu", "state"), now=10.13)
+    assert isinstance(out, dict) and out["go2"].held is None and out["svea"].held is None
+    assert isinstance(assemble(b, [("go2", "odom"), ("svea", "odom")], now=10.13), Refusal)
+    # Within one robot eq. 2 still binds: odom and imu 0.12 s apart hold svea only.
+    b = _buffers()
+    _feed(b, "go2", 10.10)
+    b.ingest(("svea", "odom"), 0, 10.00, None, now=10.1)
+    _feed(b, "svea", 10.12, streams=("imu", "state"))
+    out = admit_robots(b, ["go2", "svea"], ("odom", "imu", "state"), now=10.13)
+    assert isinstance(out, dict) and out["go2"].held is None
+    assert out["svea"].held is not None and out["svea"].held.reason == "sync_violation"
+
+
+def test_a_robot_never_heard_from_or_no_robot_admitted_refuses_the_team():
+    b = _buffers()
+    _feed(b, "go2", 10.0)
+    _feed(b, "svea", 10.0, streams=("odom", "imu"))  # no state stream ever: position unknown
+    out = admit_robots(b, ["go2", "svea"], ("odom", "imu", "state"), now=10.0)
+    assert isinstance(out, Refusal) and out.reason == "missing_stream" and "svea" in out.detail
+    _feed(b, "svea", 10.0, streams=("state",))
+    out = admit_robots(b, ["go2", "svea"], ("odom", "imu", "state"), now=11.0)  # everyone stale
+    assert isinstance(out, Refusal) and out.reason == "stale_input"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import asyncio
 
-from contracts import ZERO_VELOCITY, CommandPacket, DecisionLabel, Sigma
+from contracts import CommandPacket, DecisionLabel, Sigma
 from contracts import topics as T
 from tests.pipeline.harness import lab_settings
 
@@ -13,30 +13,68 @@ def _no_motion(stack, robot_id: str) -> bool:
     return not stack.safe_commands(robot_id) and not stack.moved(robot_id)
 
 
-async def test_stale_robot_packets_hold_every_robot_with_reason_stale_input(make_stack):
-    # The SVEA's clock runs 0.6 s behind: each of its packets is older than max_age on arrival.
-    stack = await make_stack(lab_settings(), clock_offsets={"svea": -0.6})
+def _tamper(stack, robot_id: str, change) -> None:
+    """Fault injection on a robot's own publishing: `change(topic, message)` returns the
+    message to publish instead, or None to drop it."""
+    ctx = stack.agents[robot_id].ctx
+    publish = ctx.publish
+
+    async def tampered(topic, message, **kw):
+        message = change(topic, message)
+        return True if message is None else await publish(topic, message, **kw)
+
+    ctx.publish = tampered
+
+
+async def test_a_robot_whose_odometry_stops_is_held_alone_with_reason_stale_input(make_stack):
+    # The old sync gate held the whole team for one late stream; now only its robot holds,
+    # and the team mate is decided against it as a set that grows with its age.
+    stack = await make_stack(lab_settings())
+    await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 10.0,
+                         "SAFE commands for both robots")
+    _tamper(stack, "svea", lambda topic, m: None if topic == T.odom("svea") else m)
+    t_stop = stack.clock.now()
     await stack.wait_for(lambda: any(c.reason == "sync:stale_input" for c in stack.commands["svea"]), 5.0,
                          "HOLD sync:stale_input for svea")
-    await asyncio.sleep(0.5)
-    for rid in ("go2", "svea"):
-        assert stack.commands[rid], rid
-        assert all(c.sigma is Sigma.UNSAFE and c.u_safe == ZERO_VELOCITY for c in stack.commands[rid])
-        assert any(c.d is DecisionLabel.HOLD and c.reason == "sync:stale_input" for c in stack.commands[rid])
-        assert _no_motion(stack, rid)
-    assert any(e.stage == "sync" and e.reason == "stale_input" for e in stack.events)
+    await asyncio.sleep(1.0)
+    late = t_stop + 0.6  # max_age 0.25 s, a cycle, delivery
+    assert not [c for c in stack.safe_commands("svea") if c.t_k > late]
+    held = [d for d in stack.decisions["svea"] if d.stamp > late]
+    assert held and all(d.label is DecisionLabel.HOLD and d.reason.startswith("sync:stale_input: newest svea/odom")
+                        for d in held)
+    mate = [d for d in stack.decisions["go2"] if d.stamp > late]
+    assert len(mate) > 5 and not any(d.reason.startswith(("sync:", "robot_unplaced")) for d in mate)
+    events = [e for e in stack.events if e.stage == "sync" and e.reason == "stale_input" and e.stamp > late]
+    # svea alone; the whole team only in a cycle where go2's streams were late too (a
+    # loaded machine): then no robot is admitted and no packet is published.
+    assert any(e.robots == ["svea"] for e in events) and all(e.robots in (["svea"], []) for e in events)
 
 
-async def test_streams_further_apart_than_epsilon_hold_with_reason_sync_violation(make_stack):
-    # 0.12 s of skew is fresh enough (< max_age) but violates ε_t = 0.05 s (paper eq. 2).
-    stack = await make_stack(lab_settings(), clock_offsets={"svea": -0.12})
-    await stack.wait_for(lambda: any(c.reason == "sync:sync_violation" for c in stack.commands["go2"]), 5.0,
+async def test_streams_of_one_robot_further_apart_than_epsilon_hold_it_with_reason_sync_violation(make_stack):
+    # svea's IMU lags its odometry by 0.12 s: fresh enough (< max_age) but its own state
+    # violates ε_t = 0.05 s (paper eq. 2). Only svea holds. Two samples per stream: with
+    # the default history the gate would pair the IMU with odometry from 0.12 s ago.
+    stack = await make_stack(lab_settings(sync={"buffer": 2}))
+    _tamper(stack, "svea", lambda topic, m: m.model_copy(update={"stamp": m.stamp - 0.12})
+            if topic == T.imu("svea") else m)
+    t_lag = stack.clock.now()
+    await stack.wait_for(lambda: any(c.reason == "sync:sync_violation" for c in stack.commands["svea"]), 5.0,
                          "HOLD sync:sync_violation")
     await asyncio.sleep(0.5)
-    for rid in ("go2", "svea"):
-        assert _no_motion(stack, rid)
+    assert not [c for c in stack.safe_commands("svea") if c.t_k > t_lag + 0.3]
     violation = next(e for e in stack.events if e.reason == "sync_violation")
-    assert "ε" in violation.detail
+    assert "ε" in violation.detail and violation.robots == ["svea"]
+    assert not any(d.reason.startswith("sync:") for d in stack.decisions["go2"])
+
+
+async def test_skew_between_robots_no_longer_holds_the_team(make_stack):
+    # The SVEA's clock runs 0.12 s behind: the old gate refused every packet
+    # (`sync_violation` between robots). Each robot is now admitted on its own streams,
+    # and its state's age enters its sets (reach gate): both robots are decided and move.
+    stack = await make_stack(lab_settings(), clock_offsets={"svea": -0.12})
+    await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 10.0,
+                         "SAFE commands for both robots")
+    assert not any(e.reason == "sync_violation" for e in stack.events)
 
 
 async def test_vlm_output_failing_the_schema_holds_and_never_reaches_geometry(make_stack):

@@ -1,0 +1,105 @@
+"""Gate 1's service (services/sync/service.py) admits each robot on its own streams.
+
+Driven cycle by cycle on simulated time and the in-memory bus: what reaches the reach
+gate (state packets), the scene gate (frames) and the command gate (HOLD events) when one
+robot's odometry stops. The old gate needed all N×3 streams fresh in one snapshot: one
+late stream refused every packet and held the whole team.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from typing import Any
+
+from contracts import (
+    CameraFrameHeader,
+    FailureEvent,
+    Imu,
+    Odometry,
+    RobotState,
+    SyncedPacket,
+    decode_frame,
+)
+from contracts import topics as T
+from services.sync.service import SyncService
+from shared.bus import Message
+from shared.bus.memory import MemoryBroker
+from shared.clock import SimClock
+from shared.runtime import ServiceContext
+from tests.fakes.robots import grey_jpeg
+from tests.pipeline.harness import lab_settings
+
+RATE = 30.0
+
+
+async def _run(cycles: int, *, odom_until: dict[str, int], first: dict[str, int] | None = None) -> dict[str, Any]:
+    """`cycles` sync cycles; robot r publishes odometry up to cycle odom_until[r] (imu and
+    state throughout) from cycle first[r] on; go2 sends a camera frame every 3rd cycle."""
+    broker = MemoryBroker()
+    clock = SimClock(100.0)
+    service = SyncService(lab_settings())
+    bus = broker.client("sync")
+    await bus.start()
+    service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
+    got: dict[str, list[Any]] = {"packets": [], "events": [], "frames": []}
+    probe = broker.client("probe")
+    await probe.start()
+
+    async def on_packet(msg: Message) -> None:
+        got["packets"].append((service.cycle_id, SyncedPacket.from_bytes(msg.payload)))
+
+    async def on_event(msg: Message) -> None:
+        got["events"].append((service.cycle_id, FailureEvent.from_bytes(msg.payload)))
+
+    async def on_frame(msg: Message) -> None:
+        got["frames"].append((service.cycle_id, decode_frame(msg.payload, SyncedPacket)[0]))
+
+    await probe.subscribe(T.SYNCED, on_packet)
+    await probe.subscribe(T.ALL_EVENTS, on_event)
+    await probe.subscribe(T.SYNCED_FRAME, on_frame)
+    jpeg = grey_jpeg(variant=1)
+    for k in range(cycles):
+        t = 100.0 + k / RATE
+        clock.advance_to(t)
+        for rid in ("go2", "svea"):
+            if k < (first or {}).get(rid, 0):
+                continue
+            if k <= odom_until.get(rid, cycles):
+                service._ingest((rid, "odom"), k, t, Odometry(robot_id=rid, seq=k, stamp=t, x=0.0, y=0.0, theta=0.0,
+                                                              v=0.0, omega=0.0), T.odom(rid))
+            service._ingest((rid, "imu"), k, t, Imu(robot_id=rid, seq=k, stamp=t, yaw_rate=0.0), T.imu(rid))
+            service._ingest((rid, "state"), k, t, RobotState(robot_id=rid, seq=k, stamp=t), T.state(rid))
+        if k % 3 == 0:
+            header = CameraFrameHeader(robot_id="go2", seq=k, stamp=t, width=640, height=480)
+            await service._on_frame((header, jpeg), Message(T.camera("go2"), b""))
+        service.cycle_id += 1
+        await service.tick(ctx, t)
+        await broker.settle()
+    got["counters"] = dict(ctx.counters)
+    return got
+
+
+def test_a_robot_whose_odometry_stops_is_held_alone_and_the_other_keeps_getting_packets():
+    got = asyncio.run(_run(40, odom_until={"svea": 5}))
+    # One packet every cycle, the stale robot in it with its newest (old) state.
+    assert [c for c, _ in got["packets"]] == list(range(1, 41))
+    late = [p for c, p in got["packets"] if c > 20]
+    assert all(p.robots["go2"].held is None for p in late)
+    assert all((p.robots["svea"].held or "").startswith("stale_input: newest svea/odom is") for p in late)
+    assert all(next(s.stamp for s in p.robots["svea"].streams if s.stream == "odom") == 100.0 + 5 / RATE
+               for p in late)
+    # The HOLD goes to svea alone, every held cycle (the log line is rate-limited, not this).
+    held_events = [e for c, e in got["events"] if c > 20]
+    assert held_events and all(e.reason == "stale_input" and e.robots == ["svea"] for e in held_events)
+    assert len(held_events) == 20
+    assert not any(e.robots == [] for _, e in got["events"])
+    # The stale team mate does not block the camera robot's frames (the scene's view).
+    assert any(c > 20 for c, _ in got["frames"])
+    assert all(set(f.robots) == {"go2"} and f.frame is not None for _, f in got["frames"])
+
+
+def test_a_robot_never_heard_from_holds_the_team_until_its_streams_arrive():
+    got = asyncio.run(_run(20, odom_until={}, first={"svea": 10}))
+    assert min(c for c, _ in got["packets"]) == 11  # svea's first streams arrive in cycle 11
+    early = [e for c, e in got["events"] if c <= 10]
+    assert len(early) == 10 and all(e.reason == "missing_stream" and e.robots == [] for e in early)
