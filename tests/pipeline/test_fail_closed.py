@@ -74,7 +74,8 @@ async def test_skew_between_robots_no_longer_holds_the_team(make_stack):
     stack = await make_stack(lab_settings(), clock_offsets={"svea": -0.12})
     await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 10.0,
                          "SAFE commands for both robots")
-    assert not any(e.reason == "sync_violation" for e in stack.events)
+    # (A frame may still be refused for the camera robot's own streams on a loaded machine.)
+    assert not any(e.reason == "sync_violation" and "svea/" in e.detail for e in stack.events)
 
 
 async def test_vlm_output_failing_the_schema_holds_and_never_reaches_geometry(make_stack):

@@ -26,7 +26,11 @@ def _run(offsets: dict[str, float], drift_ppm: dict[str, float], cycles: int):
 
 
 def test_small_offsets_and_drift_move_and_stay_inside_the_verified_tubes() -> None:
-    run = _run({"go2": 0.02, "svea": -0.02}, {"go2": 50.0, "svea": -50.0}, cycles=150)
+    # 200 cycles: with each robot admitted on its own streams (its state no longer aligned
+    # to the slower robot's stamps, frames no longer waiting for the team mate) the
+    # robots first hold for each other (robot_intersection, then stop manoeuvres) after
+    # cycle 150 of S1.
+    run = _run({"go2": 0.02, "svea": -0.02}, {"go2": 50.0, "svea": -50.0}, cycles=200)
     checked = [r for r in run.records if r["soundness"]["checked"]]
     assert checked, "no command was executed"
     assert all(r["soundness"]["inside"] for r in checked), [r["soundness"] for r in checked
