@@ -364,25 +364,37 @@ class LatestOnly(Generic[T_item]):
 
 class Mailbox:
     """Latest-only delivery of one subscription (`ServiceContext.mailbox`): the bus offers
-    raw messages, `take` returns the newest one decoded, with its message.
+    raw messages, `take` returns the newest undelivered one decoded, with its message.
 
-    Decoding happens on `take`, so a message that is superseded is never even parsed; a
-    payload the decoder refuses is refused (`invalid_payload`, a HOLD) as on any
-    subscription, and `take` waits for the next message.
+    "Newest" is per topic: on a wildcard filter (`reachgate/robots/+/odom`) each robot's
+    topic keeps its own newest message, so one busy publisher cannot starve another's.
+    Topics waiting are taken in the order their newest message arrived, so the messages
+    taken are in arrival order. A message replaced before it was taken is counted as
+    `dropped.superseded.<name>`. Decoding happens on `take`, so a superseded message is
+    never even parsed; a payload the decoder refuses is refused (`invalid_payload`, a
+    HOLD) as on any subscription, and `take` waits for the next message.
     """
 
     def __init__(self, ctx: ServiceContext, topic_filter: str, decoder: Callable[[bytes], Any]) -> None:
         self.name = mailbox_name(topic_filter)
         self._ctx = ctx
         self._decoder = decoder
-        self._box: LatestOnly[Message] = LatestOnly(ctx, self.name)
+        self._pending: dict[str, Message] = {}
+        self._ready = asyncio.Event()
 
     def offer(self, msg: Message) -> None:
-        self._box.offer(msg)
+        if self._pending.pop(msg.topic, None) is not None:
+            self._ctx.count(f"dropped.superseded.{self.name}")
+        self._pending[msg.topic] = msg  # (re)inserted last: the order of arrival
+        self._ready.set()
 
     async def take(self) -> tuple[Any, Message]:
         while True:
-            msg = await self._box.take()
+            while not self._pending:
+                self._ready.clear()
+                await self._ready.wait()
+            topic = next(iter(self._pending))
+            msg = self._pending.pop(topic)
             ok, value = await self._ctx._decode(self._decoder, msg)
             if ok:
                 return value, msg

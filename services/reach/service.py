@@ -101,8 +101,15 @@ class ReachService(Service):
         await ctx.subscribe(T.GEOMETRY, self.on_scene, model=GeometricScene)
         await ctx.subscribe(T.PROPOSAL, self.on_proposal, model=Proposal)
         await ctx.subscribe(T.ALL_EVENTS, self.on_event, model=FailureEvent)
-        await ctx.subscribe(T.ALL_ODOM, self.on_odom, model=Odometry)
-        await ctx.subscribe(T.ALL_STATE, self.on_robot_state, model=RobotState)
+        # Telemetry for the clock-offset bounds and the ledger: the newest message of each
+        # robot's topic is enough, and it must not queue behind the others (one FIFO per
+        # broker connection: 8 robots' odometry and state ahead of every synced packet).
+        # Sound: a sample handled later than it arrived only loosens its offset bound
+        # (θ ≥ stamp − handling time ≥ stamp − arrival time), a skipped one only removes
+        # an observation, and a state's last applied cycle only grows, so the ledger keeps
+        # at least what the skipped states would have let it forget.
+        await ctx.subscribe(T.ALL_ODOM, self.on_odom, model=Odometry, latest_only=True)
+        await ctx.subscribe(T.ALL_STATE, self.on_robot_state, model=RobotState, latest_only=True)
         # Only the newest packet matters: one that arrives while a cycle is being decided
         # replaces any older one still waiting (counted), so no backlog builds up.
         await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket, latest_only=True)

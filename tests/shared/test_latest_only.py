@@ -27,8 +27,8 @@ _ids = itertools.count()
 N = 200
 
 
-def _odom(seq: int) -> bytes:
-    return Odometry(robot_id="go2", seq=seq, stamp=1.0 + seq, x=0.0, y=0.0, theta=0.0, v=0.0, omega=0.0).to_bytes()
+def _odom(seq: int, robot: str = "go2") -> bytes:
+    return Odometry(robot_id=robot, seq=seq, stamp=1.0 + seq, x=0.0, y=0.0, theta=0.0, v=0.0, omega=0.0).to_bytes()
 
 
 class Slow(Service):
@@ -38,6 +38,7 @@ class Slow(Service):
 
     def __init__(self, fail_on: tuple[int, ...] = ()) -> None:
         self.seen: list[int] = []
+        self.by_robot: list[tuple[str, int]] = []
         self.fail_on = fail_on
 
     async def setup(self, ctx: ServiceContext) -> None:
@@ -46,6 +47,7 @@ class Slow(Service):
             if msg.seq in self.fail_on:
                 raise RuntimeError(f"boom on seq {msg.seq}")
             self.seen.append(msg.seq)
+            self.by_robot.append((msg.robot_id, msg.seq))
 
         await ctx.subscribe(T.ALL_ODOM, on_odom, model=Odometry, latest_only=True)
 
@@ -122,6 +124,27 @@ async def test_a_bad_message_is_refused_on_its_own_and_the_mailbox_goes_on(buses
         await _until(lambda: service.seen == [4])
         await _until(lambda: {e.reason for e in events} >= {"handler_error", "invalid_payload"})
         assert all(e.directive == "HOLD" for e in events)
+    finally:
+        await stop_service(ctx)
+        await pub.close()
+
+
+async def test_on_a_wildcard_each_topic_keeps_its_newest_and_arrival_order_is_kept(buses):
+    """One robot's burst cannot push another robot's message out of the mailbox."""
+    service = Slow()
+    pub, ctx, _ = await _start(buses, service)
+    try:
+        for seq in range(N):
+            await pub.publish(T.odom("go2"), _odom(seq))
+            if seq == N // 2:
+                await pub.publish(T.odom("svea"), _odom(7, "svea"))
+        await _until(lambda: ("go2", N - 1) in service.by_robot)
+        assert ("svea", 7) in service.by_robot
+        go2 = [s for r, s in service.by_robot if r == "go2"]
+        assert go2 == sorted(set(go2)) and len(go2) < N // 4
+        # Taken in the order the delivered messages arrived: svea's before go2's last.
+        assert service.by_robot.index(("svea", 7)) < service.by_robot.index(("go2", N - 1))
+        assert ctx.counters["dropped.superseded.robots.odom"] == N - len(go2)
     finally:
         await stop_service(ctx)
         await pub.close()
