@@ -7,7 +7,8 @@ frame with the camera robot's streams aligned to its stamp (to the scene gate).
 Per-robot admission: each robot is admitted on its own three streams (eq. 2 pairwise
 within the robot, and `max_age`); one late stream holds only its robot. A held robot
 stays in the packet with `held` set to the reason and its newest state (real stamps),
-and gets an explicit HOLD FailureEvent for itself (`robots=[id]`) every cycle; the
+and gets an explicit HOLD FailureEvent (`robots=[...]`, one event per reason naming
+every robot held for it) every cycle; the
 reach gate holds it and grows its set in the others' tubes by its state's age. Skew
 between robots refuses nothing (each state carries its own stamps; see
 `services.sync.decide.admit_robots`). The whole team is refused (no packet, a HOLD
@@ -163,11 +164,14 @@ class SyncService(Service):
             self._last_refusal.pop(None, None)
             packet = self._packet(list(result.values()), now, frame=None)
             await ctx.publish(T.SYNCED, packet)
+            held: dict[str, dict[str, Refusal]] = {}
             for rid, adm in result.items():
                 if adm.held is None:
                     self._last_refusal.pop(rid, None)
                 else:
-                    await self._refuse(ctx, adm.held, robot=rid)
+                    held.setdefault(adm.held.reason, {})[rid] = adm.held
+            for refusals in held.values():
+                await self._refuse_robots(ctx, refusals)
         await self._try_frame(ctx, now)
 
     async def _try_frame(self, ctx: ServiceContext, now: float) -> None:
@@ -199,20 +203,40 @@ class SyncService(Service):
         packet = self._packet([RobotAdmission(cam, result.samples, None, result.skew)], now, frame=frame)
         await ctx.publish(T.SYNCED_FRAME, encode_frame(packet, pending.jpeg))
 
-    async def _refuse(self, ctx: ServiceContext, refusal: Refusal, *, robot: str | None = None) -> None:
-        """A HOLD for `robot` (None: every robot) with the refusal's reason.
+    def _repeat(self, key: str | None, reason: str) -> tuple[bool, int]:
+        """(reason changed for `key`, repeats of the same reason so far), updated."""
+        last = self._last_refusal.get(key)
+        changed = last is None or reason != last[0]
+        repeats = 0 if changed or last is None else last[1] + 1
+        self._last_refusal[key] = (reason, repeats)
+        return changed, repeats
+
+    async def _refuse(self, ctx: ServiceContext, refusal: Refusal) -> None:
+        """A HOLD for every robot with the refusal's reason.
 
         Every refused cycle is counted and produces a HOLD; the log line is written on a
-        change of reason and then every 30th repeat (per robot), so a dead robot does not
-        flood it.
+        change of reason and then every 30th repeat, so a dead robot does not flood it.
         """
-        last = self._last_refusal.get(robot)
-        changed = last is None or refusal.reason != last[0]
-        repeats = 0 if changed or last is None else last[1] + 1
-        self._last_refusal[robot] = (refusal.reason, repeats)
+        changed, repeats = self._repeat(None, refusal.reason)
         detail = refusal.detail if changed else f"{refusal.detail} (repeat {repeats})"
-        await ctx.fail(refusal.reason, detail=detail, cycle_id=self.cycle_id,
-                       robots=[robot] if robot is not None else (), log=changed or repeats % 30 == 0)
+        await ctx.fail(refusal.reason, detail=detail, cycle_id=self.cycle_id, log=changed or repeats % 30 == 0)
+
+    async def _refuse_robots(self, ctx: ServiceContext, refusals: dict[str, Refusal]) -> None:
+        """A HOLD for the robots held this cycle for one reason: one event naming them all
+        (not one per robot: with many robots held the events would crowd the bus every
+        cycle), the counter `rejected.<reason>` once per robot held, the log line on a
+        change of reason of any of them and then every 30th repeat."""
+        reason = next(iter(refusals.values())).reason
+        marks = [self._repeat(rid, reason) for rid in refusals]
+        changed = any(c for c, _ in marks)
+        repeats = min(r for _, r in marks)
+        detail = "; ".join(f"{rid}: {r.detail}" for rid, r in refusals.items())
+        if not changed:
+            detail = f"{detail} (repeat {repeats})"
+        if len(refusals) > 1:
+            ctx.count(f"rejected.{reason}", len(refusals) - 1)
+        await ctx.fail(reason, detail=detail, cycle_id=self.cycle_id, robots=list(refusals),
+                       log=changed or repeats % 30 == 0)
 
     def _packet(self, admitted: list[RobotAdmission], now: float, frame: FrameRef | None) -> SyncedPacket:
         """A packet of these robots' states. The trace's `sensor` mark is the oldest stamp

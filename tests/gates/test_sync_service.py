@@ -26,18 +26,20 @@ from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import ServiceContext
+from shared.settings import RobotConfig
 from tests.fakes.robots import grey_jpeg
 from tests.pipeline.harness import lab_settings
 
 RATE = 30.0
 
 
-async def _run(cycles: int, *, odom_until: dict[str, int], first: dict[str, int] | None = None) -> dict[str, Any]:
+async def _run(cycles: int, *, odom_until: dict[str, int], first: dict[str, int] | None = None,
+               settings: Any = None) -> dict[str, Any]:
     """`cycles` sync cycles; robot r publishes odometry up to cycle odom_until[r] (imu and
     state throughout) from cycle first[r] on; go2 sends a camera frame every 3rd cycle."""
     broker = MemoryBroker()
     clock = SimClock(100.0)
-    service = SyncService(lab_settings())
+    service = SyncService(settings or lab_settings())
     bus = broker.client("sync")
     await bus.start()
     service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
@@ -61,7 +63,7 @@ async def _run(cycles: int, *, odom_until: dict[str, int], first: dict[str, int]
     for k in range(cycles):
         t = 100.0 + k / RATE
         clock.advance_to(t)
-        for rid in ("go2", "svea"):
+        for rid in service.settings.robots:
             if k < (first or {}).get(rid, 0):
                 continue
             if k <= odom_until.get(rid, cycles):
@@ -103,3 +105,17 @@ def test_a_robot_never_heard_from_holds_the_team_until_its_streams_arrive():
     assert min(c for c, _ in got["packets"]) == 11  # svea's first streams arrive in cycle 11
     early = [e for c, e in got["events"] if c <= 10]
     assert len(early) == 10 and all(e.reason == "missing_stream" and e.robots == [] for e in early)
+
+
+def test_robots_held_for_one_reason_share_one_event_and_each_is_counted():
+    base = lab_settings()
+    robots = {**base.robots, "cart": RobotConfig(platform="svea", footprint_radius=0.3, v_cruise=0.4)}
+    got = asyncio.run(_run(40, odom_until={"svea": 5, "cart": 5}, settings=lab_settings(robots=robots)))
+    late = [p for c, p in got["packets"] if c > 20]
+    assert late and all(p.robots["go2"].held is None and p.robots["svea"].held and p.robots["cart"].held
+                        for p in late)
+    held_events = [e for c, e in got["events"] if c > 20]
+    assert len(held_events) == 20 and all(sorted(e.robots) == ["cart", "svea"] for e in held_events)
+    assert all("svea: " in e.detail and "cart: " in e.detail for e in held_events)
+    stale_cycles = sum(1 for _, e in got["events"] if e.reason == "stale_input")
+    assert got["counters"]["rejected.stale_input"] == 2 * stale_cycles
