@@ -30,14 +30,16 @@ async def test_a_robot_whose_odometry_stops_is_held_alone_with_reason_stale_inpu
     # The old sync gate held the whole team for one late stream; now only its robot holds,
     # and the team mate is decided against it as a set that grows with its age.
     stack = await make_stack(lab_settings())
-    await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 10.0,
+    await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 30.0,
                          "SAFE commands for both robots")
     _tamper(stack, "svea", lambda topic, m: None if topic == T.odom("svea") else m)
     t_stop = stack.clock.now()
+    late = t_stop + 0.6  # max_age 0.25 s, a cycle, delivery
     await stack.wait_for(lambda: any(c.reason == "sync:stale_input" for c in stack.commands["svea"]), 5.0,
                          "HOLD sync:stale_input for svea")
-    await asyncio.sleep(1.0)
-    late = t_stop + 0.6  # max_age 0.25 s, a cycle, delivery
+    # go2 goes on being decided (on a loaded machine the cycle rate drops: count, not time).
+    await stack.wait_for(lambda: len([d for d in stack.decisions["go2"] if d.stamp > late]) >= 6, 20.0,
+                         "decisions for go2 after svea's odometry stopped")
     assert not [c for c in stack.safe_commands("svea") if c.t_k > late]
     held = [d for d in stack.decisions["svea"] if d.stamp > late]
     assert held and all(d.label is DecisionLabel.HOLD and d.reason.startswith("sync:stale_input: newest svea/odom")
@@ -72,7 +74,7 @@ async def test_skew_between_robots_no_longer_holds_the_team(make_stack):
     # (`sync_violation` between robots). Each robot is now admitted on its own streams,
     # and its state's age enters its sets (reach gate): both robots are decided and move.
     stack = await make_stack(lab_settings(), clock_offsets={"svea": -0.12})
-    await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 10.0,
+    await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 30.0,
                          "SAFE commands for both robots")
     # (A frame may still be refused for the camera robot's own streams on a loaded machine.)
     assert not any(e.reason == "sync_violation" and "svea/" in e.detail for e in stack.events)
