@@ -119,9 +119,18 @@ class ReachService(Service):
         await ctx.subscribe(T.GEOMETRY, self.on_scene, model=GeometricScene)
         await ctx.subscribe(T.PROPOSAL, self.on_proposal, model=Proposal)
         await ctx.subscribe(T.ALL_EVENTS, self.on_event, model=FailureEvent)
-        await ctx.subscribe(T.ALL_ODOM, self.on_odom, model=Odometry)
-        await ctx.subscribe(T.ALL_STATE, self.on_robot_state, model=RobotState)
-        await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket)
+        # Telemetry for the clock-offset bounds and the ledger: the newest message of each
+        # robot's topic is enough, and it must not queue behind the others (one FIFO per
+        # broker connection: 8 robots' odometry and state ahead of every synced packet).
+        # Sound: a sample handled later than it arrived only loosens its offset bound
+        # (θ ≥ stamp − handling time ≥ stamp − arrival time), a skipped one only removes
+        # an observation, and a state's last applied cycle only grows, so the ledger keeps
+        # at least what the skipped states would have let it forget.
+        await ctx.subscribe(T.ALL_ODOM, self.on_odom, model=Odometry, latest_only=True)
+        await ctx.subscribe(T.ALL_STATE, self.on_robot_state, model=RobotState, latest_only=True)
+        # Only the newest packet matters: one that arrives while a cycle is being decided
+        # replaces any older one still waiting (counted), so no backlog builds up.
+        await ctx.subscribe(T.SYNCED, self.on_packet, model=SyncedPacket, latest_only=True)
 
     async def on_scene(self, scene: GeometricScene, raw: Message) -> None:
         # A scene from the future would make every later real scene "older" for good.
@@ -307,8 +316,9 @@ class ReachService(Service):
             state = states.get(rid)
             if state is None:
                 ctx.count("rejected.robot_missing_from_packet")
+                ctx.count("held.robot_unplaced")
                 cycle.early[rid] = self._held(packet, rid, now, packet.trace.marks.get("sensor", packet.stamp),
-                                              trace, f"robot_unplaced: {rid} is not in the synced packet")
+                                              trace, f"robot_unplaced:{rid}")
                 continue
             view = views[rid]
             inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=self._sensor_stamp(view, packet),
@@ -316,10 +326,17 @@ class ReachService(Service):
                               scene_invalid=self.invalid[0] if self.invalid else None, proposal=self.proposal,
                               trace=trace, clock=view, executing=tuple(e.u for e in cycle.executing[rid]))
             cycle.inputs[rid] = inp
+            if state.held is not None:
+                # The sync gate holds it (its own streams are stale or out of step); it
+                # stays in the others' view as a set growing with its age.
+                ctx.count("held.sync")
+                cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace, f"sync:{state.held}")
+                continue
             if missing:
                 # A robot the packet does not place could be anywhere: nobody moves.
+                ctx.count("held.robot_unplaced")
                 cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace,
-                                              f"robot_unplaced: {', '.join(missing)} not in the synced packet")
+                                              f"robot_unplaced:{','.join(missing)}")
                 continue
             if unplaced and rid not in unplaced:
                 # Another robot's clock cannot be placed: its position in time is
