@@ -178,10 +178,12 @@ class FrameRef(Contract):
 
 
 class SyncedPacket(Contract):
-    """A snapshot of gate 1: every configured robot, each admitted on its own streams
-    (their stamps pairwise within ε_t, paper eq. 2, and fresh) or marked `held` with its
-    newest state. Published only when at least one robot is admitted and every robot has
-    delivered every stream at least once."""
+    """A snapshot of gate 1. A state packet (`pipeline/synced`) holds every configured
+    robot, each admitted on its own streams (their stamps pairwise within ε_t, paper
+    eq. 2, and fresh) or marked `held` with its newest state; it is published only when
+    at least one robot is admitted and every robot has delivered every stream at least
+    once. A frame packet (`pipeline/frame`) holds the camera robot only, its streams
+    aligned to the frame's stamp."""
 
     schema_name = "synced_packet"
     cycle_id: StrictInt = Field(ge=0)

@@ -67,11 +67,11 @@ class ServiceContext:
     ) -> None:
         """Validate each payload with `model` (or `decode`), then call handler(value, msg).
 
-        `latest_only=True`, for inputs where only the newest message matters: the bus's
-        delivery just puts the message in a one-slot `Mailbox` (so the bus never queues
-        behind a slow handler, on either bus), and one worker task of this service takes
-        the newest message, decodes it and runs the handler, one message at a time and in
-        arrival order. A message replaced before the worker took it is counted as
+        `latest_only=True`, for inputs where only the newest message (per topic) matters:
+        the bus's delivery only decodes the message and puts it in a `Mailbox` (so the bus
+        never queues behind a slow handler, on either bus), and one worker task of this
+        service takes the newest message and runs the handler, one message at a time and
+        in arrival order. A message replaced before the worker took it is counted as
         `dropped.superseded.<topic>`; the newest is never dropped, and a message that
         arrives while the handler runs is handled right after it. Invalid payloads and
         handler errors are refused per message exactly as without the option.
@@ -108,10 +108,13 @@ class ServiceContext:
         decode: Callable[[bytes], Any] | None = None,
     ) -> Mailbox:
         """Subscribe with latest-only delivery into a `Mailbox` the service takes from."""
-        box = Mailbox(self, topic_filter, _decoder(model, decode))
+        box = Mailbox(self, topic_filter)
+        decoder = _decoder(model, decode)
 
         async def offer(msg: Message) -> None:
-            box.offer(msg)
+            ok, value = await self._decode(decoder, msg)
+            if ok:
+                box.offer(value, msg)
 
         await self.bus.subscribe(topic_filter, offer)
         return box
@@ -363,38 +366,33 @@ class LatestOnly(Generic[T_item]):
 
 
 class Mailbox:
-    """Latest-only delivery of one subscription (`ServiceContext.mailbox`): the bus offers
-    raw messages, `take` returns the newest undelivered one decoded, with its message.
+    """Latest-only delivery of one subscription (`ServiceContext.mailbox`): the bus's
+    delivery decodes the message and puts it in the mailbox; `take` returns the newest
+    one not taken yet, decoded, with its message.
 
     "Newest" is per topic: on a wildcard filter (`reachgate/robots/+/odom`) each robot's
     topic keeps its own newest message, so one busy publisher cannot starve another's.
     Topics waiting are taken in the order their newest message arrived, so the messages
     taken are in arrival order. A message replaced before it was taken is counted as
-    `dropped.superseded.<name>`. Decoding happens on `take`, so a superseded message is
-    never even parsed; a payload the decoder refuses is refused (`invalid_payload`, a
-    HOLD) as on any subscription, and `take` waits for the next message.
+    `dropped.superseded.<name>`. Decoding happens on delivery, so every invalid payload
+    is refused on its own (`invalid_payload`, a HOLD) exactly as on any subscription;
+    only valid messages wait here.
     """
 
-    def __init__(self, ctx: ServiceContext, topic_filter: str, decoder: Callable[[bytes], Any]) -> None:
+    def __init__(self, ctx: ServiceContext, topic_filter: str) -> None:
         self.name = mailbox_name(topic_filter)
         self._ctx = ctx
-        self._decoder = decoder
-        self._pending: dict[str, Message] = {}
+        self._pending: dict[str, tuple[Any, Message]] = {}
         self._ready = asyncio.Event()
 
-    def offer(self, msg: Message) -> None:
+    def offer(self, value: Any, msg: Message) -> None:
         if self._pending.pop(msg.topic, None) is not None:
             self._ctx.count(f"dropped.superseded.{self.name}")
-        self._pending[msg.topic] = msg  # (re)inserted last: the order of arrival
+        self._pending[msg.topic] = (value, msg)  # (re)inserted last: the order of arrival
         self._ready.set()
 
     async def take(self) -> tuple[Any, Message]:
-        while True:
-            while not self._pending:
-                self._ready.clear()
-                await self._ready.wait()
-            topic = next(iter(self._pending))
-            msg = self._pending.pop(topic)
-            ok, value = await self._ctx._decode(self._decoder, msg)
-            if ok:
-                return value, msg
+        while not self._pending:
+            self._ready.clear()
+            await self._ready.wait()
+        return self._pending.pop(next(iter(self._pending)))

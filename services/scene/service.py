@@ -82,7 +82,7 @@ class SceneService(Service):
     async def setup(self, ctx: ServiceContext) -> None:
         # Latest-only delivery (DESIGN rule 2): the run loop takes the newest frame when a
         # call slot is free; frames replaced meanwhile are counted
-        # (`dropped.superseded.pipeline.frame`) and never decoded.
+        # (`dropped.superseded.pipeline.frame`).
         self.inbox: Mailbox = await ctx.mailbox(T.shared(self.cfg.share_group, T.SYNCED_FRAME),
                                                 decode=lambda b: decode_frame(b, SyncedPacket))
 
