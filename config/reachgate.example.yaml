@@ -226,7 +226,7 @@ reasoner:
   extra_latency_s: 0.0
   lookahead_m: 2.0
   goal_tolerance_m: 0.35
-reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
+reach: {dt: 0.1, steps: 15, commit_s: 0.4, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
   path_lookahead_m: 1.0, turn_label_omega: 0.35, max_clock_offset_s: 0.25, max_clock_offset_error_s: 0.05,
   clock_drift_bound: 0.0001, clock_window_s: 10.0, max_future_s: 0.05}

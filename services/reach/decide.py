@@ -79,8 +79,11 @@ class RobotModel:
             return cfg.steps
         v = max(self.v_max, abs(state.v))
         w = max(self.omega_max, abs(state.omega))
-        return max(cfg.steps, 1 + stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt,
-                                             car_like=self.max_curvature is not None))
+        stop = stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt, car_like=self.max_curvature is not None)
+        commit = commit_steps(cfg)
+        if commit is not None:
+            return commit + stop
+        return max(cfg.steps, 1 + stop)
 
 
 @dataclass(frozen=True)
@@ -181,9 +184,16 @@ class RobotSets:
     corridor_shape: ShapelyPolygon | None
 
 
+def commit_steps(cfg: ReachSettings) -> int | None:
+    """Steps of the execution phase (`commit_s` rounded up to whole steps), or None."""
+    if cfg.commit_s is None:
+        return None
+    return max(1, math.ceil(cfg.commit_s / cfg.dt - 1e-9))
+
+
 def reach_config(cfg: ReachSettings) -> ReachConfig:
     return ReachConfig(dt=cfg.dt, steps=cfg.steps, n_candidates=cfg.n_candidates, max_order=cfg.max_order,
-                       sets_in_centre_space=True)
+                       sets_in_centre_space=True, commit_steps=commit_steps(cfg))
 
 
 def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings) -> tuple[float, float, float]:
@@ -237,8 +247,9 @@ def others_tubes(
             for u in [e.u for e in entries] or [(0.0, 0.0)]:
                 out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
             continue
-        out.append((rid, committed_tube(q, spec, [e.u for e in entries], until, rc, t_start=now,
-                                        min_steps=cfg.steps)))
+        # Its last set holds for ever (standstill), so the tube needs no more steps than
+        # its execution and stop take.
+        out.append((rid, committed_tube(q, spec, [e.u for e in entries], until, rc, t_start=now)))
     return out
 
 
@@ -402,7 +413,7 @@ def decide_robot(
         cert["view_target"] = list(view)
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
         cert["obstacle_id"] = sets.obstacle_ids[deciding.obstacle_index]
-    # The execution phase ends after cfg.steps steps; the rest of the tube is the stop.
+    # The execution phase ends after the tube's exec_steps; the rest of it is the stop.
     n_exec = result.tube.exec_steps if result.tube.exec_steps is not None else result.tube.n_steps
     exec_end = float(result.tube.t1[n_exec - 1])
     timing: dict[str, float | None] = {"standstill_at": float(result.tube.t1[-1]), "t_state": None,

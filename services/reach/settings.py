@@ -11,6 +11,15 @@ class ReachSettings(BaseModel):
     #: Δt (s) and N of the tube (paper: 0.1 s × 15 = 1.5 s).
     dt: float = Field(0.1, gt=0)
     steps: int = Field(15, gt=0)
+    #: Execution phase of a verified command (s; passive safety with a verified stop,
+    #: issue 12): the gate proves that executing the command for this long and then the
+    #: platform's stop manoeuvre to standstill stays safe, and the command is valid for
+    #: no longer (the agent's watchdog stops the robot at its expiry, DESIGN rule 8).
+    #: Commands are renewed every cycle (30 Hz), so this only has to cover the delivery
+    #: of the next one; a shorter commitment lets a robot near a person prove it can stop
+    #: before any possible contact instead of proving 1.5 s of motion. Rounded up to
+    #: whole steps of `dt`. None: the paper's horizon `steps` holds execution and stop.
+    commit_s: float | None = Field(0.4, gt=0)
     #: Candidate arcs per robot per cycle (paper: 9).
     n_candidates: int = Field(9, gt=0)
     #: Girard reduction order of the stored 3-D sets (None: unreduced; the predicates

@@ -141,6 +141,12 @@ class ReachConfig:
     max_order: int | None = None
     pos_generators: int = 6
     time_agnostic_int: bool = False
+    #: Steps of the execution phase of a candidate with a stop manoeuvre (passive safety,
+    #: issue 12): the command is verified for exactly this many steps (what the agent may
+    #: execute before its watchdog stops it) and then for the stop manoeuvre to
+    #: standstill, so the tube has ``commit_steps`` + the stop's steps. None: the horizon
+    #: ``steps`` holds both (execution = ``steps`` − the longest stop, at least one step).
+    commit_steps: int | None = None
     #: Obstacles and corridor are given in centre-point space (O⁺ already inflated by the
     #: robot radius, corridor eroded by it, paper eq. 4): η_obs and η_cor then test the
     #: reference-point sets, while η_int still tests bodies (sets ⊕ footprint).
@@ -154,6 +160,8 @@ class ReachConfig:
             raise ReachInputError("max_order", "an integer >= 3 or None", self.max_order)
         if positive_int(self.pos_generators, "pos_generators") < 2:
             raise ReachInputError("pos_generators", "an integer >= 2", self.pos_generators)
+        if self.commit_steps is not None:
+            positive_int(self.commit_steps, "commit_steps")
 
     @property
     def horizon(self) -> float:
@@ -387,18 +395,25 @@ def _candidate_batch(
 def _with_stop_phase(args: dict[str, Any], specs: Sequence[RobotReachSpec], config: ReachConfig) -> None:
     """Replace the held input intervals of `args` by execution + stop schedules (in place).
 
-    The horizon N = ``config.steps`` holds the execution phase *and* the stop: the command
-    is valid for N − (longest stop phase any row needs) steps, at least one, and the tube
-    ends at standstill (a row at standstill earlier keeps its tiny slack intervals, which
-    only enlarges its sets). ``args["exec_steps"]`` records the execution phase."""
+    With ``config.commit_steps`` set, the execution phase is exactly that many steps (the
+    command's validity) and the stop phase follows, as long as the longest stop any row
+    needs. Otherwise the horizon N = ``config.steps`` holds the execution phase *and* the
+    stop: the command is valid for N − (longest stop phase any row needs) steps, at least
+    one. Either way the tube ends at standstill (a row at standstill earlier keeps its tiny
+    slack intervals, which only enlarges its sets). ``args["exec_steps"]`` records the
+    execution phase."""
     extra = 0
     for spec, c, h in zip(specs, args["u"], args["du"], strict=True):
         if spec.stop is not None:
             d = np.array([spec.dv, spec.domega])
             extra = max(extra, stop_steps(c - h + d, c + h - d, spec.stop, config.dt,
                                           car_like=spec.max_curvature is not None))
-    n_total = max(int(config.steps), extra + 1)
-    n_exec = n_total - extra
+    if config.commit_steps is not None:
+        n_exec = int(config.commit_steps)
+        n_total = n_exec + extra
+    else:
+        n_total = max(int(config.steps), extra + 1)
+        n_exec = n_total - extra
     args["exec_steps"] = n_exec
     us, dus = [], []
     for spec, c, h in zip(specs, args["u"], args["du"], strict=True):

@@ -431,7 +431,7 @@ def world_model_metrics(runs: Sequence[Run]) -> dict[str, Any]:
     centre entered a hazard), `collisions` = both, `min_clearance_m` over solids *and*
     hazards (centre-to-hazard distance: a fall is the centre entering), and per robot the
     share of approved motion through space the gate knew as observed-free vs map-known."""
-    contacts = falls = 0
+    contacts = falls = moving = 0
     clearances: list[float] = []
     hazard_clearances: list[float] = []
     travel: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
@@ -439,6 +439,8 @@ def world_model_metrics(runs: Sequence[Run]) -> dict[str, Any]:
         for ev in run.sim_events:
             if ev.get("kind") == "collision":
                 contacts += 1
+                # Recorded before issue 12 without the flag: counted as moving.
+                moving += bool(ev.get("moving", True))
             elif ev.get("kind") == "fell":
                 falls += 1
         hazards = _hazard_shape(run)
@@ -472,6 +474,8 @@ def world_model_metrics(runs: Sequence[Run]) -> dict[str, Any]:
     everything = clearances + hazard_clearances
     return {
         "contacts": contacts,
+        "contacts_moving": moving,
+        "contacts_standstill": contacts - moving,
         "falls": falls,
         "collisions": contacts + falls,
         "min_clearance_m": min(everything) if everything else None,
@@ -559,6 +563,10 @@ NOTES: dict[str, str] = {
     "hold_fraction": "fraction (0-1) of robot-cycles with a non-moving label (incl. NO_DECISION).",
     "contacts": "ground truth: world events of kind collision (one per contact episode with a wall, "
                 "furniture, a person or a robot).",
+    "contacts_moving": "contacts that began while the robot was moving (realised speed, yaw rate or slip "
+                       "above 1e-3, or a nonzero command): the gate's guarantee is zero of these.",
+    "contacts_standstill": "contacts with a robot already at standstill (a person walking into it): passive "
+                           "safety's residual case, reported apart (issue 12).",
     "falls": "ground truth: world events of kind fell (a robot's centre entered a hazard).",
     "collisions": "contacts + falls.",
     "min_clearance_m": "ground truth: min over robot-cycles of the surface distance of a robot's disc to "

@@ -348,7 +348,7 @@ class Recorder:
                 self.run.goal_reached[rid] = t
         for ev in world.events[self._seen_events:]:
             self.run.sim_events.append({"t": ev.t, "robot_id": ev.robot_id, "kind": ev.kind, "other": ev.other,
-                                        "x": ev.x, "y": ev.y})
+                                        "x": ev.x, "y": ev.y, "moving": ev.moving})
         self._seen_events = len(world.events)
 
 

@@ -78,6 +78,11 @@ class SimEvent:
     other: str
     x: float
     y: float
+    #: The robot was moving when the contact began (realised speed, yaw rate or lateral
+    #: slip above the standstill thresholds, or a nonzero command): a contact with a
+    #: robot at standstill (a person walking into it) is passive safety's residual case,
+    #: reported apart from a contact while moving (issue 12).
+    moving: bool = True
 
 
 def wall_footprint(wall: Wall) -> Polygon:
@@ -286,7 +291,8 @@ class World:
             if hit is not None and self._deeper(rid, s, new, hit, people):
                 key = (rid, hit)
                 if key not in self._touching:
-                    self.events.append(SimEvent(t_next, rid, "collision", hit, s.x, s.y))
+                    self.events.append(SimEvent(t_next, rid, "collision", hit, s.x, s.y,
+                                                moving=self._moving(rid, s)))
                     self._touching.add(key)
                 # The base is stopped by the contact: pose unchanged, realised speed zero.
                 new = dataclasses.replace(new, x=s.x, y=s.y, theta=s.theta, v=0.0, omega=0.0, lateral_v=0.0)
@@ -305,6 +311,13 @@ class World:
                 self._frozen.add(rid)
                 self.events.append(SimEvent(t_next, rid, "fell", hz, new.x, new.y))
         self._tick += 1
+
+    def _moving(self, rid: str, s: PlatformState) -> bool:
+        """Whether robot `rid` (state `s` before the step) is not at standstill: it rolls,
+        turns or slips faster than the standstill thresholds, or it is commanded to move."""
+        still = 1e-3  # the thresholds shared.sim.dynamics switches its disturbances off at
+        return (abs(s.v) > still or abs(s.omega) > still or abs(s.lateral_v) > still
+                or s.cmd_v != 0.0 or s.cmd_omega != 0.0)
 
     def _contact(self, rid: str, x: float, y: float, people: list[PedestrianState]) -> str | None:
         r = self._radius[rid]

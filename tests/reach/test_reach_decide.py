@@ -118,9 +118,11 @@ def test_an_approval_carries_its_verified_tube_and_input(lab):
     d, result = _decide(lab, _inputs(lab))
     assert d.sigma is Sigma.SAFE and d.label.moves and result is not None and result.decision == "SAFE"
     assert (d.u_safe.v, d.u_safe.omega) == result.chosen_input and (d.u_safe.v, d.u_safe.omega) != (0.0, 0.0)
-    assert len(d.tube) == lab["settings"].reach.steps
-    # Executing until verified_until, then the stop manoeuvre inside the same tube.
-    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.tube[0].t0 < d.verified_until <= d.tube[-1].t1
+    # Executing for the commitment (commit_s), then the stop manoeuvre inside the same tube.
+    cfg = lab["settings"].reach
+    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.tube[0].t0 < d.verified_until < d.tube[-1].t1
+    assert d.verified_until == pytest.approx(lab["now"] + cfg.commit_s)
+    assert len(d.tube) < cfg.steps  # commitment + stop, not the paper's 1.5 s
     assert d.certificate and d.certificate["decision"] == "SAFE"
 
 

@@ -116,6 +116,56 @@ def test_executing_then_stopping_never_leaves_the_tube(plant, cand, rng: np.rand
     assert contains_points(Zonotope(tube.centers[0, -1], tube.generators[0, -1]), rest, tol=1e-12).all()
 
 
+COMMIT = ReachConfig(dt=DT, steps=15, commit_steps=4)
+
+
+@pytest.mark.parametrize("plant", ["envelope", "lag"])
+@pytest.mark.parametrize("cand", [(0.4, 0.3), (0.0, 0.9), (0.6, -0.2)])
+def test_a_short_commitment_then_the_stop_never_leaves_the_tube(plant, cand, rng: np.random.Generator) -> None:
+    """Passive safety (issue 12): the tube verifies `commit_steps` of execution and then the
+    stop manoeuvre to standstill; a robot that stops at the commitment's end (or earlier)
+    stays inside every step, and at rest inside the last set."""
+    spec = _spec()
+    x0 = np.array([0.5, 0.2, -0.3])
+    tube = candidate_tube(x0, spec, cand, COMMIT, t_start=0.0)
+    n, n_exec = tube.n_steps, tube.exec_steps
+    assert n_exec == 4 and n > n_exec, "execution is the commitment; the stop follows it"
+    T, K = 300, n * SUB
+    v, om, w = _signals(rng, T, K + 2 * SUB, n_exec, spec, cand, plant)
+    assert np.all(v[:, K:] == 0.0) and np.all(om[:, K:] == 0.0)
+    traj = simulate(boundary_initial(rng, T, x0, XR), v, om, w, DT / SUB)
+    for k in range(n):
+        pts = traj[:, k * SUB : (k + 1) * SUB + 1].reshape(-1, 3)
+        inside = contains_points(Zonotope(tube.centers[0, k], tube.generators[0, k]), pts, tol=1e-12)
+        assert inside.all(), f"{(~inside).sum()} states escape step {k} of {n} (stop from {n_exec})"
+    rest = traj[:, K:].reshape(-1, 3)
+    assert contains_points(Zonotope(tube.centers[0, -1], tube.generators[0, -1]), rest, tol=1e-12).all()
+
+
+def test_executing_past_the_commitment_escapes_the_short_tube(rng: np.random.Generator) -> None:
+    """The check can fail: a robot whose watchdog does not stop it at the commitment's end
+    (it keeps the command 0.6 s longer, then stops) leaves the verified sets. This is why
+    the packet's validity must end where the execution phase ends."""
+    spec = _spec(current_input=(0.4, 0.0), executing=())
+    x0 = np.array([0.0, 0.0, 0.0])
+    cand = (0.4, 0.0)
+    tube = candidate_tube(x0, spec, cand, COMMIT, t_start=0.0)
+    n = tube.n_steps
+    late = tube.exec_steps + 6
+    K = (late + 10) * SUB
+    v, om, w = _signals(rng, 200, K, late, _spec(current_input=(0.4, 0.0), executing=()), cand, "envelope")
+    v[:, : late * SUB] = 0.4  # executes the command at full speed until the late stop
+    om[:, : late * SUB] = 0.0
+    traj = simulate(np.tile(x0, (200, 1)), v, om, np.zeros_like(w), DT / SUB)
+    escaped = 0
+    for k in range(n):
+        pts = traj[:, k * SUB : (k + 1) * SUB + 1].reshape(-1, 3)
+        escaped += int((~contains_points(Zonotope(tube.centers[0, k], tube.generators[0, k]), pts, tol=1e-12)).sum())
+    rest = traj[:, n * SUB :].reshape(-1, 3)
+    escaped += int((~contains_points(Zonotope(tube.centers[0, -1], tube.generators[0, -1]), rest, tol=1e-12)).sum())
+    assert escaped > 0
+
+
 def test_a_car_stopping_with_any_steering_stays_in_its_tube(rng: np.random.Generator) -> None:
     spec = _spec(max_curvature=1.6, current_input=(0.3, 0.0), executing=())
     x0 = np.array([0.0, 0.0, 0.0])

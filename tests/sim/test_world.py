@@ -149,7 +149,17 @@ def test_a_robot_driving_into_a_wall_is_stopped_and_the_contact_recorded() -> No
     assert x <= 3.0 - 0.06 - 0.3 + 1e-9
     assert [e.kind for e in world.events] == ["collision"]
     assert world.events[0].other == "wall_0"
+    assert world.events[0].moving, "driving into a wall is a contact while moving"
     assert world.clearance("svea").static_m == pytest.approx(0.0, abs=0.01)
+
+
+def test_a_person_walking_into_a_robot_at_standstill_is_a_standstill_contact() -> None:
+    world = _box_world(pedestrians=[{"name": "p", "waypoints": [[-2.0, 0.0], [2.0, 0.0]], "speed": 0.8,
+                                     "radius": 0.25}])
+    world.step_to(5.0)
+    hits = [e for e in world.events if e.kind == "collision"]
+    assert hits and hits[0].other == "p"
+    assert not hits[0].moving, "the robot never moved: the contact is at standstill"
 
 
 def test_a_robot_entering_a_hazard_falls_and_is_frozen() -> None:
