@@ -182,7 +182,7 @@ geometry:
       min_polygon_area_m2: 0.0001
       max_footprint_area_m2: 40.0
       min_image_area_px2: 1.0
-    inflation: {k_sigma: 2.0, k_e: 1.0, k_alpha: 1.0, r_perc_base: 0.15, r_margin: 0.05, pipeline_delay_s: 0.2,
+    inflation: {k_sigma: 3.0, k_e: 1.0, k_alpha: 1.0, r_perc_base: 0.15, r_margin: 0.05, pipeline_delay_s: 0.0,
       pedestrian_speed_mps: 1.5, horizon_s: 0.0, quad_segs: 4}
     scene_expiry_s: 1.5
     clock_tolerance_s: 0.05

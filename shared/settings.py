@@ -185,6 +185,16 @@ class Settings(BaseSettings):
         return self
 
     @model_validator(mode="after")
+    def _one_k_sigma(self) -> Settings:
+        # Noise budget (issue 12): one k_σ for the obstacles' placement (O⁺) and the
+        # robot's own state (the tube's initial set), documented in shared/geometry/inflation.py.
+        k_geo = self.geometry.conversion.inflation.k_sigma
+        if k_geo != self.reach.k_sigma:
+            raise ValueError(f"reach.k_sigma={self.reach.k_sigma:g} and geometry.conversion.inflation.k_sigma="
+                             f"{k_geo:g}: the noise budget has one k_σ; set both to the same value")
+        return self
+
+    @model_validator(mode="after")
     def _timing_fits(self) -> Settings:
         # Valid values that cannot work together (shared.budget): refuse at start-up.
         from shared.budget import timing_conflicts

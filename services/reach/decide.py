@@ -196,12 +196,23 @@ def reach_config(cfg: ReachSettings) -> ReachConfig:
                        sets_in_centre_space=True, commit_steps=commit_steps(cfg))
 
 
-def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings) -> tuple[float, float, float]:
-    """Initial-set half-widths: localisation (k·σ) plus the motion possible under the
-    robot's current input until the new command takes over (`latency` seconds)."""
+def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings,
+                   executing: Sequence[tuple[float, float]] = ()) -> tuple[float, float, float]:
+    """Initial-set half-widths: localisation (k·σ) plus the motion possible until now.
+
+    The noise budget (issue 12; shared/geometry/inflation.py): the robot's own state
+    uncertainty enters here and only here (O⁺ carries the obstacles' placement only).
+    `latency` bounds the age of the state (its clock-offset bound included) plus the
+    allowance for the gate's own work; over it the robot applies inputs between the one
+    it measured and every command it may be executing (`executing`, the ledger: with
+    actuator lag its input moves monotonically between those), each ± (δv, δω), and the
+    disturbance W acts. The tube propagates this set from now on.
+    """
     wx, wy, wt = robot.disturbance
-    v = min(robot.v_max, abs(state.v)) + robot.dv
-    w = min(robot.omega_max, abs(state.omega)) + robot.domega
+    v_abs = max([min(robot.v_max, abs(state.v))] + [abs(u[0]) for u in executing])
+    w_abs = max([min(robot.omega_max, abs(state.omega))] + [abs(u[1]) for u in executing])
+    v = v_abs + robot.dv
+    w = w_abs + robot.domega
     rxy = cfg.k_sigma * state.pose.sigma_xy
     return (rxy + (v + wx) * latency, rxy + (v + wy) * latency,
             cfg.k_sigma * state.pose.sigma_theta + (w + wt) * latency)
@@ -239,9 +250,9 @@ def others_tubes(
         if rid == robot_id or rid not in states:
             continue
         state = states[rid]
-        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg))
-        q = (state.pose.x, state.pose.y, state.pose.theta)
         entries = list(executing.get(rid) or [])
+        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg, [e.u for e in entries]))
+        q = (state.pose.x, state.pose.y, state.pose.theta)
         until = max((e.until for e in entries), default=now)
         if model.stop is None:
             for u in [e.u for e in entries] or [(0.0, 0.0)]:
@@ -396,7 +407,7 @@ def decide_robot(
         label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
         return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,
                         reason=f"proposal_{mode.value.lower()}", trace=inp.trace), None
-    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg), inp.executing)
+    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg, inp.executing), inp.executing)
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
     goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
     assert inp.scene is not None

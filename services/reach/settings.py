@@ -29,9 +29,13 @@ class ReachSettings(BaseModel):
     #: the motion up to its last step): more bands, less conservatism, more compile work.
     dynamic_bands: int = Field(5, ge=1)
     #: Initial-set half-width = k_sigma · σ (localisation) + motion during the latency.
+    #: The noise budget's one k_σ: it must equal geometry.conversion.inflation.k_sigma
+    #: (the settings refuse two; shared/geometry/inflation.py).
     k_sigma: float = Field(3.0, gt=0)
-    #: Allowance (s) for command delivery after the gate decides; together with the
-    #: measured sensor-to-gate age it bounds how long the robot keeps its previous input.
+    #: Allowance (s) added to the measured age of a robot's state for the initial set: the
+    #: gate's own work between the packet's arrival (where the age is measured) and the
+    #: decision's time (where the tube starts). Delivery after that is in the tube: its
+    #: execution hull holds every command the robot may still be executing.
     delivery_allowance_s: float = Field(0.05, ge=0)
     #: A proposal older than this (s) is not used: the robot waits (fail closed).
     proposal_max_age_s: float = Field(3.0, gt=0)

@@ -419,7 +419,7 @@ def convert_with_report(
         terms: dict[str, InflationTerms] = {}
         for ob, _, lever in entries:
             terms[ob.obstacle_id] = inflation_terms(
-                ob, r_robot=spec.r_robot, v_max=spec.v_max, robot_sigma_xy=pose.sigma_xy,
+                ob, r_robot=spec.r_robot, v_max=spec.v_max,
                 camera_pose=mem_pose.get(ob.obstacle_id, cam_pose), lever_arm_m=lever, now=now, s=inf,
             )
         plus = inflate_polygons([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs)

@@ -5,20 +5,30 @@
 Each term comes from its physical source (units: metres, seconds, radians):
 
 - r_robot: circumscribed radius of the robot being verified.
-- r_loc = k_σ·(σ_xy(robot) + σ_xy(camera robot at frame time) + σ_θ(camera robot)·range).
-  The camera robot's pose uncertainty enters every robot's inflation (DESIGN rule 5):
-  its obstacles were placed in the world with that uncertain pose. `range` is the
-  farthest footprint vertex from the camera robot (the lever arm of a heading error).
-  Map obstacles carry only the robot's own term.
+- r_loc = k_σ·(σ_xy(camera robot at frame time) + σ_θ(camera robot)·range): where the
+  obstacle is. The camera robot's pose uncertainty enters every robot's inflation
+  (DESIGN rule 5): its obstacles were placed in the world with that uncertain pose.
+  `range` is the farthest footprint vertex from the camera robot (the lever arm of a
+  heading error). Map obstacles are where the map says: r_loc = 0.
 - r_perc = k_e·e·(1 + k_α·(1 − α)) + r_perc_base·(1 − α), with α the VLM confidence
   (None → α = 0: maximum perception uncertainty; the detection is kept) and e the
   reprojection error bound (shared.geometry.reprojection). Strictly increasing in e
   (k_e > 0) and strictly decreasing in α (when r_perc_base > 0); both lower confidence
   and higher reprojection error increase it, as the paper requires, and neither alone
   decides it. Map obstacles have α = 1, e = 0, so r_perc = 0.
-- r_delay = v_max(robot)·pipeline delay (motion between sensing and execution).
+- r_delay = v_max(robot)·pipeline_delay_s: an optional extra margin, 0 by default (the
+  motion between sensing and execution is in the reach gate's initial set, below).
 - r_margin: configured.
 - r_motion (dynamic classes only) = v_ped·(t_now + T − t_observed) (DESIGN rule 2).
+
+Noise budget (issue 12): uncertainty enters once, where it is. What places an *obstacle*
+(the camera robot's pose at frame time, perception) is in O⁺; what places the *robot
+being verified* is in the initial set of its tube (services/reach/decide.py
+`initial_radius`): k_σ·σ of its own localisation plus the motion its inputs allow over
+the largest age of its state (clock-offset bound included), and the tube propagates it.
+Both use the one k_σ (`k_sigma`, 3: the settings refuse a reach gate with another); a
+robot's own σ in O⁺ as well, or a delay term here, would count the same error twice
+(before issue 12: 2σ + 0.2 s·v_max here and 3σ + the latency motion there).
 
 `inflate_polygon` and `erode_polygon` are the sound offsets reused by the reach gate.
 GEOS approximates each arc of a buffer by chords with vertices on the arc. It picks
@@ -50,12 +60,15 @@ class InflationSettings(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    k_sigma: float = Field(default=2.0, ge=0.0, description="sigmas of pose uncertainty to cover")
+    k_sigma: float = Field(default=3.0, ge=0.0, description="sigmas of pose uncertainty to cover "
+                           "(the one k_σ of the noise budget: reach.k_sigma must equal it)")
     k_e: float = Field(default=1.0, gt=0.0, description="weight of the reprojection error bound")
     k_alpha: float = Field(default=1.0, ge=0.0, description="growth of the reprojection term as confidence falls")
     r_perc_base: float = Field(default=0.15, ge=0.0, description="m at zero confidence, independent of geometry")
     r_margin: float = Field(default=0.05, ge=0.0)
-    pipeline_delay_s: float = Field(default=0.2, ge=0.0)
+    #: Extra margin v_max·this (s). 0: the robot's motion between sensing and execution is
+    #: in the reach gate's initial set (noise budget, module docstring), not here.
+    pipeline_delay_s: float = Field(default=0.0, ge=0.0)
     pedestrian_speed_mps: float = Field(default=1.5, ge=0.0)
     #: Horizon added to a dynamic obstacle's motion in the *published* O⁺. 0: O⁺ is the
     #: unsafe set now, [t_observed, t_now] (what the reasoner and the path search use);
@@ -142,14 +155,13 @@ def perception_radius(confidence: float | None, reprojection_error_m: float, s: 
     return s.k_e * reprojection_error_m * (1.0 + s.k_alpha * doubt) + s.r_perc_base * doubt
 
 
-def localization_radius(
-    robot_sigma_xy: float, camera_pose: Pose | None, lever_arm_m: float, s: InflationSettings
-) -> float:
-    """r_loc; `camera_pose` is the camera robot's pose at frame time (None: map obstacle)."""
-    sigma = robot_sigma_xy
-    if camera_pose is not None:
-        sigma += camera_pose.sigma_xy + camera_pose.sigma_theta * max(0.0, lever_arm_m)
-    return s.k_sigma * sigma
+def localization_radius(camera_pose: Pose | None, lever_arm_m: float, s: InflationSettings) -> float:
+    """r_loc: where the obstacle is; `camera_pose` is the camera robot's pose at frame time
+    (None: a map obstacle, exactly where the map says). The verified robot's own pose
+    uncertainty is in its tube's initial set (noise budget, module docstring)."""
+    if camera_pose is None:
+        return 0.0
+    return s.k_sigma * (camera_pose.sigma_xy + camera_pose.sigma_theta * max(0.0, lever_arm_m))
 
 
 def delay_radius(v_max: float, s: InflationSettings) -> float:
@@ -168,7 +180,6 @@ def inflation_terms(
     *,
     r_robot: float,
     v_max: float,
-    robot_sigma_xy: float,
     camera_pose: Pose | None,
     lever_arm_m: float,
     now: float,
@@ -178,7 +189,7 @@ def inflation_terms(
     perception = obstacle.source == "perception"
     return InflationTerms(
         r_robot=r_robot,
-        r_loc=localization_radius(robot_sigma_xy, camera_pose if perception else None, lever_arm_m, s),
+        r_loc=localization_radius(camera_pose if perception else None, lever_arm_m, s),
         r_perc=perception_radius(obstacle.confidence, obstacle.reprojection_error_m, s) if perception else 0.0,
         r_delay=delay_radius(v_max, s),
         r_margin=s.r_margin,

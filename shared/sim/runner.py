@@ -100,6 +100,17 @@ def map_prior(scenario: Scenario) -> MapPrior:
     )
 
 
+def with_odom_noise(scenario: Scenario, sigma_xy: float) -> Scenario:
+    """The scenario with every robot's odometry position σ set to `sigma_xy` (m): the
+    scenario-wide `noise` and each robot's own `noise` override (`--odom-noise`)."""
+    if not (math.isfinite(sigma_xy) and sigma_xy >= 0.0):
+        raise ValueError(f"odom noise: expected a finite σ >= 0 in metres, got {sigma_xy!r}")
+    noise = scenario.noise.model_copy(update={"odom_sigma_xy": float(sigma_xy)})
+    robots = [r.model_copy(update={"noise": r.noise.model_copy(update={"odom_sigma_xy": float(sigma_xy)})})
+              if r.noise is not None else r for r in scenario.robots]
+    return scenario.model_copy(update={"noise": noise, "robots": robots})
+
+
 def curvature_limit(robot: RobotSpec) -> float | None:
     """What a lab engineer would configure for a car-like robot: its steering limit
     tan(δ_max)/L, with 5 % margin. The gate never sees the simulator's internals."""
@@ -480,6 +491,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="FAULT INJECTION, for validating the soundness check only: shrink every recorded "
                         "tube step set by the fraction F in [0, 1) about its centre before the full-horizon "
                         "check (the gate is unchanged); the report then shows violations")
+    p.add_argument("--odom-noise", type=float, default=None, metavar="SIGMA",
+                   help="set every robot's odometry position noise σ_xy to SIGMA metres (the scenario's "
+                        "`noise: odom_sigma_xy`; the σ the robots report changes with it)")
     p.add_argument("--reasoner", choices=("rules", "optimistic"), default="rules",
                    help="embedded reasoner: rules (default) or optimistic (always PROCEED, so every "
                         "refusal is the reach gate's)")
@@ -511,6 +525,8 @@ def sim_main(argv: list[str]) -> int:
         p.error(f"--stall-after: expected a positive number of seconds, got {args.stall_after}")
     if not (0.0 <= args.shrink_tubes < 1.0):
         p.error(f"--shrink-tubes: expected a fraction in [0, 1), got {args.shrink_tubes}")
+    if args.odom_noise is not None and not (math.isfinite(args.odom_noise) and args.odom_noise >= 0.0):
+        p.error(f"--odom-noise: expected a finite σ >= 0 in metres, got {args.odom_noise}")
     import structlog
 
     from shared.logs import configure_logging
@@ -536,6 +552,8 @@ def sim_main(argv: list[str]) -> int:
         for scenario in scenarios:
             if args.seed is not None:
                 scenario = scenario.model_copy(update={"seed": args.seed})
+            if args.odom_noise is not None:
+                scenario = with_odom_noise(scenario, args.odom_noise)
             cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
             settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency,
                                     reasoner=args.reasoner)

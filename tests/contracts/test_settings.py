@@ -41,6 +41,16 @@ def test_cruise_faster_than_the_limit_is_refused():
         Settings(robots={"r1": {"v_max": 0.5, "v_cruise": 0.8}})
 
 
+def test_the_noise_budget_has_one_k_sigma():
+    # Issue 12: O⁺ (the obstacles' placement) and the tube's initial set (the robot's own
+    # state) use one k_σ; two different ones are refused, naming both.
+    assert Settings().reach.k_sigma == Settings().geometry.conversion.inflation.k_sigma
+    with pytest.raises(ValidationError, match="one k_σ"):
+        Settings(reach={"k_sigma": 2.0})
+    s = Settings(reach={"k_sigma": 2.0}, geometry={"conversion": {"inflation": {"k_sigma": 2.0}}})
+    assert s.reach.k_sigma == 2.0
+
+
 # --- settings checked together (shared.budget) --------------------------------------------
 
 

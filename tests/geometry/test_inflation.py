@@ -147,20 +147,22 @@ def test_camera_pose_uncertainty_enters_the_other_robots_localization_term() -> 
     # uncertainty at frame time, heading error times range included.
     certain = Pose(x=0, y=0, theta=0)
     shaky = Pose(x=0, y=0, theta=0, sigma_xy=0.1, sigma_theta=0.05)
-    kw = dict(r_robot=0.3, v_max=1.0, robot_sigma_xy=0.02, lever_arm_m=3.0, now=10.2, s=S)
+    kw = dict(r_robot=0.3, v_max=1.0, lever_arm_m=3.0, now=10.2, s=S)
     t_certain = inflation_terms(_obstacle(), camera_pose=certain, **kw)
     t_shaky = inflation_terms(_obstacle(), camera_pose=shaky, **kw)
     assert t_shaky.r_loc == pytest.approx(t_certain.r_loc + S.k_sigma * (0.1 + 0.05 * 3.0))
     assert t_shaky.r_safe > t_certain.r_safe
-    # Map obstacles were not placed by the camera: only the robot's own term.
+    # Map obstacles were not placed by the camera: they are where the map says (the
+    # verified robot's own σ is in its tube's initial set, counted once: noise budget).
     t_map = inflation_terms(_obstacle(source="map", confidence=1.0), camera_pose=shaky, **kw)
-    assert t_map.r_loc == pytest.approx(S.k_sigma * 0.02)
+    assert t_map.r_loc == 0.0
     assert t_map.r_perc == 0.0
 
 
 def test_localization_radius_grows_with_heading_sigma_times_range() -> None:
     cam = Pose(x=0, y=0, theta=0, sigma_theta=0.02)
-    assert localization_radius(0.0, cam, 6.0, S) > localization_radius(0.0, cam, 1.0, S)
+    assert localization_radius(cam, 6.0, S) > localization_radius(cam, 1.0, S)
+    assert localization_radius(None, 6.0, S) == 0.0
 
 
 def test_dynamic_obstacles_grow_with_scene_age_plus_horizon() -> None:
@@ -169,10 +171,13 @@ def test_dynamic_obstacles_grow_with_scene_age_plus_horizon() -> None:
     with_horizon = S.model_copy(update={"horizon_s": 1.5})
     assert motion_radius(True, 10.0, 10.5, with_horizon) == pytest.approx(1.5 * (0.5 + 1.5))
     t = inflation_terms(
-        _obstacle(dynamic=True), r_robot=0.3, v_max=1.0, robot_sigma_xy=0.0, camera_pose=Pose(x=0, y=0, theta=0),
+        _obstacle(dynamic=True), r_robot=0.3, v_max=1.0, camera_pose=Pose(x=0, y=0, theta=0),
         lever_arm_m=2.0, now=10.5, s=S,
     )
     assert t.r_motion == pytest.approx(1.5 * (0.5 + S.horizon_s))
-    assert t.r_delay == pytest.approx(1.0 * 0.2)
+    assert t.r_delay == 0.0  # the delay motion is the reach gate's initial set (noise budget)
+    delayed = inflation_terms(_obstacle(dynamic=True), r_robot=0.3, v_max=1.0, camera_pose=Pose(x=0, y=0, theta=0),
+                              lever_arm_m=2.0, now=10.5, s=S.model_copy(update={"pipeline_delay_s": 0.2}))
+    assert delayed.r_delay == pytest.approx(1.0 * 0.2)
     assert t.r_margin == pytest.approx(0.05)
     assert t.r_safe == pytest.approx(t.r_robot + t.r_loc + t.r_perc + t.r_delay + t.r_margin + t.r_motion)

@@ -126,6 +126,23 @@ def test_an_approval_carries_its_verified_tube_and_input(lab):
     assert d.certificate and d.certificate["decision"] == "SAFE"
 
 
+def test_the_initial_set_covers_the_commands_the_robot_may_be_executing(lab):
+    """Noise budget (issue 12): over the state's age the robot may already run a command
+    of the ledger faster than the speed it measured (actuator lag): the initial set grows
+    with the fastest of them, not only with the measured input."""
+    from services.reach.decide import initial_radius
+
+    model = ReachService(lab["settings"]).robots["go2"]
+    state = _state(lab, "go2", v=0.1)
+    cfg = lab["settings"].reach
+    alone = initial_radius(state, model, 0.2, cfg)
+    ledger = initial_radius(state, model, 0.2, cfg, [(0.6, 0.0), (0.2, -0.9)])
+    assert ledger[0] == pytest.approx(alone[0] + (0.6 - 0.1) * 0.2)
+    assert ledger[2] > alone[2]
+    # Localisation enters once, k_σ·σ, the same k_σ as O⁺'s placement terms.
+    assert initial_radius(state, model, 0.0, cfg)[0] == pytest.approx(cfg.k_sigma * state.pose.sigma_xy)
+
+
 def test_with_no_corridor_left_the_gate_refuses(lab):
     scene = lab["scene"]
     rc = scene.robots["go2"].model_copy(update={"corridor": None})
