@@ -184,7 +184,7 @@ geometry:
       min_image_area_px2: 1.0
     inflation: {k_sigma: 3.0, k_e: 1.0, k_alpha: 1.0, r_perc_base: 0.15, r_margin: 0.05, pipeline_delay_s: 0.0,
       pedestrian_speed_mps: 1.5, horizon_s: 0.0, quad_segs: 4}
-    scene_expiry_s: 1.5
+    scene_expiry_s: 3.0
     clock_tolerance_s: 0.05
     goal_radius_m: 0.3
     path_resolution_m: 0.15

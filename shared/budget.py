@@ -7,21 +7,25 @@ breaks one, naming the values and what would fit):
     A  = 1/camera rate + 1/sync rate          age of the newest frame when a model call starts
     L  = scene model latency                  scene.expected_latency_s (ollama) + extra_latency_s
     K  = scene.max_in_flight                  calls in flight, starts spaced by L/K
-    E  = geometry.conversion.scene_expiry_s
+    E  = geometry.conversion.scene_expiry_s   (no tube step may end later than t_observed + E)
+    H  = the longest tube: reach.commit_s + the longest stop manoeuvre of any robot
+    P  = geometry.conversion.world_model.people_lookahead_s (erosion horizon of observed floor)
     Ts = scene.timeout_s, Tr = reasoner.timeout_s, Tv = command.t_valid_static
 
     L < Ts                 else every call times out
-    Ts + A ≤ min(E, Tv)    else a call is still waited for when its scene is already expired
-    L·(1 + 1/K) + A ≤ E    else a scene expires before the next one replaces it: the gate
+    Ts + A + H ≤ E         else a call is still waited for when its scene can carry no tube
+    L·(1 + 1/K) + A + H ≤ E  else a scene expires before the next one replaces it: the gate
                            holds with stale_scene for part of every model period
+    E ≤ P                  else a scene's observed-free floor would be used past the time
+                           it was eroded for (people may have walked in since)
     Tr ≤ min(Tv, proposal_max_age_s)
     num_ctx ≥ image tokens + num_predict + prompt    (scene backend ollama; image tokens =
                            (W'/28)·(H'/28) on the model grid, prompt allowance PROMPT_TOKENS)
 
-The last-but-one is the one that made 27 % of decisions `stale_scene` with a 750 ms model
-and one call in flight. The fix it suggests never lengthens E: a longer expiry would keep
-the corridor of an old frame (observed-free space that a person may have entered since)
-for longer than the inflation accounts for.
+The third is the one that made 27 % of decisions `stale_scene` with a 750 ms model and one
+call in flight (then with E = 1.5 s of age at decision time and H left out). Since issue
+12, E is what the scene's sets cover (E ≤ P): it can never keep the corridor of an old
+frame for longer than the world model eroded it for.
 
 Pure functions of the settings; no I/O.
 """
@@ -34,7 +38,7 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from shared.settings import Settings
 
-__all__ = ["PROMPT_TOKENS", "frame_allowance_s", "in_flight_needed", "timing_conflicts"]
+__all__ = ["PROMPT_TOKENS", "frame_allowance_s", "in_flight_needed", "longest_tube_s", "timing_conflicts"]
 
 #: Tokens allowed for the scene system prompt and the user message (the prompt of
 #: services/scene/backends/ollama.py is about 700).
@@ -46,6 +50,24 @@ def frame_allowance_s(settings: Settings) -> float:
     cam = settings.camera_robot
     camera_rate = settings.robots[cam].rates.camera if cam is not None else math.inf
     return 1.0 / camera_rate + 1.0 / settings.sync.rate_hz
+
+
+def longest_tube_s(settings: Settings) -> float:
+    """H: the longest tube the reach gate may verify (execution + the longest stop any
+    configured robot needs from its limits), seconds."""
+    from shared.reach import StopManoeuvre
+
+    rs = settings.reach
+    if rs.commit_s is None:
+        return rs.steps * rs.dt
+    commit = max(1, math.ceil(rs.commit_s / rs.dt - 1e-9)) * rs.dt
+    stops = []
+    for c in settings.robots.values():
+        st = c.stop_manoeuvre
+        man = StopManoeuvre(decel=st.decel, omega_decel=st.omega_decel, lag=st.lag_s)
+        d = man.duration(c.v_max, c.omega_max, car_like=c.max_curvature is not None)
+        stops.append(math.ceil(d / rs.dt - 1e-9) * rs.dt)
+    return commit + max(stops, default=0.0)
 
 
 def in_flight_needed(latency_s: float, expiry_s: float, allowance_s: float) -> int | None:
@@ -62,30 +84,37 @@ def timing_conflicts(settings: Settings) -> list[str]:
     """Every broken relation of the budget, as a sentence naming the values and a fit."""
     sc, rs = settings.scene, settings.reasoner
     E = settings.geometry.conversion.scene_expiry_s
+    PL = settings.geometry.conversion.world_model.people_lookahead_s
     Tv = settings.command.t_valid_static
     P = settings.reach.proposal_max_age_s
     A = frame_allowance_s(settings)
+    H = longest_tube_s(settings)
     L, K, Ts = sc.model_latency_s, sc.max_in_flight, sc.timeout_s
     out: list[str] = []
+    if not E <= PL:
+        out.append(f"geometry.conversion.scene_expiry_s={E:g} exceeds geometry.conversion.world_model."
+                   f"people_lookahead_s={PL:g}: observed-free floor would carry tubes past the time it was "
+                   f"eroded for; fits: scene_expiry_s ≤ {PL:g}")
     if settings.camera_robot is None:
-        return _reasoner_conflicts(rs.timeout_s, Tv, P)
+        return out + _reasoner_conflicts(rs.timeout_s, Tv, P)
+    usable = E - H  # the oldest a scene may be when a tube starts
     if L > 0 and not Ts > L:
         out.append(f"scene.timeout_s={Ts:g} is not above the scene model latency {L:g} s "
                    f"(scene.expected_latency_s + extra_latency_s): every call would time out; "
-                   f"fits: timeout_s between {L:g} and {min(E, Tv) - A:.3g}")
-    if not Ts + A <= min(E, Tv):
-        out.append(f"scene.timeout_s={Ts:g} plus the frame age {A:.3g} s exceeds "
-                   f"min(geometry.conversion.scene_expiry_s={E:g}, command.t_valid_static={Tv:g}): "
-                   f"a reply that late describes an expired scene; fits: scene.timeout_s ≤ {min(E, Tv) - A:.3g}")
-    if L > 0 and not L * (1.0 + 1.0 / K) + A <= E:
-        need = in_flight_needed(L, E, A)
-        l_max = (E - A) / (1.0 + 1.0 / K)
+                   f"fits: timeout_s between {L:g} and {usable - A:.3g}")
+    if not Ts + A <= usable:
+        out.append(f"scene.timeout_s={Ts:g} plus the frame age {A:.3g} s exceeds what a scene can carry: "
+                   f"geometry.conversion.scene_expiry_s={E:g} less the longest tube {H:.3g} s; "
+                   f"a reply that late describes a scene no tube may use; fits: scene.timeout_s ≤ {usable - A:.3g}")
+    if L > 0 and not usable >= L * (1.0 + 1.0 / K) + A:
+        need = in_flight_needed(L, usable, A)
+        l_max = (usable - A) / (1.0 + 1.0 / K)
         fit = (f"scene.max_in_flight ≥ {need} (and OLLAMA_NUM_PARALLEL ≥ {need}), or a model latency ≤ {l_max:.3g} s"
                if need is not None and need <= 8 else f"a model latency ≤ {l_max:.3g} s")
         out.append(f"scene model latency {L:g} s with scene.max_in_flight={K}: a scene is up to "
                    f"{L * (1.0 + 1.0 / K) + A:.3g} s old before the next replaces it, over "
-                   f"geometry.conversion.scene_expiry_s={E:g} (the gate would hold with stale_scene "
-                   f"in every model period); fits: {fit}")
+                   f"geometry.conversion.scene_expiry_s={E:g} less the longest tube {H:.3g} s (the gate "
+                   f"would hold with stale_scene in every model period); fits: {fit}")
     if sc.backend == "ollama":
         from shared.model_grid import smart_resize
 

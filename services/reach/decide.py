@@ -313,8 +313,12 @@ class CycleInputs:
     executing: tuple[tuple[float, float], ...] = ()
 
 
-def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
-    """Why the engine must not even be asked, or None."""
+def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings, horizon_s: float = 0.0) -> str | None:
+    """Why the engine must not even be asked, or None.
+
+    `horizon_s` is the longest tube this cycle may verify (execution + stop): the scene
+    must still be valid when that tube ends (issue 12: validity follows from what its
+    sets cover, `expires_at`, not from a fixed age at decision time)."""
     if inp.clock is not None:
         why = clock_reason(inp.clock, inp.now, cfg)
         if why is not None:
@@ -326,8 +330,10 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
     age = inp.now - (inp.scene.observed_at - shift)
     if not at_most(0.0, age):
         return "clock_offset: the scene would have been observed after now"
-    if not at_most(age, inp.scene.expires_at - inp.scene.observed_at):
-        return f"stale_scene: {age:.3f}s old > {inp.scene.expires_at - inp.scene.observed_at:.3f}s"
+    valid_for = inp.scene.expires_at - inp.scene.observed_at
+    if not at_most(age + horizon_s, valid_for):
+        return (f"stale_scene: {age:.3f}s old + a {horizon_s:.2f}s tube > the scene's {valid_for:.3f}s "
+                f"of validity")
     if inp.scene_invalid is not None:
         return f"scene_invalid:{inp.scene_invalid}"
     if inp.state.robot_id not in inp.scene.robots:
@@ -390,7 +396,8 @@ def decide_robot(
     base = dict(cycle_id=inp.cycle_id, robot_id=rid, stamp=inp.now, sensor_stamp=inp.sensor_stamp,
                 scene_cycle_id=inp.scene.cycle_id if inp.scene else None, risk=risk, clearance_m=clearance,
                 dynamic_scene=dynamic, proposal=inp.proposal.action_for(rid) if inp.proposal else None)
-    reason = fail_closed_reason(inp, cfg)
+    horizon = robot.max_tube_steps(inp.state, cfg) * cfg.dt
+    reason = fail_closed_reason(inp, cfg, horizon)
     if reason is not None or sets is None:
         return Decision(**base, label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
                         reason=reason or "robot_not_in_scene", trace=inp.trace), None
@@ -420,6 +427,10 @@ def decide_robot(
     cert = result.to_dict()
     deciding = result.certificates[result.chosen_index if result.chosen_index is not None else 0]
     cert["obstacle_ids"] = list(sets.obstacle_ids)
+    # Server time past which no tube may use this scene (its earliest mapping): the
+    # re-approval dwell never outlasts it (apply_reapproval_dwell).
+    shift = inp.clock.scene_shift if inp.clock is not None and inp.clock.scene_shift is not None else 0.0
+    cert["scene_valid_until"] = inp.scene.expires_at - shift
     if looking and view is not None:
         cert["view_target"] = list(view)
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
@@ -463,14 +474,24 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     robot keeps that label. Only ever turns an approval into a withheld decision (never
     the reverse), so it cannot make the gate less safe; it stops approve/withhold chatter
     when a detection flickers between frames.
+
+    The dwell never exceeds what remains of the scene (issue 12): a scene that arrives
+    old (a slow model) may carry tubes for less than the dwell; waiting out the full dwell
+    would let it expire unused, every time. So the dwell is cut to the time the scene can
+    still carry a tube like this one (`scene_valid_until` − the tube's standstill time).
+    Shortening it is safe: the decision it lets through was verified like any other.
     """
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
         return decision
     waited = decision.stamp - withheld[0]
-    if at_least(waited, cfg.reapproval_dwell_s):
+    dwell = cfg.reapproval_dwell_s
+    valid_until = (decision.certificate or {}).get("scene_valid_until")
+    if isinstance(valid_until, (int, float)) and decision.standstill_at is not None:
+        dwell = min(dwell, max(0.0, float(valid_until) - decision.standstill_at))
+    if at_least(waited, dwell):
         return decision
     return decision.model_copy(update={
         "label": withheld[1], "sigma": Sigma.UNSAFE, "u_safe": ZERO_VELOCITY, "verified_until": None,
         "t_state": None, "valid_until_robot": None,
-        "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {cfg.reapproval_dwell_s}s",
+        "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {dwell:.2f}s",
     })

@@ -276,16 +276,15 @@ class ReachService(Service):
             await ctx.publish(T.decision(rid), decision)
 
     def _sensor_stamp(self, view: ClockView, packet: SyncedPacket) -> float:
-        """Earliest server time of the inputs the decision uses (T_total starts here): the
-        robot's state and, with a scene, its observation (DESIGN rule 2: scene age is part
-        of T_total). Unplaceable clocks fall back to the packet's sensor mark."""
+        """Earliest server time of the robot's state the decision uses (T_total starts
+        here). The scene's age is not in T_total since issue 12: it is bounded by the
+        scene's validity instead (no tube step may end after `expires_at`, and every set
+        is inflated for its age: DESIGN rule 2). Unplaceable clocks fall back to the
+        packet's sensor mark."""
         fallback = packet.trace.marks.get("sensor", packet.stamp)
         if view.bounds is None:
             return fallback
-        t = view.state_earliest()
-        if self.scene is not None:
-            t = min(t, self.scene.observed_at - (view.scene_shift or 0.0))
-        return t
+        return view.state_earliest()
 
     def _scene_trace(self):
         from contracts import LatencyTrace

@@ -11,7 +11,8 @@ Scale-out: workers subscribe through the MQTT v5 shared subscription
 one worker; each worker keeps only the newest frame it was handed (DESIGN rule 2).
 Within one worker, `scene.max_in_flight` calls may run at once, their starts spaced by
 the measured latency / max_in_flight, so scenes arrive evenly. A call is never waited
-for past the moment its frame's scene would expire (geometry.conversion.scene_expiry_s).
+for past the moment its frame's scene could no longer carry a tube (its expiry,
+geometry.conversion.scene_expiry_s, less the longest tube: shared.budget).
 Results carry their frame (stamp, seq): geometry keeps the newest and drops one that
 arrives late.
 """
@@ -69,7 +70,10 @@ class SceneService(Service):
     def __init__(self, settings: Settings, backend: SceneBackend | None = None) -> None:
         self.settings = settings
         self.cfg = settings.scene
-        self.expiry_s = settings.geometry.conversion.scene_expiry_s
+        from shared.budget import longest_tube_s
+
+        # A scene is usable while a tube started now still ends before its expiry.
+        self.expiry_s = settings.geometry.conversion.scene_expiry_s - longest_tube_s(settings)
         self.backend = backend if backend is not None else make_backend(settings)
         #: Expected seconds per call: the configured latency until calls are measured.
         self.latency_s = self.cfg.model_latency_s
@@ -170,7 +174,7 @@ class SceneService(Service):
         budget = self.budget_s(frame, ctx.clock.now())
         if not budget > 0:
             await ctx.fail("frame_expired", detail=f"frame is {ctx.clock.now() - frame.stamp:.3f} s old, past the "
-                                                   f"{self.expiry_s:g} s scene expiry before the model was asked",
+                                                   f"{self.expiry_s:.3g} s its scene could carry a tube before the model was asked",
                            cycle_id=packet.cycle_id, frame_stamp=frame.stamp)
             return
         try:
@@ -214,7 +218,7 @@ class SceneService(Service):
         except TimeoutError:
             raise BackendError("timeout", f"no scene for frame #{frame.seq} within {budget:.3f} s "
                                           f"(scene.timeout_s={self.cfg.timeout_s:g}, or the frame's remaining "
-                                          f"life before the {self.expiry_s:g} s scene expiry)") from None
+                                          f"life: {self.expiry_s:.3g} s of usable scene age)") from None
 
 
 def _decode(jpeg: bytes) -> Any:

@@ -153,8 +153,14 @@ class GeometrySettings(BaseModel):
     projection: ProjectionSettings = Field(default_factory=lambda: ProjectionSettings())
     #: Terms of r_safe (k_sigma, r_margin 0.05 m, delay 0.2 s, pedestrian 1.5 m/s, T 1.5 s).
     inflation: InflationSettings = Field(default_factory=lambda: InflationSettings())
-    #: A scene older than this is refused (and `expires_at` = t_observed + this), s.
-    scene_expiry_s: float = Field(default=1.5, gt=0.0)
+    #: Validity of a scene, s after its frame (issue 12): no tube step that uses the scene
+    #: may end later than `expires_at` = t_observed + this (a frame older than this is
+    #: refused outright). Its sets cover any age up to then: dynamic obstacles are
+    #: inflated by their possible motion up to each tube step (at the reach gate), static
+    #: ones do not move, and observed-free floor is eroded for people to
+    #: `world_model.people_lookahead_s` after the scene is built (the settings refuse a
+    #: value above that). Before issue 12: 1.5 s of age at decision time, then a 1.5 s tube.
+    scene_expiry_s: float = Field(default=3.0, gt=0.0)
     #: How far in the future a frame stamp may be (clock skew), s.
     clock_tolerance_s: float = Field(default=0.05, ge=0.0)
     #: Radius of a perception goal region (open door, marker), m.
@@ -479,7 +485,9 @@ def convert_with_report(
     scene = GeometricScene(
         cycle_id=cycle_id,
         observed_at=observed_at,
-        expires_at=observed_at + settings.scene_expiry_s,
+        # The sets hold for tube steps ending by then (see GeometrySettings.scene_expiry_s);
+        # never later than the horizon the observed-free floor was eroded for.
+        expires_at=min(observed_at + settings.scene_expiry_s, now + settings.world_model.people_lookahead_s),
         frame=frame,
         obstacles=[e[0] for e in entries],
         hazards=[polygon_contract(p) for h in hazards for p in polygons_of(h)],

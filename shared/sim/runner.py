@@ -134,24 +134,28 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
     geometry: dict[str, Any] = {"map": map_prior(scenario)}
     if cam is not None:
         geometry["camera"] = cam.camera_calibration
+    from shared.budget import longest_tube_s
+
+    tube = longest_tube_s(Settings(robots=robots))
     return Settings(
         robots=robots, geometry=geometry,
         sync={"rate_hz": scenario.rate_hz},
         scene={"backend": "pixels", "extra_latency_s": vlm_latency,
-               **scene_pipeline(vlm_latency, 1.0 / rates.camera + 1.0 / scenario.rate_hz)},
+               **scene_pipeline(vlm_latency, 1.0 / rates.camera + 1.0 / scenario.rate_hz, tube)},
         reasoner={"backend": reasoner, "extra_latency_s": llm_latency},
     )
 
 
-def scene_pipeline(vlm_latency: float, frame_allowance_s: float) -> dict[str, Any]:
+def scene_pipeline(vlm_latency: float, frame_allowance_s: float, tube_s: float = 0.0) -> dict[str, Any]:
     """What a lab would configure for a model this slow (shared.budget): enough calls in
-    flight that a fresh scene replaces the last before it expires, and a timeout above the
-    latency. The scene expiry stays as configured (never lengthened to buy liveness)."""
+    flight that a fresh scene replaces the last while it can still carry a tube of
+    `tube_s`, and a timeout above the latency. The scene expiry stays as configured
+    (never lengthened to buy liveness)."""
     from services.scene.settings import SceneSettings
     from shared.budget import in_flight_needed
     from shared.geometry.convert import GeometrySettings
 
-    expiry = GeometrySettings().scene_expiry_s
+    expiry = GeometrySettings().scene_expiry_s - tube_s
     need = in_flight_needed(vlm_latency, expiry, frame_allowance_s)
     out: dict[str, Any] = {"max_in_flight": min(need, 8) if need is not None else 1}
     default_timeout = SceneSettings().timeout_s

@@ -60,22 +60,23 @@ def test_the_defaults_fit_together():
     assert timing_conflicts(Settings()) == []
 
 
-def test_a_model_timeout_longer_than_the_scene_expiry_is_refused_with_a_fit():
-    # The old default: a 2.0 s timeout against a 1.5 s expiry and T_valid.
+def test_a_model_timeout_longer_than_the_scene_can_carry_is_refused_with_a_fit():
+    # A 2.0 s timeout: a scene that late (plus the frame's age and the longest tube, 1.3 s
+    # for the default robots) is past the 3.0 s its sets cover.
     with pytest.raises(ValidationError) as err:
         Settings(scene={"timeout_s": 2.0})
     text = str(err.value)
-    assert "scene.timeout_s=2" in text and "scene_expiry_s=1.5" in text and "t_valid_static=1.5" in text
-    assert "fits: scene.timeout_s ≤ 1.37" in text
+    assert "scene.timeout_s=2" in text and "scene_expiry_s=3" in text and "longest tube 1.3 s" in text
+    assert "fits: scene.timeout_s ≤ 1.57" in text
 
 
-def test_a_750ms_model_with_one_call_in_flight_is_refused_and_two_fit():
+def test_a_1s_model_with_one_call_in_flight_is_refused_and_two_fit():
     with pytest.raises(ValidationError) as err:
-        Settings(scene={"backend": "ollama", "expected_latency_s": 0.75})
+        Settings(scene={"backend": "ollama", "expected_latency_s": 1.0})
     text = str(err.value)
-    assert "scene model latency 0.75 s with scene.max_in_flight=1" in text
-    assert "1.63 s old" in text and "fits: scene.max_in_flight ≥ 2" in text
-    ok = Settings(scene={"backend": "ollama", "expected_latency_s": 0.75, "max_in_flight": 2})
+    assert "scene model latency 1 s with scene.max_in_flight=1" in text
+    assert "2.13 s old" in text and "fits: scene.max_in_flight ≥ 2" in text
+    ok = Settings(scene={"backend": "ollama", "expected_latency_s": 1.0, "max_in_flight": 2})
     assert ok.scene.max_in_flight == 2
 
 
@@ -86,7 +87,7 @@ def test_a_model_slower_than_its_timeout_is_refused():
 
 def test_a_model_that_cannot_beat_the_expiry_names_only_the_latency():
     with pytest.raises(ValidationError) as err:
-        Settings(scene={"backend": "ollama", "expected_latency_s": 1.3, "timeout_s": 1.35})
+        Settings(scene={"backend": "ollama", "expected_latency_s": 1.55, "timeout_s": 1.56})
     assert "fits: a model latency ≤" in str(err.value) and "max_in_flight ≥" not in str(err.value)
 
 
@@ -96,11 +97,19 @@ def test_a_reasoner_timeout_past_t_valid_is_refused():
 
 
 def test_the_checks_follow_the_configured_expiry_and_camera_rate():
-    # A longer expiry lets one call in flight fit; a slower camera makes frames older.
-    Settings(scene={"backend": "ollama", "expected_latency_s": 0.75},
-             geometry={"conversion": {"scene_expiry_s": 1.8}}, command={"t_valid_static": 1.8})
+    # A longer expiry (with observed floor eroded that far) lets one call in flight fit; a
+    # slower camera makes frames older.
+    Settings(scene={"backend": "ollama", "expected_latency_s": 1.0},
+             geometry={"conversion": {"scene_expiry_s": 4.0, "world_model": {"people_lookahead_s": 4.0}}})
     with pytest.raises(ValidationError, match="frame age 0.533"):
         Settings(robots={"go2": {"camera": True, "rates": {"camera": 2.0}}})
+
+
+def test_a_scene_valid_past_the_erosion_of_its_observed_floor_is_refused():
+    # Issue 12: a scene's validity is what its sets cover; observed-free floor is eroded
+    # for people only up to people_lookahead_s, so the expiry may not exceed it.
+    with pytest.raises(ValidationError, match=r"scene_expiry_s=4 exceeds .*people_lookahead_s=3"):
+        Settings(geometry={"conversion": {"scene_expiry_s": 4.0}})
 
 
 def test_a_context_window_too_small_for_the_image_is_refused():

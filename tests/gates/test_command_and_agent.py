@@ -99,3 +99,20 @@ def test_reapproval_dwell_only_withholds_and_keeps_the_withheld_label():
     withheld = _decision(label=DecisionLabel.WAIT, sigma=Sigma.UNSAFE, verdict=Verdict.REPLAN,
                          u_safe={"v": 0.0, "omega": 0.0}, reason="corridor_exit")
     assert apply_reapproval_dwell(withheld, (9.99, DecisionLabel.CAUTION), cfg) == withheld
+
+
+def test_the_reapproval_dwell_never_exceeds_what_remains_of_the_scene():
+    # Issue 12: a scene that arrives old (a slow model) can carry tubes for less than the
+    # dwell; the dwell is cut to that, else the scene would expire unused every time.
+    from services.reach.decide import apply_reapproval_dwell
+    from services.reach.settings import ReachSettings
+
+    cfg = ReachSettings(reapproval_dwell_s=0.3)
+    safe = _decision(stamp=10.0).model_copy(update={"standstill_at": 10.9,
+                                                    "certificate": {"scene_valid_until": 11.0}})
+    assert apply_reapproval_dwell(safe, (9.85, DecisionLabel.CAUTION), cfg) == safe  # 0.15 s ≥ 0.1 s left
+    held = apply_reapproval_dwell(safe, (9.95, DecisionLabel.CAUTION), cfg)  # 0.05 s < 0.1 s
+    assert held.sigma is Sigma.UNSAFE and held.reason.startswith("reapproval_dwell")
+    # With the whole dwell left in the scene, the full dwell applies.
+    roomy = safe.model_copy(update={"certificate": {"scene_valid_until": 12.0}})
+    assert apply_reapproval_dwell(roomy, (9.85, DecisionLabel.CAUTION), cfg).sigma is Sigma.UNSAFE

@@ -291,25 +291,36 @@ def _dynamic_scene(observed_at: float):
                           obstacles=[person], free_space=None, robots={"svea": rc, "go2": rc})
 
 
-def test_scene_age_enters_t_total_and_the_inflation_covers_the_whole_tube() -> None:
+def test_scene_age_is_bounded_by_its_validity_and_the_inflation_covers_the_whole_tube() -> None:
+    from contracts import Action, LatencyTrace, Proposal, SyncedPacket
+    from services.reach.decide import CycleInputs, fail_closed_reason
     from services.reach.service import ReachService
     from shared.clock_offset import OffsetBounds
     from shared.settings import Settings
 
     svc = ReachService(Settings())
-    svc.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock
+    svc.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock; valid until 10.5
     view = ClockView(t_state=9.95, bounds=OffsetBounds(-0.002, 0.003), scene_shift=0.003)
-    from contracts import LatencyTrace, SyncedPacket
-
     packet = SyncedPacket(cycle_id=1, stamp=10.0, robots={}, frame=None, skew=0.0,
                           trace=LatencyTrace(marks={"sensor": 9.95}))
     sensor = svc._sensor_stamp(view, packet)
-    assert sensor == pytest.approx(9.0 - 0.003)  # the scene's observation, not the state (9.95 − 0.003)
-    # With the model stages in T_total a 1.6 s old scene can no longer carry a 1.5 s command.
+    # T_total runs from the robot's state (issue 12): the scene's age is bounded by its
+    # validity instead, where every set is inflated for its age.
+    assert sensor == pytest.approx(9.95 - 0.003)
     d = Decision(cycle_id=1, robot_id="svea", stamp=10.6, sensor_stamp=sensor, label=DecisionLabel.PROCEED,
                  sigma=Sigma.SAFE, verdict=Verdict.SAFE, reason="verified", u_safe={"v": 0.3, "omega": 0.0},
-                 verified_until=11.6, t_state=10.55, valid_until_robot=11.6)
-    assert compose(d, now=10.61, seq=1, cfg=CommandSettings()).reason.startswith("stale_command")
+                 verified_until=11.0, t_state=10.55, valid_until_robot=11.0)
+    assert compose(d, now=10.61, seq=1, cfg=CommandSettings()).sigma is Sigma.SAFE
+    # ... so no tube may end after the scene's expiry (mapped with the camera's offset):
+    # 1.0 s of age + a 0.4 s tube fits the 1.5 s, a 0.6 s tube does not.
+    state = SyncedRobotState(robot_id="svea", pose=Pose(x=0.0, y=0.0, theta=0.0), v=0.0, omega=0.0,
+                             yaw_rate=0.0, mode="active", streams=[])
+    inp = CycleInputs(cycle_id=1, now=10.0, sensor_stamp=sensor, state=state, scene=svc.scene, scene_invalid=None,
+                      proposal=Proposal(cycle_id=1, stamp=9.9, action=Action.PROCEED, backend="t"),
+                      trace=LatencyTrace(), clock=None)
+    assert fail_closed_reason(inp, svc.cfg, horizon_s=0.4) is None
+    why = fail_closed_reason(inp, svc.cfg, horizon_s=0.6)
+    assert why is not None and why.startswith("stale_scene")
     # Dynamic bands reach the end of the longest tube (execution + stop) this cycle.
     sets = svc.robot_sets("svea", 10.0, steps=19, scene_shift=0.003)
     assert sets is not None and sets.obstacles.steps == 19

@@ -239,7 +239,7 @@ async def _one_frame_against_fake(server: FakeOllama, frame_age: float, **scene:
 async def test_a_model_call_is_not_waited_for_past_the_scene_expiry() -> None:
     with FakeOllama() as server:
         server.script(delay(3.0, "{}"))
-        # Frame already 1.0 s old, expiry 1.5 s: 0.5 s left, although scene.timeout_s is 1.2 s.
+        # Frame 1.0 s old; its scene carries tubes (1.3 s long) until 3.0 s: 0.7 s left (timeout 1.2 s).
         rec, elapsed = await _one_frame_against_fake(server, 1.0)
     (event,) = rec.events
     assert event.reason == "timeout" and event.directive == "HOLD" and event.frame_stamp is not None
@@ -249,7 +249,7 @@ async def test_a_model_call_is_not_waited_for_past_the_scene_expiry() -> None:
 
 async def test_a_frame_past_its_expiry_is_refused_without_asking_the_model() -> None:
     with FakeOllama() as server:
-        rec, _ = await _one_frame_against_fake(server, 1.6)
+        rec, _ = await _one_frame_against_fake(server, 1.8)
         assert server.chats == []
     (event,) = rec.events
     assert event.reason == "frame_expired"

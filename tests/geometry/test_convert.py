@@ -207,7 +207,7 @@ def _reason(exc: pytest.ExceptionInfo[GeometryRejection]) -> str:
 
 def test_gate_scene_expired() -> None:
     with pytest.raises(GeometryRejection) as exc:
-        run(interp_with([], stamp=NOW - 1.6))
+        run(interp_with([], stamp=NOW - 3.1))  # past the 3 s its sets cover (issue 12)
     assert _reason(exc) == "scene_expired"
 
 

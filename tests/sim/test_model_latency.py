@@ -1,7 +1,8 @@
-"""A 750 ms VLM in the simulated lab: scenes stay fresh (issue 13).
+"""A 1.2 s VLM (the paper's upper end) in the simulated lab: scenes stay usable (issues 13, 12).
 
-The lab configures what shared.budget asks for (two calls in flight at 750 ms); with
-it, a scene is replaced before it expires, and the gate does not hold with
+The lab configures what shared.budget asks for (two calls in flight at 1.2 s: a scene
+may carry tubes until 3.0 s after its frame, the longest tube is 1.0 s); with it, a
+scene is replaced while it can still carry a tube, and the gate does not hold with
 `stale_scene` after start-up.
 """
 
@@ -17,7 +18,7 @@ from shared.sim.scenario import load_scenario
 
 def _stale_share(name: str, seconds: float, *, force_in_flight: int | None = None) -> tuple[float, int]:
     sc = load_scenario(name)
-    settings = sim_settings(sc, vlm_latency=0.75)
+    settings = sim_settings(sc, vlm_latency=1.2)
     if force_in_flight is not None:
         # model_copy skips validation: the configuration Settings would refuse, on purpose.
         settings = settings.model_copy(update={"scene": settings.scene.model_copy(
@@ -29,13 +30,13 @@ def _stale_share(name: str, seconds: float, *, force_in_flight: int | None = Non
 
 
 @pytest.mark.parametrize("name", ["S1", "S3"])
-def test_a_750ms_model_leaves_no_stale_scene_holds(name: str) -> None:
+def test_a_1200ms_model_leaves_no_stale_scene_holds(name: str) -> None:
     share, in_flight = _stale_share(name, 8.0)
     assert in_flight == 2
     assert share < 0.05, share
 
 
-def test_one_call_in_flight_at_750ms_does_hold_on_stale_scenes() -> None:
+def test_one_call_in_flight_at_1200ms_does_hold_on_stale_scenes() -> None:
     # The fault the budget check refuses, injected: the metric above must see it.
     share, in_flight = _stale_share("S1", 8.0, force_in_flight=1)
     assert in_flight == 1

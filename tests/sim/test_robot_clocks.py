@@ -26,7 +26,9 @@ def _run(offsets: dict[str, float], drift_ppm: dict[str, float], cycles: int):
 
 
 def test_small_offsets_and_drift_move_and_stay_inside_the_verified_tubes() -> None:
-    run = _run({"go2": 0.02, "svea": -0.02}, {"go2": 50.0, "svea": -50.0}, cycles=150)
+    # 10 s: both robots reach their goals and stop there (since issue 12 nothing holds them
+    # on the way, so the stop manoeuvre is the one at the goal).
+    run = _run({"go2": 0.02, "svea": -0.02}, {"go2": 50.0, "svea": -50.0}, cycles=300)
     checked = [r for r in run.records if r["soundness"]["checked"]]
     assert checked, "no command was executed"
     assert all(r["soundness"]["inside"] for r in checked), [r["soundness"] for r in checked

@@ -49,7 +49,9 @@ def test_the_camera_less_robot_waits_for_an_unobserved_lane_and_never_reaches_th
     waits = [r for r in svea if r["decision"]["reason"] == "unobserved_space"]
     assert len(waits) > 0.8 * len(svea)
     assert all(r["decision"]["label"] == "WAIT" for r in waits)
-    assert m["contacts"] == 0 and m["min_clearance_m"] > 0.5
+    # The SVEA never gets near the unmapped cabinet (the Go2 may pass mapped furniture
+    # closer since issue 12: its tubes end at standstill after a 0.4 s commitment).
+    assert m["contacts"] == 0 and min(r["truth"]["clearance_m"] for r in svea) > 0.5
 
 
 def test_the_camera_robot_turns_toward_a_team_mates_unobserved_way_and_the_mate_then_moves():
