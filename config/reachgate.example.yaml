@@ -197,7 +197,7 @@ geometry:
       enabled: true
       memory_horizon_s: 30.0
       pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
-      people_lookahead_s: 3.0      # observed floor kept free of people to scene expiry + tube end
+      people_lookahead_s: 3.0      # observed floor kept free of people this long (≥ scene_expiry_s)
       observed_range_m: null       # null: camera.max_range_m
       bucket_s: 1.0
       absent_share: 0.6
@@ -209,6 +209,9 @@ geometry:
       self_margin_m: 0.03
     path_clearance_m: 0.15
     unobserved_lookahead_m: 1.5
+    # Tracked people (issue 12): velocity with a sound bound under these assumptions.
+    tracking: {enabled: true, accel_mps2: 1.0, window_s: 3.0, max_gap_s: 1.0, labels: [person],
+      max_footprint_radius_m: 0.6}
   map_only: null
   map_rate_hz: 5.0
 reasoner:

@@ -323,6 +323,13 @@ class Obstacle(Contract):
     range_m: FiniteFloat | None = None
     #: Time the obstacle was observed (frame stamp); map obstacles use the scene stamp.
     observed_at: FiniteFloat
+    #: A tracked person (issue 12, shared/geometry/tracking.py): velocity estimate at
+    #: `observed_at` (m/s, world frame) and a sound bound on its error (m/s), under the
+    #: configured pedestrian speed and acceleration bounds. None: untracked (the motion
+    #: bound alone, DESIGN rule 2).
+    track_id: str | None = None
+    velocity: Point | None = None
+    velocity_error_mps: FiniteFloat | None = Field(default=None, ge=0.0)
 
 
 class RobotConstraints(Contract):

@@ -16,13 +16,17 @@ from typing import TYPE_CHECKING
 from contracts import SceneInterpretation, SyncedPacket
 from contracts import topics as T
 from shared.bus import Message
+from shared.geometry.camera import CameraModel
 from shared.geometry.convert import (
     GeometryRejection,
     GeometrySettings,
     RobotGeometrySpec,
+    camera_model,
     convert_with_report,
     new_world_model,
 )
+from shared.geometry.polygons import to_shapely
+from shared.geometry.tracking import TrackerState, track_scene
 from shared.geometry.world_model import WorldModel
 from shared.model_grid import model_pixel_scale
 from shared.runtime import LatestOnly, Service, ServiceContext
@@ -70,6 +74,11 @@ class GeometryService(Service):
         # The persistent world model (DESIGN rule 7); None only when switched off.
         self.world: WorldModel | None = (new_world_model(self.cfg.map, self.conversion)
                                          if self.conversion.world_model.enabled else None)
+        # People tracked across accepted scenes (issue 12); any refused scene ends every
+        # track (an unobserved interval can hide a swap of people).
+        self.tracks = TrackerState()
+        self._walls = [to_shapely(w) for w in self.cfg.map.walls]
+        self._camera: CameraModel | None = None
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[SceneInterpretation | None] = LatestOnly(ctx, "scene")
@@ -116,11 +125,22 @@ class GeometryService(Service):
                 settings=self.conversion, now=t_in,
                 cycle_id=interp.cycle_id if interp is not None else self.cycle, world=self.world)
         except GeometryRejection as exc:
+            self.tracks = TrackerState()
             await ctx.fail(exc.reason, detail=exc.detail, robots=list(exc.robots),
                            cycle_id=interp.cycle_id if interp else None, frame_stamp=frame_stamp or t_in)
             return
         if result.world is not None:
             self.world = result.world  # only an accepted scene enters the memory
+        scene = result.scene
+        if interp is not None and self.conversion.tracking.enabled:
+            if self._camera is None:
+                self._camera = camera_model(self.cfg.camera)
+            scene, self.tracks = track_scene(self.tracks, scene, model=self._camera,
+                                             walls=self._walls, inflation=self.conversion.inflation,
+                                             settings=self.conversion.tracking, now=t_in)
+            tracked = sum(o.velocity is not None for o in scene.obstacles)
+            if tracked:
+                ctx.count("tracked_people", tracked)
         for item in result.rejections:
             # A detection placed along its viewing rays is kept, not dropped: say which.
             kept = item.reason.startswith("placed_along_rays:")
@@ -128,4 +148,4 @@ class GeometryService(Service):
             ctx.log.info("item_placed_along_rays" if kept else "item_dropped", reason=item.reason, detail=str(item))
         base = interp.trace if interp is not None else self.poses.trace
         trace = base.mark("geometry_in", t_in).mark("geometry_out", ctx.clock.now())
-        await ctx.publish(T.GEOMETRY, result.scene.model_copy(update={"trace": trace}))
+        await ctx.publish(T.GEOMETRY, scene.model_copy(update={"trace": trace}))

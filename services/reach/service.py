@@ -73,6 +73,7 @@ class ReachService(Service):
         self.cfg = settings.reach
         conv = settings.geometry.conversion
         self.pedestrian_speed = conv.inflation.pedestrian_speed_mps
+        self.pedestrian_accel = conv.tracking.accel_mps2 if conv.tracking.enabled else None
         self.robots = {
             rid: RobotModel(robot_id=rid, footprint_radius=c.footprint_radius, v_max=c.v_max,
                             omega_max=c.omega_max, v_cruise=c.v_cruise, dv=c.dv, domega=c.domega,
@@ -199,7 +200,7 @@ class ReachService(Service):
         if dynamic:
             self._inflation[key] = StepwiseInflation(
                 members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt,
-                band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands))
+                band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands), accel=self.pedestrian_accel)
             obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(
                 now, steps or self.cfg.steps, scene_shift)
         else:

@@ -7,6 +7,11 @@ is the frame's stamp on the camera robot's clock, mapped to its earliest server 
 `scene_shift` (the upper bound of that clock's offset); a negative age is refused, never
 clipped.
 
+A tracked person (issue 12: velocity and its error bound in the scene, under the
+acceleration bound `accel`) gets the tighter set-based prediction of
+`shared.geometry.tracking.predicted` instead: the untracked disc intersected with the
+footprint moved by v̂·τ and grown by δ·τ + a·τ²/2 (both contain the person).
+
 Only that growth depends on `now`: the static members' O⁺ and the dynamic members'
 footprints are the scene's. `StepwiseInflation` converts and compiles the static part
 once per (scene, robot) and, each cycle, inflates and compiles only the dynamic
@@ -19,27 +24,28 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from contracts import Obstacle, RobotConstraints
-from shared.geometry.inflation import inflate_polygon
 from shared.geometry.polygons import to_shapely
+from shared.geometry.tracking import predicted
 from shared.limits import at_least
 from shared.reach import CompiledObstacles, StepwiseObstacles, compile_obstacles, concat_obstacles
 
 
 class StepwiseInflation:
     def __init__(self, members: Sequence[Obstacle], rc: RobotConstraints, *, pedestrian_speed: float,
-                 dt: float, band_steps: int) -> None:
+                 dt: float, band_steps: int, accel: float | None = None) -> None:
         self.pedestrian_speed = pedestrian_speed
+        self.accel = accel
         self.dt = dt
         self.per = max(1, int(band_steps))
         # Each member's compiled static set, or None for a dynamic one (grown per cycle).
         self._static: list[CompiledObstacles | None] = []
-        self._dynamic: list[tuple[str, object, float, float]] = []
+        self._dynamic: list[tuple[str, object, float, float, Obstacle]] = []
         for obs in members:
             if obs.dynamic:
                 terms = rc.terms[obs.obstacle_id]
                 self._static.append(None)
                 self._dynamic.append((obs.obstacle_id, to_shapely(obs.footprint), terms.r_safe - terms.r_motion,
-                                      obs.observed_at))
+                                      obs.observed_at, obs))
             else:
                 self._static.append(compile_obstacles([to_shapely(rc.inflated[obs.obstacle_id])]))
 
@@ -50,11 +56,15 @@ class StepwiseInflation:
             stop = min(n, start + self.per)
             t_end = now + stop * self.dt
             grown = []
-            for oid, footprint, base, seen in self._dynamic:
+            for oid, footprint, base, seen, obs in self._dynamic:
                 age = t_end - (seen - scene_shift)
                 if not at_least(age, 0.0):
                     raise ValueError(f"clock_offset: obstacle {oid} observed after the tube's step")
-                grown.append(compile_obstacles([inflate_polygon(footprint, base + self.pedestrian_speed * age)]))
+                tracked = obs.velocity is not None and obs.velocity_error_mps is not None and self.accel is not None
+                grown.append(compile_obstacles([predicted(
+                    footprint, base, age, v_ped=self.pedestrian_speed,
+                    velocity=obs.velocity if tracked else None, error_mps=obs.velocity_error_mps if tracked else None,
+                    accel=self.accel if tracked else None)]))
             it = iter(grown)
             parts = [s if s is not None else next(it) for s in self._static]
             out.append((start, stop, concat_obstacles(parts)))

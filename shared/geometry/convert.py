@@ -76,6 +76,7 @@ from shared.geometry.projection import (
     project_not_floor,
     project_scene_items,
 )
+from shared.geometry.tracking import TrackingSettings
 from shared.geometry.world_model import (
     Observation,
     RememberedObstacle,
@@ -186,6 +187,8 @@ class GeometrySettings(BaseModel):
     min_free_area_m2: float = Field(default=1e-3, ge=0.0)
     #: The persistent world model (observed-free memory, remembered obstacles/hazards).
     world_model: WorldModelSettings = Field(default_factory=lambda: WorldModelSettings())
+    #: Tracked people: velocity with a sound bound (issue 12, shared/geometry/tracking.py).
+    tracking: TrackingSettings = Field(default_factory=lambda: TrackingSettings())
     #: Extra clearance from O⁺ the candidate path is planned with (room for the tube
     #: around the centre line), m; 0 plans against O⁺ itself. Never used for approval.
     path_clearance_m: float = Field(default=0.15, ge=0.0)

@@ -211,4 +211,21 @@ def evidence_metrics(runs: Sequence[Run], records: Sequence[dict[str, Any]], *, 
         "stalled_robots": sorted(k for k, v in stall.items() if v["stalled"]),
         "withheld_by_source": withheld_by_source(records),
         "horizon_soundness": horizon_soundness(runs),
+        "people_prediction": _people(runs),
     }
+
+
+def _people(runs: Sequence[Run]) -> dict[str, Any]:
+    """The people-prediction check (shared.sim.people_check) pooled over runs."""
+    from shared.sim.people_check import people_prediction
+
+    total: dict[str, Any] = {}
+    for run in runs:
+        for k, row in people_prediction(run).items():
+            acc = total.setdefault(k, {"checks": 0, "violations": 0, "worst_margin_m": None, "detections": 0})
+            for f in ("checks", "violations", "detections"):
+                acc[f] += row[f]
+            if row["worst_margin_m"] is not None:
+                w = acc["worst_margin_m"]
+                acc["worst_margin_m"] = row["worst_margin_m"] if w is None else min(w, row["worst_margin_m"])
+    return total

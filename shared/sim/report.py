@@ -563,6 +563,10 @@ NOTES: dict[str, str] = {
     "hold_fraction": "fraction (0-1) of robot-cycles with a non-moving label (incl. NO_DECISION).",
     "contacts": "ground truth: world events of kind collision (one per contact episode with a wall, "
                 "furniture, a person or a robot).",
+    "people_prediction": "ground truth: every published dynamic detection matched to the nearest true person "
+                         "and each recorded true position over the scene's validity tested against the gate's "
+                         "claim, untracked (e + v_ped·τ around the detection) and tracked (also e + δ·τ + a·τ²/2 "
+                         "around c + v̂·τ): checks, violations (must be 0), worst margin m (shared/sim/people_check.py).",
     "contacts_moving": "contacts that began while the robot was moving (realised speed, yaw rate or slip "
                        "above 1e-3, or a nonzero command): the gate's guarantee is zero of these.",
     "contacts_standstill": "contacts with a robot already at standstill (a person walking into it): passive "

@@ -184,6 +184,9 @@ class Run:
     horizon_rows: list[dict[str, Any]] = field(default_factory=list)
     #: Stall (deadlock / livelock) detection threshold of the report, s.
     stall_after_s: float = 5.0
+    #: Ground truth of the people per recorded cycle: (t, [(name, x, y, present)]), for
+    #: the people-prediction check (shared.sim.people_check).
+    people: list[tuple[float, list[tuple[str, float, float, bool]]]] = field(default_factory=list)
 
 
 @dataclass
@@ -361,6 +364,7 @@ class Recorder:
             self.run.records.append(record)
             if self.run.goal_reached.get(rid) is None and world.goal_distance(rid) <= 0.5:
                 self.run.goal_reached[rid] = t
+        self.run.people.append((round(t, 6), [(p.name, p.x, p.y, p.present) for p in world.pedestrians()]))
         for ev in world.events[self._seen_events:]:
             self.run.sim_events.append({"t": ev.t, "robot_id": ev.robot_id, "kind": ev.kind, "other": ev.other,
                                         "x": ev.x, "y": ev.y, "moving": ev.moving})

@@ -229,6 +229,11 @@ class Pedestrian(_Model):
     loop: bool = False
     #: Disappear when the path ends. Example: `false`.
     leave_at_end: bool = False
+    #: Largest acceleration of the person's body, m/s² (speeding up, slowing down and
+    #: turning alike); null: speed and direction change at once along the path (not a
+    #: physical person: the gate's tracking assumes a bound, 1.0 m/s² by default).
+    #: Example: `1.0`.
+    accel: float | None = Field(default=1.0, gt=0.0)
     #: Body radius, metres. Example: `0.25`.
     radius: float = Field(default=0.25, gt=0.0)
     #: Height, metres. Example: `1.7`.

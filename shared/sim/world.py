@@ -113,8 +113,18 @@ def box_footprint(center: tuple[float, float], size: tuple[float, float], yaw: f
     return Polygon(pts)
 
 
+#: How hard a person's body steers toward the point it means to be at (1/s).
+FOLLOW_GAIN = 1.5
+
+
 class _Walker:
-    """One pedestrian's progress along its polyline (arc length `s`, direction ±1)."""
+    """One pedestrian's progress along its polyline (arc length `s`, direction ±1).
+
+    With `accel` set (the default) `s` is where the person means to be, and the person's
+    body follows it with bounded acceleration (|Δv| ≤ accel·dt per physics step, |v| ≤ the
+    fastest speed its behaviour uses): people turn round and speed up in finite time,
+    the physical bound the gate's tracking assumes (shared/geometry/tracking.py). With
+    `accel: null` the body is on the path at `s` (speed changes are instantaneous)."""
 
     def __init__(self, spec: Pedestrian) -> None:
         self.spec = spec
@@ -127,8 +137,13 @@ class _Walker:
         self.direction = 1.0
         self.finished = False
         self.vel = (0.0, 0.0)
+        #: The body (bounded-acceleration mode): position and velocity.
+        self.pos = self.path_point()
 
     def position(self) -> tuple[float, float]:
+        return self.pos if self.spec.accel is not None else self.path_point()
+
+    def path_point(self) -> tuple[float, float]:
         if self.length <= 0.0:
             return float(self.pts[0, 0]), float(self.pts[0, 1])
         s = min(max(self.s, 0.0), self.length)
@@ -356,12 +371,12 @@ class World:
     def _step_people(self, t_next: float) -> None:
         for w in self._walkers:
             spec = w.spec
-            if t_next < spec.start_time or (w.finished and not spec.loop):
+            if t_next < spec.start_time or (w.finished and not spec.loop and spec.accel is None):
                 w.vel = (0.0, 0.0)
                 continue
             x, y = w.position()
             hx, hy = w.heading()
-            speed = spec.speed
+            speed = spec.speed if not w.finished else 0.0
             if spec.behaviour == "reactive":
                 for rid in self.robot_ids:
                     rx, ry, _ = self._state[rid].pose
@@ -384,4 +399,21 @@ class World:
                 elif w.s >= w.length:
                     w.s = w.length
                     w.finished = True
-            w.vel = (hx * speed, hy * speed) if not w.finished else (0.0, 0.0)
+            ref_vel = (hx * speed, hy * speed) if not w.finished else (0.0, 0.0)
+            if spec.accel is None:
+                w.vel = ref_vel
+                continue
+            # The body follows the reference point with bounded acceleration (see _Walker).
+            rx, ry = w.path_point()
+            cap = max(spec.speed, spec.lead.hurry_speed if spec.lead is not None else 0.0)
+            want = (ref_vel[0] + FOLLOW_GAIN * (rx - x), ref_vel[1] + FOLLOW_GAIN * (ry - y))
+            n = math.hypot(*want)
+            if n > cap:
+                want = (want[0] * cap / n, want[1] * cap / n)
+            dvx, dvy = want[0] - w.vel[0], want[1] - w.vel[1]
+            dn = math.hypot(dvx, dvy)
+            lim = spec.accel * self.dt
+            if dn > lim:
+                dvx, dvy = dvx * lim / dn, dvy * lim / dn
+            w.vel = (w.vel[0] + dvx, w.vel[1] + dvy)
+            w.pos = (x + w.vel[0] * self.dt, y + w.vel[1] * self.dt)

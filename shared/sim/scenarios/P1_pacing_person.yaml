@@ -1,7 +1,7 @@
 # P1 — a person pacing 4.5-5 m away, beside the robots' way (issue 12).
 # Both robots cross a 12 m x 9 m lab from west to east. A person walks back and forth
-# 4.5-5 m ahead-left of the Go2, which starts looking at them (2.5-3.4 m from its lane,
-# 4-4.9 m from the SVEA's). Before issue 12 the person's inflation (1.5 m/s over a 1.5 s
+# 4.5-5 m ahead-left of the Go2, which starts looking at them (3.5-4.35 m from its lane,
+# 5-5.85 m from the SVEA's). Before issue 12 the person's inflation (1.5 m/s over a 1.5 s
 # tube plus the scene's age, and the perception terms at 5 m) reached both lanes.
 name: P1
 description: >-
@@ -23,7 +23,7 @@ objects:
   - {name: table_1, kind: table, center: [3.0, 7.5], size: [1.4, 0.6], height: 0.75}
 pedestrians:
   - name: pacer
-    waypoints: [[4.6, 5.9], [5.9, 5.0]]
+    waypoints: [[4.45, 6.0], [3.8, 6.85]]
     speed: 0.8
     start_time: 0.0
     behaviour: scripted
