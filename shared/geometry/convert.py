@@ -309,7 +309,8 @@ def convert_with_report(
     cam_robot = frame.robot_id if frame is not None else None
     for po in proj.obstacles:
         mate = _associated_robot(po, poses, cam_robot, settings.robot_association_m)
-        known = _known_furniture(po, map_obs) if world is not None else None
+        known = (_known_furniture(po, map_obs, transfer_radius(cam_pose, po.lever_arm_m, inf) if cam_pose else 0.0)
+                 if world is not None else None)
         if mate is not None:
             rejections.append(ItemRejection("object", po.index, po.label, "associated_with_robot", f"detection is robot {mate}"))
         elif known is not None:
@@ -604,11 +605,17 @@ def _layers_contract(layers: WorldLayersNow, remembered: list[RememberedObstacle
     )
 
 
-def _known_furniture(po: ProjectedObstacle, map_obs: list[tuple[str, BaseGeometry]]) -> str | None:
-    """Index of a map obstacle of the detection's class that its footprint overlaps."""
+def _known_furniture(po: ProjectedObstacle, map_obs: list[tuple[str, BaseGeometry]], tol: float = 0.0) -> str | None:
+    """Index of a map obstacle of the detection's class that its footprint overlaps, or
+    comes within `tol` of: the camera pose's transfer error (k_σ·(σ_xy + σ_θ·lever arm)),
+    by which the whole projection may be shifted (issue 12: at σ_xy = 0.05 m a mapped
+    cabinet's detection landed 3 cm beside it and was remembered as unknown furniture
+    with 1.15 m of perception inflation). The rule's assumption is unchanged: a detection
+    of a mapped class where the map has that piece, up to placement, is that piece."""
     if po.prior.dynamic:
         return None
-    return next((f"map/{i}" for i, (lab, g) in enumerate(map_obs) if lab == po.cls and g.intersects(po.footprint)), None)
+    return next((f"map/{i}" for i, (lab, g) in enumerate(map_obs)
+                 if lab == po.cls and g.distance(po.footprint) <= tol), None)
 
 
 def _associated_robot(po: ProjectedObstacle, poses: dict[str, Pose], camera_robot: str | None, within: float) -> str | None:

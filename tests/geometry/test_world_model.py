@@ -153,3 +153,28 @@ def test_observed_floor_is_kept_free_of_people_until_the_last_tube_that_uses_it_
         assert not kept.contains(shapely.Point(*end))
     # Fault injection: aged only to `now`, a person walking during the tube gets in.
     assert at_now.contains(shapely.Point(0.2 + 1.5 * 0.2 + 0.5, 2.0))
+
+
+def test_a_detection_of_mapped_furniture_shifted_by_the_camera_pose_error_is_that_furniture():
+    """Issue 12: with σ_xy = 0.05 m a mapped cabinet's detection can land a few cm beside
+    it; within the camera pose's transfer error it is the mapped piece (not an unknown
+    one with maximum perception inflation), further away it is not."""
+    import shapely
+
+    from shared.geometry.convert import _known_furniture
+    from shared.geometry.projection import ProjectedObstacle
+
+    mapped = [("cabinet", shapely.box(7.35, 0.05, 7.85, 0.85))]
+
+    def det(x0: float, cls: str = "cabinet") -> ProjectedObstacle:
+        from shared.geometry.projection import ProjectionSettings
+
+        _, prior = ProjectionSettings().priors.lookup(cls)
+        return ProjectedObstacle(index=0, label=cls, cls=cls, prior=prior, footprint=shapely.box(x0, 0.1, x0 + 0.4, 0.8),
+                                 near_edge=np.zeros((2, 2)), width_m=0.4, confidence=None, reprojection_error_m=0.5,
+                                 range_m=4.8, lever_arm_m=4.8, truncated=False)
+
+    assert _known_furniture(det(7.88), mapped) is None  # 3 cm beside: no overlap
+    assert _known_furniture(det(7.88), mapped, tol=0.29) == "map/0"  # within the transfer error
+    assert _known_furniture(det(8.3), mapped, tol=0.29) is None  # 0.45 m away: another piece
+    assert _known_furniture(det(7.88, "chair"), mapped, tol=0.29) is None  # another class
