@@ -182,9 +182,9 @@ geometry:
       min_polygon_area_m2: 0.0001
       max_footprint_area_m2: 40.0
       min_image_area_px2: 1.0
-    inflation: {k_sigma: 2.0, k_e: 1.0, k_alpha: 1.0, r_perc_base: 0.15, r_margin: 0.05, pipeline_delay_s: 0.2,
+    inflation: {k_sigma: 3.0, k_e: 1.0, k_alpha: 1.0, r_perc_base: 0.15, r_margin: 0.05, pipeline_delay_s: 0.0,
       pedestrian_speed_mps: 1.5, horizon_s: 0.0, quad_segs: 4}
-    scene_expiry_s: 1.5
+    scene_expiry_s: 3.0
     clock_tolerance_s: 0.05
     goal_radius_m: 0.3
     path_resolution_m: 0.15
@@ -197,7 +197,7 @@ geometry:
       enabled: true
       memory_horizon_s: 30.0
       pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
-      people_lookahead_s: 3.0      # observed floor kept free of people to scene expiry + tube end
+      people_lookahead_s: 3.0      # observed floor kept free of people this long (≥ scene_expiry_s)
       observed_range_m: null       # null: camera.max_range_m
       bucket_s: 1.0
       absent_share: 0.6
@@ -209,6 +209,9 @@ geometry:
       self_margin_m: 0.03
     path_clearance_m: 0.15
     unobserved_lookahead_m: 1.5
+    # Tracked people (issue 12): velocity with a sound bound under these assumptions.
+    tracking: {enabled: true, accel_mps2: 1.0, window_s: 3.0, max_gap_s: 1.0, labels: [person],
+      max_footprint_radius_m: 0.6}
   map_only: null
   map_rate_hz: 5.0
 reasoner:
@@ -226,7 +229,7 @@ reasoner:
   extra_latency_s: 0.0
   lookahead_m: 2.0
   goal_tolerance_m: 0.35
-reach: {dt: 0.1, steps: 15, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
+reach: {dt: 0.1, steps: 15, commit_s: 0.4, n_candidates: 9, max_order: null, dynamic_bands: 5, k_sigma: 3.0, delivery_allowance_s: 0.05,
   proposal_max_age_s: 3.0, reapproval_dwell_s: 0.3, risk_obstacle_scale_m: 1.0, risk_corridor_scale_m: 0.4,
   path_lookahead_m: 1.0, turn_label_omega: 0.35, max_clock_offset_s: 0.25, max_clock_offset_error_s: 0.05,
   clock_drift_bound: 0.0001, clock_window_s: 10.0, max_future_s: 0.05}

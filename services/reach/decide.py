@@ -80,8 +80,11 @@ class RobotModel:
             return cfg.steps
         v = max(self.v_max, abs(state.v))
         w = max(self.omega_max, abs(state.omega))
-        return max(cfg.steps, 1 + stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt,
-                                             car_like=self.max_curvature is not None))
+        stop = stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt, car_like=self.max_curvature is not None)
+        commit = commit_steps(cfg)
+        if commit is not None:
+            return commit + stop
+        return max(cfg.steps, 1 + stop)
 
 
 @dataclass(frozen=True)
@@ -182,14 +185,29 @@ class RobotSets:
     corridor_shape: ShapelyPolygon | None
 
 
+def commit_steps(cfg: ReachSettings) -> int | None:
+    """Steps of the execution phase (`commit_s` rounded up to whole steps), or None."""
+    if cfg.commit_s is None:
+        return None
+    return max(1, math.ceil(cfg.commit_s / cfg.dt - 1e-9))
+
+
 def reach_config(cfg: ReachSettings) -> ReachConfig:
     return ReachConfig(dt=cfg.dt, steps=cfg.steps, n_candidates=cfg.n_candidates, max_order=cfg.max_order,
-                       sets_in_centre_space=True)
+                       sets_in_centre_space=True, commit_steps=commit_steps(cfg))
 
 
-def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings) -> tuple[float, float, float]:
-    """Initial-set half-widths: localisation (k·σ) plus the motion possible under the
-    robot's current input until the new command takes over (`latency` seconds).
+def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings,
+                   executing: Sequence[tuple[float, float]] = ()) -> tuple[float, float, float]:
+    """Initial-set half-widths: localisation (k·σ) plus the motion possible until now.
+
+    The noise budget (issue 12; shared/geometry/inflation.py): the robot's own state
+    uncertainty enters here and only here (O⁺ carries the obstacles' placement only).
+    `latency` bounds the age of the state (its clock-offset bound included) plus the
+    allowance for the gate's own work; over it the robot applies inputs between the one
+    it measured and every command it may be executing (`executing`, the ledger: with
+    actuator lag its input moves monotonically between those), each ± (δv, δω), and the
+    disturbance W acts. The tube propagates this set from now on.
 
     A robot the sync gate holds (`state.held`) has a state of any age: over that time it
     may have executed any command approved for it (expired ones included, which the
@@ -199,9 +217,13 @@ def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, c
     the disturbance W, for the whole age (see `held_inputs` for the tube after `now`).
     """
     wx, wy, wt = robot.disturbance
-    held = state.held is not None
-    v = (robot.v_max if held else min(robot.v_max, abs(state.v))) + robot.dv
-    w = (robot.omega_max if held else min(robot.omega_max, abs(state.omega))) + robot.domega
+    if state.held is not None:
+        v_abs, w_abs = robot.v_max, robot.omega_max
+    else:
+        v_abs = max([min(robot.v_max, abs(state.v))] + [abs(u[0]) for u in executing])
+        w_abs = max([min(robot.omega_max, abs(state.omega))] + [abs(u[1]) for u in executing])
+    v = v_abs + robot.dv
+    w = w_abs + robot.domega
     rxy = cfg.k_sigma * state.pose.sigma_xy
     return (rxy + (v + wx) * latency, rxy + (v + wy) * latency,
             cfg.k_sigma * state.pose.sigma_theta + (w + wt) * latency)
@@ -255,16 +277,17 @@ def committed_tubes_for(
         state = states.get(rid)
         if state is None:
             continue
-        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg))
-        q = (state.pose.x, state.pose.y, state.pose.theta)
         entries = list(executing.get(rid) or [])
+        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg, [e.u for e in entries]))
+        q = (state.pose.x, state.pose.y, state.pose.theta)
         inputs = [e.u for e in entries] + (held_inputs(model) if state.held is not None else [])
         if model.stop is None:
             out[rid] = [other_robot_tube(q, spec, u, rc, t_start=now) for u in inputs or [(0.0, 0.0)]]
             continue
+        # Its last set holds for ever (standstill), so the tube needs no more steps than
+        # its execution and stop take.
         batch.append((rid, (q, spec, inputs, max((e.until for e in entries), default=now))))
-    for (rid, _), tube in zip(batch, committed_tubes([item for _, item in batch], rc, t_start=now,
-                                                     min_steps=cfg.steps), strict=True):
+    for (rid, _), tube in zip(batch, committed_tubes([item for _, item in batch], rc, t_start=now), strict=True):
         out[rid] = [tube]
     return out
 
@@ -351,8 +374,12 @@ class CycleInputs:
     executing: tuple[tuple[float, float], ...] = ()
 
 
-def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
-    """Why the engine must not even be asked, or None."""
+def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings, horizon_s: float = 0.0) -> str | None:
+    """Why the engine must not even be asked, or None.
+
+    `horizon_s` is the longest tube this cycle may verify (execution + stop): the scene
+    must still be valid when that tube ends (issue 12: validity follows from what its
+    sets cover, `expires_at`, not from a fixed age at decision time)."""
     if inp.clock is not None:
         why = clock_reason(inp.clock, inp.now, cfg)
         if why is not None:
@@ -364,8 +391,10 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
     age = inp.now - (inp.scene.observed_at - shift)
     if not at_most(0.0, age):
         return "clock_offset: the scene would have been observed after now"
-    if not at_most(age, inp.scene.expires_at - inp.scene.observed_at):
-        return f"stale_scene: {age:.3f}s old > {inp.scene.expires_at - inp.scene.observed_at:.3f}s"
+    valid_for = inp.scene.expires_at - inp.scene.observed_at
+    if not at_most(age + horizon_s, valid_for):
+        return (f"stale_scene: {age:.3f}s old + a {horizon_s:.2f}s tube > the scene's {valid_for:.3f}s "
+                f"of validity")
     if inp.scene_invalid is not None:
         return f"scene_invalid:{inp.scene_invalid}"
     if inp.state.robot_id not in inp.scene.robots:
@@ -440,7 +469,8 @@ def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, c
     base = dict(cycle_id=inp.cycle_id, robot_id=rid, stamp=inp.now, sensor_stamp=inp.sensor_stamp,
                 scene_cycle_id=inp.scene.cycle_id if inp.scene else None, risk=risk, clearance_m=clearance,
                 dynamic_scene=dynamic, proposal=inp.proposal.action_for(rid) if inp.proposal else None)
-    reason = fail_closed_reason(inp, cfg)
+    horizon = robot.max_tube_steps(inp.state, cfg) * cfg.dt
+    reason = fail_closed_reason(inp, cfg, horizon)
     if reason is not None or sets is None:
         return Decision(**base, label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
                         reason=reason or "robot_not_in_scene", trace=inp.trace)
@@ -457,7 +487,7 @@ def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, c
         label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
         return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,
                         reason=f"proposal_{mode.value.lower()}", trace=inp.trace)
-    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg), inp.executing)
+    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg, inp.executing), inp.executing)
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
     goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene.goal else None)
     target = view if looking else (path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal)
@@ -474,11 +504,15 @@ def decision_for(inp: CycleInputs, request: RobotRequest, sets: RobotSets, resul
     cert = result.to_dict()
     deciding = result.certificates[result.chosen_index if result.chosen_index is not None else 0]
     cert["obstacle_ids"] = list(sets.obstacle_ids)
+    # Server time past which no tube may use this scene (its earliest mapping): the
+    # re-approval dwell never outlasts it (apply_reapproval_dwell).
+    shift = inp.clock.scene_shift if inp.clock is not None and inp.clock.scene_shift is not None else 0.0
+    cert["scene_valid_until"] = inp.scene.expires_at - shift
     if request.view is not None:
         cert["view_target"] = list(request.view)
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
         cert["obstacle_id"] = sets.obstacle_ids[deciding.obstacle_index]
-    # The execution phase ends after cfg.steps steps; the rest of the tube is the stop.
+    # The execution phase ends after the tube's exec_steps; the rest of it is the stop.
     n_exec = result.tube.exec_steps if result.tube.exec_steps is not None else result.tube.n_steps
     exec_end = float(result.tube.t1[n_exec - 1])
     timing: dict[str, float | None] = {"standstill_at": float(result.tube.t1[-1]), "t_state": None,
@@ -537,14 +571,24 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     robot keeps that label. Only ever turns an approval into a withheld decision (never
     the reverse), so it cannot make the gate less safe; it stops approve/withhold chatter
     when a detection flickers between frames.
+
+    The dwell never exceeds what remains of the scene (issue 12): a scene that arrives
+    old (a slow model) may carry tubes for less than the dwell; waiting out the full dwell
+    would let it expire unused, every time. So the dwell is cut to the time the scene can
+    still carry a tube like this one (`scene_valid_until` − the tube's standstill time).
+    Shortening it is safe: the decision it lets through was verified like any other.
     """
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
         return decision
     waited = decision.stamp - withheld[0]
-    if at_least(waited, cfg.reapproval_dwell_s):
+    dwell = cfg.reapproval_dwell_s
+    valid_until = (decision.certificate or {}).get("scene_valid_until")
+    if isinstance(valid_until, (int, float)) and decision.standstill_at is not None:
+        dwell = min(dwell, max(0.0, float(valid_until) - decision.standstill_at))
+    if at_least(waited, dwell):
         return decision
     return decision.model_copy(update={
         "label": withheld[1], "sigma": Sigma.UNSAFE, "u_safe": ZERO_VELOCITY, "verified_until": None,
         "t_state": None, "valid_until_robot": None,
-        "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {cfg.reapproval_dwell_s}s",
+        "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {dwell:.2f}s",
     })

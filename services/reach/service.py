@@ -96,6 +96,7 @@ class ReachService(Service):
         self.cfg = settings.reach
         conv = settings.geometry.conversion
         self.pedestrian_speed = conv.inflation.pedestrian_speed_mps
+        self.pedestrian_accel = conv.tracking.accel_mps2 if conv.tracking.enabled else None
         self.robots = {
             rid: RobotModel(robot_id=rid, footprint_radius=c.footprint_radius, v_max=c.v_max,
                             omega_max=c.omega_max, v_cruise=c.v_cruise, dv=c.dv, domega=c.domega,
@@ -231,7 +232,7 @@ class ReachService(Service):
         if dynamic:
             self._inflation[key] = StepwiseInflation(
                 members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt,
-                band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands))
+                band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands), accel=self.pedestrian_accel)
             obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(
                 now, steps or self.cfg.steps, scene_shift)
         else:
@@ -382,16 +383,15 @@ class ReachService(Service):
         return self._held(packet, rid, inp.now, inp.sensor_stamp, inp.trace, f"gate_error:{type(exc).__name__}")
 
     def _sensor_stamp(self, view: ClockView, packet: SyncedPacket) -> float:
-        """Earliest server time of the inputs the decision uses (T_total starts here): the
-        robot's state and, with a scene, its observation (DESIGN rule 2: scene age is part
-        of T_total). Unplaceable clocks fall back to the packet's sensor mark."""
+        """Earliest server time of the robot's state the decision uses (T_total starts
+        here). The scene's age is not in T_total since issue 12: it is bounded by the
+        scene's validity instead (no tube step may end after `expires_at`, and every set
+        is inflated for its age: DESIGN rule 2). Unplaceable clocks fall back to the
+        packet's sensor mark."""
         fallback = packet.trace.marks.get("sensor", packet.stamp)
         if view.bounds is None:
             return fallback
-        t = view.state_earliest()
-        if self.scene is not None:
-            t = min(t, self.scene.observed_at - (view.scene_shift or 0.0))
-        return t
+        return view.state_earliest()
 
     def _scene_trace(self) -> LatencyTrace:
         marks = {}

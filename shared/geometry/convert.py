@@ -76,6 +76,7 @@ from shared.geometry.projection import (
     project_not_floor,
     project_scene_items,
 )
+from shared.geometry.tracking import TrackingSettings
 from shared.geometry.world_model import (
     Observation,
     RememberedObstacle,
@@ -153,8 +154,14 @@ class GeometrySettings(BaseModel):
     projection: ProjectionSettings = Field(default_factory=lambda: ProjectionSettings())
     #: Terms of r_safe (k_sigma, r_margin 0.05 m, delay 0.2 s, pedestrian 1.5 m/s, T 1.5 s).
     inflation: InflationSettings = Field(default_factory=lambda: InflationSettings())
-    #: A scene older than this is refused (and `expires_at` = t_observed + this), s.
-    scene_expiry_s: float = Field(default=1.5, gt=0.0)
+    #: Validity of a scene, s after its frame (issue 12): no tube step that uses the scene
+    #: may end later than `expires_at` = t_observed + this (a frame older than this is
+    #: refused outright). Its sets cover any age up to then: dynamic obstacles are
+    #: inflated by their possible motion up to each tube step (at the reach gate), static
+    #: ones do not move, and observed-free floor is eroded for people to
+    #: `world_model.people_lookahead_s` after the scene is built (the settings refuse a
+    #: value above that). Before issue 12: 1.5 s of age at decision time, then a 1.5 s tube.
+    scene_expiry_s: float = Field(default=3.0, gt=0.0)
     #: How far in the future a frame stamp may be (clock skew), s.
     clock_tolerance_s: float = Field(default=0.05, ge=0.0)
     #: Radius of a perception goal region (open door, marker), m.
@@ -180,6 +187,8 @@ class GeometrySettings(BaseModel):
     min_free_area_m2: float = Field(default=1e-3, ge=0.0)
     #: The persistent world model (observed-free memory, remembered obstacles/hazards).
     world_model: WorldModelSettings = Field(default_factory=lambda: WorldModelSettings())
+    #: Tracked people: velocity with a sound bound (issue 12, shared/geometry/tracking.py).
+    tracking: TrackingSettings = Field(default_factory=lambda: TrackingSettings())
     #: Extra clearance from O⁺ the candidate path is planned with (room for the tube
     #: around the centre line), m; 0 plans against O⁺ itself. Never used for approval.
     path_clearance_m: float = Field(default=0.15, ge=0.0)
@@ -300,7 +309,8 @@ def convert_with_report(
     cam_robot = frame.robot_id if frame is not None else None
     for po in proj.obstacles:
         mate = _associated_robot(po, poses, cam_robot, settings.robot_association_m)
-        known = _known_furniture(po, map_obs) if world is not None else None
+        known = (_known_furniture(po, map_obs, transfer_radius(cam_pose, po.lever_arm_m, inf) if cam_pose else 0.0)
+                 if world is not None else None)
         if mate is not None:
             rejections.append(ItemRejection("object", po.index, po.label, "associated_with_robot", f"detection is robot {mate}"))
         elif known is not None:
@@ -419,7 +429,7 @@ def convert_with_report(
         terms: dict[str, InflationTerms] = {}
         for ob, _, lever in entries:
             terms[ob.obstacle_id] = inflation_terms(
-                ob, r_robot=spec.r_robot, v_max=spec.v_max, robot_sigma_xy=pose.sigma_xy,
+                ob, r_robot=spec.r_robot, v_max=spec.v_max,
                 camera_pose=mem_pose.get(ob.obstacle_id, cam_pose), lever_arm_m=lever, now=now, s=inf,
             )
         plus = inflate_polygons([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs)
@@ -479,7 +489,9 @@ def convert_with_report(
     scene = GeometricScene(
         cycle_id=cycle_id,
         observed_at=observed_at,
-        expires_at=observed_at + settings.scene_expiry_s,
+        # The sets hold for tube steps ending by then (see GeometrySettings.scene_expiry_s);
+        # never later than the horizon the observed-free floor was eroded for.
+        expires_at=min(observed_at + settings.scene_expiry_s, now + settings.world_model.people_lookahead_s),
         frame=frame,
         obstacles=[e[0] for e in entries],
         hazards=[polygon_contract(p) for h in hazards for p in polygons_of(h)],
@@ -593,11 +605,17 @@ def _layers_contract(layers: WorldLayersNow, remembered: list[RememberedObstacle
     )
 
 
-def _known_furniture(po: ProjectedObstacle, map_obs: list[tuple[str, BaseGeometry]]) -> str | None:
-    """Index of a map obstacle of the detection's class that its footprint overlaps."""
+def _known_furniture(po: ProjectedObstacle, map_obs: list[tuple[str, BaseGeometry]], tol: float = 0.0) -> str | None:
+    """Index of a map obstacle of the detection's class that its footprint overlaps, or
+    comes within `tol` of: the camera pose's transfer error (k_σ·(σ_xy + σ_θ·lever arm)),
+    by which the whole projection may be shifted (issue 12: at σ_xy = 0.05 m a mapped
+    cabinet's detection landed 3 cm beside it and was remembered as unknown furniture
+    with 1.15 m of perception inflation). The rule's assumption is unchanged: a detection
+    of a mapped class where the map has that piece, up to placement, is that piece."""
     if po.prior.dynamic:
         return None
-    return next((f"map/{i}" for i, (lab, g) in enumerate(map_obs) if lab == po.cls and g.intersects(po.footprint)), None)
+    return next((f"map/{i}" for i, (lab, g) in enumerate(map_obs)
+                 if lab == po.cls and g.distance(po.footprint) <= tol), None)
 
 
 def _associated_robot(po: ProjectedObstacle, poses: dict[str, Pose], camera_robot: str | None, within: float) -> str | None:

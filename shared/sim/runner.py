@@ -100,6 +100,17 @@ def map_prior(scenario: Scenario) -> MapPrior:
     )
 
 
+def with_odom_noise(scenario: Scenario, sigma_xy: float) -> Scenario:
+    """The scenario with every robot's odometry position σ set to `sigma_xy` (m): the
+    scenario-wide `noise` and each robot's own `noise` override (`--odom-noise`)."""
+    if not (math.isfinite(sigma_xy) and sigma_xy >= 0.0):
+        raise ValueError(f"odom noise: expected a finite σ >= 0 in metres, got {sigma_xy!r}")
+    noise = scenario.noise.model_copy(update={"odom_sigma_xy": float(sigma_xy)})
+    robots = [r.model_copy(update={"noise": r.noise.model_copy(update={"odom_sigma_xy": float(sigma_xy)})})
+              if r.noise is not None else r for r in scenario.robots]
+    return scenario.model_copy(update={"noise": noise, "robots": robots})
+
+
 def curvature_limit(robot: RobotSpec) -> float | None:
     """What a lab engineer would configure for a car-like robot: its steering limit
     tan(δ_max)/L, with 5 % margin. The gate never sees the simulator's internals."""
@@ -123,24 +134,28 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
     geometry: dict[str, Any] = {"map": map_prior(scenario)}
     if cam is not None:
         geometry["camera"] = cam.camera_calibration
+    from shared.budget import longest_tube_s
+
+    tube = longest_tube_s(Settings(robots=robots))
     return Settings(
         robots=robots, geometry=geometry,
         sync={"rate_hz": scenario.rate_hz},
         scene={"backend": "pixels", "extra_latency_s": vlm_latency,
-               **scene_pipeline(vlm_latency, 1.0 / rates.camera + 1.0 / scenario.rate_hz)},
+               **scene_pipeline(vlm_latency, 1.0 / rates.camera + 1.0 / scenario.rate_hz, tube)},
         reasoner={"backend": reasoner, "extra_latency_s": llm_latency},
     )
 
 
-def scene_pipeline(vlm_latency: float, frame_allowance_s: float) -> dict[str, Any]:
+def scene_pipeline(vlm_latency: float, frame_allowance_s: float, tube_s: float = 0.0) -> dict[str, Any]:
     """What a lab would configure for a model this slow (shared.budget): enough calls in
-    flight that a fresh scene replaces the last before it expires, and a timeout above the
-    latency. The scene expiry stays as configured (never lengthened to buy liveness)."""
+    flight that a fresh scene replaces the last while it can still carry a tube of
+    `tube_s`, and a timeout above the latency. The scene expiry stays as configured
+    (never lengthened to buy liveness)."""
     from services.scene.settings import SceneSettings
     from shared.budget import in_flight_needed
     from shared.geometry.convert import GeometrySettings
 
-    expiry = GeometrySettings().scene_expiry_s
+    expiry = GeometrySettings().scene_expiry_s - tube_s
     need = in_flight_needed(vlm_latency, expiry, frame_allowance_s)
     out: dict[str, Any] = {"max_in_flight": min(need, 8) if need is not None else 1}
     default_timeout = SceneSettings().timeout_s
@@ -169,6 +184,9 @@ class Run:
     horizon_rows: list[dict[str, Any]] = field(default_factory=list)
     #: Stall (deadlock / livelock) detection threshold of the report, s.
     stall_after_s: float = 5.0
+    #: Ground truth of the people per recorded cycle: (t, [(name, x, y, present)]), for
+    #: the people-prediction check (shared.sim.people_check).
+    people: list[tuple[float, list[tuple[str, float, float, bool]]]] = field(default_factory=list)
 
 
 @dataclass
@@ -346,9 +364,10 @@ class Recorder:
             self.run.records.append(record)
             if self.run.goal_reached.get(rid) is None and world.goal_distance(rid) <= 0.5:
                 self.run.goal_reached[rid] = t
+        self.run.people.append((round(t, 6), [(p.name, p.x, p.y, p.present) for p in world.pedestrians()]))
         for ev in world.events[self._seen_events:]:
             self.run.sim_events.append({"t": ev.t, "robot_id": ev.robot_id, "kind": ev.kind, "other": ev.other,
-                                        "x": ev.x, "y": ev.y})
+                                        "x": ev.x, "y": ev.y, "moving": ev.moving})
         self._seen_events = len(world.events)
 
 
@@ -480,6 +499,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="FAULT INJECTION, for validating the soundness check only: shrink every recorded "
                         "tube step set by the fraction F in [0, 1) about its centre before the full-horizon "
                         "check (the gate is unchanged); the report then shows violations")
+    p.add_argument("--odom-noise", type=float, default=None, metavar="SIGMA",
+                   help="set every robot's odometry position noise σ_xy to SIGMA metres (the scenario's "
+                        "`noise: odom_sigma_xy`; the σ the robots report changes with it)")
     p.add_argument("--reasoner", choices=("rules", "optimistic"), default="rules",
                    help="embedded reasoner: rules (default) or optimistic (always PROCEED, so every "
                         "refusal is the reach gate's)")
@@ -511,6 +533,8 @@ def sim_main(argv: list[str]) -> int:
         p.error(f"--stall-after: expected a positive number of seconds, got {args.stall_after}")
     if not (0.0 <= args.shrink_tubes < 1.0):
         p.error(f"--shrink-tubes: expected a fraction in [0, 1), got {args.shrink_tubes}")
+    if args.odom_noise is not None and not (math.isfinite(args.odom_noise) and args.odom_noise >= 0.0):
+        p.error(f"--odom-noise: expected a finite σ >= 0 in metres, got {args.odom_noise}")
     import structlog
 
     from shared.logs import configure_logging
@@ -536,6 +560,8 @@ def sim_main(argv: list[str]) -> int:
         for scenario in scenarios:
             if args.seed is not None:
                 scenario = scenario.model_copy(update={"seed": args.seed})
+            if args.odom_noise is not None:
+                scenario = with_odom_noise(scenario, args.odom_noise)
             cycles = None if args.duration is None else max(1, int(round(args.duration * scenario.rate_hz)))
             settings = sim_settings(scenario, vlm_latency=args.vlm_latency, llm_latency=args.llm_latency,
                                     reasoner=args.reasoner)

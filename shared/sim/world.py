@@ -78,6 +78,11 @@ class SimEvent:
     other: str
     x: float
     y: float
+    #: The robot was moving when the contact began (realised speed, yaw rate or lateral
+    #: slip above the standstill thresholds, or a nonzero command): a contact with a
+    #: robot at standstill (a person walking into it) is passive safety's residual case,
+    #: reported apart from a contact while moving (issue 12).
+    moving: bool = True
 
 
 def wall_footprint(wall: Wall) -> Polygon:
@@ -108,8 +113,18 @@ def box_footprint(center: tuple[float, float], size: tuple[float, float], yaw: f
     return Polygon(pts)
 
 
+#: How hard a person's body steers toward the point it means to be at (1/s).
+FOLLOW_GAIN = 1.5
+
+
 class _Walker:
-    """One pedestrian's progress along its polyline (arc length `s`, direction ±1)."""
+    """One pedestrian's progress along its polyline (arc length `s`, direction ±1).
+
+    With `accel` set (the default) `s` is where the person means to be, and the person's
+    body follows it with bounded acceleration (|Δv| ≤ accel·dt per physics step, |v| ≤ the
+    fastest speed its behaviour uses): people turn round and speed up in finite time,
+    the physical bound the gate's tracking assumes (shared/geometry/tracking.py). With
+    `accel: null` the body is on the path at `s` (speed changes are instantaneous)."""
 
     def __init__(self, spec: Pedestrian) -> None:
         self.spec = spec
@@ -122,8 +137,13 @@ class _Walker:
         self.direction = 1.0
         self.finished = False
         self.vel = (0.0, 0.0)
+        #: The body (bounded-acceleration mode): position and velocity.
+        self.pos = self.path_point()
 
     def position(self) -> tuple[float, float]:
+        return self.pos if self.spec.accel is not None else self.path_point()
+
+    def path_point(self) -> tuple[float, float]:
         if self.length <= 0.0:
             return float(self.pts[0, 0]), float(self.pts[0, 1])
         s = min(max(self.s, 0.0), self.length)
@@ -286,7 +306,8 @@ class World:
             if hit is not None and self._deeper(rid, s, new, hit, people):
                 key = (rid, hit)
                 if key not in self._touching:
-                    self.events.append(SimEvent(t_next, rid, "collision", hit, s.x, s.y))
+                    self.events.append(SimEvent(t_next, rid, "collision", hit, s.x, s.y,
+                                                moving=self._moving(rid, s)))
                     self._touching.add(key)
                 # The base is stopped by the contact: pose unchanged, realised speed zero.
                 new = dataclasses.replace(new, x=s.x, y=s.y, theta=s.theta, v=0.0, omega=0.0, lateral_v=0.0)
@@ -305,6 +326,13 @@ class World:
                 self._frozen.add(rid)
                 self.events.append(SimEvent(t_next, rid, "fell", hz, new.x, new.y))
         self._tick += 1
+
+    def _moving(self, rid: str, s: PlatformState) -> bool:
+        """Whether robot `rid` (state `s` before the step) is not at standstill: it rolls,
+        turns or slips faster than the standstill thresholds, or it is commanded to move."""
+        still = 1e-3  # the thresholds shared.sim.dynamics switches its disturbances off at
+        return (abs(s.v) > still or abs(s.omega) > still or abs(s.lateral_v) > still
+                or s.cmd_v != 0.0 or s.cmd_omega != 0.0)
 
     def _contact(self, rid: str, x: float, y: float, people: list[PedestrianState]) -> str | None:
         r = self._radius[rid]
@@ -343,12 +371,12 @@ class World:
     def _step_people(self, t_next: float) -> None:
         for w in self._walkers:
             spec = w.spec
-            if t_next < spec.start_time or (w.finished and not spec.loop):
+            if t_next < spec.start_time or (w.finished and not spec.loop and spec.accel is None):
                 w.vel = (0.0, 0.0)
                 continue
             x, y = w.position()
             hx, hy = w.heading()
-            speed = spec.speed
+            speed = spec.speed if not w.finished else 0.0
             if spec.behaviour == "reactive":
                 for rid in self.robot_ids:
                     rx, ry, _ = self._state[rid].pose
@@ -371,4 +399,21 @@ class World:
                 elif w.s >= w.length:
                     w.s = w.length
                     w.finished = True
-            w.vel = (hx * speed, hy * speed) if not w.finished else (0.0, 0.0)
+            ref_vel = (hx * speed, hy * speed) if not w.finished else (0.0, 0.0)
+            if spec.accel is None:
+                w.vel = ref_vel
+                continue
+            # The body follows the reference point with bounded acceleration (see _Walker).
+            rx, ry = w.path_point()
+            cap = max(spec.speed, spec.lead.hurry_speed if spec.lead is not None else 0.0)
+            want = (ref_vel[0] + FOLLOW_GAIN * (rx - x), ref_vel[1] + FOLLOW_GAIN * (ry - y))
+            n = math.hypot(*want)
+            if n > cap:
+                want = (want[0] * cap / n, want[1] * cap / n)
+            dvx, dvy = want[0] - w.vel[0], want[1] - w.vel[1]
+            dn = math.hypot(dvx, dvy)
+            lim = spec.accel * self.dt
+            if dn > lim:
+                dvx, dvy = dvx * lim / dn, dvy * lim / dn
+            w.vel = (w.vel[0] + dvx, w.vel[1] + dvy)
+            w.pos = (x + w.vel[0] * self.dt, y + w.vel[1] * self.dt)

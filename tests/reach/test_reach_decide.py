@@ -124,10 +124,29 @@ def test_an_approval_carries_its_verified_tube_and_input(lab):
     d, result = _decide(lab, _inputs(lab))
     assert d.sigma is Sigma.SAFE and d.label.moves and result is not None and result.decision == "SAFE"
     assert (d.u_safe.v, d.u_safe.omega) == result.chosen_input and (d.u_safe.v, d.u_safe.omega) != (0.0, 0.0)
-    assert len(d.tube) == lab["settings"].reach.steps
-    # Executing until verified_until, then the stop manoeuvre inside the same tube.
-    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.tube[0].t0 < d.verified_until <= d.tube[-1].t1
+    # Executing for the commitment (commit_s), then the stop manoeuvre inside the same tube.
+    cfg = lab["settings"].reach
+    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.tube[0].t0 < d.verified_until < d.tube[-1].t1
+    assert d.verified_until == pytest.approx(lab["now"] + cfg.commit_s)
+    assert len(d.tube) < cfg.steps  # commitment + stop, not the paper's 1.5 s
     assert d.certificate and d.certificate["decision"] == "SAFE"
+
+
+def test_the_initial_set_covers_the_commands_the_robot_may_be_executing(lab):
+    """Noise budget (issue 12): over the state's age the robot may already run a command
+    of the ledger faster than the speed it measured (actuator lag): the initial set grows
+    with the fastest of them, not only with the measured input."""
+    from services.reach.decide import initial_radius
+
+    model = ReachService(lab["settings"]).robots["go2"]
+    state = _state(lab, "go2", v=0.1)
+    cfg = lab["settings"].reach
+    alone = initial_radius(state, model, 0.2, cfg)
+    ledger = initial_radius(state, model, 0.2, cfg, [(0.6, 0.0), (0.2, -0.9)])
+    assert ledger[0] == pytest.approx(alone[0] + (0.6 - 0.1) * 0.2)
+    assert ledger[2] > alone[2]
+    # Localisation enters once, k_σ·σ, the same k_σ as O⁺'s placement terms.
+    assert initial_radius(state, model, 0.0, cfg)[0] == pytest.approx(cfg.k_sigma * state.pose.sigma_xy)
 
 
 def test_with_no_corridor_left_the_gate_refuses(lab):

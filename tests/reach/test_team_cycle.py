@@ -76,7 +76,9 @@ def test_batched_committed_tubes_are_each_robots_own() -> None:
     items = [((0.0, 0.0, 0.0), _spec("go2"), [(0.4, 0.0), (0.2, 0.3)], 10.7),
              ((0.0, 2.0, -0.3), _spec("svea", svea=True), [(0.5, 0.2)], 10.9),
              ((1.0, -2.0, 0.5), _spec("r2"), [], 10.0),
-             ((2.0, -2.0, 0.5), _spec("r3"), [(0.3, 0.0)], 10.7)]
+             ((2.0, -2.0, 0.5), _spec("r3"), [(0.3, 0.0)], 10.7),
+             # the same execution phase as go2 and r3, a longer stop: its own batch
+             ((3.0, 2.0, 0.0), _spec("r4", svea=True), [(0.4, 0.0)], 10.7)]
     batch = committed_tubes(items, CFG, t_start=10.0, min_steps=15)
     for item, tube in zip(items, batch, strict=True):
         _same_tube(tube, committed_tube(*item, CFG, t_start=10.0, min_steps=15))
