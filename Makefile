@@ -47,8 +47,8 @@ lint: $(TEST_ENV)
 	$(BIN)/mypy shared services contracts
 
 bench: $(BENCH_ENV)
-	$(BIN)/reachgate bench reach --robots 2 --obstacles 10
-	$(BIN)/reachgate bench reach --robots 16 --obstacles 10
+	$(BIN)/reachgate bench reach --robots 2
+	$(BIN)/reachgate bench reach --robots 16
 	$(BIN)/reachgate bench geometry --detections 10
 
 schemas: $(TEST_ENV)
