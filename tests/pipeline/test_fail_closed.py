@@ -73,7 +73,9 @@ async def test_skew_between_robots_no_longer_holds_the_team(make_stack):
     # The SVEA's clock runs 0.12 s behind: the old gate refused every packet
     # (`sync_violation` between robots). Each robot is now admitted on its own streams,
     # and its state's age enters its sets (reach gate): both robots are decided and move.
-    stack = await make_stack(lab_settings(), clock_offsets={"svea": -0.12})
+    # max_age 0.6 s: the skew (0.12 s) stays far inside it even when a loaded machine
+    # delays telemetry by a few tenths (then svea, 0.12 s older, went stale first).
+    stack = await make_stack(lab_settings(sync={"max_age": 0.6}), clock_offsets={"svea": -0.12})
     await stack.wait_for(lambda: stack.safe_commands("go2") and stack.safe_commands("svea"), 30.0,
                          "SAFE commands for both robots")
     # (A frame may still be refused for the camera robot's own streams on a loaded machine.)
