@@ -7,9 +7,10 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PYTEST_ARGS ?=
-# Test processes (pytest-xdist): the suite is mostly waiting on brokers and processes,
-# so one worker per core halves its wall time. TEST_WORKERS=0 runs it in one process.
-TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
+# Test processes (pytest-xdist): `make test TEST_WORKERS=2` runs the suite on two cores.
+# The default is one process: the pipeline tests run every service and Mosquitto on real
+# timers, and on a 2-core machine two workers slow them past their freshness bounds.
+TEST_WORKERS ?= 0
 
 .PHONY: demo test test-fast lint bench schemas up clean mosquitto
 
