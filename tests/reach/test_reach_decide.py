@@ -184,31 +184,9 @@ class _BrokenSets(ReachService):
 
 
 def test_an_engine_exception_ends_in_an_explicit_hold_with_a_counter(lab):
-    async def go() -> tuple[list[Decision], dict[str, int]]:
-        broker = MemoryBroker()
-        svc = _BrokenSets(lab["settings"])
-        bus = broker.client("reach")
-        await bus.start()
-        svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=SimClock(lab["now"]))
-        svc.scene, svc.proposal = lab["scene"], _proposal(lab)
-        for est in svc.offsets.values():  # clocks the gate can place: the engine is reached
-            est.telemetry(lab["now"] - 0.05, lab["now"] - 0.03)
-            est.echo(lab["now"] - 0.06, lab["now"] - 0.04, lab["now"] - 0.03)
-        seen: list[Decision] = []
-        probe = broker.client("probe")
-        await probe.start()
-
-        async def on(msg: Any) -> None:
-            seen.append(Decision.from_bytes(msg.payload))
-
-        await probe.subscribe(T.ALL_DECISIONS, on)
-        packet = SyncedPacket(cycle_id=3, stamp=lab["now"] - 0.02, skew=0.0,
-                              robots={r: _state(lab, r) for r in svc.robots})
-        await svc.on_packet(packet, None)  # type: ignore[arg-type]
-        await broker.settle()
-        return seen, dict(svc.ctx.counters)
-
-    seen, counters = asyncio.run(go())
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"] - 0.02, skew=0.0,
+                          robots={r: _state(lab, r) for r in ("go2", "svea")})
+    seen, counters = asyncio.run(_run_packet(lab, packet, svc=_BrokenSets(lab["settings"])))
     assert {d.robot_id for d in seen} == {"go2", "svea"}
     assert all(d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE for d in seen)
     assert all(d.reason == "gate_error:ZeroDivisionError" for d in seen)
