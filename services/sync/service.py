@@ -59,6 +59,8 @@ if TYPE_CHECKING:
     from shared.settings import Settings
 
 STATE_STREAMS = ("odom", "imu", "state")
+#: Frames held back at most while the camera robot's streams catch up with their stamps.
+MAX_PENDING_FRAMES = 8
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,10 @@ class SyncService(Service):
         self.cfg = settings.sync
         self.buffers = StreamBuffers(self.cfg)
         self.cycle_id = 0
-        self.pending: _PendingFrame | None = None
+        #: Per camera robot, frames waiting for its streams to reach their stamp, oldest
+        #: first. More than one: a camera faster than the state stream would otherwise
+        #: replace each frame before its state arrived, and none would reach the scene gate.
+        self.pending: dict[str, list[_PendingFrame]] = {}
         #: Last refusal reason and its repeats, per robot held (None: the whole team).
         self._last_refusal: dict[str | None, tuple[str, int]] = {}
         self.required: list[StreamKey] = [(r, s) for r in settings.robots for s in STATE_STREAMS]
@@ -136,10 +141,12 @@ class SyncService(Service):
             return
         if not self._ingest((header.robot_id, "camera"), header.seq, header.stamp, header, raw.topic):
             return
-        if self.pending is not None:
-            # Latest frame only: the scene gate must never build a backlog.
+        waiting = self.pending.setdefault(header.robot_id, [])
+        waiting.append(_PendingFrame(header, jpeg, self.ctx.clock.now()))
+        if len(waiting) > MAX_PENDING_FRAMES:
+            # Bounded: frames stamped ahead of a stalled state stream must not pile up.
+            del waiting[0]
             self.ctx.count("dropped.superseded.camera")
-        self.pending = _PendingFrame(header, jpeg, self.ctx.clock.now())
 
     async def run(self, ctx: ServiceContext) -> None:
         period = 1.0 / self.cfg.rate_hz
@@ -172,22 +179,33 @@ class SyncService(Service):
                     held.setdefault(adm.held.reason, {})[rid] = adm.held
             for refusals in held.values():
                 await self._refuse_robots(ctx, refusals)
-        await self._try_frame(ctx, now)
+        for cam, waiting in self.pending.items():
+            await self._try_frame(ctx, now, cam, waiting)
 
-    async def _try_frame(self, ctx: ServiceContext, now: float) -> None:
-        pending = self.pending
-        if pending is None:
+    async def _try_frame(self, ctx: ServiceContext, now: float, cam: str, waiting: list[_PendingFrame]) -> None:
+        """Publish `cam`'s newest pending frame that is ready; drop the older ones.
+
+        A frame is ready when the camera robot's streams have caught up with its stamp
+        (its pose is the one at the stamp, not an extrapolation) or it has waited
+        `frame_wait`. Latest frame only, so the scene gate never builds a backlog: the
+        frames older than the one published are counted `dropped.superseded.camera`.
+        """
+        if not waiting:
             return
-        t_frame = pending.header.stamp
-        cam = pending.header.robot_id
         # Only the camera robot's streams: they place the camera; the others are not read.
         needed = [(cam, s) for s in STATE_STREAMS]
-        caught_up = all(
-            (s := self.buffers.latest(k, now)) is not None and s.stamp >= t_frame for k in needed
-        )
-        if not caught_up and now - t_frame < self.cfg.frame_wait:
+        newest = [self.buffers.latest(k, now) for k in needed]
+        caught_up_to = float("-inf") if None in newest else min(s.stamp for s in newest)
+        ready = [i for i, f in enumerate(waiting)
+                 if f.header.stamp <= caught_up_to or not now - f.header.stamp < self.cfg.frame_wait]
+        if not ready:
             return
-        self.pending = None
+        pick = ready[-1]
+        pending = waiting[pick]
+        if pick:
+            ctx.count("dropped.superseded.camera", pick)
+        del waiting[:pick + 1]
+        t_frame = pending.header.stamp
         cam_key = (cam, "camera")
         result = assemble(self.buffers, [*needed, cam_key], now, reference=t_frame)
         if isinstance(result, Refusal):

@@ -119,3 +119,53 @@ def test_robots_held_for_one_reason_share_one_event_and_each_is_counted():
     assert all("svea: " in e.detail and "cart: " in e.detail for e in held_events)
     stale_cycles = sum(1 for _, e in got["events"] if e.reason == "stale_input")
     assert got["counters"]["rejected.stale_input"] == 2 * stale_cycles
+
+
+def test_frames_faster_than_the_state_stream_still_reach_the_scene_gate():
+    """The lab's rates: camera 20 Hz, state 10 Hz, sync 30 Hz. A frame waits for the
+    camera robot's state to reach its stamp; with one pending slot every new frame
+    replaced the waiting one before its state came, and the scene gate got almost none
+    (a three-robot stack then waited 35 s for its first scene)."""
+
+    async def run() -> tuple[list[Any], dict[str, int]]:
+        broker = MemoryBroker()
+        clock = SimClock(100.0)
+        service = SyncService(lab_settings())
+        bus = broker.client("sync")
+        await bus.start()
+        service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
+        frames: list[Any] = []
+        probe = broker.client("probe")
+        await probe.start()
+
+        async def on_frame(msg: Message) -> None:
+            frames.append(decode_frame(msg.payload, SyncedPacket)[0])
+
+        await probe.subscribe(T.SYNCED_FRAME, on_frame)
+        jpeg = grey_jpeg(variant=1)
+        dt = 0.01
+        for k in range(300):  # 3 s at 100 Hz of simulated time
+            t = 100.0 + k * dt
+            clock.advance_to(t)
+            for rid in service.settings.robots:
+                if k % 2 == 0:  # odom and imu at 50 Hz
+                    service._ingest((rid, "odom"), k, t, Odometry(robot_id=rid, seq=k, stamp=t, x=0.0, y=0.0,
+                                                                  theta=0.0, v=0.0, omega=0.0), T.odom(rid))
+                    service._ingest((rid, "imu"), k, t, Imu(robot_id=rid, seq=k, stamp=t, yaw_rate=0.0), T.imu(rid))
+                if k % 10 == 3:  # state at 10 Hz, after the frame of the same instant
+                    service._ingest((rid, "state"), k, t, RobotState(robot_id=rid, seq=k, stamp=t), T.state(rid))
+            if k % 5 == 0:  # camera at 20 Hz
+                header = CameraFrameHeader(robot_id="go2", seq=k, stamp=t, width=640, height=480)
+                await service._on_frame((header, jpeg), Message(T.camera("go2"), b""))
+            if k % 3 == 0:  # sync ticks at ~33 Hz
+                service.cycle_id += 1
+                await service.tick(ctx, t)
+            await broker.settle()
+        return frames, dict(ctx.counters)
+
+    frames, counters = asyncio.run(run())
+    # 60 frames in 3 s: each tick releases the newest frame the state covers.
+    assert len(frames) >= 40, (len(frames), counters)  # one pending slot: 20
+    stamps = [f.frame.stamp for f in frames]
+    assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+    assert counters.get("dropped.superseded.camera", 0) + len(frames) <= 60
