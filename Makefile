@@ -7,6 +7,10 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 PYTEST_ARGS ?=
+# Test processes (pytest-xdist): `make test TEST_WORKERS=2` runs the suite on two cores.
+# The default is one process: the pipeline tests run every service and Mosquitto on real
+# timers, and on a 2-core machine two workers slow them past their freshness bounds.
+TEST_WORKERS ?= 0
 
 .PHONY: demo test test-fast lint bench schemas up clean mosquitto
 
@@ -31,10 +35,10 @@ demo: $(SIM_ENV)
 
 # The Mosquitto check comes first: it fails in a second, the install takes minutes.
 test: mosquitto $(TEST_ENV)
-	$(BIN)/python -m pytest $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) $(PYTEST_ARGS)
 
 test-fast: mosquitto $(TEST_ENV)
-	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) -m "not slow" $(PYTEST_ARGS)
 
 mosquitto:
 	@sh deploy/ensure-mosquitto.sh
@@ -44,8 +48,8 @@ lint: $(TEST_ENV)
 	$(BIN)/mypy shared services contracts
 
 bench: $(BENCH_ENV)
-	$(BIN)/reachgate bench reach --robots 2 --obstacles 10
-	$(BIN)/reachgate bench reach --robots 16 --obstacles 10
+	$(BIN)/reachgate bench reach --robots 2
+	$(BIN)/reachgate bench reach --robots 16
 	$(BIN)/reachgate bench geometry --detections 10
 
 schemas: $(TEST_ENV)

@@ -148,7 +148,15 @@ class StreamStamp(Contract):
 
 
 class SyncedRobotState(Contract):
-    """One robot's state in an admitted packet: q = (x, y, θ) plus v (paper eq. 1)."""
+    """One robot's state in a packet: q = (x, y, θ) plus v (paper eq. 1).
+
+    Each robot is admitted on its own streams (gate 1). `held` is None for an admitted
+    robot (its streams satisfy eq. 2 pairwise and are fresh); otherwise it is the
+    machine-readable reason the gate holds it (reason word first, e.g. `stale_input:
+    newest svea/odom is 0.800s old > max_age 0.25s`), and the state is the robot's
+    newest one, with the real stamps in `streams`: the reach gate holds this robot and
+    treats it, for every other robot, as a set that grows with the state's age.
+    """
 
     schema_name = "synced_robot_state"
     robot_id: str
@@ -158,6 +166,7 @@ class SyncedRobotState(Contract):
     yaw_rate: FiniteFloat
     mode: str
     streams: list[StreamStamp]
+    held: str | None = None
 
 
 class FrameRef(Contract):
@@ -174,14 +183,20 @@ class FrameRef(Contract):
 
 
 class SyncedPacket(Contract):
-    """A snapshot admitted by gate 1: every required stamp within ε_t (paper eq. 2)."""
+    """A snapshot of gate 1. A state packet (`pipeline/synced`) holds every configured
+    robot, each admitted on its own streams (their stamps pairwise within ε_t, paper
+    eq. 2, and fresh) or marked `held` with its newest state; it is published only when
+    at least one robot is admitted and every robot has delivered every stream at least
+    once. A frame packet (`pipeline/frame`) holds the camera robot only, its streams
+    aligned to the frame's stamp."""
 
     schema_name = "synced_packet"
     cycle_id: StrictInt = Field(ge=0)
     stamp: FiniteFloat
     robots: dict[str, SyncedRobotState]
     frame: FrameRef | None = None
-    #: Largest pairwise stamp difference in the packet, seconds.
+    #: Largest pairwise stamp difference within one admitted robot's streams, seconds
+    #: (states of different robots may differ by more: each carries its own stamps).
     skew: FiniteFloat = Field(ge=0.0)
     trace: LatencyTrace = Field(default_factory=LatencyTrace)
 
@@ -328,6 +343,13 @@ class Obstacle(Contract):
     range_m: FiniteFloat | None = None
     #: Time the obstacle was observed (frame stamp); map obstacles use the scene stamp.
     observed_at: FiniteFloat
+    #: A tracked person (issue 12, shared/geometry/tracking.py): velocity estimate at
+    #: `observed_at` (m/s, world frame) and a sound bound on its error (m/s), under the
+    #: configured pedestrian speed and acceleration bounds. None: untracked (the motion
+    #: bound alone, DESIGN rule 2).
+    track_id: str | None = None
+    velocity: Point | None = None
+    velocity_error_mps: FiniteFloat | None = Field(default=None, ge=0.0)
 
 
 class RobotConstraints(Contract):

@@ -60,7 +60,7 @@ from shared.reach import (
     StepwiseObstacles,
     StopManoeuvre,
     Tube,
-    committed_tube,
+    committed_tubes,
     nominal_endpoints,
     other_robot_tube,
     select_best,
@@ -96,8 +96,11 @@ class RobotModel:
             return cfg.steps
         v = max(self.v_max, abs(state.v))
         w = max(self.omega_max, abs(state.omega))
-        return max(cfg.steps, 1 + stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt,
-                                             car_like=self.max_curvature is not None))
+        stop = stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt, car_like=self.max_curvature is not None)
+        commit = commit_steps(cfg)
+        if commit is not None:
+            return commit + stop
+        return max(cfg.steps, 1 + stop)
 
 
 @dataclass(frozen=True)
@@ -198,17 +201,45 @@ class RobotSets:
     corridor_shape: ShapelyPolygon | None
 
 
+def commit_steps(cfg: ReachSettings) -> int | None:
+    """Steps of the execution phase (`commit_s` rounded up to whole steps), or None."""
+    if cfg.commit_s is None:
+        return None
+    return max(1, math.ceil(cfg.commit_s / cfg.dt - 1e-9))
+
+
 def reach_config(cfg: ReachSettings) -> ReachConfig:
     return ReachConfig(dt=cfg.dt, steps=cfg.steps, n_candidates=cfg.n_candidates, max_order=cfg.max_order,
-                       sets_in_centre_space=True)
+                       sets_in_centre_space=True, commit_steps=commit_steps(cfg))
 
 
-def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings) -> tuple[float, float, float]:
-    """Initial-set half-widths: localisation (k·σ) plus the motion possible under the
-    robot's current input until the new command takes over (`latency` seconds)."""
+def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, cfg: ReachSettings,
+                   executing: Sequence[tuple[float, float]] = ()) -> tuple[float, float, float]:
+    """Initial-set half-widths: localisation (k·σ) plus the motion possible until now.
+
+    The noise budget (issue 12; shared/geometry/inflation.py): the robot's own state
+    uncertainty enters here and only here (O⁺ carries the obstacles' placement only).
+    `latency` bounds the age of the state (its clock-offset bound included) plus the
+    allowance for the gate's own work; over it the robot applies inputs between the one
+    it measured and every command it may be executing (`executing`, the ledger: with
+    actuator lag its input moves monotonically between those), each ± (δv, δω), and the
+    disturbance W acts. The tube propagates this set from now on.
+
+    A robot the sync gate holds (`state.held`) has a state of any age: over that time it
+    may have executed any command approved for it (expired ones included, which the
+    ledger no longer lists) or its stop manoeuvre, so its measured input says nothing of
+    its speed since. Its motion is then bounded by the platform alone: inputs within
+    (v_max, ω_max) (the gate approves nothing beyond them), tracking within (δv, δω), and
+    the disturbance W, for the whole age (see `held_inputs` for the tube after `now`).
+    """
     wx, wy, wt = robot.disturbance
-    v = min(robot.v_max, abs(state.v)) + robot.dv
-    w = min(robot.omega_max, abs(state.omega)) + robot.domega
+    if state.held is not None:
+        v_abs, w_abs = robot.v_max, robot.omega_max
+    else:
+        v_abs = max([min(robot.v_max, abs(state.v))] + [abs(u[0]) for u in executing])
+        w_abs = max([min(robot.omega_max, abs(state.omega))] + [abs(u[1]) for u in executing])
+    v = v_abs + robot.dv
+    w = w_abs + robot.domega
     rxy = cfg.k_sigma * state.pose.sigma_xy
     return (rxy + (v + wx) * latency, rxy + (v + wy) * latency,
             cfg.k_sigma * state.pose.sigma_theta + (w + wt) * latency)
@@ -225,38 +256,90 @@ def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float
                           current_input=(state.v, state.omega), stop=robot.stop, executing=tuple(executing))
 
 
-def others_tubes(
-    robot_id: str,
-    robots: dict[str, RobotModel],
-    states: dict[str, SyncedRobotState],
+def held_inputs(robot: RobotModel) -> list[tuple[float, float]]:
+    """Inputs a held robot may be applying at `now`: the corners of ±(v_max, ω_max), whose
+    hull is every input it can have been commanded (its measured one is too old to say)."""
+    return [(sv * robot.v_max, sw * robot.omega_max) for sv in (1.0, -1.0) for sw in (1.0, -1.0)]
+
+
+def committed_tubes_for(
+    robots: Mapping[str, RobotModel],
+    states: Mapping[str, SyncedRobotState],
     executing: Mapping[str, Sequence[LedgerEntry]],
     *,
     now: float,
     latency: Mapping[str, float],
     cfg: ReachSettings,
-) -> list[tuple[str, Tube]]:
-    """Tubes of every other robot: executing any command of the ledger it may still
-    execute (or the input it applies now, or stopping) until the latest expiry of those,
-    then its stop manoeuvre to standstill, where it stays (DESIGN rules 4 and 8). A robot
-    whose state is not in the packet or whose clock cannot be placed is not skipped: the
-    caller holds every robot then."""
+) -> dict[str, list[Tube]]:
+    """Every robot's committed tubes for this cycle, computed once and shared by all the
+    robots verified against it (issue 16: not once per pair): the robot executes any
+    command of the ledger it may still execute (or the input it applies now, or stops)
+    until the latest expiry of those, then its stop manoeuvre to standstill, where it
+    stays (DESIGN rules 4 and 8). Robots without a stop manoeuvre get one held tube per
+    command instead.
+
+    A robot the sync gate holds (`held`, an old state) is a set that grows with its age:
+    the initial set covers every motion the platform can make over `latency` (its state's
+    age bound, `initial_radius`), and from `now` it may apply any input of `held_inputs`
+    until the latest expiry of its unexpired commands (none: `now`), then stop. This is
+    sound whatever the age, because after that expiry a robot without a fresh SAFE
+    command performs its stop manoeuvre (DESIGN rule 6) and the gate approves nothing
+    for a held robot. A robot whose state is not in `states` gets no tube: it cannot be
+    placed, and the caller holds every robot then (`robot_unplaced`)."""
     rc = reach_config(cfg)
-    out: list[tuple[str, Tube]] = []
+    out: dict[str, list[Tube]] = {}
+    batch: list[tuple[str, tuple[tuple[float, float, float], RobotReachSpec, list[tuple[float, float]], float]]] = []
     for rid, model in robots.items():
-        if rid == robot_id or rid not in states:
+        state = states.get(rid)
+        if state is None:
             continue
-        state = states[rid]
-        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg))
-        q = (state.pose.x, state.pose.y, state.pose.theta)
         entries = list(executing.get(rid) or [])
-        until = max((e.until for e in entries), default=now)
+        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg, [e.u for e in entries]))
+        q = (state.pose.x, state.pose.y, state.pose.theta)
+        inputs = [e.u for e in entries] + (held_inputs(model) if state.held is not None else [])
         if model.stop is None:
-            for u in [e.u for e in entries] or [(0.0, 0.0)]:
-                out.append((rid, other_robot_tube(q, spec, u, rc, t_start=now)))
+            out[rid] = [other_robot_tube(q, spec, u, rc, t_start=now) for u in inputs or [(0.0, 0.0)]]
             continue
-        out.append((rid, committed_tube(q, spec, [e.u for e in entries], until, rc, t_start=now,
-                                        min_steps=cfg.steps)))
+        # Its last set holds for ever (standstill), so the tube needs no more steps than
+        # its execution and stop take.
+        batch.append((rid, (q, spec, inputs, max((e.until for e in entries), default=now))))
+    for (rid, _), tube in zip(batch, committed_tubes([item for _, item in batch], rc, t_start=now), strict=True):
+        out[rid] = [tube]
     return out
+
+
+def others_of(robot_id: str, committed: Mapping[str, Sequence[Tube]]) -> list[tuple[str, Tube]]:
+    """The committed tubes of every robot but `robot_id`, as the engine takes them."""
+    return [(rid, t) for rid, tubes in committed.items() if rid != robot_id for t in tubes]
+
+
+def committed_after_approval(
+    result: GateResult,
+    entries: Sequence[LedgerEntry],
+    robot: RobotModel,
+    state: SyncedRobotState,
+    *,
+    now: float,
+    latency: float,
+    cfg: ReachSettings,
+) -> list[Tube]:
+    """The robot's committed tubes once its new command is in the ledger (`entries`).
+
+    The verified tube of the chosen candidate already is one: its execution hull holds
+    the current input, every ledger command, the new one and 0, for the execution phase
+    (to the new command's expiry), then the stop manoeuvre from that hull; a robot that
+    stops earlier or executes an older command stays inside it (its input moves inside a
+    box that contains 0). That holds only if no older command outlives the new one; then
+    (a clock step, a longer earlier phase) the committed tube is recomputed."""
+    # The chosen tube itself, not the planned fan's row: a refined result (CREEP, YIELD)
+    # may come from another fan than the one planned.
+    assert result.chosen_index is not None
+    tube = result.tube
+    n_exec = tube.exec_steps if tube.exec_steps is not None else tube.n_steps
+    if robot.stop is not None and all(e.until <= float(tube.t1[n_exec - 1]) for e in entries):
+        return [tube.held_at_end()]
+    return committed_tubes_for({robot.robot_id: robot}, {robot.robot_id: state}, {robot.robot_id: entries},
+                               now=now, latency={robot.robot_id: latency}, cfg=cfg)[robot.robot_id]
 
 
 def risk_score(clearance_m: float | None, corridor_margin_m: float | None, cfg: ReachSettings) -> float:
@@ -308,8 +391,12 @@ class CycleInputs:
     executing: tuple[tuple[float, float], ...] = ()
 
 
-def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
-    """Why the engine must not even be asked, or None."""
+def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings, horizon_s: float = 0.0) -> str | None:
+    """Why the engine must not even be asked, or None.
+
+    `horizon_s` is the longest tube this cycle may verify (execution + stop): the scene
+    must still be valid when that tube ends (issue 12: validity follows from what its
+    sets cover, `expires_at`, not from a fixed age at decision time)."""
     if inp.clock is not None:
         why = clock_reason(inp.clock, inp.now, cfg)
         if why is not None:
@@ -321,8 +408,10 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings) -> str | None:
     age = inp.now - (inp.scene.observed_at - shift)
     if not at_most(0.0, age):
         return "clock_offset: the scene would have been observed after now"
-    if not at_most(age, inp.scene.expires_at - inp.scene.observed_at):
-        return f"stale_scene: {age:.3f}s old > {inp.scene.expires_at - inp.scene.observed_at:.3f}s"
+    valid_for = inp.scene.expires_at - inp.scene.observed_at
+    if not at_most(age + horizon_s, valid_for):
+        return (f"stale_scene: {age:.3f}s old + a {horizon_s:.2f}s tube > the scene's {valid_for:.3f}s "
+                f"of validity")
     if inp.scene_invalid is not None:
         return f"scene_invalid:{inp.scene_invalid}"
     if inp.state.robot_id not in inp.scene.robots:
@@ -402,15 +491,29 @@ def tube_steps(tube: Tube) -> list[StepSet]:
                     generators=[tuple(g) for g in s["generators"]]) for s in d["steps"]]
 
 
-def decide_robot(
-    inp: CycleInputs,
-    robot: RobotModel,
-    sets: RobotSets | None,
-    others: list[tuple[str, Tube]],
-    cfg: ReachSettings,
-    *,
-    latency: float,
-) -> tuple[Decision, GateResult | None]:
+@dataclass(frozen=True)
+class RobotRequest:
+    """What the engine is asked about one robot this cycle (from :func:`prepare_robot`)."""
+
+    state: tuple[float, float, float]
+    spec: RobotReachSpec
+    mode: Action
+    target: tuple[float, float] | None
+    #: A camera robot turning toward a view request (issue 8), not toward its goal.
+    view: tuple[float, float] | None
+    #: Decision fields that do not depend on the engine (risk, clearance, ...).
+    base: Mapping[str, object]
+    #: How far inside the corridor the target is kept (`steer_request`), m.
+    centring: float = 0.0
+
+    def engine_request(self) -> tuple[tuple[float, float, float], RobotReachSpec, str, tuple[float, float] | None]:
+        return (self.state, self.spec, self.mode.value, self.target)
+
+
+def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, cfg: ReachSettings, *,
+                  latency: float) -> Decision | RobotRequest:
+    """The Decision this robot gets without asking the engine (missing, stale or invalid
+    inputs; a proposal to hold, stop or replan), or the request to verify."""
     rid = robot.robot_id
     clearance, margin = clearance_of(inp.state, robot, sets)
     risk = risk_score(clearance, margin, cfg)
@@ -418,11 +521,12 @@ def decide_robot(
     base = dict(cycle_id=inp.cycle_id, robot_id=rid, stamp=inp.now, sensor_stamp=inp.sensor_stamp,
                 scene_cycle_id=inp.scene.cycle_id if inp.scene else None, risk=risk, clearance_m=clearance,
                 dynamic_scene=dynamic, proposal=inp.proposal.action_for(rid) if inp.proposal else None)
-    reason = fail_closed_reason(inp, cfg)
+    horizon = robot.max_tube_steps(inp.state, cfg) * cfg.dt
+    reason = fail_closed_reason(inp, cfg, horizon)
     if reason is not None or sets is None:
         return Decision(**base, label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
-                        reason=reason or "robot_not_in_scene", trace=inp.trace), None
-    assert inp.proposal is not None
+                        reason=reason or "robot_not_in_scene", trace=inp.trace)
+    assert inp.proposal is not None and inp.scene is not None
     mode = inp.proposal.action_for(rid)
     # A view request (issue 8): the reasoner asks this camera robot to look at a team
     # mate's unobserved way; REPLAN's turn-on-the-spot candidates, steered toward it,
@@ -434,56 +538,93 @@ def decide_robot(
         # corridor-consistent alternative is computed, paper §III-G): no motion to verify.
         label = DecisionLabel.CAUTION if mode is Action.STOP else DecisionLabel.WAIT
         return Decision(**base, label=label, sigma=Sigma.UNSAFE, verdict=None,
-                        reason=f"proposal_{mode.value.lower()}", trace=inp.trace), None
-    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg), inp.executing)
+                        reason=f"proposal_{mode.value.lower()}", trace=inp.trace)
+    spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg, inp.executing), inp.executing)
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
-    goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene and inp.scene.goal else None)
-    assert inp.scene is not None
+    goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene.goal else None)
     target = view if looking else (path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal)
-    centring = cfg.centre_margin_m
-    if not looking and target is not None and mode in (Action.PROCEED, Action.AVOID_AND_PROCEED):
-        passing = detour_target(target, (q[0], q[1]), robot_bodies(rid, others, standing=True),
-                                robot.footprint_radius, cfg.pass_margin_m, sets.corridor_shape)
-        # Passing a robot, the room beside it matters more than the corridor's middle
-        # (the detour target is already kept PASS_CENTRE_M inside the corridor).
-        centring = cfg.centre_margin_m if passing == target else PASS_CENTRE_M
-        target = centred_target(target, sets.corridor_shape, centring) if passing == target else passing
-    rc = reach_config(cfg)
-    note: str | None = None
-    if mode is Action.YIELD:
-        result = verify_robot(q, spec, "YIELD", None, sets.obstacles, sets.corridor, others, rc, t_now=inp.now)
-        result, note = choose_yield(result, q, robot, inp, others, cfg)
-    else:
-        result = verify_robot(q, spec, mode.value, target, sets.obstacles, sets.corridor, others, rc,
-                              t_now=inp.now)
-        if mode in (Action.PROCEED, Action.AVOID_AND_PROCEED):
-            following = mode is Action.PROCEED and result.reason == "robot_intersection"
-            if not _translates(result) and not dynamic and not following and abs(inp.state.v) <= CREEP_FROM_MPS:
-                # Lower speed, shorter arcs, smaller tubes: a narrow gap the fan at cruise
-                # speed cannot prove may still have a provable option (and, for a robot
-                # that can, a turn on the spot where PROCEED's fan has none). Not near
-                # people: there a creep proven one cycle fails the next as the person's
-                # set grows, and the robot only stutters (switching doubled in S3); and only
-                # from (nearly) standing: a moving robot's hull holds its speed anyway. Nor
-                # when PROCEED is refused by another robot ahead (following it): creeping
-                # into its tube only makes both stutter; passing it is AVOID_AND_PROCEED's.
-                creep = verify_robot(q, spec, "CREEP", target, sets.obstacles, sets.corridor, others, rc,
-                                     t_now=inp.now)
-                if _translates(creep) or (result.decision != "SAFE" and creep.decision == "SAFE"):
-                    result = creep
-            result = centred_choice(result, q, target, sets, cfg, margin=centring)
-            result, note = progress_rule(result, q, spec, inp, sets, others, cfg)
-    label = label_for(mode, result, cfg)
+    return RobotRequest(state=q, spec=spec, mode=mode, target=target, view=view if looking else None, base=base)
+
+
+def steer_request(request: RobotRequest, robot: RobotModel, sets: RobotSets, others: Sequence[tuple[str, Tube]],
+                  cfg: ReachSettings) -> RobotRequest:
+    """Where the candidates steer (issue 12), before they are planned: YIELD has no
+    target (its candidates wait, reverse or sidestep); PROCEED and AVOID_AND_PROCEED
+    steer beside robots standing in the way (`detour_target`) or keep to the corridor's
+    middle (`centred_target`). Selection only: what is approved is verified as always.
+    `others`: the other robots' committed tubes at the start of the cycle."""
+    if request.mode is Action.YIELD:
+        return dataclasses.replace(request, target=None)
+    target = request.target
+    if request.view is not None or target is None or request.mode not in (Action.PROCEED, Action.AVOID_AND_PROCEED):
+        return request
+    here = (request.state[0], request.state[1])
+    passing = detour_target(target, here, robot_bodies(robot.robot_id, others, standing=True),
+                            robot.footprint_radius, cfg.pass_margin_m, sets.corridor_shape)
+    # Passing a robot, the room beside it matters more than the corridor's middle (the
+    # detour target is already kept PASS_CENTRE_M inside the corridor).
+    if passing != target:
+        return dataclasses.replace(request, target=passing, centring=PASS_CENTRE_M)
+    return dataclasses.replace(request, target=centred_target(target, sets.corridor_shape, cfg.centre_margin_m),
+                               centring=cfg.centre_margin_m)
+
+
+def refine_result(inp: CycleInputs, request: RobotRequest, robot: RobotModel, sets: RobotSets, result: GateResult,
+                  others: Sequence[tuple[str, Tube]], cfg: ReachSettings) -> tuple[GateResult, str | None]:
+    """The engine's `result` for this robot's fan, refined (issue 12) into the candidate
+    it gets, with a note for the Decision's reason (None: "verified").
+
+    YIELD picks among its verified candidates the one that keeps clear of the way of the
+    robot it gives way to (`choose_yield`). PROCEED and AVOID_AND_PROCEED may fall back
+    to the slow CREEP fan, prefer a SAFE candidate nearer the corridor's middle
+    (`centred_choice`) and refuse a turn on the spot without a verified exit
+    (`progress_rule`). Every candidate that can be chosen here was verified against the
+    same sets and the same `others` (the committed tubes, with the robots approved
+    earlier this cycle); refining only ever picks among SAFE candidates or withholds."""
+    q, spec, target, rc = request.state, request.spec, request.target, reach_config(cfg)
+    if request.mode is Action.YIELD:
+        return choose_yield(result, q, robot, inp, list(others), cfg)
+    if request.mode not in (Action.PROCEED, Action.AVOID_AND_PROCEED):
+        return result, None
+    dynamic = bool(request.base.get("dynamic_scene"))
+    following = request.mode is Action.PROCEED and result.reason == "robot_intersection"
+    if not _translates(result) and not dynamic and not following and abs(inp.state.v) <= CREEP_FROM_MPS:
+        # Lower speed, shorter arcs, smaller tubes: a narrow gap the fan at cruise speed
+        # cannot prove may still have a provable option (and, for a robot that can, a
+        # turn on the spot where PROCEED's fan has none). Not near people: there a creep
+        # proven one cycle fails the next as the person's set grows, and the robot only
+        # stutters (switching doubled in S3); and only from (nearly) standing: a moving
+        # robot's hull holds its speed anyway. Nor when PROCEED is refused by another
+        # robot ahead (following it): creeping into its tube only makes both stutter;
+        # passing it is AVOID_AND_PROCEED's.
+        creep = verify_robot(q, spec, "CREEP", target, sets.obstacles, sets.corridor, list(others), rc,
+                             t_now=inp.now)
+        if _translates(creep) or (result.decision != "SAFE" and creep.decision == "SAFE"):
+            result = creep
+    result = centred_choice(result, q, target, sets, cfg, margin=request.centring)
+    return progress_rule(result, q, spec, inp, sets, list(others), cfg)
+
+
+def decision_for(inp: CycleInputs, request: RobotRequest, sets: RobotSets, result: GateResult,
+                 cfg: ReachSettings, note: str | None = None) -> Decision:
+    """The Decision and certificate of a verified robot (the engine's `result`, refined
+    by :func:`refine_result`, whose `note` becomes the reason of an approval)."""
+    assert inp.scene is not None
+    label = label_for(request.mode, result, cfg)
     safe = result.decision == "SAFE" and result.chosen_input is not None
     u = VelocityCommand(v=result.chosen_input[0], omega=result.chosen_input[1]) if safe and result.chosen_input else ZERO_VELOCITY
     cert = result.to_dict()
     deciding = result.certificates[result.chosen_index if result.chosen_index is not None else 0]
     cert["obstacle_ids"] = list(sets.obstacle_ids)
-    if looking and view is not None:
-        cert["view_target"] = list(view)
+    # Server time past which no tube may use this scene (its earliest mapping): the
+    # re-approval dwell never outlasts it (apply_reapproval_dwell).
+    shift = inp.clock.scene_shift if inp.clock is not None and inp.clock.scene_shift is not None else 0.0
+    cert["scene_valid_until"] = inp.scene.expires_at - shift
+    if request.view is not None:
+        cert["view_target"] = list(request.view)
     if deciding.obstacle_index is not None and deciding.obstacle_index < len(sets.obstacle_ids):
         cert["obstacle_id"] = sets.obstacle_ids[deciding.obstacle_index]
-    # The execution phase ends after cfg.steps steps; the rest of the tube is the stop.
+    # The execution phase ends after the tube's exec_steps; the rest of it is the stop.
     n_exec = result.tube.exec_steps if result.tube.exec_steps is not None else result.tube.n_steps
     exec_end = float(result.tube.t1[n_exec - 1])
     timing: dict[str, float | None] = {"standstill_at": float(result.tube.t1[-1]), "t_state": None,
@@ -496,13 +637,36 @@ def decide_robot(
             timing["t_state"] = inp.sensor_stamp
             timing["valid_until_robot"] = exec_end
     decision = Decision(
-        **base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
+        **request.base, label=label, sigma=Sigma.SAFE if safe else Sigma.UNSAFE,
         verdict=Verdict(result.decision),
-        reason=result.reason if not safe else ("view_request" if looking else note or "verified"),
+        reason=result.reason if not safe else ("view_request" if request.view is not None else note or "verified"),
         u_safe=u, certificate=cert, tube=tube_steps(result.tube),
         verified_until=exec_end if safe else None, trace=inp.trace, **timing,
     )
-    return unobserved_space(decision, inp.scene.robots[rid].unobserved_ahead), result
+    return unobserved_space(decision, inp.scene.robots[request.spec.robot_id].unobserved_ahead)
+
+
+def decide_robot(
+    inp: CycleInputs,
+    robot: RobotModel,
+    sets: RobotSets | None,
+    others: list[tuple[str, Tube]],
+    cfg: ReachSettings,
+    *,
+    latency: float,
+) -> tuple[Decision, GateResult | None]:
+    """One robot, one cycle, on its own (the service batches the same steps for a team:
+    :func:`prepare_robot`, :func:`steer_request`, ``plan_candidates``,
+    ``evaluate_candidates``, :func:`refine_result`, :func:`decision_for`)."""
+    request = prepare_robot(inp, robot, sets, cfg, latency=latency)
+    if isinstance(request, Decision):
+        return request, None
+    assert sets is not None
+    request = steer_request(request, robot, sets, others, cfg)
+    result = verify_robot(*request.engine_request(), sets.obstacles, sets.corridor, others, reach_config(cfg),
+                          t_now=inp.now)
+    result, note = refine_result(inp, request, robot, sets, result, others, cfg)
+    return decision_for(inp, request, sets, result, cfg, note), result
 
 
 def _translates(result: GateResult) -> bool:
@@ -758,6 +922,12 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
     holding the slowest motion until 0.3 s pass without one froze both robots for good;
     stopping from a creep is a jolt of at most that speed. Near people (dynamic
     obstacles) and in plain PROCEED the dwell stays as it was.
+
+    The dwell never exceeds what remains of the scene (issue 12): a scene that arrives
+    old (a slow model) may carry tubes for less than the dwell; waiting out the full dwell
+    would let it expire unused, every time. So the dwell is cut to the time the scene can
+    still carry a tube like this one (`scene_valid_until` − the tube's standstill time).
+    Shortening it is safe: the decision it lets through was verified like any other.
     """
     if decision.sigma is not Sigma.SAFE or withheld is None or not decision.label.moves:
         return decision
@@ -765,10 +935,14 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
             and 0.0 < abs(decision.u_safe.v) <= cfg.dwell_exempt_speed_mps):
         return decision
     waited = decision.stamp - withheld[0]
-    if at_least(waited, cfg.reapproval_dwell_s):
+    dwell = cfg.reapproval_dwell_s
+    valid_until = (decision.certificate or {}).get("scene_valid_until")
+    if isinstance(valid_until, (int, float)) and decision.standstill_at is not None:
+        dwell = min(dwell, max(0.0, float(valid_until) - decision.standstill_at))
+    if at_least(waited, dwell):
         return decision
     return decision.model_copy(update={
         "label": withheld[1], "sigma": Sigma.UNSAFE, "u_safe": ZERO_VELOCITY, "verified_until": None,
         "t_state": None, "valid_until_robot": None,
-        "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {cfg.reapproval_dwell_s}s",
+        "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {dwell:.2f}s",
     })

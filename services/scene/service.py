@@ -8,10 +8,12 @@ read is a refused scene, never an empty one.
 
 Scale-out: workers subscribe through the MQTT v5 shared subscription
 `$share/<scene.share_group>/reachgate/pipeline/frame`, so the broker hands each frame to
-one worker; each worker keeps only the newest frame it was handed (DESIGN rule 2).
+one worker; each worker keeps only the newest frame it was handed (a latest-only
+`Mailbox`, DESIGN rule 2).
 Within one worker, `scene.max_in_flight` calls may run at once, their starts spaced by
 the measured latency / max_in_flight, so scenes arrive evenly. A call is never waited
-for past the moment its frame's scene would expire (geometry.conversion.scene_expiry_s).
+for past the moment its frame's scene could no longer carry a tube (its expiry,
+geometry.conversion.scene_expiry_s, less the longest tube: shared.budget).
 Results carry their frame (stamp, seq): geometry keeps the newest and drops one that
 arrives late.
 """
@@ -31,10 +33,9 @@ from contracts import topics as T
 from services.scene.backends.base import BackendError, ModelReply, SceneBackend
 from services.scene.decide import Refusal, check_frame_header, check_frame_pixels, validate_scene
 from shared.backend import warm_up
-from shared.bus import Message
 from shared.clock import SystemClock, within
 from shared.limits import at_most
-from shared.runtime import LatestOnly, Service, ServiceContext
+from shared.runtime import Mailbox, Service, ServiceContext
 
 if TYPE_CHECKING:
     from shared.settings import Settings
@@ -69,7 +70,10 @@ class SceneService(Service):
     def __init__(self, settings: Settings, backend: SceneBackend | None = None) -> None:
         self.settings = settings
         self.cfg = settings.scene
-        self.expiry_s = settings.geometry.conversion.scene_expiry_s
+        from shared.budget import longest_tube_s
+
+        # A scene is usable while a tube started now still ends before its expiry.
+        self.expiry_s = settings.geometry.conversion.scene_expiry_s - longest_tube_s(settings)
         self.backend = backend if backend is not None else make_backend(settings)
         #: Expected seconds per call: the configured latency until calls are measured.
         self.latency_s = self.cfg.model_latency_s
@@ -80,13 +84,11 @@ class SceneService(Service):
         self._last_frame: dict[tuple[str, str], tuple[int, float]] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
-        self.inbox: LatestOnly[tuple[SyncedPacket, bytes]] = LatestOnly(ctx, "frame")
-
-        async def on_frame(decoded: tuple[SyncedPacket, bytes], raw: Message) -> None:
-            self.inbox.offer(decoded)
-
-        await ctx.subscribe(T.shared(self.cfg.share_group, T.SYNCED_FRAME), on_frame,
-                            decode=lambda b: decode_frame(b, SyncedPacket))
+        # Latest-only delivery (DESIGN rule 2): the run loop takes the newest frame when a
+        # call slot is free; frames replaced meanwhile are counted
+        # (`dropped.superseded.pipeline.frame`).
+        self.inbox: Mailbox = await ctx.mailbox(T.shared(self.cfg.share_group, T.SYNCED_FRAME),
+                                                decode=lambda b: decode_frame(b, SyncedPacket))
 
     async def _off_loop(self, ctx: ServiceContext, fn: Callable[[bytes], Any], arg: bytes) -> Any:
         # Decoding blocks for milliseconds: in real time it runs in a worker thread so the
@@ -108,7 +110,7 @@ class SceneService(Service):
                     wait = last_start + self.latency_s / self.cfg.max_in_flight - ctx.clock.now()
                     if wait > 0:
                         await ctx.clock.sleep(wait)
-                packet, jpeg = await self.inbox.take()
+                (packet, jpeg), _ = await self.inbox.take()
                 last_start = ctx.clock.now()
                 call = asyncio.ensure_future(self._interpret_and_release(ctx, packet, jpeg, slots))
                 call.set_name(f"scene[{ctx.instance}].call")
@@ -170,7 +172,7 @@ class SceneService(Service):
         budget = self.budget_s(frame, ctx.clock.now())
         if not budget > 0:
             await ctx.fail("frame_expired", detail=f"frame is {ctx.clock.now() - frame.stamp:.3f} s old, past the "
-                                                   f"{self.expiry_s:g} s scene expiry before the model was asked",
+                                                   f"{self.expiry_s:.3g} s its scene could carry a tube before the model was asked",
                            cycle_id=packet.cycle_id, frame_stamp=frame.stamp)
             return
         try:
@@ -214,7 +216,7 @@ class SceneService(Service):
         except TimeoutError:
             raise BackendError("timeout", f"no scene for frame #{frame.seq} within {budget:.3f} s "
                                           f"(scene.timeout_s={self.cfg.timeout_s:g}, or the frame's remaining "
-                                          f"life before the {self.expiry_s:g} s scene expiry)") from None
+                                          f"life: {self.expiry_s:.3g} s of usable scene age)") from None
 
 
 def _decode(jpeg: bytes) -> Any:

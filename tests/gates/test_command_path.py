@@ -7,6 +7,7 @@ inter-robot check, cross-clock freshness) and checks that it now refuses or hold
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import random
 
@@ -31,7 +32,12 @@ from services.reach.decide import (
     CommandLedger,
     RobotModel,
     clock_reason,
-    others_tubes,
+    committed_after_approval,
+    committed_tubes_for,
+    initial_radius,
+    others_of,
+    reach_config,
+    reach_spec,
     valid_until_robot,
 )
 from services.reach.settings import ReachSettings
@@ -42,6 +48,8 @@ from shared.reach import (
     RobotReachSpec,
     StopManoeuvre,
     compile_obstacles,
+    evaluate_candidates,
+    plan_candidates,
     verify_robot,
 )
 
@@ -239,8 +247,8 @@ def test_a_lost_hold_cannot_hide_a_command_from_the_next_robots_check() -> None:
     ledger.approve("go2", (0.5, 0.0), until=11.5, cycle_id=1)
     # ... a HOLD for go2 is published and lost: nothing tells the ledger, by design.
     latency = {"go2": 0.05, "svea": 0.05}
-    others = others_tubes("svea", MODEL, states, {r: ledger.executing(r, 10.0) for r in MODEL}, now=10.0,
-                          latency=latency, cfg=cfg)
+    others = others_of("svea", committed_tubes_for(MODEL, states, {r: ledger.executing(r, 10.0) for r in MODEL},
+                                                   now=10.0, latency=latency, cfg=cfg))
     spec = RobotReachSpec(robot_id="svea", footprint=Disc(0.3), v_max=0.6, omega_max=1.0, v_cruise=0.4,
                           dv=0.05, domega=0.05, x_radius=(0.03, 0.03, 0.02), current_input=(0.0, 0.0), stop=STOP)
     rc = ReachConfig(dt=0.1, steps=15, sets_in_centre_space=True)
@@ -250,11 +258,38 @@ def test_a_lost_hold_cannot_hide_a_command_from_the_next_robots_check() -> None:
     assert any(c.reason == "robot_intersection" for c in res.certificates)
     # The old behaviour (the HOLD echo erased go2's command: go2 treated as standing) is
     # the injected fault: then svea's straight candidate crosses go2's path unchecked.
-    erased = others_tubes("svea", MODEL, states, {}, now=10.0, latency=latency, cfg=cfg)
+    erased = others_of("svea", committed_tubes_for(MODEL, states, {}, now=10.0, latency=latency, cfg=cfg))
     res_erased = verify_robot((-1.0, 0.0, 0.0), spec, "PROCEED", (3.0, 0.0), compile_obstacles([]), None,
                               erased, rc, t_now=10.0)
     assert sum(c.reason == "robot_intersection" for c in res_erased.certificates) < sum(
         c.reason == "robot_intersection" for c in res.certificates)
+
+
+def test_a_robot_held_by_sync_is_a_set_that_grows_with_its_age_at_the_platforms_limits() -> None:
+    """svea's telemetry stopped 2 s ago, its last state standing still at (-1, 0); svea's
+    commands may have moved it at up to v_max since. go2 stands 1.3 m away: every
+    candidate must meet svea's set. The fault injected is trusting the old state's
+    measured input (v = 0, as for an admitted robot): then svea's set grows only by the
+    tracking error and the disturbance and go2 gets candidates that ignore where svea can be."""
+    cfg = ReachSettings()
+    held = _state("svea", -1.0, 0.0, 0.0).model_copy(update={"held": "stale_input: newest svea/odom is 2.000s old"})
+    go2 = _state("go2", 0.3, 0.0, math.pi / 2)
+    latency = {"go2": 0.05, "svea": 2.0 + 0.05}
+    spec = RobotReachSpec(robot_id="go2", footprint=Disc(0.3), v_max=0.6, omega_max=1.0, v_cruise=0.4,
+                          dv=0.05, domega=0.05, x_radius=(0.03, 0.03, 0.02), current_input=(0.0, 0.0), stop=STOP)
+    rc = ReachConfig(dt=0.1, steps=15, sets_in_centre_space=True)
+
+    def verify(svea_state: SyncedRobotState):
+        others = others_of("go2", committed_tubes_for(MODEL, {"go2": go2, "svea": svea_state}, {}, now=10.0,
+                                                      latency=latency, cfg=cfg))
+        return verify_robot((0.3, 0.0, math.pi / 2), spec, "PROCEED", (0.3, 3.0), compile_obstacles([]), None,
+                            others, rc, t_now=10.0)
+
+    res = verify(held)
+    assert res.decision != "SAFE"
+    assert all(c.reason == "robot_intersection" for c in res.certificates)
+    trusted = verify(held.model_copy(update={"held": None}))
+    assert sum(c.reason == "robot_intersection" for c in trusted.certificates) < len(trusted.certificates)
 
 
 def test_the_ledger_forgets_only_on_expiry_or_the_robots_own_report() -> None:
@@ -291,25 +326,36 @@ def _dynamic_scene(observed_at: float):
                           obstacles=[person], free_space=None, robots={"svea": rc, "go2": rc})
 
 
-def test_scene_age_enters_t_total_and_the_inflation_covers_the_whole_tube() -> None:
+def test_scene_age_is_bounded_by_its_validity_and_the_inflation_covers_the_whole_tube() -> None:
+    from contracts import Action, LatencyTrace, Proposal, SyncedPacket
+    from services.reach.decide import CycleInputs, fail_closed_reason
     from services.reach.service import ReachService
     from shared.clock_offset import OffsetBounds
     from shared.settings import Settings
 
     svc = ReachService(Settings())
-    svc.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock
+    svc.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock; valid until 10.5
     view = ClockView(t_state=9.95, bounds=OffsetBounds(-0.002, 0.003), scene_shift=0.003)
-    from contracts import LatencyTrace, SyncedPacket
-
     packet = SyncedPacket(cycle_id=1, stamp=10.0, robots={}, frame=None, skew=0.0,
                           trace=LatencyTrace(marks={"sensor": 9.95}))
     sensor = svc._sensor_stamp(view, packet)
-    assert sensor == pytest.approx(9.0 - 0.003)  # the scene's observation, not the state (9.95 − 0.003)
-    # With the model stages in T_total a 1.6 s old scene can no longer carry a 1.5 s command.
+    # T_total runs from the robot's state (issue 12): the scene's age is bounded by its
+    # validity instead, where every set is inflated for its age.
+    assert sensor == pytest.approx(9.95 - 0.003)
     d = Decision(cycle_id=1, robot_id="svea", stamp=10.6, sensor_stamp=sensor, label=DecisionLabel.PROCEED,
                  sigma=Sigma.SAFE, verdict=Verdict.SAFE, reason="verified", u_safe={"v": 0.3, "omega": 0.0},
-                 verified_until=11.6, t_state=10.55, valid_until_robot=11.6)
-    assert compose(d, now=10.61, seq=1, cfg=CommandSettings()).reason.startswith("stale_command")
+                 verified_until=11.0, t_state=10.55, valid_until_robot=11.0)
+    assert compose(d, now=10.61, seq=1, cfg=CommandSettings()).sigma is Sigma.SAFE
+    # ... so no tube may end after the scene's expiry (mapped with the camera's offset):
+    # 1.0 s of age + a 0.4 s tube fits the 1.5 s, a 0.6 s tube does not.
+    state = SyncedRobotState(robot_id="svea", pose=Pose(x=0.0, y=0.0, theta=0.0), v=0.0, omega=0.0,
+                             yaw_rate=0.0, mode="active", streams=[])
+    inp = CycleInputs(cycle_id=1, now=10.0, sensor_stamp=sensor, state=state, scene=svc.scene, scene_invalid=None,
+                      proposal=Proposal(cycle_id=1, stamp=9.9, action=Action.PROCEED, backend="t"),
+                      trace=LatencyTrace(), clock=None)
+    assert fail_closed_reason(inp, svc.cfg, horizon_s=0.4) is None
+    why = fail_closed_reason(inp, svc.cfg, horizon_s=0.6)
+    assert why is not None and why.startswith("stale_scene")
     # Dynamic bands reach the end of the longest tube (execution + stop) this cycle.
     sets = svc.robot_sets("svea", 10.0, steps=19, scene_shift=0.003)
     assert sets is not None and sets.obstacles.steps == 19
@@ -317,3 +363,36 @@ def test_scene_age_enters_t_total_and_the_inflation_covers_the_whole_tube() -> N
     with pytest.raises(ValueError, match="clock_offset"):
         svc._static_sets.clear()
         svc.robot_sets("svea", 10.0, steps=19, scene_shift=-5.0)
+
+
+def test_an_approved_robot_is_seen_by_the_next_robots_through_its_verified_tube() -> None:
+    """After an approval the cycle reuses the robot's verified tube as its committed tube
+    (its hull holds every ledger command and the new one, then the stop). When an older
+    command outlives the new one (a clock step), that would end the hull too early: the
+    committed tube is recomputed from the ledger instead."""
+    cfg = ReachSettings()
+    state = _state("go2", 0.0, 0.0, 0.0)
+    model = MODEL["go2"]
+    ledger = CommandLedger({})
+    ledger.approve("go2", (0.3, 0.0), until=10.4, cycle_id=1)
+    spec = reach_spec(model, state, initial_radius(state, model, 0.05, cfg), [e.u for e in ledger.executing("go2", 10.0)])
+    planned = plan_candidates([((0.0, 0.0, 0.0), spec, "PROCEED", (3.0, 0.0))], reach_config(cfg), t_now=10.0)[0]
+    result = evaluate_candidates(planned, compile_obstacles([]), None, [], reach_config(cfg))
+    # No corridor: nothing is SAFE, so pick the straight candidate as if it were chosen.
+    chosen = dataclasses.replace(result, chosen_index=len(planned.inputs) // 2)
+    tube = planned.tubes.candidate(chosen.chosen_index)
+    exec_end = float(tube.t1[tube.exec_steps - 1])
+    ledger.approve("go2", tuple(planned.inputs[chosen.chosen_index]), until=exec_end, cycle_id=2)
+    reused = committed_after_approval(chosen, ledger.executing("go2", 10.0), model, state, now=10.0,
+                                      latency=0.05, cfg=cfg)
+    assert len(reused) == 1 and reused[0].t1[-1] == math.inf
+    np.testing.assert_array_equal(reused[0].pos_generators, tube.pos_generators)
+    # An older command that outlives the new one: recomputed, and the tube then covers
+    # executing it until its own expiry (a longer execution phase).
+    ledger.approve("go2", (0.5, 0.0), until=exec_end + 0.5, cycle_id=0)
+    entries = ledger.executing("go2", 10.0)
+    outlived = committed_after_approval(chosen, entries, model, state, now=10.0, latency=0.05, cfg=cfg)
+    expected = committed_tubes_for({"go2": model}, {"go2": state}, {"go2": entries}, now=10.0,
+                                   latency={"go2": 0.05}, cfg=cfg)["go2"]
+    np.testing.assert_array_equal(outlived[0].pos_centers, expected[0].pos_centers)
+    assert outlived[0].exec_steps > tube.exec_steps

@@ -29,7 +29,13 @@ from contracts import (
 )
 from contracts import topics as T
 from services.reach.bench import _settings, bench_scene
-from services.reach.decide import CycleInputs, decide_robot, fail_closed_reason, others_tubes
+from services.reach.decide import (
+    CycleInputs,
+    committed_tubes_for,
+    decide_robot,
+    fail_closed_reason,
+    others_of,
+)
 from services.reach.service import ReachService
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
@@ -62,8 +68,8 @@ def _inputs(lab: dict[str, Any], rid: str = "go2", **over: Any) -> CycleInputs:
 def _decide(lab: dict[str, Any], inp: CycleInputs, rid: str = "go2") -> tuple[Decision, Any]:
     svc = ReachService(lab["settings"])
     svc.scene = inp.scene if inp.scene is not None else lab["scene"]
-    others = others_tubes(rid, svc.robots, {r: _state(lab, r) for r in svc.robots}, {}, now=lab["now"],
-                          latency={r: 0.07 for r in svc.robots}, cfg=svc.cfg)
+    others = others_of(rid, committed_tubes_for(svc.robots, {r: _state(lab, r) for r in svc.robots}, {},
+                                                now=lab["now"], latency={r: 0.07 for r in svc.robots}, cfg=svc.cfg))
     return decide_robot(inp, svc.robots[rid], svc.robot_sets(rid, lab["now"]), others, svc.cfg, latency=0.07)
 
 
@@ -118,10 +124,29 @@ def test_an_approval_carries_its_verified_tube_and_input(lab):
     d, result = _decide(lab, _inputs(lab))
     assert d.sigma is Sigma.SAFE and d.label.moves and result is not None and result.decision == "SAFE"
     assert (d.u_safe.v, d.u_safe.omega) == result.chosen_input and (d.u_safe.v, d.u_safe.omega) != (0.0, 0.0)
-    assert len(d.tube) == lab["settings"].reach.steps
-    # Executing until verified_until, then the stop manoeuvre inside the same tube.
-    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.tube[0].t0 < d.verified_until <= d.tube[-1].t1
+    # Executing for the commitment (commit_s), then the stop manoeuvre inside the same tube.
+    cfg = lab["settings"].reach
+    assert d.tube[0].t0 == pytest.approx(lab["now"]) and d.tube[0].t0 < d.verified_until < d.tube[-1].t1
+    assert d.verified_until == pytest.approx(lab["now"] + cfg.commit_s)
+    assert len(d.tube) < cfg.steps  # commitment + stop, not the paper's 1.5 s
     assert d.certificate and d.certificate["decision"] == "SAFE"
+
+
+def test_the_initial_set_covers_the_commands_the_robot_may_be_executing(lab):
+    """Noise budget (issue 12): over the state's age the robot may already run a command
+    of the ledger faster than the speed it measured (actuator lag): the initial set grows
+    with the fastest of them, not only with the measured input."""
+    from services.reach.decide import initial_radius
+
+    model = ReachService(lab["settings"]).robots["go2"]
+    state = _state(lab, "go2", v=0.1)
+    cfg = lab["settings"].reach
+    alone = initial_radius(state, model, 0.2, cfg)
+    ledger = initial_radius(state, model, 0.2, cfg, [(0.6, 0.0), (0.2, -0.9)])
+    assert ledger[0] == pytest.approx(alone[0] + (0.6 - 0.1) * 0.2)
+    assert ledger[2] > alone[2]
+    # Localisation enters once, k_σ·σ, the same k_σ as O⁺'s placement terms.
+    assert initial_radius(state, model, 0.0, cfg)[0] == pytest.approx(cfg.k_sigma * state.pose.sigma_xy)
 
 
 def test_with_no_corridor_left_the_gate_refuses(lab):
@@ -159,32 +184,117 @@ class _BrokenSets(ReachService):
 
 
 def test_an_engine_exception_ends_in_an_explicit_hold_with_a_counter(lab):
-    async def go() -> tuple[list[Decision], dict[str, int]]:
-        broker = MemoryBroker()
-        svc = _BrokenSets(lab["settings"])
-        bus = broker.client("reach")
-        await bus.start()
-        svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=SimClock(lab["now"]))
-        svc.scene, svc.proposal = lab["scene"], _proposal(lab)
-        for est in svc.offsets.values():  # clocks the gate can place: the engine is reached
-            est.telemetry(lab["now"] - 0.05, lab["now"] - 0.03)
-            est.echo(lab["now"] - 0.06, lab["now"] - 0.04, lab["now"] - 0.03)
-        seen: list[Decision] = []
-        probe = broker.client("probe")
-        await probe.start()
-
-        async def on(msg: Any) -> None:
-            seen.append(Decision.from_bytes(msg.payload))
-
-        await probe.subscribe(T.ALL_DECISIONS, on)
-        packet = SyncedPacket(cycle_id=3, stamp=lab["now"] - 0.02, skew=0.0,
-                              robots={r: _state(lab, r) for r in svc.robots})
-        await svc.on_packet(packet, None)  # type: ignore[arg-type]
-        await broker.settle()
-        return seen, dict(svc.ctx.counters)
-
-    seen, counters = asyncio.run(go())
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"] - 0.02, skew=0.0,
+                          robots={r: _state(lab, r) for r in ("go2", "svea")})
+    seen, counters = asyncio.run(_run_packet(lab, packet, svc=_BrokenSets(lab["settings"])))
     assert {d.robot_id for d in seen} == {"go2", "svea"}
     assert all(d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE for d in seen)
     assert all(d.reason == "gate_error:ZeroDivisionError" for d in seen)
     assert counters["rejected.gate_error"] == 2
+
+
+# -- partial packets: a robot the sync gate holds, a robot missing from the packet -------
+
+
+def _age_state(lab: dict[str, Any], rid: str, age: float, *, held: str | None = None) -> SyncedRobotState:
+    return _state(lab, rid).model_copy(update={
+        "streams": [StreamStamp(stream=s, seq=1, stamp=lab["now"] - age) for s in ("odom", "imu", "state")],
+        "held": held})
+
+
+async def _run_packet(lab: dict[str, Any], packet: SyncedPacket, svc: ReachService | None = None,
+                      clock: Any = None) -> tuple[list[Decision], dict[str, int]]:
+    broker = MemoryBroker()
+    svc = svc if svc is not None else ReachService(lab["settings"])
+    bus = broker.client("reach")
+    await bus.start()
+    svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=clock or SimClock(lab["now"]))
+    svc.scene, svc.proposal = lab["scene"], _proposal(lab)
+    for est in svc.offsets.values():  # clocks the gate can place: the engine is reached
+        est.telemetry(lab["now"] - 0.05, lab["now"] - 0.03)
+        est.echo(lab["now"] - 0.06, lab["now"] - 0.04, lab["now"] - 0.03)
+    seen: list[Decision] = []
+    probe = broker.client("probe")
+    await probe.start()
+
+    async def on(msg: Any) -> None:
+        seen.append(Decision.from_bytes(msg.payload))
+
+    await probe.subscribe(T.ALL_DECISIONS, on)
+    await svc.on_packet(packet, None)  # type: ignore[arg-type]
+    await broker.settle()
+    return seen, dict(svc.ctx.counters)
+
+
+def test_a_robot_held_by_sync_holds_alone_and_stays_in_the_others_view_with_its_age(lab, monkeypatch):
+    import services.reach.service as reach_service
+
+    seen_states: list[Any] = []
+    real = reach_service.committed_tubes_for
+
+    def recording(robots, states, executing, *, now, latency, cfg):
+        seen_states.append((dict(states), dict(latency), now))
+        return real(robots, states, executing, now=now, latency=latency, cfg=cfg)
+
+    monkeypatch.setattr(reach_service, "committed_tubes_for", recording)
+    held = "stale_input: newest svea/odom is 0.800s old > max_age 0.25s"
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"], skew=0.0,
+                          robots={"go2": _age_state(lab, "go2", 0.02), "svea": _age_state(lab, "svea", 0.8, held=held)})
+    seen, counters = asyncio.run(_run_packet(lab, packet))
+    by = {d.robot_id: d for d in seen}
+    assert by["svea"].label is DecisionLabel.HOLD and by["svea"].sigma is Sigma.UNSAFE
+    assert by["svea"].reason == f"sync:{held}" and counters["held.sync"] == 1
+    assert not by["go2"].reason.startswith(("sync:", "robot_unplaced"))
+    # go2 was checked against svea's old state, grown by at least its 0.8 s of age.
+    states, latency, now = seen_states[0]
+    assert states["svea"].held == held and latency["svea"] >= now - (lab["now"] - 0.8)
+
+
+def test_a_robot_missing_from_the_packet_holds_every_robot(lab):
+    """The old gate skipped a robot absent from the packet (a counter only) and verified
+    the others as if it were not there: fail open once packets can be partial."""
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"], skew=0.0, robots={"go2": _age_state(lab, "go2", 0.02)})
+    seen, counters = asyncio.run(_run_packet(lab, packet))
+    assert {d.robot_id for d in seen} == {"go2", "svea"}
+    assert all(d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE for d in seen)
+    assert all(d.reason.startswith("robot_unplaced:svea") for d in seen)
+    assert counters["held.robot_unplaced"] == 2 and counters["rejected.robot_missing_from_packet"] == 1
+    # A robot without a state has no committed tube: nothing may stand in for it.
+    svc = ReachService(lab["settings"])
+    tubes = committed_tubes_for(svc.robots, {"go2": _state(lab, "go2")}, {}, now=lab["now"],
+                                latency={"go2": 0.07}, cfg=svc.cfg)
+    assert set(tubes) == {"go2"}
+
+
+def test_every_robots_tubes_start_at_the_instant_its_latency_is_measured_at(lab, monkeypatch):
+    """Robots are decided one after another; the old gate measured every state's age once,
+    at the packet's arrival, while a later robot's tubes started later. The cycle now
+    takes one instant for everything: every tube starts at it and every latency covers
+    the state's age at it, however long the cycle then takes."""
+    import services.reach.service as reach_service
+
+    got: list[tuple[float, dict[str, float]]] = []
+    starts: list[float] = []
+    real, real_plan = reach_service.committed_tubes_for, reach_service.plan_candidates
+
+    def recording(robots, states, executing, *, now, latency, cfg):
+        got.append((now, dict(latency)))
+        return real(robots, states, executing, now=now, latency=latency, cfg=cfg)
+
+    def planning(requests, config, *, t_now):
+        starts.append(t_now)
+        return real_plan(requests, config, t_now=t_now)
+
+    monkeypatch.setattr(reach_service, "committed_tubes_for", recording)
+    monkeypatch.setattr(reach_service, "plan_candidates", planning)
+    clock = SimClock(lab["now"])
+    ticks = iter(range(1, 1000))
+    real_now = clock.now
+    monkeypatch.setattr(clock, "now", lambda: real_now() + 0.3 * next(ticks))
+    packet = SyncedPacket(cycle_id=3, stamp=lab["now"], skew=0.0,
+                          robots={r: _age_state(lab, r, 0.02) for r in ("go2", "svea")})
+    asyncio.run(_run_packet(lab, packet, clock=clock))
+    assert len(got) == 1 and starts == [got[0][0]]
+    now, latency = got[0]
+    for r in ("go2", "svea"):
+        assert latency[r] >= now - (lab["now"] - 0.02)

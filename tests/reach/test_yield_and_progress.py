@@ -126,9 +126,11 @@ def test_yield_motion_is_labelled_as_a_deviation_and_waiting_as_wait():
 
 
 def _boxed(open_side: float | None) -> RobotSets:
-    """O⁺ all around (5, 2.5) at 0.35 m from the centre, except a 0.5 m gap toward
-    `open_side`: room to turn on the spot, none to translate (but through the gap)."""
-    ring = shapely.Point(5.0, 2.5).buffer(1.5).difference(shapely.Point(5.0, 2.5).buffer(0.35))
+    """O⁺ all around (5, 2.5) at 0.15 m from the centre, except a 0.5 m gap toward
+    `open_side`: room to turn on the spot, none to translate (but through the gap). O⁺
+    is in centre-point space: the robot's reference point reaches ~0.2 m ahead within
+    its 0.4 s execution phase and the stop."""
+    ring = shapely.Point(5.0, 2.5).buffer(1.5).difference(shapely.Point(5.0, 2.5).buffer(0.15))
     if open_side is not None:
         gap = shapely.LineString([(5.0, 2.5), (5.0 + 2 * math.cos(open_side), 2.5 + 2 * math.sin(open_side))])
         ring = ring.difference(gap.buffer(0.25))
