@@ -331,10 +331,11 @@ def committed_after_approval(
     stops earlier or executes an older command stays inside it (its input moves inside a
     box that contains 0). That holds only if no older command outlives the new one; then
     (a clock step, a longer earlier phase) the committed tube is recomputed."""
-    # The chosen tube itself, not the planned fan's row: a refined result (CREEP, YIELD)
-    # may come from another fan than the one planned.
-    assert result.chosen_index is not None
-    tube = result.tube
+    # The chosen candidate's body tube from the result's own fan, not the planned fan's
+    # row (a refined result, CREEP or YIELD, may come from another fan) and not
+    # `result.tube` (with sets in centre space that is the reference-point view, without
+    # the footprint: the others' η_int would miss this body).
+    tube = result.chosen_body_tube()
     n_exec = tube.exec_steps if tube.exec_steps is not None else tube.n_steps
     if robot.stop is not None and all(e.until <= float(tube.t1[n_exec - 1]) for e in entries):
         return [tube.held_at_end()]

@@ -201,7 +201,11 @@ class GateResult:
         inputs: (B, 2) all candidate inputs.
         certificates: one per candidate.
         verdicts: one verdict string per candidate.
-        candidate_tubes: tubes of all candidates (B).
+        candidate_tubes: tubes of all candidates (B), as η_obs and η_cor tested them (with
+            ``sets_in_centre_space`` the reference-point sets, without the footprint).
+        body_tubes: tubes of all candidates (B) with the robot's footprint: what the
+            other robots' η_int must be tested against once one is committed
+            (:meth:`chosen_body_tube`). None only where the result was built without it.
     """
 
     robot_id: str
@@ -214,6 +218,15 @@ class GateResult:
     certificates: tuple[Certificate, ...]
     verdicts: tuple[str, ...] = field(default=())
     candidate_tubes: Tube | None = None
+    body_tubes: Tube | None = None
+
+    def chosen_body_tube(self) -> Tube:
+        """The chosen candidate's tube with the robot's body (B = 1): its committed tube.
+        Never the reference-point view: committed tubes are tested against the other
+        robots' bodies in η_int, and a point set there would leave this body out."""
+        if self.chosen_index is None or self.body_tubes is None:
+            raise ReachInputError("result", "a SAFE result with body tubes", f"chosen_index={self.chosen_index}")
+        return self.body_tubes.candidate(self.chosen_index)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-serialisable summary (no set arrays)."""
@@ -605,7 +618,8 @@ def _evaluate(
             None if r_cor is None else _slice_result(r_cor, sl),
             _slice_result(r_int, sl),
         )
-        results.append(_result_for(spec.robot_id, q, g, u, certs, constrained.candidates(sl), config))
+        results.append(_result_for(spec.robot_id, q, g, u, certs, constrained.candidates(sl), config,
+                                   bodies=tubes.candidates(sl)))
     return tuple(results)
 
 
@@ -669,6 +683,8 @@ def _result_for(
     certs: tuple[Certificate, ...],
     tubes: Tube,
     config: ReachConfig,
+    *,
+    bodies: Tube | None = None,
 ) -> GateResult:
     verdicts = tuple(c.verdict for c in certs)
     best = _select_best(inputs, certs, q, g, config.horizon)
@@ -695,6 +711,7 @@ def _result_for(
         certificates=certs,
         verdicts=verdicts,
         candidate_tubes=tubes,
+        body_tubes=bodies,
     )
 
 

@@ -379,9 +379,8 @@ def test_an_approved_robot_is_seen_by_the_next_robots_through_its_verified_tube(
     planned = plan_candidates([((0.0, 0.0, 0.0), spec, "PROCEED", (3.0, 0.0))], reach_config(cfg), t_now=10.0)[0]
     result = evaluate_candidates(planned, compile_obstacles([]), None, [], reach_config(cfg))
     # No corridor: nothing is SAFE, so pick the straight candidate as if it were chosen.
-    straight = len(planned.inputs) // 2
-    tube = planned.tubes.candidate(straight)
-    chosen = dataclasses.replace(result, chosen_index=straight, tube=tube)
+    chosen = dataclasses.replace(result, chosen_index=len(planned.inputs) // 2)
+    tube = planned.tubes.candidate(chosen.chosen_index)
     exec_end = float(tube.t1[tube.exec_steps - 1])
     ledger.approve("go2", tuple(planned.inputs[chosen.chosen_index]), until=exec_end, cycle_id=2)
     reused = committed_after_approval(chosen, ledger.executing("go2", 10.0), model, state, now=10.0,
