@@ -506,6 +506,9 @@ class RobotRequest:
     base: Mapping[str, object]
     #: How far inside the corridor the target is kept (`steer_request`), m.
     centring: float = 0.0
+    #: Try the CREEP fan first (`ReachSettings.creep_after_cut_s`): the robot's last
+    #: approval was cut short.
+    creep_first: bool = False
 
     def engine_request(self) -> tuple[tuple[float, float, float], RobotReachSpec, str, tuple[float, float] | None]:
         return (self.state, self.spec, self.mode.value, self.target)
@@ -589,7 +592,8 @@ def refine_result(inp: CycleInputs, request: RobotRequest, robot: RobotModel, se
         return result, None
     dynamic = bool(request.base.get("dynamic_scene"))
     following = request.mode is Action.PROCEED and result.reason == "robot_intersection"
-    if not _translates(result) and not dynamic and not following and abs(inp.state.v) <= CREEP_FROM_MPS:
+    if ((not _translates(result) or request.creep_first) and not dynamic and not following
+            and abs(inp.state.v) <= CREEP_FROM_MPS):
         # Lower speed, shorter arcs, smaller tubes: a narrow gap the fan at cruise speed
         # cannot prove may still have a provable option (and, for a robot that can, a
         # turn on the spot where PROCEED's fan has none). Not near people: there a creep
@@ -597,7 +601,8 @@ def refine_result(inp: CycleInputs, request: RobotRequest, robot: RobotModel, se
         # stutters (switching doubled in S3); and only from (nearly) standing: a moving
         # robot's hull holds its speed anyway. Nor when PROCEED is refused by another
         # robot ahead (following it): creeping into its tube only makes both stutter;
-        # passing it is AVOID_AND_PROCEED's.
+        # passing it is AVOID_AND_PROCEED's. `creep_first`: the cruise fan's last approval
+        # was cut short at once, so a translating creep is preferred even to it.
         creep = verify_robot(q, spec, "CREEP", target, sets.obstacles, sets.corridor, list(others), rc,
                              t_now=inp.now)
         if _translates(creep) or (result.decision != "SAFE" and creep.decision == "SAFE"):

@@ -11,6 +11,7 @@ robot approved earlier in the cycle is in the ledger for the next ones.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -57,6 +58,7 @@ from shared.geometry.polygons import to_shapely
 from shared.limits import at_most
 from shared.reach import (
     CompiledObstacles,
+    GateResult,
     PlannedCandidates,
     StepwiseObstacles,
     StopManoeuvre,
@@ -117,6 +119,10 @@ class ReachService(Service):
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
         self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
+        # Per robot: when its last engine approval was made, and when one was last cut
+        # short (withheld by the gate within `commit_s` of it): `creep_after_cut_s`.
+        self.approved_at: dict[str, float] = {}
+        self.cut_short_at: dict[str, float] = {}
 
     async def setup(self, ctx: ServiceContext) -> None:
         await ctx.subscribe(T.GEOMETRY, self.on_scene, model=GeometricScene)
@@ -287,6 +293,7 @@ class ReachService(Service):
                 ctx.count("held.clock_offset")
             if not decision.label.moves:
                 self.withheld[rid] = (decision.stamp, decision.label)  # the gate's verdict, before the dwell
+            self._note_cut_short(rid, decision, result)
             decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
             decision = decision.model_copy(update={"trace": decision.trace.mark("reach_out", ctx.clock.now())})
             if decision.sigma is Sigma.SAFE and decision.verified_until is not None and result is not None:
@@ -299,6 +306,20 @@ class ReachService(Service):
                     latency=cycle.latency[rid], cfg=self.cfg)
             ctx.count(f"decisions.{decision.label.value.lower()}")
             await ctx.publish(T.decision(rid), decision)
+
+    def _note_cut_short(self, rid: str, decision: Decision, result: GateResult | None) -> None:
+        """Track approvals the gate itself withdraws at once (`creep_after_cut_s`): an
+        engine verdict that withholds within `commit_s` of the robot's last approval, for
+        the static scene (corridor or static obstacles; not another robot or a person,
+        whose sets move: creeping there only stutters, as S3 showed)."""
+        if result is None:
+            return
+        if decision.label.moves and decision.sigma is Sigma.SAFE:
+            self.approved_at[rid] = decision.stamp
+        elif (not decision.label.moves and result.decision != "SAFE" and not decision.dynamic_scene
+              and result.reason.startswith(("corridor_exit", "obstacle_intersection"))
+              and at_most(decision.stamp - self.approved_at.get(rid, -math.inf), self.cfg.commit_s or 0.0)):
+            self.cut_short_at[rid] = decision.stamp
 
     def prepare_cycle(self, packet: SyncedPacket) -> TeamCycle:
         """Everything of one cycle that comes before the tubes, at one instant `now`: every
@@ -373,8 +394,10 @@ class ReachService(Service):
         committed = committed_tubes_for(self.robots, cycle.states, cycle.executing, now=cycle.now,
                                         latency=cycle.latency, cfg=self.cfg)
         for rid, request in cycle.requests.items():
-            cycle.requests[rid] = steer_request(request, self.robots[rid], cycle.sets[rid],
-                                                others_of(rid, committed), self.cfg)
+            request = steer_request(request, self.robots[rid], cycle.sets[rid], others_of(rid, committed), self.cfg)
+            if at_most(cycle.now - self.cut_short_at.get(rid, -math.inf), self.cfg.creep_after_cut_s):
+                request = dataclasses.replace(request, creep_first=True)
+            cycle.requests[rid] = request
         planned = plan_candidates([r.engine_request() for r in cycle.requests.values()], reach_config(self.cfg),
                                   t_now=cycle.now)
         return committed, dict(zip(cycle.requests, planned, strict=True))

@@ -69,6 +69,13 @@ class ReachSettings(BaseModel):
     centre_margin_m: float = Field(0.3, ge=0)
     #: A robot passing another steers to r_self + r_other + this (m) beside it.
     pass_margin_m: float = Field(0.5, ge=0)
+    #: After an approval is cut short (the robot's next gate verdict, within `commit_s` of
+    #: it, withholds: it is stopped again at once), the robot tries the slow CREEP fan
+    #: first for this long, s. In a doorway, facing a jamb, the cruise fan is provable from
+    #: standing but not once moving (every new commitment reaches further), and the robot
+    #: starts and stops a centimetre at a time; creeping, each commitment is short enough to
+    #: be renewed. Selection only (the creep is verified like any candidate); 0 disables.
+    creep_after_cut_s: float = Field(3.0, ge=0)
     #: A scene (or a scene failure event) stamped further than this ahead of the gate's
     #: clock is refused (s): it could otherwise pin the gate ("older_scene" for every real
     #: scene after it).

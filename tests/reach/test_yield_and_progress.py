@@ -18,6 +18,7 @@ from contracts import Action, LatencyTrace, Pose, Proposal, StreamStamp, SyncedR
 from services.reach.decide import (
     CycleInputs,
     RobotModel,
+    RobotRequest,
     RobotSets,
     detour_target,
     label_for,
@@ -25,6 +26,7 @@ from services.reach.decide import (
     progress_rule,
     reach_config,
     reach_spec,
+    refine_result,
 )
 from services.reach.settings import ReachSettings
 from shared.reach import (
@@ -166,6 +168,28 @@ def test_a_turn_in_progress_is_never_reversed():
     assert res.chosen_input is not None and res.chosen_input[1] > 0.0
     out, _ = progress_rule(res, q, spec, _inputs(st, executing=((0.0, -0.5),)), sets, [], CFG)
     assert out.chosen_input is None or out.chosen_input[1] < 0.0  # keeps turning right, or holds
+
+
+def test_after_an_approval_is_cut_short_a_robot_creeps_and_only_on_verified_candidates():
+    """`creep_first` (the robot's last approval was withdrawn at once, as facing a doorway
+    jamb): a translating CREEP candidate is preferred to the cruise fan's, and it is one
+    the predicates found SAFE; without it the cruise candidate stands."""
+    sets = _sets(shapely.box(0, 0, 10, 5), [shapely.box(5.9, 1.5, 6.5, 3.5)])  # a wall 0.9 m ahead
+    st = _state(5.0, 2.5, 0.0)
+    q, spec, res = _verify(st, "PROCEED", (9.0, 2.5), sets)
+    assert res.decision == "SAFE" and res.chosen_input is not None and res.chosen_input[0] > 0.3  # cruise
+    request = RobotRequest(state=q, spec=spec, mode=Action.PROCEED, target=(9.0, 2.5), view=None,
+                           base={"dynamic_scene": False})
+    kept, _ = refine_result(_inputs(st), request, _model(), sets, res, [], CFG)
+    assert kept.chosen_input == res.chosen_input
+    crept, _ = refine_result(_inputs(st), dataclasses.replace(request, creep_first=True), _model(), sets, res, [],
+                             CFG)
+    assert crept.chosen_input is not None and 0.0 < crept.chosen_input[0] <= 0.25 * 0.4 + 1e-9
+    assert crept.certificates[crept.chosen_index].verdict == "SAFE"
+    # Near people (a dynamic scene) the cruise candidate stands: creeping there stutters.
+    near, _ = refine_result(_inputs(st), dataclasses.replace(request, creep_first=True, base={"dynamic_scene": True}),
+                            _model(), sets, res, [], CFG)
+    assert near.chosen_input == res.chosen_input
 
 
 # -- steering targets ------------------------------------------------------------------------------

@@ -27,12 +27,7 @@ def _run(name: str, *, seed: int, reasoner: str = "rules", seconds: float | None
     return run, scenario_metrics(run)
 
 
-# D2 seed 3: the two pass each other, but the SVEA ends pressed against the north wall,
-# parallel to it, where every forward arc's tube leaves the corridor by a centimetre or
-# two; it creeps on too slowly to reach its goal within the 100 s (README, issue 12).
-_CASES = [pytest.param(name, seed, marks=[pytest.mark.xfail(strict=True, reason="D2 seed 3: SVEA boxed against the wall")]
-                       if (name, seed) == ("D2", 3) else [])
-          for name in DEADLOCK_SCENARIOS for seed in (1, 2, 3)]
+_CASES = [(name, seed) for name in DEADLOCK_SCENARIOS for seed in (1, 2, 3)]
 
 
 @pytest.mark.slow
