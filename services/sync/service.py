@@ -195,7 +195,8 @@ class SyncService(Service):
         # Only the camera robot's streams: they place the camera; the others are not read.
         needed = [(cam, s) for s in STATE_STREAMS]
         newest = [self.buffers.latest(k, now) for k in needed]
-        caught_up_to = float("-inf") if None in newest else min(s.stamp for s in newest)
+        stamps = [s.stamp for s in newest if s is not None]
+        caught_up_to = min(stamps) if len(stamps) == len(needed) else float("-inf")
         ready = [i for i, f in enumerate(waiting)
                  if f.header.stamp <= caught_up_to or not now - f.header.stamp < self.cfg.frame_wait]
         if not ready:
