@@ -6,7 +6,9 @@ projected through the camera model so the boxes are geometrically consistent) an
 times `convert` on it: first without memory (the old corridor, `no_memory_*`), then with
 the world model after `--memory-s` (30) seconds of scenes of a camera sweeping its view
 at 10 Hz, timing each further scene's update and corridor extraction (`p50_ms`, ...).
-Prints JSON: {"detections", "p50_ms", "p99_ms", "no_memory_p50_ms", ...}.
+Prints JSON: {"detections", "p50_ms", "p99_ms", "no_memory_p50_ms", ...}; `cpu_p50_ms` and
+`no_memory_cpu_p50_ms` are the same calls' CPU time (thread time), which a loaded machine
+inflates less than the wall time.
 """
 
 from __future__ import annotations
@@ -163,16 +165,22 @@ def bench_main(argv: list[str]) -> int:
         k += 1
         t += period
     times = []
+    # CPU time of this thread as well: on a shared machine the wall time also holds the
+    # time the process waited for a core.
+    cpu: list[float] = []
+    base_cpu: list[float] = []
     scene = None
     for _ in range(args.repeats):
         frame, theta = _moved(interp, k, t, period)
         pose_k = {**poses, "go2": poses["go2"].model_copy(update={"theta": theta})}
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         res = convert_with_report(frame, now=t, world=world, **{**kw, "poses": pose_k})
         times.append((time.perf_counter() - t0) * 1e3)
-        t0 = time.perf_counter()
+        cpu.append((time.thread_time() - c0) * 1e3)
+        t0, c0 = time.perf_counter(), time.thread_time()
         convert(interp, now=now, **kw)
         base.append((time.perf_counter() - t0) * 1e3)
+        base_cpu.append((time.thread_time() - c0) * 1e3)
         world = res.world or world
         scene = res.scene
         k += 1
@@ -193,6 +201,8 @@ def bench_main(argv: list[str]) -> int:
         "no_memory_p99_ms": round(float(np.percentile(old, 99)), 3),
         "ratio_p50_vs_no_memory": round(float(np.percentile(arr, 50) / np.percentile(old, 50)), 3),
         "ratio_median_paired": round(float(np.median(arr / old)), 3),
+        "cpu_p50_ms": round(float(np.percentile(cpu, 50)), 3),
+        "no_memory_cpu_p50_ms": round(float(np.percentile(base_cpu, 50)), 3),
         "obstacles": len(scene.obstacles) if scene else 0,
         "paths": {rid: len(rc.candidate_path) for rid, rc in scene.robots.items()} if scene else {},
     }

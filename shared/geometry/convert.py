@@ -53,7 +53,7 @@ from shared.geometry.inflation import (
     InflationSettings,
     erode_polygon,
     inflate_polygon,
-    inflate_polygons,
+    inflate_polygons_memo,
     inflation_terms,
     offset_factor,
     transfer_radius,
@@ -61,9 +61,10 @@ from shared.geometry.inflation import (
 from shared.geometry.polygons import (
     DegeneratePolygon,
     as_region,
+    cached_contracts,
     checked_region,
-    polygon_contract,
-    polygon_contracts,
+    disc,
+    disc_ring,
     polygons_of,
     region_contract,
     to_shapely,
@@ -87,7 +88,7 @@ from shared.geometry.world_model import (
     body_discs,
     frustum_world,
     observed_free,
-    occlusion_shadow,
+    occlusion_shadows,
 )
 from shared.limits import at_least, at_most
 
@@ -298,9 +299,7 @@ def convert_with_report(
 
     # -- the map prior (validated like perception: a broken map is inconsistent too) --
     try:
-        workspace = checked_region(to_shapely(map_prior.workspace), "map.workspace", min_area, grow=False) if map_prior.workspace else None
-        map_obs = [(lab, checked_region(to_shapely(p), f"map.obstacles[{i}]", min_area)) for i, (lab, p) in enumerate(map_prior.obstacles)]
-        map_haz = [checked_region(to_shapely(p), f"map.hazards[{i}]", min_area) for i, p in enumerate(map_prior.hazards)]
+        workspace, map_obs, map_haz = _map_sets(map_prior, min_area)
     except DegeneratePolygon as exc:
         raise GeometryRejection("degenerate_polygon", str(exc)) from exc
 
@@ -327,20 +326,20 @@ def convert_with_report(
     if cam_pose is not None:
         for hz in proj.hazards:
             hazards.append(inflate_polygon(hz.region, transfer_radius(cam_pose, hz.lever_arm_m, inf), inf.quad_segs))
-        if proj.floor:
-            lever = max(f.lever_arm_m for f in proj.floor)
-            floor_seen = as_region([p for f in proj.floor for p in polygons_of(f.region)])
-            # Placed in the world with an uncertain camera pose: the floor may be smaller
-            # than it looks, the not-floor larger.
-            floor_seen = erode_polygon(floor_seen, transfer_radius(cam_pose, lever, inf), inf.quad_segs)
-            if workspace is not None and settings.carve_unlabelled_floor:
-                nf, nf_lever = project_not_floor(model, proj.floor, cam_pose, ps)
-                if not nf.is_empty:
-                    not_floor = inflate_polygon(nf, transfer_radius(cam_pose, nf_lever, inf), inf.quad_segs)
+    n_scene_hazards = len(hazards) - len(map_haz)
+    if cam_pose is not None and proj.floor:
+        lever = max(f.lever_arm_m for f in proj.floor)
+        floor_seen = as_region([p for f in proj.floor for p in polygons_of(f.region)])
+        # Placed in the world with an uncertain camera pose: the floor may be smaller
+        # than it looks, the not-floor larger.
+        floor_seen = erode_polygon(floor_seen, transfer_radius(cam_pose, lever, inf), inf.quad_segs)
+        if workspace is not None and settings.carve_unlabelled_floor:
+            nf, nf_lever = project_not_floor(model, proj.floor, cam_pose, ps)
+            if not nf.is_empty:
+                not_floor = inflate_polygon(nf, transfer_radius(cam_pose, nf_lever, inf), inf.quad_segs)
     footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
     layers: WorldLayersNow | None = None
     remembered: list[RememberedObstacle] = []
-    bodies: BaseGeometry | None = None
     if world is not None:
         world = _observe(world, model, proj, perceived, hazards[len(map_haz):], floor_seen, frame, cam_pose,
                          poses, robots, settings)
@@ -354,11 +353,10 @@ def convert_with_report(
         hazards.extend(layers.hazards)
         footprints.extend(o.footprint for o in remembered)
         parts = [g for g in (layers.observed_free, layers.known_free) if not g.is_empty]
-        if workspace is not None:
-            parts.append(workspace)
-        bodies = body_discs(poses, {rid: sp.r_robot for rid, sp in robots.items()},
-                            settings.world_model.self_margin_m, 4)
-        parts.append(bodies)
+        if workspace is not None and map_prior.workspace not in world.site.known_free:
+            parts.append(workspace)  # (a model built from this map holds it in known_free)
+        parts.extend(body_discs(poses, {rid: sp.r_robot for rid, sp in robots.items()},
+                                settings.world_model.self_margin_m, 4, union=False))
         base = shapely.unary_union(parts)
         if not layers.walls.is_empty:
             base = base.difference(layers.walls)
@@ -375,7 +373,7 @@ def convert_with_report(
         if settings.assume_blind_zone_free and cam_pose is not None and cam_robot is not None:
             base = shapely.unary_union([base, _blind_zone(model, cam_pose, poses.get(cam_robot), robots.get(cam_robot), inf.quad_segs)])
         free = free_space(base, hazards=hazards, footprints=footprints)
-    free = as_region([p for p in polygons_of(free) if p.area > settings.min_free_area_m2])
+    free = _drop_specks(free, settings.min_free_area_m2)
 
     # -- goal ----------------------------------------------------------------------------
     goal = None
@@ -390,15 +388,19 @@ def convert_with_report(
 
     # -- raw obstacles O -------------------------------------------------------------------
     entries: list[tuple[Obstacle, shapely.Polygon, float]] = []
+    # Every footprint's contract in one vectorised pass.
+    # Map and remembered footprints outlive the scene: their exports are reused.
+    lasting = [i < len(map_obs) + len(remembered) for i in range(len(map_obs) + len(remembered) + len(perceived))]
+    shapes = cached_contracts([g for _, g in map_obs] + [o.footprint for o in remembered] + [po.footprint for po in perceived], lasting)
     for i, (lab, g) in enumerate(map_obs):
         ob = Obstacle(
-            obstacle_id=f"map/{i}", label=lab, source="map", footprint=polygon_contract(g), dynamic=False,
+            obstacle_id=f"map/{i}", label=lab, source="map", footprint=shapes[i], dynamic=False,
             confidence=1.0, reprojection_error_m=0.0, range_m=None, observed_at=observed_at,
         )
         entries.append((ob, g, 0.0))
     for o in remembered:
         ob = Obstacle(
-            obstacle_id=f"mem/{o.key}", label=o.label, source="perception", footprint=polygon_contract(o.footprint),
+            obstacle_id=f"mem/{o.key}", label=o.label, source="perception", footprint=shapes[len(entries)],
             dynamic=False, confidence=o.confidence, reprojection_error_m=o.reprojection_error_m, range_m=o.range_m,
             observed_at=min(o.seen_at, observed_at),
         )
@@ -408,7 +410,7 @@ def convert_with_report(
         assert frame is not None
         ob = Obstacle(
             obstacle_id=f"{frame.robot_id}/{frame.seq}/{po.index}", label=po.cls, source="perception",
-            footprint=polygon_contract(po.footprint), dynamic=po.prior.dynamic, confidence=po.confidence,
+            footprint=shapes[len(entries)], dynamic=po.prior.dynamic, confidence=po.confidence,
             reprojection_error_m=po.reprojection_error_m, range_m=po.range_m, observed_at=observed_at,
         )
         entries.append((ob, po.footprint, po.lever_arm_m))
@@ -432,12 +434,14 @@ def convert_with_report(
                 ob, r_robot=spec.r_robot, v_max=spec.v_max,
                 camera_pose=mem_pose.get(ob.obstacle_id, cam_pose), lever_arm_m=lever, now=now, s=inf,
             )
-        plus = inflate_polygons([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs)
-        inflated = dict(zip((ob.obstacle_id for ob, _, _ in entries), polygon_contracts(list(plus)), strict=True))
+        # (Obstacles that persist across scenes keep their dilation and its contract.)
+        plus = inflate_polygons_memo([g for _, g, _ in entries], [t.r_safe for t in terms.values()], inf.quad_segs, lasting)
+        inflated = dict(zip((ob.obstacle_id for ob, _, _ in entries), cached_contracts(plus, lasting), strict=True))
         path_sets[rid] = (corridor, plus)
-        if settings.path_clearance_m > 0.0 and plus:
+        if settings.path_clearance_m > 0.0 and plus and spec.goal is not None:
             # Plan with room for the tube around the centre line; the exact sets are
-            # the fallback when the robot already stands inside that margin.
+            # the fallback when the robot already stands inside that margin. Only a robot
+            # with its own goal plans alone against these (the shared search does not).
             wide = list(shapely.buffer(np.array(plus, dtype=object), settings.path_clearance_m, quad_segs=1))
             wide_sets[rid] = (corridor, wide)
         built[rid] = (inflated, terms, corridor)
@@ -486,6 +490,9 @@ def convert_with_report(
         for rid, (inflated, terms, corridor) in built.items()
     }
 
+    # Map and remembered hazards outlive the scene; this frame's do not.
+    scene_hazards = {id(h) for h in hazards[len(map_haz):len(map_haz) + n_scene_hazards]}
+    hazard_parts = [p for h in hazards for p in polygons_of(h)]
     scene = GeometricScene(
         cycle_id=cycle_id,
         observed_at=observed_at,
@@ -494,7 +501,7 @@ def convert_with_report(
         expires_at=min(observed_at + settings.scene_expiry_s, now + settings.world_model.people_lookahead_s),
         frame=frame,
         obstacles=[e[0] for e in entries],
-        hazards=[polygon_contract(p) for h in hazards for p in polygons_of(h)],
+        hazards=cached_contracts(hazard_parts, [id(p) not in scene_hazards for p in hazard_parts]),
         free_space=region_contract(free, settings.min_free_area_m2),
         robots=constraints,
         goal=goal,
@@ -502,6 +509,44 @@ def convert_with_report(
         trace=interp.trace if interp is not None else LatencyTrace(),
     )
     return ConversionResult(scene=scene, rejections=rejections, world=world)
+
+
+def _drop_specks(free: BaseGeometry, min_area: float) -> BaseGeometry:
+    """Free space without parts of `min_area` or less (dropping free space is safe). The
+    parts of a valid region are disjoint: what is kept needs no union."""
+    parts = polygons_of(free)
+    kept = [p for p in parts if p.area > min_area]
+    if len(kept) == len(parts) and isinstance(free, shapely.Polygon | shapely.MultiPolygon):
+        return free
+    if not kept:
+        return shapely.Polygon()
+    if len(kept) == 1:
+        return kept[0]
+    if isinstance(free, shapely.MultiPolygon):
+        return shapely.MultiPolygon(kept)
+    return as_region(kept)  # (a collection: its parts may touch)
+
+
+MapSets = tuple[BaseGeometry | None, list[tuple[str, BaseGeometry]], list[BaseGeometry]]
+#: The last validated map (the service passes the same frozen MapPrior every cycle).
+_map_cache: tuple[MapPrior, float, MapSets] | None = None
+
+
+def _map_sets(map_prior: MapPrior, min_area: float) -> MapSets:
+    """The map's workspace, obstacles and hazards as checked shapely regions; raises
+    DegeneratePolygon. The result of the last map is reused (a MapPrior is frozen and
+    shapely geometries are immutable); a broken map is never cached, so it is refused
+    every cycle."""
+    global _map_cache
+    hit = _map_cache
+    if hit is not None and hit[0] is map_prior and hit[1] == min_area:
+        return hit[2]
+    workspace = checked_region(to_shapely(map_prior.workspace), "map.workspace", min_area, grow=False) if map_prior.workspace else None
+    map_obs = [(lab, checked_region(to_shapely(p), f"map.obstacles[{i}]", min_area)) for i, (lab, p) in enumerate(map_prior.obstacles)]
+    map_haz = [checked_region(to_shapely(p), f"map.hazards[{i}]", min_area) for i, p in enumerate(map_prior.hazards)]
+    out: MapSets = (workspace, map_obs, map_haz)
+    _map_cache = (map_prior, min_area, out)
+    return out
 
 
 def _observe(
@@ -534,8 +579,9 @@ def _observe(
         if rid == frame.robot_id or rid not in robots:
             continue
         grow = robots[rid].r_robot + wm.team_shadow_margin_m
-        mates.append(shapely.Point(p.x, p.y).buffer(grow, quad_segs=4))
-    behind = shapely.unary_union([occlusion_shadow(m, eye_xy, wm.team_shadow_m) for m in mates]) if mates else None
+        mates.append(disc(p.x, p.y, grow, 4))
+    shades = occlusion_shadows(mates, eye_xy, wm.team_shadow_m)
+    behind = (shades[0] if len(shades) == 1 else shapely.unary_union(shades)) if mates else None
     if behind is not None:
         behind = behind.intersection(frustum)
         if world.walls is not None and not world.walls.is_empty:
@@ -543,7 +589,8 @@ def _observe(
             behind = shapely.unary_union([g for g in polygons_of(behind.difference(world.walls))
                                           if any(g.distance(shapely.Point(p.x, p.y)) < 1e-6 or g.contains(shapely.Point(p.x, p.y))
                                                  for rid, p in poses.items() if rid != frame.robot_id)])
-    extra = shapely.unary_union([g for g in (blind, behind) if g is not None and not g.is_empty])
+    extras = [g for g in (blind, behind) if g is not None and not g.is_empty]
+    extra = extras[0] if len(extras) == 1 else shapely.unary_union(extras)
     free = observed_free(floor_seen if floor_seen is not None else shapely.Polygon(), frustum,
                          eye=eye_xy, occluders=occluders, hazards=scene_hazards,
                          extra_free=extra, reach_m=reach + 1.0)
@@ -578,6 +625,8 @@ def first_unobserved(
         return None
     reach = min(lookahead, dist)
     way = shapely.LineString([(pose.x, pose.y), (pose.x + dx / dist * reach, pose.y + dy / dist * reach)])
+    if not corridor.is_empty and corridor.covers(way):
+        return None  # (prepared test; the same answer as an empty difference, cheaper)
     outside = way.difference(corridor) if not corridor.is_empty else way
     if outside.is_empty:
         return None
@@ -586,7 +635,7 @@ def first_unobserved(
     p = shapely.ops.nearest_points(nearest, start)[0]
     # Where the centre leaves the corridor the body meets its boundary: known things
     # there make it a blocked way, not an unobserved one.
-    probe = p.buffer(r_robot * 1.25 + 0.05, quad_segs=2)
+    probe = disc(p.x, p.y, r_robot * 1.25 + 0.05, 2)
     if any(g.intersects(probe) for g in blocked):
         return None
     return (float(p.x), float(p.y))
@@ -599,7 +648,7 @@ def polygons_or_lines(g: BaseGeometry) -> list[BaseGeometry]:
 def _layers_contract(layers: WorldLayersNow, remembered: list[RememberedObstacle], settings: GeometrySettings) -> WorldLayers:
     return WorldLayers(
         observed_free=region_contract(layers.observed_free, settings.min_free_area_m2) if not layers.observed_free.is_empty else None,
-        known_free=region_contract(layers.known_free, settings.min_free_area_m2) if not layers.known_free.is_empty else None,
+        known_free=region_contract(layers.known_free, settings.min_free_area_m2, keep=True) if not layers.known_free.is_empty else None,
         remembered_obstacles=[f"mem/{o.key}" for o in remembered], remembered_hazards=len(layers.hazards),
         oldest_observation=layers.oldest_observation, observations=layers.observations,
     )
@@ -637,9 +686,9 @@ def _blind_zone(
 ) -> shapely.Polygon:
     """Hull of the camera robot's disc (at frame time and now) and the visible floor's near edge."""
     r = (spec.r_robot if spec is not None else 0.3) * offset_factor(quad_segs) + 0.02
-    pts = [np.asarray(shapely.Point(cam_pose.x, cam_pose.y).buffer(r, quad_segs=quad_segs).exterior.coords)]
+    pts = [disc_ring(r, quad_segs) + (cam_pose.x, cam_pose.y)]
     if pose_now is not None:
-        pts.append(np.asarray(shapely.Point(pose_now.x, pose_now.y).buffer(r, quad_segs=quad_segs).exterior.coords))
+        pts.append(disc_ring(r, quad_segs) + (pose_now.x, pose_now.y))
     vis = model.visible_floor_body
     if not vis.is_empty:
         # Near edge of the visible floor: the two vertices nearest along the view axis

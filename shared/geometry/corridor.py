@@ -31,7 +31,9 @@ def free_space(
     removed = [g for g in (*hazards, *footprints) if not g.is_empty]
     if not removed:
         return base
-    blocked = removed[0] if len(removed) == 1 else shapely.unary_union(removed)
+    # Most footprints and hazards do not overlap: GEOS's disjoint-subset union unions
+    # only the groups that do (the same set as unary_union, about three times faster).
+    blocked = removed[0] if len(removed) == 1 else shapely.disjoint_subset_union_all(removed)
     return base.difference(blocked)
 
 

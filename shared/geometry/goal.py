@@ -27,7 +27,7 @@ from shapely.ops import nearest_points
 
 from contracts.pipeline import GoalCue, GoalRegion, Pose
 from shared.geometry.camera import CameraModel
-from shared.geometry.polygons import polygon_contract, polygons_of
+from shared.geometry.polygons import disc, polygon_contract, polygons_of
 from shared.geometry.projection import ItemRejection, pose_tuple
 from shared.geometry.shortest_path import dijkstra_tree
 
@@ -35,7 +35,7 @@ Point = tuple[float, float]
 
 
 def disc_region(point: Point, radius: float) -> shapely.Polygon:
-    return shapely.Point(point).buffer(radius, quad_segs=4)
+    return disc(float(point[0]), float(point[1]), radius, 4)
 
 
 def goal_from_cue(
@@ -155,31 +155,59 @@ def _one_waypoint(start: Point, target: Point, free: _FreeSet) -> list[Point] | 
     """
     if not len(free.plus):
         return None
-    corners = []
-    for g in free.plus:
-        xy = shapely.get_coordinates(g)[:-1:_DETOUR_STRIDE]
-        c = xy.mean(axis=0)
-        d = xy - c
-        n = np.linalg.norm(d, axis=1, keepdims=True)
-        corners.append(xy + _DETOUR_OFFSET * d / np.where(n > 1e-9, n, 1.0))
-    cand = np.concatenate(corners)
-    pts = shapely.points(cand)
-    ok = shapely.covers(free.corridor, pts) & ~shapely.intersects(free.plus[:, None], pts[None, :]).any(axis=0)
-    cand = cand[ok]
-    if len(cand) == 0:
+    cand = _detour_corners(free.plus)
+    # The answer is the shortest valid detour: test the corners in order of detour
+    # length (stable: ties keep their order, as argmin over the valid ones does) and
+    # stop at the first chunk that holds a valid one.
+    length = np.hypot(*(cand - start).T) + np.hypot(*(cand - target).T)
+    order = np.argsort(length, kind="stable")
+    w = None
+    for lo, hi in ((0, 32), (32, len(order))):
+        chunk = cand[order[lo:hi]]
+        if not len(chunk):
+            break
+        ok = ~free.points_hit_plus(chunk)
+        if ok.any():
+            ok[ok] = shapely.intersects_xy(free.corridor, chunk[ok, 0], chunk[ok, 1])  # = covers, for points
+        if ok.any():
+            # Both legs of every remaining corner in one pass.
+            ends = chunk[ok]
+            legs = free.segments_ok_pairs(np.concatenate([np.broadcast_to(start, ends.shape), np.broadcast_to(target, ends.shape)]),
+                                          np.concatenate([ends, ends]))
+            ok[ok] = legs[:len(ends)] & legs[len(ends):]
+        hits = np.flatnonzero(ok)
+        if len(hits):
+            w = chunk[hits[0]]
+            break
+    if w is None:
         return None
-    ends = [tuple(p) for p in cand.tolist()]
-    ok = free.segments_ok(start, ends)
-    if not ok.any():
-        return None
-    ends = [e for e, k in zip(ends, ok, strict=True) if k]
-    ok = free.segments_ok(target, ends)
-    if not ok.any():
-        return None
-    good = np.array([e for e, k in zip(ends, ok, strict=True) if k])
-    length = np.hypot(*(good - start).T) + np.hypot(*(good - target).T)
-    w = good[int(np.argmin(length))]
     return [start, (float(w[0]), float(w[1])), target]
+
+
+def _detour_corners(plus: np.ndarray) -> np.ndarray:
+    """Every `_DETOUR_STRIDE`-th vertex of each O⁺ (its closing vertex left out), pushed
+    `_DETOUR_OFFSET` away from the mean of those vertices; one pass for all sets."""
+    xy, which = shapely.get_coordinates(plus, return_index=True)
+    if len(xy) == 0:
+        return np.empty((0, 2))
+    counts = np.bincount(which, minlength=len(plus))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    pos = np.arange(len(xy)) - starts[which]
+    keep = (pos < counts[which] - 1) & (pos % _DETOUR_STRIDE == 0)
+    xy, which = xy[keep], which[keep]
+    n_kept = np.bincount(which, minlength=len(plus))
+    # The mean of each set's vertices, summed row after row as ndarray.mean(axis=0)
+    # does (so the corners are the same floats): the sets side by side, zero-padded.
+    slot = np.arange(len(xy)) - np.concatenate([[0], np.cumsum(n_kept)[:-1]])[which]
+    padded = np.zeros((len(plus), int(n_kept.max()), 2))
+    padded[which, slot] = xy
+    acc = padded[:, 0].copy()
+    for j in range(1, padded.shape[1]):
+        acc += padded[:, j]
+    centre = acc / np.maximum(n_kept, 1)[:, None]
+    d = xy - centre[which]
+    n = np.linalg.norm(d, axis=1, keepdims=True)
+    return xy + _DETOUR_OFFSET * d / np.where(n > 1e-9, n, 1.0)
 
 
 class _FreeSet:
@@ -189,8 +217,39 @@ class _FreeSet:
         shapely.prepare(corridor)
         self.corridor = corridor
         self.plus = np.array([g for g in inflated if not g.is_empty], dtype=object)
+        self.plus_bounds = shapely.bounds(self.plus) if len(self.plus) else np.empty((0, 4))
         if len(self.plus):
             shapely.prepare(self.plus)
+
+    def hits_plus(self, geoms: np.ndarray) -> np.ndarray:
+        """For each geometry, whether it intersects some O⁺. Exact: the pairs whose
+        bounding boxes overlap (a necessary condition) are tested with shapely."""
+        out = np.zeros(len(geoms), dtype=bool)
+        if not len(self.plus) or not len(geoms):
+            return out
+        gb = shapely.bounds(geoms)
+        pb = self.plus_bounds
+        near = ((pb[:, None, 0] <= gb[None, :, 2]) & (gb[None, :, 0] <= pb[:, None, 2])
+                & (pb[:, None, 1] <= gb[None, :, 3]) & (gb[None, :, 1] <= pb[:, None, 3]))
+        ii, jj = np.nonzero(near)
+        if len(ii):
+            hit = shapely.intersects(self.plus[ii], geoms[jj])
+            out[jj[hit]] = True
+        return out
+
+    def points_hit_plus(self, xy: np.ndarray) -> np.ndarray:
+        """`hits_plus` for points given as an (N, 2) array (no point objects built)."""
+        out = np.zeros(len(xy), dtype=bool)
+        if not len(self.plus) or not len(xy):
+            return out
+        pb = self.plus_bounds
+        x, y = xy[:, 0], xy[:, 1]
+        near = (pb[:, None, 0] <= x) & (x <= pb[:, None, 2]) & (pb[:, None, 1] <= y) & (y <= pb[:, None, 3])
+        ii, jj = np.nonzero(near)
+        if len(ii):
+            hit = shapely.intersects_xy(self.plus[ii], x[jj], y[jj])
+            out[jj[hit]] = True
+        return out
 
     def point_ok(self, p: Point) -> bool:
         pt = shapely.points(p)
@@ -200,13 +259,21 @@ class _FreeSet:
         ln = shapely.linestrings([a, b]) if a != b else shapely.points(a)
         return bool(shapely.covers(self.corridor, ln)) and not (len(self.plus) and shapely.intersects(self.plus, ln).any())
 
-    def segments_ok(self, a: Point, ends: list[Point]) -> np.ndarray:
+    def segments_ok(self, a: Point, ends: list[Point] | np.ndarray) -> np.ndarray:
         """segment_ok(a, e) for every e, in one vectorised pass."""
-        coords = np.array([[a, e] for e in ends], dtype=float)
+        e = np.asarray(ends, dtype=float).reshape(-1, 2)
+        return self.segments_ok_pairs(np.broadcast_to(np.asarray(a, dtype=float), e.shape), e)
+
+    def segments_ok_pairs(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """segment_ok(a[i], b[i]) for every i (the cheap O⁺ test first, the corridor test
+        only for the segments that pass it)."""
+        coords = np.empty((len(a), 2, 2))
+        coords[:, 0] = a
+        coords[:, 1] = b
         lines = shapely.linestrings(coords)
-        ok = shapely.covers(self.corridor, lines)
-        if len(self.plus):
-            ok &= ~shapely.intersects(self.plus[:, None], lines[None, :]).any(axis=0)
+        ok = ~self.hits_plus(lines)
+        if ok.any():
+            ok[ok] = shapely.covers(self.corridor, lines[ok])
         return ok
 
 
@@ -298,7 +365,7 @@ def _target(goal: Point, frees: list[_FreeSet], goal_region: BaseGeometry | None
     reach = goal_region
     for f in frees:
         reach = reach.intersection(f.corridor)
-        near = [g for g in f.plus if g.intersects(goal_region)]
+        near = list(f.plus[shapely.intersects(f.plus, goal_region)]) if len(f.plus) else []
         if near and not reach.is_empty:
             reach = reach.difference(near[0] if len(near) == 1 else shapely.unary_union(near))
         if reach.is_empty:

@@ -42,6 +42,7 @@ assumes exactly q per chord is not enough for GEOS (measured: 0.957·r at quad_s
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 import shapely
@@ -49,7 +50,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import InflationTerms, Obstacle, Polygon, Pose
-from shared.geometry.polygons import to_shapely
+from shared.geometry.polygons import GeometryMemo, to_shapely
 
 #: Default chords per quarter circle for offsets (16 per full circle).
 QUAD_SEGS = 4
@@ -132,6 +133,31 @@ def inflate_polygons(polys: list[BaseGeometry], radii: list[float] | np.ndarray,
     ]
 
 
+#: Dilations of geometry objects (`inflate_polygons_memo`).
+_dilations = GeometryMemo(per_geometry=8)
+
+
+def inflate_polygons_memo(polys: list[BaseGeometry], radii: list[float] | np.ndarray, quad_segs: int = QUAD_SEGS,
+                          keep: list[bool] | None = None) -> list[BaseGeometry]:
+    """`inflate_polygons`, reusing the dilation of a geometry object by the same radius
+    computed before (the same value: geometries are immutable). Obstacles that persist
+    across scenes (remembered, map: `keep`) are then dilated once per robot and radius,
+    not every cycle."""
+    r = np.asarray(radii, dtype=float)
+    if r.shape != (len(polys),):
+        raise ValueError(f"need one radius per polygon, got {r.shape} for {len(polys)}")
+    keys = [(ri, quad_segs) for ri in r.tolist()]
+    out: list[BaseGeometry | None] = [_dilations.lookup(p, k) for p, k in zip(polys, keys, strict=True)]
+    miss = [i for i, g in enumerate(out) if g is None]
+    if miss:
+        fresh = inflate_polygons([polys[i] for i in miss], r[miss], quad_segs)
+        for i, g in zip(miss, fresh, strict=True):
+            if keep is None or keep[i]:
+                _dilations.put(polys[i], keys[i], g)
+            out[i] = g
+    return cast(list[BaseGeometry], out)
+
+
 def erode_polygon(poly: BaseGeometry | Polygon, r: float, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
     """Inner approximation of the erosion poly ⊖ B(r): every point of the result has the
     closed disc of radius r inside poly. May be empty or split into several parts."""
@@ -140,7 +166,13 @@ def erode_polygon(poly: BaseGeometry | Polygon, r: float, quad_segs: int = QUAD_
     geom = to_shapely(poly) if isinstance(poly, Polygon) else poly
     if r == 0.0 or geom.is_empty:
         return geom
-    return shapely.buffer(geom, -_effective(r, quad_segs), quad_segs=quad_segs, join_style="round")
+    d = _effective(r, quad_segs)
+    x0, y0, x1, y1 = geom.bounds
+    if 2.0 * d >= min(x1 - x0, y1 - y0):
+        # No disc of radius d fits in the bounding box: the erosion is empty (GEOS would
+        # say so too, after building the offset curves).
+        return shapely.Polygon()
+    return shapely.buffer(geom, -d, quad_segs=quad_segs, join_style="round")
 
 
 # -- the terms ------------------------------------------------------------------------

@@ -6,8 +6,12 @@ rings carry no closing vertex. A "region" here is a shapely Polygon or MultiPoly
 
 from __future__ import annotations
 
+import functools
 import math
-from typing import TypeAlias
+import weakref
+from collections.abc import Callable, Hashable
+from functools import lru_cache
+from typing import Any, TypeAlias
 
 import numpy as np
 import shapely
@@ -37,36 +41,122 @@ def polygon_contract(poly: shapely.Polygon) -> Polygon:
     which is everything the contract checks (≥ 3 exterior vertices), and this runs for
     every set of every cycle.
     """
+    if shapely.get_num_interior_rings(poly):
+        return polygon_contracts([poly])[0]  # (all rings in one pass)
     ext = shapely.get_coordinates(shapely.get_exterior_ring(poly))[:-1]
     if len(ext) < 3 or not np.isfinite(ext).all():
         raise DegeneratePolygon("polygon", f"cannot export a ring of {len(ext)} vertices")
-    holes: list[list[tuple[float, float]]] = []
-    n_holes = int(shapely.get_num_interior_rings(poly))
-    for k in range(n_holes):
-        ring = shapely.get_coordinates(shapely.get_interior_ring(poly, k))[:-1]
-        holes.append(list(map(tuple, ring.tolist())))
-    return Polygon.model_construct(exterior=list(map(tuple, ext.tolist())), holes=holes)
+    return Polygon.model_construct(exterior=list(map(tuple, ext.tolist())), holes=[])
 
 
 def polygon_contracts(polys: list[shapely.Polygon]) -> list[Polygon]:
     """`polygon_contract` for many polygons in one vectorised coordinate pass (the
-    inflated sets of every robot are exported every cycle)."""
+    inflated sets of every robot and the corridors are exported every cycle)."""
     if not polys:
         return []
     arr = np.asarray(polys, dtype=object)
-    if (shapely.get_num_interior_rings(arr) > 0).any():
-        return [polygon_contract(p) for p in polys]
-    xy, which = shapely.get_coordinates(shapely.get_exterior_ring(arr), return_index=True)
+    if shapely.is_empty(arr).any():
+        raise DegeneratePolygon("polygon", "cannot export a ring of 0 vertices")
+    n_rings = shapely.get_num_interior_rings(arr).tolist()
+    rings = shapely.get_exterior_ring(arr) if not any(n_rings) else shapely.get_rings(arr)
+    xy, ring_of = shapely.get_coordinates(rings, return_index=True)
     if not np.isfinite(xy).all():
         raise DegeneratePolygon("polygon", "cannot export a ring with non-finite vertices")
-    cuts = np.flatnonzero(np.diff(which)) + 1
-    out = []
-    for ring in np.split(xy, cuts):
-        ext = ring[:-1]
-        if len(ext) < 3:
-            raise DegeneratePolygon("polygon", f"cannot export a ring of {len(ext)} vertices")
-        out.append(Polygon.model_construct(exterior=list(map(tuple, ext.tolist())), holes=[]))
+    # One conversion to Python tuples for every ring, then slices (no closing vertex).
+    flat = list(map(tuple, xy.tolist()))
+    ends = np.cumsum(np.bincount(ring_of, minlength=len(rings))).tolist()
+    out: list[Polygon] = []
+    r = 0
+    for holes_here in n_rings:
+        # This polygon owns rings r … r + holes_here, the exterior first.
+        start = ends[r - 1] if r else 0
+        exterior = flat[start:ends[r] - 1]
+        if len(exterior) < 3:
+            raise DegeneratePolygon("polygon", f"cannot export a ring of {len(exterior)} vertices")
+        holes = [flat[ends[k - 1]:ends[k] - 1] for k in range(r + 1, r + 1 + holes_here)]
+        out.append(Polygon.model_construct(exterior=exterior, holes=holes))
+        r += 1 + holes_here
     return out
+
+
+@lru_cache(maxsize=64)
+def disc_ring(r: float, quad_segs: int) -> np.ndarray:
+    ring = np.asarray(shapely.get_coordinates(shapely.Point(0.0, 0.0).buffer(r, quad_segs=quad_segs)))
+    ring.setflags(write=False)
+    return ring
+
+
+def disc(x: float, y: float, r: float, quad_segs: int) -> shapely.Polygon:
+    """`shapely.Point(x, y).buffer(r, quad_segs=quad_segs)`, the same polygon vertex for
+    vertex (GEOS places each vertex at x + r·cos(a), y + r·sin(a); the ring at the origin
+    is cached), four times cheaper: discs are built every cycle."""
+    return shapely.polygons(disc_ring(r, quad_segs) + (x, y))
+
+
+class GeometryMemo:
+    """Values computed from shapely geometries, remembered per geometry *object*.
+
+    Shapely geometries are immutable, so a value computed from one (its contract, its
+    dilation by r) stays right for as long as the object lives. Entries are keyed by
+    id() and checked with a weak reference (an id reused by a new object never hits),
+    and dropped when the geometry dies; each geometry keeps its `per_geometry` newest
+    keys. Remembered obstacles, map furniture and the map's floor persist from scene to
+    scene: their exports and dilations are then computed once, not every cycle.
+    """
+
+    def __init__(self, per_geometry: int = 8) -> None:
+        self.per_geometry = per_geometry
+        self._entries: dict[int, tuple[weakref.ref[Any], dict[Hashable, Any]]] = {}
+
+    def get(self, geom: BaseGeometry, key: Hashable, compute: Callable[[], Any]) -> Any:
+        entry = self._entries.get(id(geom))
+        if entry is not None and entry[0]() is geom and key in entry[1]:
+            return entry[1][key]
+        value = compute()
+        self.put(geom, key, value)
+        return value
+
+    def lookup(self, geom: BaseGeometry, key: Hashable) -> Any | None:
+        entry = self._entries.get(id(geom))
+        if entry is None or entry[0]() is not geom:
+            return None
+        return entry[1].get(key)
+
+    def put(self, geom: BaseGeometry, key: Hashable, value: Any) -> None:
+        k = id(geom)
+        entry = self._entries.get(k)
+        if entry is None or entry[0]() is not geom:
+            entry = (weakref.ref(geom, functools.partial(self._drop, k)), {})
+            self._entries[k] = entry
+        values = entry[1]
+        values[key] = value
+        while len(values) > self.per_geometry:
+            del values[next(iter(values))]
+
+    def _drop(self, k: int, ref: weakref.ref[Any]) -> None:
+        entry = self._entries.get(k)
+        if entry is not None and entry[0] is ref:
+            del self._entries[k]
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
+#: Contracts of geometries (`cached_contracts`).
+_contracts = GeometryMemo(per_geometry=1)
+
+
+def cached_contracts(polys: list[shapely.Polygon], keep: list[bool] | None = None) -> list[Polygon]:
+    """`polygon_contracts`, reusing the contract of a geometry object exported before.
+    Only the geometries marked `keep` (those that outlive the scene) are remembered."""
+    out: list[Polygon | None] = [_contracts.lookup(p, None) for p in polys]
+    miss = [i for i, c in enumerate(out) if c is None]
+    if miss:
+        for i, c in zip(miss, polygon_contracts([polys[i] for i in miss]), strict=True):
+            if keep is None or keep[i]:
+                _contracts.put(polys[i], None, c)
+            out[i] = c
+    return out  # type: ignore[return-value]
 
 
 def polygons_of(geom: BaseGeometry | None) -> list[shapely.Polygon]:
@@ -83,15 +173,15 @@ def polygons_of(geom: BaseGeometry | None) -> list[shapely.Polygon]:
     return []
 
 
-def region_contract(geom: BaseGeometry | None, min_area: float = 0.0) -> Polygon | list[Polygon] | None:
+def region_contract(geom: BaseGeometry | None, min_area: float = 0.0, *, keep: bool = False) -> Polygon | list[Polygon] | None:
     """Region → one Polygon, a list of them, or None when empty. Parts smaller than
-    `min_area` are left out: use only for free space (dropping free space is safe)."""
+    `min_area` are left out: use only for free space (dropping free space is safe).
+    `keep`: the region outlives the scene (the map's floor): its export is remembered."""
     parts = [p for p in polygons_of(geom) if p.area > min_area]
     if not parts:
         return None
-    if len(parts) == 1:
-        return polygon_contract(parts[0])
-    return [polygon_contract(p) for p in parts]
+    out = cached_contracts(parts, [keep] * len(parts)) if keep else polygon_contracts(parts)
+    return out[0] if len(out) == 1 else out
 
 
 def as_region(polys: list[shapely.Polygon]) -> Region:

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal, cast
+from typing import Any, Literal, cast
 
 import numpy as np
 import shapely
@@ -181,7 +181,11 @@ def project_objects(
     fwd = model.forward_axis_body
     m = s.truncation_margin_px
     here = shapely.points(camera_pose.x, camera_pose.y)
-    out: list[ProjectedObstacle | ItemRejection] = []
+    out: list[ProjectedObstacle | ItemRejection | None] = []
+    pending: list[tuple[int, list[tuple[float, float]], dict[str, Any]]] = []
+    # Python scalars for the per-detection loop (numpy scalar indexing is slow).
+    finite_k, above_k, ok_k, err_k, pts_k = finite.tolist(), above.tolist(), ok.tolist(), err.tolist(), pts.tolist()
+    classes: dict[str, tuple[str, ClassPrior]] = {}
     for k, obj in enumerate(objects):
         index = first_index + k
         label = obj.label
@@ -190,15 +194,17 @@ def project_objects(
             return ItemRejection("object", index, label, reason, detail, fatal)
 
         u0, v0, u1, v1 = obj.box
-        if not finite[k]:
+        if not finite_k[k]:
             out.append(reject("degenerate_polygon", f"box {obj.box} is not finite", fatal=True))
             continue
-        cls, prior = s.priors.lookup(label)
-        e = float(err[k])
+        if label not in classes:
+            classes[label] = s.priors.lookup(label)
+        cls, prior = classes[label]
+        e = err_k[k]
         why = None
-        if above[k]:
+        if above_k[k]:
             why = ("above_horizon", f"bottom edge v={v1:.1f} is at or above the horizon (v≈{model.horizon_v((u0 + u1) / 2):.1f})")
-        elif not ok[k]:
+        elif not ok_k[k]:
             why = ("beyond_max_range", f"bottom edge meets the floor beyond {cal.max_range_m} m")
         elif not math.isfinite(e):
             why = ("beyond_max_range", "pixel uncertainty reaches the horizon: no bounded error")
@@ -211,7 +217,7 @@ def project_objects(
         cut_bottom = v1 >= cal.height - m
         cut_side = u0 <= m or u1 >= cal.width - m
         # Image left is body +y: the first contact point is the left one.
-        (ax, ay), (bx, by) = pts[k].tolist()
+        (ax, ay), (bx, by) = pts_k[k]
         width = math.hypot(bx - ax, by - ay)
         lo, hi = prior.plausible_width_m
         if width > hi:
@@ -248,17 +254,22 @@ def project_objects(
             ))
             continue
         world = [(pose[0] + c * x - sn * y, pose[1] + sn * x + c * y) for x, y in quad]
-        poly = shapely.polygons(world)
-        rng = float(shapely.distance(poly, here))
         lever = max(math.hypot(x - camera_pose.x, y - camera_pose.y) for x, y in world)
         near_edge = np.array([[pose[0] + c * ax - sn * ay, pose[1] + sn * ax + c * ay],
                               [pose[0] + c * bx - sn * by, pose[1] + sn * bx + c * by]])
-        out.append(ProjectedObstacle(
-            index=index, label=label, cls=cls, prior=prior, footprint=poly, near_edge=near_edge,
-            width_m=width, confidence=_confidence(cls, obj.confidence), reprojection_error_m=e, range_m=rng,
+        pending.append((len(out), world, dict(
+            index=index, label=label, cls=cls, prior=prior, near_edge=near_edge,
+            width_m=width, confidence=_confidence(cls, obj.confidence), reprojection_error_m=e,
             lever_arm_m=lever, truncated=bool(cut_bottom or cut_side),
-        ))
-    return out
+        )))
+        out.append(None)  # filled below, once every footprint polygon is built
+    if pending:
+        # All footprints in one shapely call (their range to the camera robot in another).
+        polys = shapely.polygons(np.array([w for _, w, _ in pending], dtype=float))
+        ranges = shapely.distance(polys, here).tolist()
+        for (slot, _, kw), poly, rng in zip(pending, polys.tolist(), ranges, strict=True):
+            out[slot] = ProjectedObstacle(footprint=poly, range_m=float(rng), **kw)
+    return cast(list[ProjectedObstacle | ItemRejection], out)
 
 
 def _occluder_row(k: int, boxes: np.ndarray, finite: np.ndarray, placed: np.ndarray, s: ProjectionSettings) -> float | None:
@@ -369,7 +380,9 @@ def _floor_parts(model: CameraModel, image_region: shapely.geometry.base.BaseGeo
     body = shapely.transform(image_region, model.ideal_to_floor_body_unchecked)
     if not body.is_valid:
         body = shapely.make_valid(body)
-    body = body.intersection(model.visible_floor_body)
+    vis = model.visible_floor_body  # (prepared)
+    if not vis.contains(body):
+        body = body.intersection(vis)
     return [p for p in polygons_of(body) if p.area > s.min_polygon_area_m2]
 
 
@@ -397,11 +410,12 @@ def project_region(
     if above == len(verts):
         return None, [ItemRejection(kind, index, label, "unplaceable_hazard" if hazard else "above_horizon",
                                     "every vertex is at or above the horizon", hazard)]
-    clipped = img.intersection(clip)
+    inside = clip.contains(img)  # (clip is prepared; inside, nothing is clipped)
+    clipped = img if inside else img.intersection(clip)
     if clipped.is_empty or clipped.area <= s.min_image_area_px2:
         return None, [ItemRejection(kind, index, label, "unplaceable_hazard" if hazard else "beyond_max_range",
                                     "no part lies within the projection range", hazard)]
-    removed = img.intersection(model.image_region_ideal).difference(clip) if hazard else None
+    removed = img.intersection(model.image_region_ideal).difference(clip) if hazard and not inside else None
     if removed is not None and not removed.is_empty and removed.area > s.min_image_area_px2:
         # Only floor and goal items may be clipped. The part of a hazard that cannot be
         # projected (above the horizon, beyond range) lies somewhere along its viewing

@@ -41,6 +41,8 @@ import copy
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Literal, overload
 
 import numpy as np
 import shapely
@@ -49,7 +51,7 @@ from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import Polygon, Pose
 from shared.geometry.inflation import QUAD_SEGS, erode_polygon, offset_factor
-from shared.geometry.polygons import to_shapely
+from shared.geometry.polygons import disc, to_shapely
 
 EMPTY = shapely.Polygon()
 #: Observed floor whose edge lies this close to a wall is bounded by the wall, m.
@@ -116,6 +118,84 @@ class SiteMap(BaseModel):
     #: Floor the map declares free of static objects (furniture, hazards). People in it
     #: are left to perception (see README, "what is assumed").
     known_free: list[Polygon] = Field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class _Bucket:
+    """The observed-free frames of one `bucket_s` window (never changed once built)."""
+
+    start: float
+    parts: tuple[BaseGeometry, ...]
+
+    @cached_property
+    def region(self) -> BaseGeometry:
+        return self.parts[0] if len(self.parts) == 1 else shapely.union_all(self.parts)
+
+
+class _Horizon:
+    """The observed-free frames within the memory horizon, in `bucket_s` windows, and
+    the union of them all: where observed-free floor may still be.
+
+    Forgetting the oldest window must not re-union every window (30 of them, each of
+    ten frames). The closed windows are kept as a queue of unions on two stacks: `_front`
+    holds suffix unions of the oldest closed windows (`_front[-1]` is all of them),
+    `_back` the union of the windows closed after them; the open window is unioned when
+    asked. Dropping a window pops `_front` (rebuilt from the closed windows when empty),
+    so a drop costs one union amortised, plus one per closed window. The union is exact
+    (the same set as the union of every window's frames). Copy on write: a twin model
+    shares windows and unions, never mutates them.
+    """
+
+    def __init__(self, bucket_s: float) -> None:
+        self.bucket_s = bucket_s
+        self.buckets: deque[_Bucket] = deque()
+        self._front: list[BaseGeometry] = []
+        self._back: BaseGeometry = EMPTY
+
+    def copy(self) -> _Horizon:
+        twin = copy.copy(self)
+        twin.buckets = deque(self.buckets)
+        twin._front = list(self._front)
+        return twin
+
+    def add(self, t: float, free: BaseGeometry) -> None:
+        b = self.buckets
+        if b and t < b[-1].start + self.bucket_s:
+            if not free.equals_exact(b[-1].parts[-1], 0.0):  # (a still camera: the same frame)
+                b[-1] = _Bucket(b[-1].start, (*b[-1].parts, free))
+            return
+        if b:  # the open window closes
+            closed = b[-1].region
+            self._back = closed if self._back.is_empty else shapely.union(self._back, closed)
+        b.append(_Bucket(t, (free,)))
+
+    def drop_until(self, limit: float) -> bool:
+        """Forget the windows whose newest possible frame is older than `limit`."""
+        b = self.buckets
+        dropped = False
+        while b and b[0].start + self.bucket_s < limit:
+            dropped = True
+            if len(b) == 1:  # the open window: nothing is left
+                b.popleft()
+                self._front, self._back = [], EMPTY
+                break
+            if not self._front:
+                acc: BaseGeometry = EMPTY
+                front = []
+                for w in reversed(list(b)[:-1]):
+                    acc = w.region if acc.is_empty else shapely.union(acc, w.region)
+                    front.append(acc)
+                self._front, self._back = front, EMPTY
+            self._front.pop()
+            b.popleft()
+        return dropped
+
+    def union(self) -> BaseGeometry:
+        if not self.buckets:
+            return EMPTY
+        parts = [g for g in (self._front[-1] if self._front else EMPTY, self._back, self.buckets[-1].region)
+                 if not g.is_empty]
+        return parts[0] if len(parts) == 1 else shapely.union_all(parts) if parts else EMPTY
 
 
 @dataclass
@@ -193,8 +273,8 @@ class WorldModel:
         shapely.prepare(self._wall_band)
         self._free: BaseGeometry = EMPTY
         self._free_t: float | None = None
-        # (bucket start, union of raw observations in it): the memory horizon.
-        self._buckets: deque[tuple[float, BaseGeometry]] = deque()
+        # The raw observations of each `bucket_s` window: the memory horizon.
+        self._horizon = _Horizon(self.settings.bucket_s)
         self._obstacles: list[RememberedObstacle] = []
         self._hazards: list[RememberedHazard] = []
         self._count = 0
@@ -217,7 +297,8 @@ class WorldModel:
             now=now, observed_free=self._aged(now if people_until is None else max(now, people_until)),
             known_free=self._known, walls=self._walls,
             obstacles=list(self._obstacles), hazards=[h.region for h in self._hazards],
-            oldest_observation=self._buckets[0][0] if self._buckets else None, observations=self._count,
+            oldest_observation=self._horizon.buckets[0].start if self._horizon.buckets else None,
+            observations=self._count,
         )
 
     def _aged(self, now: float) -> BaseGeometry:
@@ -255,7 +336,7 @@ class WorldModel:
         """A copy that has also observed `obs`; this model is left as it was (so a scene
         refused later in the conversion does not enter the memory)."""
         twin = copy.copy(self)
-        twin._buckets = deque(self._buckets)
+        twin._horizon = self._horizon.copy()
         twin._obstacles = list(self._obstacles)
         twin._hazards = [RememberedHazard(h.region, h.observed_at, h.seen_at) for h in self._hazards]
         twin.observe(obs)
@@ -278,7 +359,7 @@ class WorldModel:
             if not late.is_empty:
                 self._free = shapely.union(self._free, late)
         if not free.is_empty:
-            self._bucket(t, free)
+            self._horizon.add(t, free)
         self._remember_obstacles(obs, free)
         self._remember_hazards(obs, free)
         self._forget(t)
@@ -296,22 +377,11 @@ class WorldModel:
         near = [p for p in shapely.get_parts(strip) if p.intersects(free)] if not strip.is_empty else []
         return shapely.union_all([free, *near]) if near else free
 
-    def _bucket(self, t: float, free: BaseGeometry) -> None:
-        if self._buckets and t < self._buckets[-1][0] + self.settings.bucket_s:
-            start, region = self._buckets[-1]
-            self._buckets[-1] = (start, shapely.union(region, free))
-        else:
-            self._buckets.append((t, free))
-
     def _forget(self, now: float) -> None:
         horizon = self.settings.memory_horizon_s
-        dropped = False
         # A bucket is forgotten once its newest possible observation is past the horizon.
-        while self._buckets and self._buckets[0][0] + self.settings.bucket_s < now - horizon:
-            self._buckets.popleft()
-            dropped = True
-        if dropped:
-            recent = shapely.unary_union([g for _, g in self._buckets]) if self._buckets else EMPTY
+        if self._horizon.drop_until(now - horizon):
+            recent = self._horizon.union()
             self._free = self._free.intersection(recent) if not recent.is_empty else EMPTY
             if recent.is_empty:
                 self._free_t = None
@@ -339,8 +409,9 @@ class WorldModel:
         for old in self._hazards:
             hit = next((f for f in fresh if f.region.intersects(old.region)), None)
             if hit is not None:
-                # Keep the union: a hazard seen from two places is the larger of the two.
-                hit.region = shapely.union(hit.region, old.region)
+                # Keep the union: a hazard seen from two places is the larger of the two
+                # (often the same region again: then the union is the old one).
+                hit.region = old.region if old.region.covers(hit.region) else shapely.union(hit.region, old.region)
                 hit.observed_at = min(hit.observed_at, old.observed_at)
                 continue
             if _covered(old.region, free, self.settings.absent_share):
@@ -373,7 +444,7 @@ def frustum_world(visible_floor_body: shapely.Polygon, cam_pose: Pose, range_m: 
     if not world.is_valid:
         world = world.buffer(0)
     if range_m is not None:
-        world = world.intersection(shapely.Point(cam_pose.x, cam_pose.y).buffer(range_m, quad_segs=16))
+        world = world.intersection(disc(cam_pose.x, cam_pose.y, range_m, 16))
     return world
 
 
@@ -382,15 +453,39 @@ def occlusion_shadow(footprint: BaseGeometry, eye: tuple[float, float], reach_m:
     the eye out to `reach_m` (hull of each vertex and its far image along the ray).
     Sound for convex footprints (the shadow of a convex set is this hull's part behind
     it); footprints here are convex (box bottoms widened by class priors)."""
-    pts = np.asarray(shapely.get_coordinates(footprint))
+    return occlusion_shadows([footprint], eye, reach_m)[0]
+
+
+def occlusion_shadows(footprints: list[BaseGeometry], eye: tuple[float, float], reach_m: float) -> list[BaseGeometry]:
+    """`occlusion_shadow` of every footprint, in one vectorised pass (same points, same
+    order per hull, so the same polygons)."""
+    if not footprints:
+        return []
+    pts, which = shapely.get_coordinates(np.asarray(footprints, dtype=object), return_index=True)
+    out: list[BaseGeometry] = [EMPTY] * len(footprints)
     if len(pts) == 0:
-        return EMPTY
+        return out
     e = np.asarray(eye, dtype=float)
     d = pts - e
     n = np.hypot(d[:, 0], d[:, 1])
     n = np.where(n < 1e-9, 1e-9, n)
     far = e + d / n[:, None] * (n[:, None] + reach_m)
-    return shapely.MultiPoint(np.vstack([pts, far])).convex_hull
+    # Per footprint: its vertices, then their far images (the order of the old vstack).
+    # get_coordinates lists each footprint's vertices together, footprint after footprint.
+    counts = np.bincount(which, minlength=len(footprints))
+    first = np.cumsum(counts) - counts
+    dst = np.arange(len(pts)) + first[which]
+    coords = np.empty((2 * len(pts), 2))
+    coords[dst] = pts
+    coords[dst + counts[which]] = far
+    present = np.flatnonzero(counts)  # empty footprints have no vertices
+    dense = np.repeat(np.arange(len(present)), 2 * counts[present])
+    # (A linestring through the points has the same hull as their multipoint, and
+    # builds five times faster.)
+    hulls = shapely.convex_hull(shapely.linestrings(coords, indices=dense))
+    for k, h in zip(present.tolist(), hulls.tolist(), strict=True):
+        out[k] = h
+    return out
 
 
 def observed_free(
@@ -410,18 +505,30 @@ def observed_free(
         f = floor_seen
     else:
         f = floor_seen.intersection(frustum)
-    cut = [occlusion_shadow(o, eye, reach_m) for o in occluders] + [h for h in hazards if not h.is_empty]
+    cut = occlusion_shadows(occluders, eye, reach_m) + [h for h in hazards if not h.is_empty]
     if extra_free is not None and not extra_free.is_empty:
         f = shapely.union(f, extra_free) if not f.is_empty else extra_free
     if cut and not f.is_empty:
-        f = f.difference(shapely.unary_union(cut))
+        # (Shadows overlap each other, hazards mostly do not: the disjoint-subset union
+        # unions only what overlaps; the same set as unary_union.)
+        f = f.difference(cut[0] if len(cut) == 1 else shapely.disjoint_subset_union_all(cut))
     return f if not f.is_empty else EMPTY
 
 
-def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
-    """Each robot's own body (plus `margin`; inscribed polygon): free of static objects now."""
+@overload
+def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = ...,
+               *, union: Literal[True] = ...) -> BaseGeometry: ...
+@overload
+def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = ...,
+               *, union: Literal[False]) -> list[BaseGeometry]: ...
+def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = QUAD_SEGS,
+               *, union: bool = True) -> BaseGeometry | list[BaseGeometry]:
+    """Each robot's own body (plus `margin`; inscribed polygon): free of static objects now.
+    Their union, or (`union=False`) the discs, for a caller that unions them anyway."""
     discs = [
-        shapely.Point(p.x, p.y).buffer(radii[rid] + margin, quad_segs=quad_segs)
+        disc(p.x, p.y, radii[rid] + margin, quad_segs)
         for rid, p in poses.items() if rid in radii and math.isfinite(p.x) and math.isfinite(p.y)
     ]
+    if not union:
+        return discs
     return shapely.unary_union(discs) if discs else EMPTY
