@@ -58,8 +58,12 @@ def polygon_contracts(polys: list[shapely.Polygon]) -> list[Polygon]:
     if shapely.is_empty(arr).any():
         raise DegeneratePolygon("polygon", "cannot export a ring of 0 vertices")
     n_rings = shapely.get_num_interior_rings(arr).tolist()
-    rings = shapely.get_exterior_ring(arr) if not any(n_rings) else shapely.get_rings(arr)
-    xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+    if any(n_rings):
+        rings = shapely.get_rings(arr)
+        xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+    else:  # without holes a polygon's coordinates are its exterior ring's
+        xy, ring_of = shapely.get_coordinates(arr, return_index=True)
+        rings = arr
     if not np.isfinite(xy).all():
         raise DegeneratePolygon("polygon", "cannot export a ring with non-finite vertices")
     # One conversion to Python tuples for every ring, then slices (no closing vertex).

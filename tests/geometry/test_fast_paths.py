@@ -15,7 +15,13 @@ import shapely
 
 from shared.geometry import goal as G
 from shared.geometry.inflation import erode_polygon, inflate_polygons, inflate_polygons_memo
-from shared.geometry.polygons import GeometryMemo, cached_contracts, disc, polygon_contract, polygon_contracts
+from shared.geometry.polygons import (
+    GeometryMemo,
+    cached_contracts,
+    disc,
+    polygon_contract,
+    polygon_contracts,
+)
 from shared.geometry.world_model import _Horizon, occlusion_shadows
 
 RNG_SEEDS = range(3)
