@@ -25,7 +25,7 @@ Reasons raised (GeometryRejection.reason):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
 import numpy as np
@@ -48,6 +48,7 @@ from contracts.pipeline import (
 )
 from shared.geometry.camera import CameraCalibration, CameraModel
 from shared.geometry.corridor import free_space, robot_corridor
+from shared.geometry.fusion import Evidence, FrameView, Sighting
 from shared.geometry.goal import candidate_paths, goal_from_cue, goal_from_map
 from shared.geometry.inflation import (
     InflationSettings,
@@ -55,7 +56,9 @@ from shared.geometry.inflation import (
     inflate_polygon,
     inflate_polygons_memo,
     inflation_terms,
+    localization_radius,
     offset_factor,
+    perception_radius,
     transfer_radius,
 )
 from shared.geometry.polygons import (
@@ -79,6 +82,7 @@ from shared.geometry.projection import (
 )
 from shared.geometry.tracking import TrackingSettings
 from shared.geometry.world_model import (
+    EMPTY,
     Observation,
     RememberedObstacle,
     SiteMap,
@@ -305,12 +309,14 @@ def convert_with_report(
 
     # -- team robots seen by the camera are not obstacles of the scene ----------------
     perceived: list[ProjectedObstacle] = []
+    mate_dets: list[ProjectedObstacle] = []  # detections of team robots
     cam_robot = frame.robot_id if frame is not None else None
     for po in proj.obstacles:
         mate = _associated_robot(po, poses, cam_robot, settings.robot_association_m)
         known = (_known_furniture(po, map_obs, transfer_radius(cam_pose, po.lever_arm_m, inf) if cam_pose else 0.0)
                  if world is not None else None)
         if mate is not None:
+            mate_dets.append(po)
             rejections.append(ItemRejection("object", po.index, po.label, "associated_with_robot", f"detection is robot {mate}"))
         elif known is not None:
             # The map's exact footprint stands for furniture it knows (trusted for
@@ -342,7 +348,7 @@ def convert_with_report(
     remembered: list[RememberedObstacle] = []
     if world is not None:
         world = _observe(world, model, proj, perceived, hazards[len(map_haz):], floor_seen, frame, cam_pose,
-                         poses, robots, settings)
+                         poses, robots, settings, mates=mate_dets, mapped=[g for _, g in map_obs])
         # Aged to the end of the last tube that may use this scene, not just to now.
         layers = world.layers(now, people_until=now + settings.world_model.people_lookahead_s)
         current = {f"{frame.robot_id}/{frame.seq}/{po.index}" for po in perceived} if frame is not None else set()
@@ -350,11 +356,26 @@ def convert_with_report(
         # footprint (exact) stands for it once it is out of view.
         remembered = [o for o in layers.obstacles if o.key not in current
                       and not any(lab == o.label and g.intersects(o.footprint) for lab, g in map_obs)]
+        # A detection of this frame that a remembered object stands for (a sighting of it
+        # with a smaller uncertainty, or a set that holds this one: shared/geometry/
+        # fusion.py) is that object's entry in the scene, not an obstacle of its own.
+        stood_for = {k for o in remembered for k in o.stands_for} & current
+        if stood_for and frame is not None:
+            perceived = [po for po in perceived if f"{frame.robot_id}/{frame.seq}/{po.index}" not in stood_for]
+            footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
         hazards.extend(layers.hazards)
         footprints.extend(o.footprint for o in remembered)
-        parts = [g for g in (layers.observed_free, layers.known_free) if not g.is_empty]
-        if workspace is not None and map_prior.workspace not in world.site.known_free:
-            parts.append(workspace)  # (a model built from this map holds it in known_free)
+        # People (issue 8): map known-free floor is trusted for static objects only. A
+        # person may stand in it where no camera looks, or step into it from a door or
+        # from behind mapped furniture; only floor a camera observed, eroded by the
+        # occlusion rule, is free of people (README, "World model"). So the map's floor
+        # is not part of the corridor by itself (`known_free_clears_people`: the old rule,
+        # for fault injection only).
+        parts = [g for g in (layers.observed_free,) if not g.is_empty]
+        if settings.world_model.known_free_clears_people:
+            parts += [g for g in (layers.known_free,) if not g.is_empty]
+            if workspace is not None and map_prior.workspace not in world.site.known_free:
+                parts.append(workspace)  # (a model built from this map holds it in known_free)
         parts.extend(body_discs(poses, {rid: sp.r_robot for rid, sp in robots.items()},
                                 settings.world_model.self_margin_m, 4, union=False))
         base = shapely.unary_union(parts)
@@ -553,9 +574,11 @@ def _observe(
     world: WorldModel, model: CameraModel, proj: ProjectionResult, perceived: list[ProjectedObstacle],
     scene_hazards: list[BaseGeometry], floor_seen: BaseGeometry | None, frame: FrameRef | None, cam_pose: Pose | None,
     poses: dict[str, Pose], robots: dict[str, RobotGeometrySpec], settings: GeometrySettings,
+    *, mates: list[ProjectedObstacle] = (), mapped: list[BaseGeometry] = (),  # type: ignore[assignment]
 ) -> WorldModel:
     """Feed this frame (if any) to the world model: observed-free floor with occlusion
-    shadows removed, and its static detections and hazards to remember."""
+    shadows removed, and its static detections and hazards to remember. `mates`: the
+    detections associated with team robots; `mapped`: the map's furniture footprints."""
     if frame is None or cam_pose is None:
         return world
     inf = settings.inflation
@@ -569,19 +592,20 @@ def _observe(
     # Every detection occludes the floor behind it, except team robots (associated
     # detections): the floor behind a team robot counts as seen (README, "what is
     # assumed"), else a robot the camera watches could never leave its own shadow.
-    occluders = [po.footprint for po in perceived]
-    ids = {id(po) for po in perceived}
+    # Mapped furniture hides the floor behind it whether or not the VLM reported it (a
+    # detection of it is not a team robot: a person may stand behind it, issue 8).
+    occluders = [po.footprint for po in perceived] + [g.convex_hull for g in mapped if g.intersects(frustum)]
+    skip = {id(po) for po in mates} | {id(po) for po in perceived}
+    occluders += [po.footprint for po in proj.obstacles if id(po) not in skip]  # known furniture
     eye_xy = (float(eye[0]), float(eye[1]))
-    mates = [po.footprint for po in proj.obstacles if id(po) not in ids]
+    shade = [po.footprint for po in mates]
     # Team robots at their known poses (the interpreter may not even label them): a
     # disc grown by the motion since the frame, and the floor just behind it.
-    for rid, p in poses.items():
-        if rid == frame.robot_id or rid not in robots:
-            continue
-        grow = robots[rid].r_robot + wm.team_shadow_margin_m
-        mates.append(disc(p.x, p.y, grow, 4))
-    shades = occlusion_shadows(mates, eye_xy, wm.team_shadow_m)
-    behind = (shades[0] if len(shades) == 1 else shapely.unary_union(shades)) if mates else None
+    bodies = [disc(p.x, p.y, robots[rid].r_robot + wm.team_shadow_margin_m, 4)
+              for rid, p in poses.items() if rid != frame.robot_id and rid in robots]
+    shade.extend(bodies)
+    shades = occlusion_shadows(shade, eye_xy, wm.team_shadow_m)
+    behind = (shades[0] if len(shades) == 1 else shapely.unary_union(shades)) if shade else None
     if behind is not None:
         behind = behind.intersection(frustum)
         if world.walls is not None and not world.walls.is_empty:
@@ -594,15 +618,67 @@ def _observe(
     free = observed_free(floor_seen if floor_seen is not None else shapely.Polygon(), frustum,
                          eye=eye_xy, occluders=occluders, hazards=scene_hazards,
                          extra_free=extra, reach_m=reach + 1.0)
-    statics = [
-        RememberedObstacle(
-            key=f"{frame.robot_id}/{frame.seq}/{po.index}", label=po.cls, footprint=po.footprint,
+    # What this frame could see, for the fusion of static sightings (shared/geometry/
+    # fusion.py): every detection (team robots' and known furniture's too) and the team
+    # robots' bodies occlude; each has its placement uncertainty u = r_loc + r_perc.
+    dets = list(proj.obstacles)
+    u = [localization_radius(cam_pose, po.lever_arm_m, inf)
+         + (perception_radius(po.confidence, po.reprojection_error_m, inf)) for po in dets]
+    mount = math.hypot(float(model.t_body_cam[0]), float(model.t_body_cam[1]))
+    det_range = wm.detection_range_m if wm.detection_range_m is not None else model.calibration.max_range_m + 3.0
+    view = FrameView(
+        t=frame.stamp, eye=eye_xy, wedge=detection_wedge(model, cam_pose, det_range),
+        blind=blind if blind is not None else EMPTY, walls=world.walls,
+        footprints=tuple([po.footprint for po in dets] + bodies), uncertainty=tuple(u + [0.0] * len(bodies)),
+        free=free, reach_m=det_range + 1.0, quad_segs=inf.quad_segs,
+        eye_error_m=inf.k_sigma * (cam_pose.sigma_xy + cam_pose.sigma_theta * mount),
+        view_error_m=inf.k_sigma * (cam_pose.sigma_xy + cam_pose.sigma_theta * reach),
+    )
+    slot = {id(po): i for i, po in enumerate(dets)}
+    statics = []
+    for po in perceived:
+        if po.prior.dynamic:
+            continue
+        key = f"{frame.robot_id}/{frame.seq}/{po.index}"
+        seen = Sighting(key, view, slot[id(po)])
+        rec = RememberedObstacle(
+            key=key, label=po.cls, footprint=po.footprint,
             confidence=po.confidence, reprojection_error_m=po.reprojection_error_m, range_m=po.range_m,
             lever_arm_m=po.lever_arm_m, camera_pose=cam_pose, observed_at=frame.stamp, seen_at=frame.stamp,
+            u_m=u[slot[id(po)]], sighting=seen, stands_for=(key,),
         )
-        for po in perceived if not po.prior.dynamic
-    ]
+        statics.append(replace(rec, members=(Evidence(seen, record=rec),)))
     return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards))
+
+
+@lru_cache(maxsize=16)
+def _wedge_body(model: CameraModel, range_m: float) -> np.ndarray:
+    """Body-frame ring of the camera's field of view on the floor, from the near edge of
+    the visible floor out to `range_m` from the camera (an inscribed polygon)."""
+    vis = model.visible_floor_body
+    if vis.is_empty:
+        return np.empty((0, 2))
+    ring = np.asarray(vis.exterior.coords)[:-1]
+    cam = model.t_body_cam[:2]
+    f = model.forward_axis_body
+    fwd = (ring - cam) @ f
+    near = ring[np.argsort(fwd, kind="stable")[:2]]
+    rel = ring - cam
+    side = rel @ np.array([-f[1], f[0]])
+    bear = np.arctan2(side, rel @ f)  # bearings about the forward axis (|.| < π/2)
+    lo, hi = float(bear.min()), float(bear.max())
+    yaw = math.atan2(f[1], f[0])
+    arc = [cam + range_m * np.array([math.cos(yaw + a), math.sin(yaw + a)]) for a in np.linspace(lo, hi, 17)]
+    pts = np.vstack([near, np.array(arc)])
+    return np.asarray(shapely.get_coordinates(shapely.MultiPoint(pts).convex_hull))
+
+
+def detection_wedge(model: CameraModel, cam_pose: Pose, range_m: float) -> BaseGeometry:
+    """`_wedge_body` placed at the camera robot's pose (world frame)."""
+    ring = _wedge_body(model, float(range_m))
+    if len(ring) < 4:
+        return EMPTY
+    return shapely.Polygon(CameraModel.body_to_world(ring, (cam_pose.x, cam_pose.y, cam_pose.theta)))
 
 
 def floor_seen_empty(floor_seen: BaseGeometry | None) -> bool:

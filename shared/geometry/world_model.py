@@ -40,7 +40,7 @@ from __future__ import annotations
 import copy
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Literal, overload
 
@@ -50,7 +50,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import Polygon, Pose
-from shared.geometry.inflation import QUAD_SEGS, erode_polygon, offset_factor
+from shared.geometry.fusion import MAX_MEMBERS, MERGE_HAUSDORFF_M, Evidence, Sighting, same_object
+from shared.geometry.inflation import QUAD_SEGS, erode_polygon, inflate_polygon, offset_factor
 from shared.geometry.polygons import disc, to_shapely
 
 EMPTY = shapely.Polygon()
@@ -71,6 +72,11 @@ class WorldModelSettings(BaseModel):
     #: Off only to demonstrate the old corridor (map workspace minus the current frame);
     #: a deployment keeps it on.
     enabled: bool = True
+    #: FAULT INJECTION, to demonstrate the old rule only: map known-free floor counts as
+    #: free of people too, unobserved or not (before this round). A deployment keeps it
+    #: off: people in map known-free floor are handled like anywhere else, by the
+    #: occlusion rule (README, "World model").
+    known_free_clears_people: bool = False
     #: Observed floor, obstacles and hazards not re-observed for this long are forgotten, s.
     memory_horizon_s: float = Field(default=30.0, gt=0.0)
     #: Pedestrian speed bound for the erosion of observed-free space, m/s. None: the
@@ -101,6 +107,11 @@ class WorldModelSettings(BaseModel):
     #: (motion since the frame). An assumption (README): nobody hides there.
     team_shadow_m: float = Field(default=3.0, ge=0.0)
     team_shadow_margin_m: float = Field(default=0.2, ge=0.0)
+    #: How far from the camera robot a static object in view counts as detected, for the
+    #: proof that two sightings are one object (shared/geometry/fusion.py, A2). None: the
+    #: calibration's `max_range_m` plus 3 m (the range where a floor contact can be
+    #: measured, plus the distance at which furniture is still seen and placed along rays).
+    detection_range_m: float | None = Field(default=None, gt=0.0)
     #: Margin of a robot's own body disc beyond its radius, m: the body is known to be
     #: free of static objects, and this margin keeps the robot's centre inside its own
     #: (radius-eroded) corridor, so a robot in unobserved space WAITs instead of the
@@ -200,8 +211,12 @@ class _Horizon:
 
 @dataclass
 class RememberedObstacle:
-    """A static footprint kept in the world frame after it leaves the view."""
+    """A static object kept in the world frame: its best sighting (the one with the
+    smallest placement uncertainty among the sightings proven to be of this object,
+    `shared.geometry.fusion`), kept after it leaves the view. Never changed in place (a
+    twin model shares them): updates are new objects (`dataclasses.replace`)."""
 
+    #: Key of the best sighting (robot/seq/index): the scene's obstacle is `mem/<key>`.
     key: str
     label: str
     footprint: shapely.Polygon
@@ -213,6 +228,29 @@ class RememberedObstacle:
     observed_at: float
     #: Last time a detection matched it (re-observed present).
     seen_at: float
+    #: Placement uncertainty u = r_loc + r_perc of the best sighting, m (the O⁺ terms that
+    #: do not depend on the robot being verified).
+    u_m: float = 0.0
+    #: The best sighting in its frame (None: built without a frame, e.g. in a unit test).
+    sighting: Sighting | None = None
+    #: Where the object can still be and the frame that last sighted it, one per
+    #: sighting not proven to be of one object (empty: no proof of identity possible,
+    #: only the sound rules that need none; shared/geometry/fusion.py).
+    members: tuple[Evidence, ...] = ()
+    #: Keys of the current frame's detections this entry stands for (set when a frame
+    #: matched it: the scene then uses this entry, not those detections).
+    stands_for: tuple[str, ...] = ()
+    #: S = footprint ⊕ u when not the best sighting's own (a merged entry).
+    region_override: BaseGeometry | None = None
+
+    @property
+    def region(self) -> BaseGeometry:
+        """S = footprint ⊕ u: where the object is (outer approximation)."""
+        if self.region_override is not None:
+            return self.region_override
+        if self.sighting is not None:
+            return self.sighting.region
+        return inflate_polygon(self.footprint, self.u_m) if self.u_m > 0.0 else self.footprint
 
 
 @dataclass
@@ -381,27 +419,109 @@ class WorldModel:
         horizon = self.settings.memory_horizon_s
         # A bucket is forgotten once its newest possible observation is past the horizon.
         if self._horizon.drop_until(now - horizon):
+            # Observed floor the map declares known-free is not forgotten: the horizon is
+            # for static objects that may have appeared since, which the map rules out
+            # there; people are the erosion's business, at every age.
             recent = self._horizon.union()
+            if not self._known.is_empty:
+                recent = shapely.union(recent, self._known) if not recent.is_empty else self._known
             self._free = self._free.intersection(recent) if not recent.is_empty else EMPTY
-            if recent.is_empty:
+            if self._free.is_empty:
                 self._free_t = None
         self._obstacles = [o for o in self._obstacles if now - o.seen_at <= horizon]
         self._hazards = [h for h in self._hazards if now - h.seen_at <= horizon]
 
     def _remember_obstacles(self, obs: Observation, free: BaseGeometry) -> None:
-        kept: list[RememberedObstacle] = []
-        new = obs.obstacles
-        for old in self._obstacles:
-            match = next((n for n in new if n.label == old.label and n.footprint.intersects(old.footprint)), None)
-            if match is not None:
-                match.observed_at = min(match.observed_at, old.observed_at)
-                continue  # replaced by the newer detection
+        """Match this frame's static sightings to the remembered objects (fusion module
+        docstring: the rules and why each is sound). A remembered object no sighting
+        matched is kept unless re-observed absent."""
+        tracks = list(self._obstacles)
+        matched: set[int] = set()
+        out: list[RememberedObstacle] = []
+        if tracks and obs.obstacles:
+            # Boxes holding each set (footprint box grown by more than the buffer's reach).
+            grow = np.array([t.u_m for t in tracks]) * 1.1 + 1e-6
+            bounds = shapely.bounds(np.array([t.footprint for t in tracks], dtype=object)) + np.outer(grow, [-1, -1, 1, 1])
+        for b in obs.obstacles:
+            done = None
+            if tracks:
+                g = b.u_m * 1.1 + 1e-6
+                x0, y0, x1, y1 = b.footprint.bounds
+                near = (bounds[:, 0] <= x1 + g) & (x0 - g <= bounds[:, 2]) & (bounds[:, 1] <= y1 + g) & (y0 - g <= bounds[:, 3])
+                cands = [i for i in np.flatnonzero(near).tolist() if i not in matched and tracks[i].label == b.label]
+                # A still camera sees the same footprint with the same uncertainty again:
+                # the same set, inside the kept one (absorbed, as `_match` would).
+                same = next((i for i in cands if tracks[i].region_override is None and tracks[i].u_m == b.u_m
+                             and tracks[i].footprint.equals_exact(b.footprint, 0.0)), None)
+                if same is not None:
+                    done = same, replace(tracks[same], seen_at=b.seen_at, stands_for=(b.key,))
+                else:
+                    sb = b.region
+                    cands = [i for i in cands if tracks[i].region.intersects(sb)]
+                    done = self._match(b, sb, [(i, tracks[i]) for i in cands])
+            if done is None:
+                out.append(b)
+            else:
+                i, entry = done
+                matched.add(i)
+                out.append(entry)
+        for i, old in enumerate(tracks):
+            if i in matched:
+                continue
             if _covered(old.footprint, free, self.settings.absent_share):
                 continue  # re-observed as absent
-            kept.append(old)
-        kept.extend(new)
-        kept.sort(key=lambda o: o.seen_at)
-        self._obstacles = kept[-self.settings.max_obstacles:] if self.settings.max_obstacles else []
+            out.append(replace(old, stands_for=()) if old.stands_for else old)
+        out.sort(key=lambda o: o.seen_at)
+        self._obstacles = out[-self.settings.max_obstacles:] if self.settings.max_obstacles else []
+
+    @staticmethod
+    def _match(b: RememberedObstacle, sb: BaseGeometry,
+               cands: list[tuple[int, RememberedObstacle]]) -> tuple[int, RememberedObstacle] | None:
+        """What b does to one of the remembered objects `cands` (same class, sets meeting
+        b's), or None: b is a new object. In order (fusion module docstring):
+        absorb (b's set inside a kept one that is no less certain), fuse (proven the same
+        object: keep the smaller uncertainty), absorb, replace (a kept set, no more
+        certain, inside b's), merge (footprints within MERGE_HAUSDORFF_M: their hull, the
+        larger uncertainty). Each keeps every object somewhere in a kept set."""
+        fresh = {"seen_at": b.seen_at, "stands_for": (b.key,)}
+        for i, t in cands:
+            if b.u_m >= t.u_m and t.region.covers(sb):
+                return i, replace(t, **fresh)  # type: ignore[arg-type]
+        if b.sighting is not None:
+            for i, t in cands:
+                if not t.members:
+                    continue
+                evs = [m.less_free(b.sighting.view) for m in t.members]
+                if all(same_object(ev, b.sighting) for ev in evs):
+                    # Every member's object is b's: it is in b's set and in every E.
+                    where = sb
+                    for ev in evs:
+                        where = where.intersection(ev.region)
+                    recs = [b] + [ev.record for ev in evs if isinstance(ev.record, RememberedObstacle)]
+                    if t.region_override is None:
+                        recs.append(t)
+                    best = min(recs, key=lambda r: r.u_m)  # (b first: on a tie the newest)
+                    joined = (Evidence(b.sighting, where, record=best),)
+                    return i, replace(best, observed_at=min(t.observed_at, b.observed_at), members=joined,
+                                      **fresh)  # type: ignore[arg-type]
+        for i, t in cands:
+            if t.region.covers(sb):
+                return i, replace(t, **fresh)  # type: ignore[arg-type]
+            if sb.covers(t.region) and t.u_m >= b.u_m:
+                # (a more certain sighting inside b's set is kept beside it: its object
+                # may be b's, and a later proof can still use it)
+                return i, replace(b, observed_at=min(t.observed_at, b.observed_at))
+        for i, t in cands:
+            if t.footprint.hausdorff_distance(b.footprint) <= max(MERGE_HAUSDORFF_M, min(t.u_m, b.u_m)):
+                wide = b if b.u_m >= t.u_m else t
+                hull = shapely.convex_hull(shapely.union(t.footprint, b.footprint))
+                region = inflate_polygon(hull, wide.u_m) if wide.u_m > 0.0 else hull
+                members = t.members + b.members if t.members and b.members else ()
+                if len(members) > MAX_MEMBERS:
+                    members = ()
+                return i, replace(wide, footprint=hull, region_override=region, sighting=None, members=members,
+                                  observed_at=min(t.observed_at, b.observed_at), **fresh)  # type: ignore[arg-type]
+        return None
 
     def _remember_hazards(self, obs: Observation, free: BaseGeometry) -> None:
         merged: list[RememberedHazard] = []

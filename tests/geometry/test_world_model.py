@@ -121,16 +121,41 @@ def test_no_map_and_no_view_of_a_robot_means_it_waits_in_place():
     assert res.scene.world is not None and res.scene.world.observations == 1
 
 
-@pytest.mark.parametrize("known", [True, False])
-def test_map_known_free_floor_is_in_the_corridor_unobserved_floor_is_not(known):
-    settings = GeometrySettings()
+@pytest.mark.parametrize("old_rule", [False, True])
+def test_map_known_free_floor_that_no_camera_observed_is_not_free_of_people(old_rule):
+    """Known-free floor is trusted for static objects only (issue 8): unobserved, a person
+    may stand there, so it is not in the corridor. The old rule (fault injection) put it
+    there: the check below then fails, which is what makes the `False` evidence."""
+    wm = WorldModelSettings(known_free_clears_people=old_rule)
+    settings = GeometrySettings(world_model=wm)
     area = Polygon(exterior=[(-1.5, -3.5), (9.0, -3.5), (9.0, 3.5), (-1.5, 3.5)])
-    mp = MapPrior(known_free=[area] if known else [], goal=(6.0, -2.0))
+    mp = MapPrior(known_free=[area], goal=(6.0, -2.0))
     res = convert_with_report(None, calibration=CAL, robots=ROBOTS, poses=poses(), map_prior=mp, settings=settings,
                               now=NOW, cycle_id=1, world=new_world_model(mp, settings))
     free = shapely.unary_union([shapely.Polygon(p.exterior, p.holes) for p in
                                 (res.scene.free_space if isinstance(res.scene.free_space, list) else [res.scene.free_space])])
-    assert free.covers(shapely.Point(7.0, 2.5)) is known
+    assert free.covers(shapely.Point(7.0, 2.5)) is old_rule
+    assert res.scene.world is not None and res.scene.world.known_free is not None  # still the map's layer
+
+
+def test_observed_known_free_floor_outlives_the_memory_horizon_but_not_the_erosion():
+    """In known-free floor static objects are ruled out by the map, so observed floor
+    there is not forgotten after the horizon; people still erode it from unobserved
+    space (here: the room is walled on three sides, open to the east)."""
+    walls = [Polygon(exterior=e) for e in ([(-0.2, -0.2), (10, -0.2), (10, 0), (-0.2, 0)],
+                                          [(-0.2, 4), (10, 4), (10, 4.2), (-0.2, 4.2)],
+                                          [(-0.2, -0.2), (0, -0.2), (0, 4.2), (-0.2, 4.2)])]
+    known = [Polygon(exterior=[(0, 0), (6, 0), (6, 4), (0, 4)])]
+    for k in (known, []):
+        wm = WorldModel(settings=WorldModelSettings(memory_horizon_s=5.0), pedestrian_speed_mps=0.1,
+                        site=SiteMap(walls=walls, known_free=k))
+        wm.observe(_obs(0.0, _box(0, 0, 8, 4)))
+        later = wm.layers(20.0).observed_free
+        if k:
+            assert later.covers(shapely.Point(1.0, 2.0))  # kept past the 5 s horizon
+            assert not later.covers(shapely.Point(7.5, 2.0))  # 2 m eroded from the open east side
+        else:
+            assert later.is_empty  # forgotten after the horizon
 
 
 def test_observed_floor_is_kept_free_of_people_until_the_last_tube_that_uses_it_ends():

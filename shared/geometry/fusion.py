@@ -1,0 +1,221 @@
+"""Fused perception uncertainty of static obstacles (issue 12): one object, its best sighting.
+
+A static obstacle seen several times is kept with the smallest sound uncertainty among
+its sightings (the world model's memory, `world_model.WorldModel`): furniture first seen
+at 7 m (placement error about 1.85 m) and then at 2 m (0.3 m) keeps the 2 m set, so far
+furniture shrinks as the robot approaches instead of closing the room. Dropping the far
+sighting's set is sound only if both sightings are of the *same* object; otherwise the far
+one may hold a second object. `same_object` therefore merges two sightings only when that
+follows from what both frames saw; when unsure, both are kept (unknown never means free).
+
+Notation. A sighting o of a frame has a footprint F_o and a placement uncertainty
+u_o = r_loc + r_perc (camera pose at frame time, confidence, reprojection error: the terms
+of O⁺ that do not depend on the robot being verified); its set S_o = F_o ⊕ u_o holds the
+object (the inflation's claim). A frame's `FrameView` holds the camera's eye, its view V
+(the camera's field of view on the floor up to the detection range, less what the map's
+walls hide, plus the camera robot's blind zone: it stands there, so no object can; eroded
+by the camera pose's error), every detection's set and each set's shadow from the eye
+(grown by the eye's position error).
+
+Assumptions (those the world model already makes; README, "World model"):
+  (A1) static objects do not move while remembered;
+  (A2) detection is complete in view: an object with a part inside a frame's V that no
+       other object hides is detected, with a set that holds it (the same assumption that
+       lets observed-free floor count as free, here up to `WorldModelSettings.
+       detection_range_m`: the floor range the calibration can measure plus a margin,
+       since an object past that range is still seen and placed along its rays).
+
+`same_object(track, b)`, track = the sightings of one object so far, its evidence set E
+(the intersection of its sightings' sets, less floor later observed free outside every
+detection's set: where its object Y can still be), its last sighting a in frame A; b the
+new sighting (object X ⊆ S_b) in frame B. Conditions:
+  (b1) in A no detection but a has a set meeting S_b;   (b2) in B none but b meets E;
+  (c1) S_b ⊆ V_A and S_b meets no shadow of A's other detections;
+  (c2) E ⊆ V_B and E meets no shadow of B's other detections;
+  (d) the segment between A's and B's eyes misses conv(E ∪ S_b) (by more than the
+      eyes' position errors);
+  (e) E meets S_b.
+Proof that X = Y. Suppose not. In A, X is in view and hidden by no other detection (c1),
+so by (A2) either A detected it, with a set meeting S_b, which by (b1) is a, so X = Y; or
+X is wholly behind Y as seen from A. Likewise in B (c2, b2): Y is wholly behind X as seen
+from B. By (d) a line ℓ separates both eyes from conv(E ∪ S_b) ⊇ X ∪ Y; let f be a linear
+function, negative at the eyes and positive beyond ℓ. Along a ray from an eye into the
+far side f increases, so "x behind y from A" gives f(y) < f(x): every point of X has a
+point of Y with smaller f, so min f(Y) < min f(X); from B, min f(X) < min f(Y). A
+contradiction: X = Y. Then the object is in S_a ∩ S_b, and keeping either set alone is
+sound; the smaller one is kept.
+
+What is kept without a proof, still sound: a new sighting whose set lies inside a kept
+one adds nothing (`absorb`), a kept one no more certain inside a new one is replaced by
+it, and two sightings of one class whose footprints are within max(`MERGE_HAUSDORFF_M`,
+the smaller uncertainty) of each other (the jitter of one object between frames, or two
+neighbours) become one entry over the hull of both footprints with the larger
+uncertainty, covering both objects, whichever they are. Such an entry keeps the evidence
+of each of its (up to `MAX_MEMBERS`) sightings and is fused with a new sighting only if
+the proof holds for every one of them (then they are all the new sighting's object).
+Everything else is a new entry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import shapely
+from shapely.geometry.base import BaseGeometry
+
+from shared.geometry.inflation import QUAD_SEGS, inflate_polygons
+
+EMPTY = shapely.Polygon()
+#: Footprints of one class this close (Hausdorff distance, m) merge into their hull when
+#: no other rule applies: the jitter of one object between frames, not two objects.
+MERGE_HAUSDORFF_M = 0.15
+#: An entry merged from more sightings than this is never fused (the proof per member
+#: would cost too much; the entry still covers every one of them).
+MAX_MEMBERS = 4
+
+
+@dataclass(frozen=True, eq=False)
+class FrameView:
+    """What one frame could see (module docstring): the basis of `same_object`.
+
+    `footprints`/`uncertainty` list every detection of the frame (static and dynamic,
+    known furniture, team robots' bodies with 0), so that "no other detection" and "no
+    other shadow" mean all of them. The sets, shadows and the strict observed-free floor
+    are computed when first asked for (a still camera's repeated frame never needs them).
+    """
+
+    t: float
+    eye: tuple[float, float]
+    #: The camera's field of view on the floor up to the detection range (world frame).
+    wedge: BaseGeometry
+    blind: BaseGeometry
+    footprints: tuple[BaseGeometry, ...]
+    uncertainty: tuple[float, ...]
+    #: The frame's observed-free floor F (world_model.observed_free).
+    free: BaseGeometry
+    reach_m: float
+    #: How far the true eye may be from `eye` (camera pose error, k_σ·(σ_xy + σ_θ·mount)):
+    #: the shadows are those of the sets grown by it, which hold the shadows of the sets
+    #: from any eye that near (a segment from such an eye to a point passes within this of
+    #: the segment from `eye`), and the eye test (d) keeps this far from the hull.
+    eye_error_m: float = 0.0
+    #: How far the true view may be from the estimated one (k_σ·(σ_xy + σ_θ·reach)): V is
+    #: eroded by it.
+    view_error_m: float = 0.0
+    #: The site map's walls: nothing behind one (as seen from the eye) is in view.
+    walls: BaseGeometry = EMPTY
+    quad_segs: int = QUAD_SEGS
+
+    @cached_property
+    def view(self) -> BaseGeometry:
+        """V: the wedge less what walls hide, plus the blind zone, less the view error."""
+        from shared.geometry.inflation import erode_polygon
+        from shared.geometry.polygons import polygons_of
+        from shared.geometry.world_model import occlusion_shadows
+
+        v = self.wedge
+        if not self.walls.is_empty and v.intersects(self.walls):
+            # A wall part's hull hides at least what the part hides (convex footprints
+            # for the shadow sweep).
+            hulls = [p.convex_hull for p in polygons_of(self.walls)]
+            v = v.difference(shapely.union_all(occlusion_shadows(hulls, self.eye, self.reach_m)))
+        if not self.blind.is_empty:
+            v = shapely.union(v, self.blind)
+        if self.view_error_m > 0.0:
+            v = erode_polygon(v, self.view_error_m, self.quad_segs)
+        shapely.prepare(v)
+        return v
+
+    @cached_property
+    def sets(self) -> np.ndarray:
+        """S_o = F_o ⊕ u_o of every detection (outer approximations)."""
+        return np.array(inflate_polygons(list(self.footprints), list(self.uncertainty), self.quad_segs), dtype=object)
+
+    @cached_property
+    def shadows(self) -> np.ndarray:
+        """Each set swept away from the eye (the set included)."""
+        from shared.geometry.world_model import occlusion_shadows
+
+        grown = inflate_polygons(list(self.sets), [self.eye_error_m] * len(self.sets), self.quad_segs)
+        return np.array(occlusion_shadows(grown, self.eye, self.reach_m), dtype=object)
+
+    @cached_property
+    def strict_free(self) -> BaseGeometry:
+        """F outside every detection's shadow (sets included): floor this frame saw free
+        whatever the placement error of its detections. No static object stands there."""
+        if self.free.is_empty or not len(self.shadows):
+            return self.free
+        return self.free.difference(shapely.disjoint_subset_union_all(list(self.shadows)))
+
+    def others(self, index: int) -> np.ndarray:
+        return np.array([i for i in range(len(self.footprints)) if i != index], dtype=int)
+
+
+@dataclass(frozen=True, eq=False)
+class Sighting:
+    """One static detection: its frame, its index there, its uncertainty."""
+
+    key: str
+    view: FrameView
+    index: int
+
+    @property
+    def region(self) -> BaseGeometry:
+        region: BaseGeometry = self.view.sets[self.index]
+        return region
+
+    @property
+    def u_m(self) -> float:
+        return self.view.uncertainty[self.index]
+
+
+@dataclass(frozen=True, eq=False)
+class Evidence:
+    """Where a remembered object can still be (E), and the frame that last sighted it.
+    An entry holds one Evidence per sighting not proven to be of the same object as the
+    others (`world_model.RememberedObstacle.members`)."""
+
+    last: Sighting
+    #: E; None: the last sighting's own set (a first sighting).
+    where: BaseGeometry | None = None
+    #: The sighting's record (a `world_model.RememberedObstacle`), to stand for the
+    #: object once every member is proven to be it.
+    record: object = None
+
+    @property
+    def region(self) -> BaseGeometry:
+        return self.last.region if self.where is None else self.where
+
+    def less_free(self, view: FrameView) -> Evidence:
+        """E without `view`'s strict observed-free floor (A1, A2)."""
+        if view is self.last.view:
+            return self
+        e, sf = self.region, view.strict_free
+        if sf.is_empty or not e.intersects(sf):
+            return self
+        return Evidence(self.last, e.difference(sf), self.record)
+
+
+def same_object(ev: Evidence, b: Sighting) -> bool:
+    """Conditions (b1)–(e) of the module docstring: the last sighting's object and b's are
+    one object. False when any condition fails or either frame is unknown."""
+    if ev.region.is_empty:
+        return False
+    va, vb = ev.last.view, b.view
+    s_b, e = b.region, ev.region
+    if not e.intersects(s_b):  # (e)
+        return False
+    oa, ob = va.others(ev.last.index), vb.others(b.index)
+    if len(oa) and shapely.intersects(va.sets[oa], s_b).any():  # (b1)
+        return False
+    if len(ob) and shapely.intersects(vb.sets[ob], e).any():  # (b2)
+        return False
+    if not va.view.covers(s_b) or (len(oa) and shapely.intersects(va.shadows[oa], s_b).any()):  # (c1)
+        return False
+    if not vb.view.covers(e) or (len(ob) and shapely.intersects(vb.shadows[ob], e).any()):  # (c2)
+        return False
+    hull = shapely.convex_hull(shapely.union(e, s_b))
+    seg = shapely.Point(va.eye) if va.eye == vb.eye else shapely.LineString([va.eye, vb.eye])
+    return bool(hull.distance(seg) > va.eye_error_m + vb.eye_error_m)  # (d), for the true eyes
