@@ -195,6 +195,7 @@ geometry:
     min_free_area_m2: 0.001
     world_model:
       enabled: true
+      known_free_clears_people: false  # FAULT INJECTION only: map known-free floor free of people too
       memory_horizon_s: 30.0
       pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
       people_lookahead_s: 3.0      # observed floor kept free of people this long (≥ scene_expiry_s)
@@ -206,6 +207,7 @@ geometry:
       wall_gap_m: 0.18
       team_shadow_m: 3.0
       team_shadow_margin_m: 0.2
+      detection_range_m: null      # null: camera.max_range_m + 3 (fused sightings, shared/geometry/fusion.py)
       self_margin_m: 0.03
     path_clearance_m: 0.15
     unobserved_lookahead_m: 1.5

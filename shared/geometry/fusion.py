@@ -23,12 +23,20 @@ Assumptions (those the world model already makes; README, "World model"):
        other object hides is detected, with a set that holds it (the same assumption that
        lets observed-free floor count as free, here up to `WorldModelSettings.
        detection_range_m`: the floor range the calibration can measure plus a margin,
-       since an object past that range is still seen and placed along its rays).
+       since an object past that range is still seen and placed along its rays);
+  (A3) no static object is put down in view within the memory horizon (the assumption
+       that lets observed-free floor stay free of static objects for that long), here also
+       where a frame's view was hidden behind another static object. The proof below
+       needs the new sighting's object X to have stood where it stands at frame A's time;
+       a box put down behind a cabinet (as seen from A) after A would break it. So the
+       two frames of a proof are at most `memory_horizon_s` apart (`same_object`'s
+       `window_s`), and an older last sighting is never used for a proof.
 
 `same_object(track, b)`, track = the sightings of one object so far, its evidence set E
 (the intersection of its sightings' sets, less floor later observed free outside every
 detection's set: where its object Y can still be), its last sighting a in frame A; b the
-new sighting (object X ⊆ S_b) in frame B. Conditions:
+new sighting (object X ⊆ S_b) in frame B, at most the memory horizon after A (A3).
+Conditions:
   (b1) in A no detection but a has a set meeting S_b;   (b2) in B none but b meets E;
   (c1) S_b ⊆ V_A and S_b meets no shadow of A's other detections;
   (c2) E ⊆ V_B and E meets no shadow of B's other detections;
@@ -46,18 +54,31 @@ contradiction: X = Y. Then the object is in S_a ∩ S_b, and keeping either set 
 sound; the smaller one is kept.
 
 What is kept without a proof, still sound: a new sighting whose set lies inside a kept
-one adds nothing (`absorb`), a kept one no more certain inside a new one is replaced by
-it, and two sightings of one class whose footprints are within max(`MERGE_HAUSDORFF_M`,
+one adds nothing to where objects may be (`absorb`), a kept one no more certain inside a
+new one is replaced by it, and two sightings of one class whose footprints are within max(`MERGE_HAUSDORFF_M`,
 the smaller uncertainty) of each other (the jitter of one object between frames, or two
 neighbours) become one entry over the hull of both footprints with the larger
 uncertainty, covering both objects, whichever they are. Such an entry keeps the evidence
 of each of its (up to `MAX_MEMBERS`) sightings and is fused with a new sighting only if
 the proof holds for every one of them (then they are all the new sighting's object).
 Everything else is a new entry.
+
+The evidence is what keeps a later fusion sound: an entry may stand for several objects
+once a rule without a proof put a second sighting into it, and a fusion drops every set
+but the best one. So each unproven rule keeps the evidence of *both* sightings (absorb:
+the kept entry's members plus the new sighting's; replace: the new sighting's plus the
+replaced entry's; merge: both), and a fusion needs the proof for every member; past
+`MAX_MEMBERS`, or when either side has no evidence (a member set lost before), the entry
+keeps none and is never fused again (it keeps its set: conservative, never smaller). One
+exception, a still camera: a new sighting from the same camera robot at the same camera
+pose with the same footprint and uncertainty as the entry's best sighting is the same
+measurement of the same floor contact (two static objects do not stand in one place, A1
+and A3), so it is that sighting's object and adds no member.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -198,12 +219,15 @@ class Evidence:
         return Evidence(self.last, e.difference(sf), self.record)
 
 
-def same_object(ev: Evidence, b: Sighting) -> bool:
+def same_object(ev: Evidence, b: Sighting, window_s: float = math.inf) -> bool:
     """Conditions (b1)–(e) of the module docstring: the last sighting's object and b's are
-    one object. False when any condition fails or either frame is unknown."""
+    one object. False when any condition fails, either frame is unknown, or the frames are
+    more than `window_s` apart (A3: the world model passes its memory horizon)."""
     if ev.region.is_empty:
         return False
     va, vb = ev.last.view, b.view
+    if not abs(vb.t - va.t) <= window_s:  # (A3)
+        return False
     s_b, e = b.region, ev.region
     if not e.intersects(s_b):  # (e)
         return False

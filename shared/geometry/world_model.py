@@ -449,16 +449,20 @@ class WorldModel:
                 x0, y0, x1, y1 = b.footprint.bounds
                 near = (bounds[:, 0] <= x1 + g) & (x0 - g <= bounds[:, 2]) & (bounds[:, 1] <= y1 + g) & (y0 - g <= bounds[:, 3])
                 cands = [i for i in np.flatnonzero(near).tolist() if i not in matched and tracks[i].label == b.label]
-                # A still camera sees the same footprint with the same uncertainty again:
-                # the same set, inside the kept one (absorbed, as `_match` would).
+                # A still camera sees the same footprint with the same uncertainty again,
+                # from the same pose: the same measurement as the entry's best sighting,
+                # so the same object (fusion module docstring, the one exception); it
+                # adds no member.
                 same = next((i for i in cands if tracks[i].region_override is None and tracks[i].u_m == b.u_m
+                             and tracks[i].camera_pose == b.camera_pose
+                             and tracks[i].key.split("/", 1)[0] == b.key.split("/", 1)[0]
                              and tracks[i].footprint.equals_exact(b.footprint, 0.0)), None)
                 if same is not None:
                     done = same, replace(tracks[same], seen_at=b.seen_at, stands_for=(b.key,))
                 else:
                     sb = b.region
                     cands = [i for i in cands if tracks[i].region.intersects(sb)]
-                    done = self._match(b, sb, [(i, tracks[i]) for i in cands])
+                    done = self._match(b, sb, [(i, tracks[i]) for i in cands], self.settings.memory_horizon_s)
             if done is None:
                 out.append(b)
             else:
@@ -475,24 +479,28 @@ class WorldModel:
         self._obstacles = out[-self.settings.max_obstacles:] if self.settings.max_obstacles else []
 
     @staticmethod
-    def _match(b: RememberedObstacle, sb: BaseGeometry,
-               cands: list[tuple[int, RememberedObstacle]]) -> tuple[int, RememberedObstacle] | None:
+    def _match(b: RememberedObstacle, sb: BaseGeometry, cands: list[tuple[int, RememberedObstacle]],
+               window_s: float = math.inf) -> tuple[int, RememberedObstacle] | None:
         """What b does to one of the remembered objects `cands` (same class, sets meeting
         b's), or None: b is a new object. In order (fusion module docstring):
-        absorb (b's set inside a kept one that is no less certain), fuse (proven the same
-        object: keep the smaller uncertainty), absorb, replace (a kept set, no more
-        certain, inside b's), merge (footprints within MERGE_HAUSDORFF_M: their hull, the
-        larger uncertainty). Each keeps every object somewhere in a kept set."""
+        absorb (b's set inside a kept one that is no less certain, while the members fit),
+        fuse (proven the same object, frames at most `window_s` apart: keep the smaller
+        uncertainty), absorb, replace (a kept set, no more certain, inside b's), merge
+        (footprints within MERGE_HAUSDORFF_M: their hull, the larger uncertainty). Each
+        keeps every object somewhere in a kept set, and every rule but the fusion keeps
+        both sightings' evidence (`_joined`), so that a later fusion needs a proof for
+        each object the entry may stand for."""
         fresh = {"seen_at": b.seen_at, "stands_for": (b.key,)}
         for i, t in cands:
-            if b.u_m >= t.u_m and t.region.covers(sb):
-                return i, replace(t, **fresh)  # type: ignore[arg-type]
+            if (b.u_m >= t.u_m and t.members and b.members and len(t.members) + len(b.members) <= MAX_MEMBERS
+                    and t.region.covers(sb)):
+                return i, replace(t, members=_joined(t.members, b.members), **fresh)  # type: ignore[arg-type]
         if b.sighting is not None:
             for i, t in cands:
                 if not t.members:
                     continue
                 evs = [m.less_free(b.sighting.view) for m in t.members]
-                if all(same_object(ev, b.sighting) for ev in evs):
+                if all(same_object(ev, b.sighting, window_s) for ev in evs):
                     # Every member's object is b's: it is in b's set and in every E.
                     where = sb
                     for ev in evs:
@@ -506,20 +514,19 @@ class WorldModel:
                                       **fresh)  # type: ignore[arg-type]
         for i, t in cands:
             if t.region.covers(sb):
-                return i, replace(t, **fresh)  # type: ignore[arg-type]
+                return i, replace(t, members=_joined(t.members, b.members), **fresh)  # type: ignore[arg-type]
             if sb.covers(t.region) and t.u_m >= b.u_m:
-                # (a more certain sighting inside b's set is kept beside it: its object
-                # may be b's, and a later proof can still use it)
-                return i, replace(b, observed_at=min(t.observed_at, b.observed_at))
+                # (a more certain sighting inside b's set is not replaced: it stays an
+                # entry of its own, its object may be b's, and a later proof can use it)
+                return i, replace(b, observed_at=min(t.observed_at, b.observed_at),
+                                  members=_joined(b.members, t.members))
         for i, t in cands:
             if t.footprint.hausdorff_distance(b.footprint) <= max(MERGE_HAUSDORFF_M, min(t.u_m, b.u_m)):
                 wide = b if b.u_m >= t.u_m else t
                 hull = shapely.convex_hull(shapely.union(t.footprint, b.footprint))
                 region = inflate_polygon(hull, wide.u_m) if wide.u_m > 0.0 else hull
-                members = t.members + b.members if t.members and b.members else ()
-                if len(members) > MAX_MEMBERS:
-                    members = ()
-                return i, replace(wide, footprint=hull, region_override=region, sighting=None, members=members,
+                return i, replace(wide, footprint=hull, region_override=region, sighting=None,
+                                  members=_joined(t.members, b.members),
                                   observed_at=min(t.observed_at, b.observed_at), **fresh)  # type: ignore[arg-type]
         return None
 
@@ -540,6 +547,15 @@ class WorldModel:
         merged.extend(fresh)
         merged.sort(key=lambda h: h.seen_at)
         self._hazards = merged[-self.settings.max_hazards:] if self.settings.max_hazards else []
+
+
+def _joined(a: tuple[Evidence, ...], b: tuple[Evidence, ...]) -> tuple[Evidence, ...]:
+    """The evidence of an entry that now stands for the objects of both a and b, when no
+    proof says they are one (fusion module docstring): both lists; none (never fused
+    again, conservative) when either is empty or together they exceed MAX_MEMBERS."""
+    if not a or not b or len(a) + len(b) > MAX_MEMBERS:
+        return ()
+    return a + b
 
 
 def _covered(region: BaseGeometry, free: BaseGeometry, share: float) -> bool:

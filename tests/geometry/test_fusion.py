@@ -13,7 +13,7 @@ import shapely
 from contracts.pipeline import Pose
 from shared.geometry.convert import GeometrySettings, convert_with_report, new_world_model
 from shared.geometry.fusion import Evidence, FrameView, Sighting, same_object
-from tests.geometry._scenes import CAL, MODEL, ROBOTS, box_on_floor, interp_with, map_prior, poses
+from tests.geometry._scenes import CAL, ROBOTS, box_on_floor, interp_with, map_prior, poses
 
 CABINET_X = 8.0  # world x of the cabinet; the camera robot drives along y = 0 facing +x
 
@@ -142,3 +142,58 @@ def test_the_proof_refuses_a_set_outside_the_other_frames_view():
     assert not same_object(Evidence(a), b)  # (c2): a's set reaches out of b's view
     a_small = Sighting("a", _view((0.0, 0.0), [obj], [0.3]), 0)
     assert same_object(Evidence(a_small), b)
+
+
+def _seen(key: str, view: FrameView, index: int = 0, label: str = "cabinet"):
+    """The world model's record of one static sighting (as convert builds it)."""
+    from shared.geometry.world_model import RememberedObstacle
+
+    s = Sighting(key, view, index)
+    rec = RememberedObstacle(key=key, label=label, footprint=view.footprints[index], confidence=0.8,
+                             reprojection_error_m=0.05, range_m=5.0, lever_arm_m=5.0,
+                             camera_pose=Pose(x=view.eye[0], y=view.eye[1], theta=0.0), observed_at=view.t,
+                             seen_at=view.t, u_m=s.u_m, sighting=s, stands_for=(key,))
+    from dataclasses import replace
+
+    return replace(rec, members=(Evidence(s, record=rec),))
+
+
+def test_an_object_absorbed_without_a_proof_is_not_dropped_by_a_later_fusion():
+    """Y is seen far (a large set); Z, a second object, is then seen inside Y's set and
+    absorbed (no proof that it is Y). A close sighting c proven to be Y's object must not
+    shrink the entry to c's set: Z would be forgotten. The entry keeps Z's evidence, and
+    the proof fails for Z (c's set is outside Z's frame's view), so the set stays.
+    (The WIP rule kept only Y's evidence on absorbing and dropped Z here.)"""
+    from shared.geometry.world_model import Observation, WorldModel, WorldModelSettings
+
+    y_fp = shapely.box(4.0, -1.0, 6.0, 1.0)
+    z_fp = shapely.box(4.9, -0.1, 5.1, 0.1)
+    c_fp = shapely.box(4.0, 0.5, 4.6, 1.0)
+    narrow = shapely.Polygon([(0, 0), (8, -1.6), (8, 1.6)])  # frame B sees Z's set, not c's
+    va = _view((0.0, 0.0), [y_fp], [0.5], t=100.0)
+    vb = _view((0.0, 0.0), [z_fp], [0.6], frustum=narrow, t=100.5)
+    vc = _view((3.0, 0.0), [c_fp], [0.2], t=101.0)
+    assert same_object(Evidence(Sighting("a", va, 0)), Sighting("c", vc, 0))  # c is Y's object
+    assert not same_object(Evidence(Sighting("b", vb, 0)), Sighting("c", vc, 0))  # not proven Z's
+    wm = WorldModel(settings=WorldModelSettings(), pedestrian_speed_mps=1.5)
+    for key, v in (("go2/1/0", va), ("go2/2/0", vb), ("go2/3/0", vc)):
+        wm.observe(Observation(t=v.t, free=shapely.Polygon(), obstacles=[_seen(key, v)], hazards=[]))
+        kept = wm.layers(v.t).obstacles
+        assert any(o.region.covers(z_fp) for o in kept) or v is va, f"Z dropped after {key}"
+    assert any(o.region.covers(y_fp.intersection(c_fp.buffer(0.2))) for o in kept)
+    # Without Z (frame B sees nothing), the close sighting does shrink Y's entry.
+    wm = WorldModel(settings=WorldModelSettings(), pedestrian_speed_mps=1.5)
+    for key, v in (("go2/1/0", va), ("go2/3/0", vc)):
+        wm.observe(Observation(t=v.t, free=shapely.Polygon(), obstacles=[_seen(key, v)], hazards=[]))
+    (only,) = wm.layers(vc.t).obstacles
+    assert math.isclose(only.u_m, 0.2) and only.region.area < 0.5 * shapely.box(4, -1, 6, 1).buffer(0.5).area
+
+
+def test_the_proof_needs_both_frames_within_the_memory_horizon():
+    """(A3): an object put down after frame A breaks the proof, so frames further apart
+    than the memory horizon are never used for one."""
+    obj = shapely.box(5, -0.3, 5.5, 0.3)
+    a = Sighting("a", _view((0.0, 0.0), [obj], [0.6], t=0.0), 0)
+    for dt, fused in ((29.0, True), (31.0, False)):
+        b = Sighting("b", _view((1.0, 0.0), [obj], [0.2], t=dt), 0)
+        assert same_object(Evidence(a), b, window_s=30.0) is fused

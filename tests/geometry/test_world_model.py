@@ -126,6 +126,7 @@ def test_map_known_free_floor_that_no_camera_observed_is_not_free_of_people(old_
     """Known-free floor is trusted for static objects only (issue 8): unobserved, a person
     may stand there, so it is not in the corridor. The old rule (fault injection) put it
     there: the check below then fails, which is what makes the `False` evidence."""
+    assert WorldModelSettings().known_free_clears_people is False  # the sound rule is the default
     wm = WorldModelSettings(known_free_clears_people=old_rule)
     settings = GeometrySettings(world_model=wm)
     area = Polygon(exterior=[(-1.5, -3.5), (9.0, -3.5), (9.0, 3.5), (-1.5, 3.5)])
