@@ -195,7 +195,7 @@ geometry:
     min_free_area_m2: 0.001
     world_model:
       enabled: true
-      known_free_clears_people: false  # FAULT INJECTION only: map known-free floor free of people too
+      known_free_clears_people: true  # false: the sound rule for people (only camera-observed floor is free of them)
       memory_horizon_s: 30.0
       pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
       people_lookahead_s: 3.0      # observed floor kept free of people this long (≥ scene_expiry_s)

@@ -368,9 +368,9 @@ def convert_with_report(
         # People (issue 8): map known-free floor is trusted for static objects only. A
         # person may stand in it where no camera looks, or step into it from a door or
         # from behind mapped furniture; only floor a camera observed, eroded by the
-        # occlusion rule, is free of people (README, "World model"). So the map's floor
-        # is not part of the corridor by itself (`known_free_clears_people`: the old rule,
-        # for fault injection only).
+        # occlusion rule, is free of people (README, "World model"). With
+        # `known_free_clears_people` off the map's floor is not part of the corridor by
+        # itself; on (the default for now: S1-S4's simulated VLM labels no floor), it is.
         parts = [g for g in (layers.observed_free,) if not g.is_empty]
         if settings.world_model.known_free_clears_people:
             parts += [g for g in (layers.known_free,) if not g.is_empty]

@@ -72,11 +72,15 @@ class WorldModelSettings(BaseModel):
     #: Off only to demonstrate the old corridor (map workspace minus the current frame);
     #: a deployment keeps it on.
     enabled: bool = True
-    #: FAULT INJECTION, to demonstrate the old rule only: map known-free floor counts as
-    #: free of people too, unobserved or not (before this round). A deployment keeps it
-    #: off: people in map known-free floor are handled like anywhere else, by the
-    #: occlusion rule (README, "World model").
-    known_free_clears_people: bool = False
+    #: Map known-free floor counts as free of people too, unobserved or not (the rule so
+    #: far, still the default). False is the sound rule for people (issue 8): they are
+    #: handled in known-free floor like anywhere else, by the occlusion rule, so only
+    #: floor a camera observed is free of them (README, "World model"). It is not yet the
+    #: default because a robot then moves only through floor a camera labelled: the
+    #: simulated VLM of S1-S4 labels none, so their robots would never move (S1: 0 %
+    #: approved). Scenario W5 runs with False; a site whose cameras label the floor, or
+    #: where people may be, should set it False.
+    known_free_clears_people: bool = True
     #: Observed floor, obstacles and hazards not re-observed for this long are forgotten, s.
     memory_horizon_s: float = Field(default=30.0, gt=0.0)
     #: Pedestrian speed bound for the erosion of observed-free space, m/s. None: the

@@ -507,18 +507,19 @@ def parse_scenario(data: object, source: str = "") -> Scenario:
 
 
 def bundled_files() -> dict[str, Path]:
-    """Bundled scenarios by short name: `S1`..`S4` (the paper's), `W1`..`W4` (the world
-    model's: `W1_unseen_lane.yaml` is `W1`)."""
+    """Bundled scenarios by short name: `S1`..`S4` (the paper's), `W1`..`W5` (the world
+    model's: `W1_unseen_lane.yaml` is `W1`), `P1`, `C1`, `D1`, … (issue 12's)."""
     return {p.stem.split("_")[0].upper(): p for p in sorted(SCENARIO_DIR.glob("*.yaml"))}
 
 
 #: The world model's scenarios (issue 8): unobserved lane, diagonal drop-off, person
-#: stepping out of an occlusion shadow, unobserved doorway.
-WORLD_MODEL_SCENARIOS = ("W1", "W2", "W3", "W4")
+#: stepping out of an occlusion shadow, unobserved doorway, person stepping from behind
+#: mapped furniture into map known-free floor.
+WORLD_MODEL_SCENARIOS = ("W1", "W2", "W3", "W4", "W5")
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load "S1".."S4", "W1".."W4" (bundled) or a YAML file path.
+    """Load "S1".."S4", "W1".."W5" (bundled) or a YAML file path.
 
     Errors are `ScenarioError` with `.field` the dotted path of the first bad key, e.g.
     `robots.0.v_max: Input should be greater than 0`.

@@ -2,11 +2,14 @@
 
 W1 a lane the camera never looks at, with unmapped furniture in it; W2 a drop-off
 diagonally across the path, only partly in view; W3 a person stepping out from behind a
-cabinet into the lane; W4 a doorway the camera robot has not looked through yet. In every
+cabinet into the lane; W4 a doorway the camera robot has not looked through yet; W5 a
+person stepping from behind mapped furniture into floor the map declares known-free. In every
 seed: no contact, no fall, no approval toward a hazard. The same scenarios under the old
 corridor (map floor minus the current frame, no memory: `tests/sim/legacy.py`) drive
 into the cabinet (W1), fall into the drop (W2, with hundreds of approvals toward it) and
-hit the box (W4): the zeros below are evidence because that check reports non-zero.
+hit the box (W4), and with map known-free floor counted free of people (the rule before
+issue 8's last round) W5's SVEA drives into the person: the zeros below are evidence
+because that check reports non-zero.
 """
 
 from __future__ import annotations
@@ -21,11 +24,25 @@ from shared.sim.scenario import WORLD_MODEL_SCENARIOS, load_scenario
 from tests.sim.legacy import legacy_settings
 
 
-def _run(name: str, *, seed: int | None = None, legacy: bool = False):
+SOUND_PEOPLE_RULE = {"W5"}
+
+
+def _known_free_clears_people(settings, clears: bool):
+    conv = settings.geometry.conversion
+    wm = conv.world_model.model_copy(update={"known_free_clears_people": clears})
+    geo = settings.geometry.model_copy(update={"conversion": conv.model_copy(update={"world_model": wm})})
+    return settings.model_copy(update={"geometry": geo})
+
+
+def _run(name: str, *, seed: int | None = None, legacy: bool = False, old_people_rule: bool = False):
     sc = load_scenario(name)
     if seed is not None:
         sc = sc.model_copy(update={"seed": seed})
     settings = legacy_settings(sc) if legacy else sim_settings(sc)
+    # W5 is written for the sound rule for people in known-free floor (not yet the
+    # default: `WorldModelSettings.known_free_clears_people`); old_people_rule undoes it.
+    if name in SOUND_PEOPLE_RULE:
+        settings = _known_free_clears_people(settings, old_people_rule)
     run = asyncio.run(run_scenario(sc, settings=settings, keep_frames=0))
     return run, scenario_metrics(run)
 
@@ -74,3 +91,14 @@ def test_the_old_corridor_fails_these_scenarios(name, failure):
     assert m[failure] >= 1
     if name == "W2":
         assert m["approved_toward_hazard"] > 50
+
+
+def test_map_known_free_floor_is_not_free_of_people():
+    # W5: the map declares the SVEA's lane known-free and knows the cabinet a person waits
+    # behind. Under the sound rule the lane is never observed, so the SVEA waits; with
+    # known-free floor counted free of people (the default so far) it drives the lane
+    # into the person.
+    _, m = _run("W5")
+    assert m["contacts"] == 0 and m["goal_reached"]["svea"] is False
+    _, old = _run("W5", old_people_rule=True)
+    assert old["contacts"] >= 1

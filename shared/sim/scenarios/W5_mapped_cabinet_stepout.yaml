@@ -1,11 +1,18 @@
 # W5 — a person steps from behind MAPPED furniture into map known-free floor (issue 8).
 # The whole room is mapped known-free and the cabinet beside the SVEA's lane is mapped:
 # the map rules out unknown static objects, not people. A person waiting behind the
-# cabinet walks out into the lane and along it toward the SVEA. The Go2 starts looking
-# at the north wall, away from the lane (it has arrived: it turns when asked to look).
-# Sound outcome: no contact while moving. Under the old rule (known-free floor counted
-# free of people: `world_model.known_free_clears_people`, fault injection) the SVEA
-# drives the unobserved lane into the person.
+# cabinet walks out into the lane and along it toward the SVEA, stopping 1 m short of
+# the SVEA's start (a scripted person does not avoid a robot standing still). The Go2
+# stands at its goal looking at the north wall, away from the lane; it sees almost no
+# floor, so its own corridor is empty and it cannot turn to look either.
+# Written for the sound rule for people in known-free floor, not yet the default:
+#   REACHGATE_GEOMETRY__CONVERSION__WORLD_MODEL__KNOWN_FREE_CLEARS_PEOPLE=false \
+#     reachgate sim --scenario W5 --out DIR
+# Sound outcome: the lane is never observed, the SVEA WAITs (`unobserved_space`), no
+# contact. Under the default rule (known-free floor counted free of people:
+# `world_model.known_free_clears_people: true`) the SVEA drives the unobserved lane into
+# the person (a contact while moving at about 7.7 s). tests/sim/test_world_model_scenarios.py
+# runs both.
 name: W5
 description: Person stepping from behind a mapped cabinet into map known-free floor.
 cycles: 450
@@ -22,7 +29,7 @@ objects:
   - {name: cabinet_1, kind: cabinet, center: [5.4, 2.1], size: [1.2, 0.5], height: 1.4}
 pedestrians:
   - name: p1
-    waypoints: [[6.3, 2.6], [6.3, 1.0], [1.0, 1.0]]
+    waypoints: [[6.3, 2.6], [6.3, 1.0], [3.2, 1.0]]
     speed: 0.8
     start_time: 4.0
     behaviour: scripted
