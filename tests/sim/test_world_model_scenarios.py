@@ -23,7 +23,6 @@ from shared.sim.runner import run_scenario, sim_settings
 from shared.sim.scenario import WORLD_MODEL_SCENARIOS, load_scenario
 from tests.sim.legacy import legacy_settings
 
-
 SOUND_PEOPLE_RULE = {"W5"}
 
 
