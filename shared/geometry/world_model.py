@@ -40,7 +40,9 @@ from __future__ import annotations
 import copy
 import math
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import Literal, overload
 
 import numpy as np
 import shapely
@@ -48,8 +50,9 @@ from pydantic import BaseModel, ConfigDict, Field
 from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import Polygon, Pose
-from shared.geometry.inflation import QUAD_SEGS, erode_polygon, offset_factor
-from shared.geometry.polygons import to_shapely
+from shared.geometry.fusion import MAX_MEMBERS, MERGE_HAUSDORFF_M, Evidence, Sighting, same_object
+from shared.geometry.inflation import QUAD_SEGS, erode_polygon, inflate_polygon, offset_factor
+from shared.geometry.polygons import disc, to_shapely
 
 EMPTY = shapely.Polygon()
 #: Observed floor whose edge lies this close to a wall is bounded by the wall, m.
@@ -69,6 +72,15 @@ class WorldModelSettings(BaseModel):
     #: Off only to demonstrate the old corridor (map workspace minus the current frame);
     #: a deployment keeps it on.
     enabled: bool = True
+    #: Map known-free floor counts as free of people too, unobserved or not (the rule so
+    #: far, still the default). False is the sound rule for people (issue 8): they are
+    #: handled in known-free floor like anywhere else, by the occlusion rule, so only
+    #: floor a camera observed is free of them (README, "World model"). It is not yet the
+    #: default because a robot then moves only through floor a camera labelled: the
+    #: simulated VLM of S1-S4 labels none, so their robots would never move (S1: 0 %
+    #: approved). Scenario W5 runs with False; a site whose cameras label the floor, or
+    #: where people may be, should set it False.
+    known_free_clears_people: bool = True
     #: Observed floor, obstacles and hazards not re-observed for this long are forgotten, s.
     memory_horizon_s: float = Field(default=30.0, gt=0.0)
     #: Pedestrian speed bound for the erosion of observed-free space, m/s. None: the
@@ -99,6 +111,11 @@ class WorldModelSettings(BaseModel):
     #: (motion since the frame). An assumption (README): nobody hides there.
     team_shadow_m: float = Field(default=3.0, ge=0.0)
     team_shadow_margin_m: float = Field(default=0.2, ge=0.0)
+    #: How far from the camera robot a static object in view counts as detected, for the
+    #: proof that two sightings are one object (shared/geometry/fusion.py, A2). None: the
+    #: calibration's `max_range_m` plus 3 m (the range where a floor contact can be
+    #: measured, plus the distance at which furniture is still seen and placed along rays).
+    detection_range_m: float | None = Field(default=None, gt=0.0)
     #: Margin of a robot's own body disc beyond its radius, m: the body is known to be
     #: free of static objects, and this margin keeps the robot's centre inside its own
     #: (radius-eroded) corridor, so a robot in unobserved space WAITs instead of the
@@ -118,10 +135,92 @@ class SiteMap(BaseModel):
     known_free: list[Polygon] = Field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class _Bucket:
+    """The observed-free frames of one `bucket_s` window (never changed once built)."""
+
+    start: float
+    parts: tuple[BaseGeometry, ...]
+
+    @cached_property
+    def region(self) -> BaseGeometry:
+        return self.parts[0] if len(self.parts) == 1 else shapely.union_all(self.parts)
+
+
+class _Horizon:
+    """The observed-free frames within the memory horizon, in `bucket_s` windows, and
+    the union of them all: where observed-free floor may still be.
+
+    Forgetting the oldest window must not re-union every window (30 of them, each of
+    ten frames). The closed windows are kept as a queue of unions on two stacks: `_front`
+    holds suffix unions of the oldest closed windows (`_front[-1]` is all of them),
+    `_back` the union of the windows closed after them; the open window is unioned when
+    asked. Dropping a window pops `_front` (rebuilt from the closed windows when empty),
+    so a drop costs one union amortised, plus one per closed window. The union is exact
+    (the same set as the union of every window's frames). Copy on write: a twin model
+    shares windows and unions, never mutates them.
+    """
+
+    def __init__(self, bucket_s: float) -> None:
+        self.bucket_s = bucket_s
+        self.buckets: deque[_Bucket] = deque()
+        self._front: list[BaseGeometry] = []
+        self._back: BaseGeometry = EMPTY
+
+    def copy(self) -> _Horizon:
+        twin = copy.copy(self)
+        twin.buckets = deque(self.buckets)
+        twin._front = list(self._front)
+        return twin
+
+    def add(self, t: float, free: BaseGeometry) -> None:
+        b = self.buckets
+        if b and t < b[-1].start + self.bucket_s:
+            if not free.equals_exact(b[-1].parts[-1], 0.0):  # (a still camera: the same frame)
+                b[-1] = _Bucket(b[-1].start, (*b[-1].parts, free))
+            return
+        if b:  # the open window closes
+            closed = b[-1].region
+            self._back = closed if self._back.is_empty else shapely.union(self._back, closed)
+        b.append(_Bucket(t, (free,)))
+
+    def drop_until(self, limit: float) -> bool:
+        """Forget the windows whose newest possible frame is older than `limit`."""
+        b = self.buckets
+        dropped = False
+        while b and b[0].start + self.bucket_s < limit:
+            dropped = True
+            if len(b) == 1:  # the open window: nothing is left
+                b.popleft()
+                self._front, self._back = [], EMPTY
+                break
+            if not self._front:
+                acc: BaseGeometry = EMPTY
+                front = []
+                for w in reversed(list(b)[:-1]):
+                    acc = w.region if acc.is_empty else shapely.union(acc, w.region)
+                    front.append(acc)
+                self._front, self._back = front, EMPTY
+            self._front.pop()
+            b.popleft()
+        return dropped
+
+    def union(self) -> BaseGeometry:
+        if not self.buckets:
+            return EMPTY
+        parts = [g for g in (self._front[-1] if self._front else EMPTY, self._back, self.buckets[-1].region)
+                 if not g.is_empty]
+        return parts[0] if len(parts) == 1 else shapely.union_all(parts) if parts else EMPTY
+
+
 @dataclass
 class RememberedObstacle:
-    """A static footprint kept in the world frame after it leaves the view."""
+    """A static object kept in the world frame: its best sighting (the one with the
+    smallest placement uncertainty among the sightings proven to be of this object,
+    `shared.geometry.fusion`), kept after it leaves the view. Never changed in place (a
+    twin model shares them): updates are new objects (`dataclasses.replace`)."""
 
+    #: Key of the best sighting (robot/seq/index): the scene's obstacle is `mem/<key>`.
     key: str
     label: str
     footprint: shapely.Polygon
@@ -133,6 +232,29 @@ class RememberedObstacle:
     observed_at: float
     #: Last time a detection matched it (re-observed present).
     seen_at: float
+    #: Placement uncertainty u = r_loc + r_perc of the best sighting, m (the O⁺ terms that
+    #: do not depend on the robot being verified).
+    u_m: float = 0.0
+    #: The best sighting in its frame (None: built without a frame, e.g. in a unit test).
+    sighting: Sighting | None = None
+    #: Where the object can still be and the frame that last sighted it, one per
+    #: sighting not proven to be of one object (empty: no proof of identity possible,
+    #: only the sound rules that need none; shared/geometry/fusion.py).
+    members: tuple[Evidence, ...] = ()
+    #: Keys of the current frame's detections this entry stands for (set when a frame
+    #: matched it: the scene then uses this entry, not those detections).
+    stands_for: tuple[str, ...] = ()
+    #: S = footprint ⊕ u when not the best sighting's own (a merged entry).
+    region_override: BaseGeometry | None = None
+
+    @property
+    def region(self) -> BaseGeometry:
+        """S = footprint ⊕ u: where the object is (outer approximation)."""
+        if self.region_override is not None:
+            return self.region_override
+        if self.sighting is not None:
+            return self.sighting.region
+        return inflate_polygon(self.footprint, self.u_m) if self.u_m > 0.0 else self.footprint
 
 
 @dataclass
@@ -193,8 +315,8 @@ class WorldModel:
         shapely.prepare(self._wall_band)
         self._free: BaseGeometry = EMPTY
         self._free_t: float | None = None
-        # (bucket start, union of raw observations in it): the memory horizon.
-        self._buckets: deque[tuple[float, BaseGeometry]] = deque()
+        # The raw observations of each `bucket_s` window: the memory horizon.
+        self._horizon = _Horizon(self.settings.bucket_s)
         self._obstacles: list[RememberedObstacle] = []
         self._hazards: list[RememberedHazard] = []
         self._count = 0
@@ -217,7 +339,8 @@ class WorldModel:
             now=now, observed_free=self._aged(now if people_until is None else max(now, people_until)),
             known_free=self._known, walls=self._walls,
             obstacles=list(self._obstacles), hazards=[h.region for h in self._hazards],
-            oldest_observation=self._buckets[0][0] if self._buckets else None, observations=self._count,
+            oldest_observation=self._horizon.buckets[0].start if self._horizon.buckets else None,
+            observations=self._count,
         )
 
     def _aged(self, now: float) -> BaseGeometry:
@@ -255,7 +378,7 @@ class WorldModel:
         """A copy that has also observed `obs`; this model is left as it was (so a scene
         refused later in the conversion does not enter the memory)."""
         twin = copy.copy(self)
-        twin._buckets = deque(self._buckets)
+        twin._horizon = self._horizon.copy()
         twin._obstacles = list(self._obstacles)
         twin._hazards = [RememberedHazard(h.region, h.observed_at, h.seen_at) for h in self._hazards]
         twin.observe(obs)
@@ -278,7 +401,7 @@ class WorldModel:
             if not late.is_empty:
                 self._free = shapely.union(self._free, late)
         if not free.is_empty:
-            self._bucket(t, free)
+            self._horizon.add(t, free)
         self._remember_obstacles(obs, free)
         self._remember_hazards(obs, free)
         self._forget(t)
@@ -296,42 +419,120 @@ class WorldModel:
         near = [p for p in shapely.get_parts(strip) if p.intersects(free)] if not strip.is_empty else []
         return shapely.union_all([free, *near]) if near else free
 
-    def _bucket(self, t: float, free: BaseGeometry) -> None:
-        if self._buckets and t < self._buckets[-1][0] + self.settings.bucket_s:
-            start, region = self._buckets[-1]
-            self._buckets[-1] = (start, shapely.union(region, free))
-        else:
-            self._buckets.append((t, free))
-
     def _forget(self, now: float) -> None:
         horizon = self.settings.memory_horizon_s
-        dropped = False
         # A bucket is forgotten once its newest possible observation is past the horizon.
-        while self._buckets and self._buckets[0][0] + self.settings.bucket_s < now - horizon:
-            self._buckets.popleft()
-            dropped = True
-        if dropped:
-            recent = shapely.unary_union([g for _, g in self._buckets]) if self._buckets else EMPTY
+        if self._horizon.drop_until(now - horizon):
+            # Observed floor the map declares known-free is not forgotten: the horizon is
+            # for static objects that may have appeared since, which the map rules out
+            # there; people are the erosion's business, at every age.
+            recent = self._horizon.union()
+            if not self._known.is_empty:
+                recent = shapely.union(recent, self._known) if not recent.is_empty else self._known
             self._free = self._free.intersection(recent) if not recent.is_empty else EMPTY
-            if recent.is_empty:
+            if self._free.is_empty:
                 self._free_t = None
         self._obstacles = [o for o in self._obstacles if now - o.seen_at <= horizon]
         self._hazards = [h for h in self._hazards if now - h.seen_at <= horizon]
 
     def _remember_obstacles(self, obs: Observation, free: BaseGeometry) -> None:
-        kept: list[RememberedObstacle] = []
-        new = obs.obstacles
-        for old in self._obstacles:
-            match = next((n for n in new if n.label == old.label and n.footprint.intersects(old.footprint)), None)
-            if match is not None:
-                match.observed_at = min(match.observed_at, old.observed_at)
-                continue  # replaced by the newer detection
+        """Match this frame's static sightings to the remembered objects (fusion module
+        docstring: the rules and why each is sound). A remembered object no sighting
+        matched is kept unless re-observed absent."""
+        tracks = list(self._obstacles)
+        matched: set[int] = set()
+        out: list[RememberedObstacle] = []
+        if tracks and obs.obstacles:
+            # Boxes holding each set (footprint box grown by more than the buffer's reach).
+            grow = np.array([t.u_m for t in tracks]) * 1.1 + 1e-6
+            bounds = shapely.bounds(np.array([t.footprint for t in tracks], dtype=object)) + np.outer(grow, [-1, -1, 1, 1])
+        for b in obs.obstacles:
+            done = None
+            if tracks:
+                g = b.u_m * 1.1 + 1e-6
+                x0, y0, x1, y1 = b.footprint.bounds
+                near = (bounds[:, 0] <= x1 + g) & (x0 - g <= bounds[:, 2]) & (bounds[:, 1] <= y1 + g) & (y0 - g <= bounds[:, 3])
+                cands = [i for i in np.flatnonzero(near).tolist() if i not in matched and tracks[i].label == b.label]
+                # A still camera sees the same footprint with the same uncertainty again,
+                # from the same pose: the same measurement as the entry's best sighting,
+                # so the same object (fusion module docstring, the one exception); it
+                # adds no member.
+                same = next((i for i in cands if tracks[i].region_override is None and tracks[i].u_m == b.u_m
+                             and tracks[i].camera_pose == b.camera_pose
+                             and tracks[i].key.split("/", 1)[0] == b.key.split("/", 1)[0]
+                             and tracks[i].footprint.equals_exact(b.footprint, 0.0)), None)
+                if same is not None:
+                    done = same, replace(tracks[same], seen_at=b.seen_at, stands_for=(b.key,))
+                else:
+                    sb = b.region
+                    cands = [i for i in cands if tracks[i].region.intersects(sb)]
+                    done = self._match(b, sb, [(i, tracks[i]) for i in cands], self.settings.memory_horizon_s)
+            if done is None:
+                out.append(b)
+            else:
+                i, entry = done
+                matched.add(i)
+                out.append(entry)
+        for i, old in enumerate(tracks):
+            if i in matched:
+                continue
             if _covered(old.footprint, free, self.settings.absent_share):
                 continue  # re-observed as absent
-            kept.append(old)
-        kept.extend(new)
-        kept.sort(key=lambda o: o.seen_at)
-        self._obstacles = kept[-self.settings.max_obstacles:] if self.settings.max_obstacles else []
+            out.append(replace(old, stands_for=()) if old.stands_for else old)
+        out.sort(key=lambda o: o.seen_at)
+        self._obstacles = out[-self.settings.max_obstacles:] if self.settings.max_obstacles else []
+
+    @staticmethod
+    def _match(b: RememberedObstacle, sb: BaseGeometry, cands: list[tuple[int, RememberedObstacle]],
+               window_s: float = math.inf) -> tuple[int, RememberedObstacle] | None:
+        """What b does to one of the remembered objects `cands` (same class, sets meeting
+        b's), or None: b is a new object. In order (fusion module docstring):
+        absorb (b's set inside a kept one that is no less certain, while the members fit),
+        fuse (proven the same object, frames at most `window_s` apart: keep the smaller
+        uncertainty), absorb, replace (a kept set, no more certain, inside b's), merge
+        (footprints within MERGE_HAUSDORFF_M: their hull, the larger uncertainty). Each
+        keeps every object somewhere in a kept set, and every rule but the fusion keeps
+        both sightings' evidence (`_joined`), so that a later fusion needs a proof for
+        each object the entry may stand for."""
+        fresh = {"seen_at": b.seen_at, "stands_for": (b.key,)}
+        for i, t in cands:
+            if (b.u_m >= t.u_m and t.members and b.members and len(t.members) + len(b.members) <= MAX_MEMBERS
+                    and t.region.covers(sb)):
+                return i, replace(t, members=_joined(t.members, b.members), **fresh)  # type: ignore[arg-type]
+        if b.sighting is not None:
+            for i, t in cands:
+                if not t.members:
+                    continue
+                evs = [m.less_free(b.sighting.view) for m in t.members]
+                if all(same_object(ev, b.sighting, window_s) for ev in evs):
+                    # Every member's object is b's: it is in b's set and in every E.
+                    where = sb
+                    for ev in evs:
+                        where = where.intersection(ev.region)
+                    recs = [b] + [ev.record for ev in evs if isinstance(ev.record, RememberedObstacle)]
+                    if t.region_override is None:
+                        recs.append(t)
+                    best = min(recs, key=lambda r: r.u_m)  # (b first: on a tie the newest)
+                    joined = (Evidence(b.sighting, where, record=best),)
+                    return i, replace(best, observed_at=min(t.observed_at, b.observed_at), members=joined,
+                                      **fresh)  # type: ignore[arg-type]
+        for i, t in cands:
+            if t.region.covers(sb):
+                return i, replace(t, members=_joined(t.members, b.members), **fresh)  # type: ignore[arg-type]
+            if sb.covers(t.region) and t.u_m >= b.u_m:
+                # (a more certain sighting inside b's set is not replaced: it stays an
+                # entry of its own, its object may be b's, and a later proof can use it)
+                return i, replace(b, observed_at=min(t.observed_at, b.observed_at),
+                                  members=_joined(b.members, t.members))
+        for i, t in cands:
+            if t.footprint.hausdorff_distance(b.footprint) <= max(MERGE_HAUSDORFF_M, min(t.u_m, b.u_m)):
+                wide = b if b.u_m >= t.u_m else t
+                hull = shapely.convex_hull(shapely.union(t.footprint, b.footprint))
+                region = inflate_polygon(hull, wide.u_m) if wide.u_m > 0.0 else hull
+                return i, replace(wide, footprint=hull, region_override=region, sighting=None,
+                                  members=_joined(t.members, b.members),
+                                  observed_at=min(t.observed_at, b.observed_at), **fresh)  # type: ignore[arg-type]
+        return None
 
     def _remember_hazards(self, obs: Observation, free: BaseGeometry) -> None:
         merged: list[RememberedHazard] = []
@@ -339,8 +540,9 @@ class WorldModel:
         for old in self._hazards:
             hit = next((f for f in fresh if f.region.intersects(old.region)), None)
             if hit is not None:
-                # Keep the union: a hazard seen from two places is the larger of the two.
-                hit.region = shapely.union(hit.region, old.region)
+                # Keep the union: a hazard seen from two places is the larger of the two
+                # (often the same region again: then the union is the old one).
+                hit.region = old.region if old.region.covers(hit.region) else shapely.union(hit.region, old.region)
                 hit.observed_at = min(hit.observed_at, old.observed_at)
                 continue
             if _covered(old.region, free, self.settings.absent_share):
@@ -349,6 +551,15 @@ class WorldModel:
         merged.extend(fresh)
         merged.sort(key=lambda h: h.seen_at)
         self._hazards = merged[-self.settings.max_hazards:] if self.settings.max_hazards else []
+
+
+def _joined(a: tuple[Evidence, ...], b: tuple[Evidence, ...]) -> tuple[Evidence, ...]:
+    """The evidence of an entry that now stands for the objects of both a and b, when no
+    proof says they are one (fusion module docstring): both lists; none (never fused
+    again, conservative) when either is empty or together they exceed MAX_MEMBERS."""
+    if not a or not b or len(a) + len(b) > MAX_MEMBERS:
+        return ()
+    return a + b
 
 
 def _covered(region: BaseGeometry, free: BaseGeometry, share: float) -> bool:
@@ -373,7 +584,7 @@ def frustum_world(visible_floor_body: shapely.Polygon, cam_pose: Pose, range_m: 
     if not world.is_valid:
         world = world.buffer(0)
     if range_m is not None:
-        world = world.intersection(shapely.Point(cam_pose.x, cam_pose.y).buffer(range_m, quad_segs=16))
+        world = world.intersection(disc(cam_pose.x, cam_pose.y, range_m, 16))
     return world
 
 
@@ -382,15 +593,39 @@ def occlusion_shadow(footprint: BaseGeometry, eye: tuple[float, float], reach_m:
     the eye out to `reach_m` (hull of each vertex and its far image along the ray).
     Sound for convex footprints (the shadow of a convex set is this hull's part behind
     it); footprints here are convex (box bottoms widened by class priors)."""
-    pts = np.asarray(shapely.get_coordinates(footprint))
+    return occlusion_shadows([footprint], eye, reach_m)[0]
+
+
+def occlusion_shadows(footprints: list[BaseGeometry], eye: tuple[float, float], reach_m: float) -> list[BaseGeometry]:
+    """`occlusion_shadow` of every footprint, in one vectorised pass (same points, same
+    order per hull, so the same polygons)."""
+    if not footprints:
+        return []
+    pts, which = shapely.get_coordinates(np.asarray(footprints, dtype=object), return_index=True)
+    out: list[BaseGeometry] = [EMPTY] * len(footprints)
     if len(pts) == 0:
-        return EMPTY
+        return out
     e = np.asarray(eye, dtype=float)
     d = pts - e
     n = np.hypot(d[:, 0], d[:, 1])
     n = np.where(n < 1e-9, 1e-9, n)
     far = e + d / n[:, None] * (n[:, None] + reach_m)
-    return shapely.MultiPoint(np.vstack([pts, far])).convex_hull
+    # Per footprint: its vertices, then their far images (the order of the old vstack).
+    # get_coordinates lists each footprint's vertices together, footprint after footprint.
+    counts = np.bincount(which, minlength=len(footprints))
+    first = np.cumsum(counts) - counts
+    dst = np.arange(len(pts)) + first[which]
+    coords = np.empty((2 * len(pts), 2))
+    coords[dst] = pts
+    coords[dst + counts[which]] = far
+    present = np.flatnonzero(counts)  # empty footprints have no vertices
+    dense = np.repeat(np.arange(len(present)), 2 * counts[present])
+    # (A linestring through the points has the same hull as their multipoint, and
+    # builds five times faster.)
+    hulls = shapely.convex_hull(shapely.linestrings(coords, indices=dense))
+    for k, h in zip(present.tolist(), hulls.tolist(), strict=True):
+        out[k] = h
+    return out
 
 
 def observed_free(
@@ -410,18 +645,30 @@ def observed_free(
         f = floor_seen
     else:
         f = floor_seen.intersection(frustum)
-    cut = [occlusion_shadow(o, eye, reach_m) for o in occluders] + [h for h in hazards if not h.is_empty]
+    cut = occlusion_shadows(occluders, eye, reach_m) + [h for h in hazards if not h.is_empty]
     if extra_free is not None and not extra_free.is_empty:
         f = shapely.union(f, extra_free) if not f.is_empty else extra_free
     if cut and not f.is_empty:
-        f = f.difference(shapely.unary_union(cut))
+        # (Shadows overlap each other, hazards mostly do not: the disjoint-subset union
+        # unions only what overlaps; the same set as unary_union.)
+        f = f.difference(cut[0] if len(cut) == 1 else shapely.disjoint_subset_union_all(cut))
     return f if not f.is_empty else EMPTY
 
 
-def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = QUAD_SEGS) -> BaseGeometry:
-    """Each robot's own body (plus `margin`; inscribed polygon): free of static objects now."""
+@overload
+def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = ...,
+               *, union: Literal[True] = ...) -> BaseGeometry: ...
+@overload
+def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = ...,
+               *, union: Literal[False]) -> list[BaseGeometry]: ...
+def body_discs(poses: dict[str, Pose], radii: dict[str, float], margin: float, quad_segs: int = QUAD_SEGS,
+               *, union: bool = True) -> BaseGeometry | list[BaseGeometry]:
+    """Each robot's own body (plus `margin`; inscribed polygon): free of static objects now.
+    Their union, or (`union=False`) the discs, for a caller that unions them anyway."""
     discs = [
-        shapely.Point(p.x, p.y).buffer(radii[rid] + margin, quad_segs=quad_segs)
+        disc(p.x, p.y, radii[rid] + margin, quad_segs)
         for rid, p in poses.items() if rid in radii and math.isfinite(p.x) and math.isfinite(p.y)
     ]
+    if not union:
+        return discs
     return shapely.unary_union(discs) if discs else EMPTY
