@@ -41,6 +41,8 @@ async def test_svea_verdicts_change_when_the_go2_sees_an_obstacle_in_the_svea_pa
     await seen.wait_for(lambda: len(_svea_obstacle_refusals(seen)) > 10, 10.0,
                         "svea candidates refused against the Go2's detection")
     refused = _svea_obstacle_refusals(seen)[-1]
-    assert any(oid.startswith("go2/") for oid in refused.certificate["obstacle_ids"])  # from the Go2's frame
+    # From the Go2's frame: this frame's detection (`go2/<seq>/<i>`) or the world model's
+    # entry for it (`mem/go2/<seq>/<i>`: a still camera's repeated sighting is that entry).
+    assert any(oid.startswith(("go2/", "mem/go2/")) for oid in refused.certificate["obstacle_ids"])
     labels = {d.label for d in seen.decisions["svea"]}
     assert labels & {DecisionLabel.AVOID_AND_PROCEED, DecisionLabel.CAUTION}
