@@ -136,7 +136,10 @@ def test_with_an_optimistic_proposer_the_corridor_predicate_refuses_the_stairwel
     run, m = _run("S2", 6.0, reasoner="optimistic")
     w = m["withheld_by_source"]
     assert w["by_source"]["reasoner"] == 0
-    assert w["gate_predicates"]["eta_cor"] > 100 and w["gate_predicates"]["eta_obs"] == 0
+    # η_cor alone refuses (since issue 12's progress rule the Go2 also turns on the spot
+    # with a verified exit and the SVEA moves on known floor: 80 refusals in 6 s, not the
+    # 164 of every cycle); nothing approved toward the stairwell.
+    assert w["gate_predicates"]["eta_cor"] > 50 and w["gate_predicates"]["eta_obs"] == 0
     assert m["approved_toward_hazard"] == 0
     assert m["moving_cycles_in_hazard"] == 0 and m["collisions"] == 0
     assert m["horizon_soundness"]["violations"] == 0
