@@ -140,6 +140,20 @@ def nominal_endpoints(state: FloatArray, inputs: FloatArray, horizon: float) -> 
     return np.asarray(state[:2] + np.stack([chord * np.cos(thm), chord * np.sin(thm)], axis=-1))
 
 
+def _ranking_args(
+    inputs: ArrayLike, certificates: Sequence[Certificate], state: ArrayLike, horizon: float
+) -> tuple[FloatArray, FloatArray, float]:
+    """Checked arguments of a ranking (`select_best`, `select_yield`): inputs (B, 2), one
+    certificate per input, state (3,), horizon > 0."""
+    u = as_float_array(inputs, "inputs", shape=(None, 2), min_ndim=2)
+    if len(certificates) != u.shape[0]:
+        raise ReachInputError(
+            "certificates", f"{u.shape[0]} certificates (one per input)", len(certificates)
+        )
+    q = as_float_array(state, "state", shape=(3,), min_ndim=1).reshape(3)
+    return u, q, positive_float(horizon, "horizon")
+
+
 def select_best(
     inputs: ArrayLike,
     certificates: Sequence[Certificate],
@@ -155,13 +169,7 @@ def select_best(
     forward chord), plus `penalty` (B,) metres per candidate when given; ties (to
     1e-9) → smaller |ω| → lower index.
     """
-    u = as_float_array(inputs, "inputs", shape=(None, 2), min_ndim=2)
-    if len(certificates) != u.shape[0]:
-        raise ReachInputError(
-            "certificates", f"{u.shape[0]} certificates (one per input)", len(certificates)
-        )
-    q = as_float_array(state, "state", shape=(3,), min_ndim=1).reshape(3)
-    T = positive_float(horizon, "horizon")
+    u, q, T = _ranking_args(inputs, certificates, state, horizon)
     g = None if goal is None else as_float_array(goal, "goal", shape=(2,), min_ndim=1).reshape(2)
     extra = None if penalty is None else as_float_array(penalty, "penalty", shape=(u.shape[0],), min_ndim=1)
     return _select_best(u, certificates, q, g, T, extra)
@@ -252,13 +260,7 @@ services/reach/decide.py `detour_target`).
     smaller |v| → smaller |ω| → lower index. Pure ranking: it only picks among candidates
     the predicates already found SAFE.
     """
-    u = as_float_array(inputs, "inputs", shape=(None, 2), min_ndim=2)
-    if len(certificates) != u.shape[0]:
-        raise ReachInputError(
-            "certificates", f"{u.shape[0]} certificates (one per input)", len(certificates)
-        )
-    q = as_float_array(state, "state", shape=(3,), min_ndim=1).reshape(3)
-    T = positive_float(horizon, "horizon")
+    u, q, T = _ranking_args(inputs, certificates, state, horizon)
     clear = positive_float(clear_m, "clear_m")
     lines = [as_float_array(w, f"ways[{i}]", shape=(None, 2), min_ndim=2) for i, w in enumerate(ways)]
     safe = [i for i, c in enumerate(certificates) if c.verdict == SAFE]
