@@ -243,7 +243,7 @@ reach: {dt: 0.1, steps: 15, commit_s: 0.4, n_candidates: 9, max_order: null, dyn
   clock_drift_bound: 0.0001, clock_window_s: 10.0, max_future_s: 0.05,
   # YIELD, passing and the progress rule (issue 12); selection only, every motion verified.
   yield_margin_m: 0.8, yield_way_m: 4.0, turn_exit_s: 3.0, turn_probe_rad: 0.2, centre_margin_m: 0.3,
-  pass_margin_m: 0.5}
+  pass_margin_m: 0.5, creep_after_cut_s: 3.0}
 command: {t_valid_static: 1.5, t_valid_dynamic: 2.0, directive_rate_hz: 30.0,
   # Ed25519 private key that signs every command packet (`reachgate keys`); null = unsigned.
   signing_key_file: null}
