@@ -155,8 +155,14 @@ async def test_cmd_vel_flows_for_a_safe_scene_and_stops_within_t_valid_when_the_
 
     await stack.monitor.subscribe(T.ALL_ODOM, on_odom)
     try:
-        await stack.wait_for(lambda: fake.moving("go2") and fake.moving("svea"), 30.0,
-                             "cmd_vel with v > 0 on DDS for both robots")
+        # The monitor's copy of a command may be handled after the fake robot (another
+        # process, over DDS) has written the cmd_vel it became: wait for both.
+        def _moving_on_safe(r: str) -> bool:
+            safe = stack.safe_commands(r)
+            return fake.moving(r) and bool(safe) and safe[-1].u_safe.v > 0.0
+
+        await stack.wait_for(lambda: _moving_on_safe("go2") and _moving_on_safe("svea"), 30.0,
+                             "cmd_vel with v > 0 on DDS and the SAFE command seen for both robots")
         # What the gates got: the robot's odom-frame pose moved into the world frame
         # (odom_to_world), with its ROS stamp on the agent clock and σ from its covariance.
         for rid, y0 in (("go2", 1.0), ("svea", -1.2)):
