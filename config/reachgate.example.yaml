@@ -210,6 +210,7 @@ geometry:
       detection_range_m: null      # null: camera.max_range_m + 3 (fused sightings, shared/geometry/fusion.py)
       self_margin_m: 0.03
     path_clearance_m: 0.15
+    progress_min_gain_m: 0.5       # no path to the goal, perceived furniture alone in the way: drive as near as is free; null: wait
     unobserved_lookahead_m: 1.5
     # Tracked people (issue 12): velocity with a sound bound under these assumptions.
     tracking: {enabled: true, accel_mps2: 1.0, window_s: 3.0, max_gap_s: 1.0, labels: [person],

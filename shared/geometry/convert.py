@@ -49,7 +49,7 @@ from contracts.pipeline import (
 from shared.geometry.camera import CameraCalibration, CameraModel
 from shared.geometry.corridor import free_space, robot_corridor
 from shared.geometry.fusion import Evidence, FrameView, Sighting
-from shared.geometry.goal import candidate_paths, goal_from_cue, goal_from_map
+from shared.geometry.goal import candidate_paths, goal_from_cue, goal_from_map, progress_path
 from shared.geometry.inflation import (
     InflationSettings,
     erode_polygon,
@@ -198,6 +198,11 @@ class GeometrySettings(BaseModel):
     #: with (room for the tube around the centre line), m; 0 plans against the exact
     #: sets. Never used for approval.
     path_clearance_m: float = Field(default=0.15, ge=0.0)
+    #: When no path reaches the goal, a path to the reachable free point nearest the goal
+    #: if that is at least this much nearer than the robot (far furniture, inflated by
+    #: its range, opens as the robot comes nearer: issue 12); None: no such path, the
+    #: robot waits (REPLAN). Advisory like every candidate path, m.
+    progress_min_gain_m: float | None = Field(default=0.5, gt=0.0)
     #: How far toward its goal a robot's way is checked for unobserved space, m.
     unobserved_lookahead_m: float = Field(default=1.5, gt=0.0)
 
@@ -502,6 +507,31 @@ def convert_with_report(
                     resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
                 )[rid]
             paths[rid] = found
+    if settings.progress_min_gain_m is not None:
+        kinds = [("map" if ob.source == "map" else "dynamic" if ob.dynamic else "perceived") for ob, _, _ in entries]
+        for rid in path_sets:
+            aim = robots[rid].goal or (goal.point if goal is not None else None)
+            if paths.get(rid) or aim is None or "perceived" not in kinds:
+                continue
+            # Only perceived furniture opens as the robot comes nearer (its inflation
+            # grows with range). Walls and mapped furniture are exact, and a person in
+            # the way does not go away for being driven up to (that only makes the
+            # robot start and stop, the oscillation issue 12 forbids). So the robot
+            # drives toward the goal as far as it can only when the way is free of the
+            # map's obstacles and of people, and perceived furniture alone blocks it.
+            start = (poses[rid].x, poses[rid].y)
+            region = goal_geom if robots[rid].goal is None else None
+            if (not _way_exists(start, aim, path_sets[rid], kinds, ("map", "dynamic"), region, settings)
+                    or _way_exists(start, aim, path_sets[rid], kinds, ("map", "perceived"), region, settings)):
+                continue
+            corridor, plus = wide_sets.get(rid, path_sets[rid])
+            paths[rid] = progress_path(
+                start, aim, corridor, plus, min_gain_m=settings.progress_min_gain_m,
+                resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
+            ) or progress_path(
+                start, aim, *path_sets[rid], min_gain_m=settings.progress_min_gain_m,
+                resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
+            )
     unobserved: dict[str, Point | None] = {}
     if layers is not None:
         blocked = [g for g in (layers.walls, *hazards, *footprints) if g is not None and not g.is_empty]
@@ -575,6 +605,19 @@ def _map_sets(map_prior: MapPrior, min_area: float) -> MapSets:
     out: MapSets = (workspace, map_obs, map_haz)
     _map_cache = (map_prior, min_area, out)
     return out
+
+
+def _way_exists(
+    start: Point, aim: Point, sets: tuple[BaseGeometry, list[BaseGeometry]], kinds: list[str],
+    keep: tuple[str, ...], goal_region: BaseGeometry | None, settings: GeometrySettings,
+) -> bool:
+    """Whether a candidate path reaches `aim` against only the O⁺ whose kind is in `keep`."""
+    corridor, plus = sets
+    kept = [g for g, k in zip(plus, kinds, strict=True) if k in keep]
+    return bool(candidate_paths(
+        {"_": start}, aim, {"_": (corridor, kept)}, goal_region=goal_region,
+        resolution=settings.path_resolution_m, max_cells=settings.path_max_cells,
+    )["_"])
 
 
 def _observe(

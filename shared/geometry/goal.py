@@ -135,6 +135,50 @@ def candidate_paths(
     return out
 
 
+def progress_path(
+    start: Point,
+    goal: Point,
+    corridor: BaseGeometry,
+    inflated: list[BaseGeometry] = (),  # type: ignore[assignment]
+    *,
+    min_gain_m: float = 0.5,
+    resolution: float = 0.15,
+    max_cells: int = 12_000,
+) -> list[Point]:
+    """When no path reaches the goal: a path to the free point nearest the goal that the
+    robot can reach, or [] if that is not at least `min_gain_m` nearer than `start`.
+
+    Far furniture is inflated most (its perception term grows with range), so a room
+    full of it is closed at a distance and opens as the camera comes nearer and the
+    world model keeps the more certain sighting (issue 12, "clutter freezes
+    everything"). Driving to the reachable point nearest the goal is how the robot gets
+    those nearer sightings. The grid tree is grown from the start; the point chosen is
+    the reachable cell nearest the goal (ties: the shorter way). Like every candidate
+    path it is advisory and checked exactly against the robot's sets.
+    """
+    free = _FreeSet(corridor, list(inflated))
+    if corridor.is_empty or not free.point_ok(start):
+        return []
+    grid = _Grid([free], resolution, max_cells)
+    tree = grid.tree_from(start)
+    if tree is None:
+        return []
+    root, dist, pred = tree
+    reached = np.flatnonzero(np.isfinite(dist))
+    to_goal = np.hypot(grid.xs[reached] - goal[0], grid.ys[reached] - goal[1])
+    best = int(reached[np.lexsort((dist[reached], np.round(to_goal, 6)))[0]])
+    if math.dist(start, goal) - float(np.hypot(grid.xs[best] - goal[0], grid.ys[best] - goal[1])) < min_gain_m:
+        return []
+    chain = [best]
+    while chain[-1] != root:
+        chain.append(int(pred[chain[-1]]))
+    path = [start] + [(float(grid.xs[i]), float(grid.ys[i])) for i in reversed(chain)]
+    path = _shortcut(_drop_collinear(path), free)
+    if not all(free.segment_ok(a, b) for a, b in zip(path, path[1:], strict=False)):
+        return []
+    return path
+
+
 def _set_if(out: dict[str, list[Point]], rid: str, path: list[Point] | None) -> bool:
     if path is None:
         return False

@@ -319,3 +319,48 @@ def test_a_path_blocked_by_one_obstacle_detours_around_a_corner_and_stays_valid(
     for obstacle, p in ((panel, path), (block, candidate_path((0.0, 0.0), (5.0, 0.0), room, [block]))):
         line = shapely.LineString(p)
         assert len(p) >= 3 and room.covers(line) and not line.intersects(obstacle)
+
+
+def test_a_progress_path_leads_as_near_the_goal_as_the_free_set_allows() -> None:
+    from shared.geometry.goal import progress_path
+
+    room = shapely.box(-1.0, -3.0, 10.0, 3.0)
+    block = shapely.box(6.0, -3.0, 6.5, 3.0)  # closes the room: no path reaches (9, 0)
+    path = progress_path((0.0, 0.0), (9.0, 0.0), room, [block])
+    line = shapely.LineString(path)
+    assert path[0] == (0.0, 0.0) and room.covers(line) and not line.intersects(block)
+    assert 5.5 < path[-1][0] < 6.0  # up to the block, nearest the goal
+    # Not worth it when the robot is already about as near as it can get.
+    assert progress_path((5.8, 0.0), (9.0, 0.0), room, [block], min_gain_m=0.5) == []
+
+
+def _gap_in_a_mapped_wall() -> MapPrior:
+    """A mapped wall across the workspace at x = 4 with a 2.8 m gap around y = 0: wide
+    enough beside a 0.9 m cabinet in its middle for the robot's body, not for its O⁺."""
+    north = Polygon(exterior=[(4.0, 1.4), (4.3, 1.4), (4.3, 4.0), (4.0, 4.0)])
+    south = Polygon(exterior=[(4.0, -4.0), (4.3, -4.0), (4.3, -1.4), (4.0, -1.4)])
+    return map_prior(obstacles=[("wall_n", north), ("wall_s", south)], goal=(7.0, 0.0))
+
+
+def test_perceived_furniture_closing_the_way_gives_a_path_toward_the_goal_as_far_as_it_is_free() -> None:
+    # Far furniture is inflated by its range and closes the gap; nearer, it would shrink
+    # (issue 12): the robot gets a path that brings it nearer the goal, and no further.
+    scene = run(interp_with([box_on_floor(3.9, 0.0, label="cabinet", width=0.9)]), mp=_gap_in_a_mapped_wall())
+    rc = scene.robots["go2"]
+    path = rc.candidate_path
+    assert len(path) >= 2 and path[0] == (0.0, 0.0)
+    line = shapely.LineString(path)
+    assert _region(rc.corridor).covers(line)
+    assert not any(to_shapely(g).intersects(line) for g in rc.inflated.values())
+    assert math.dist(path[-1], (7.0, 0.0)) <= 7.0 - 0.5
+    # Switched off, the same scene has no path (the reasoner proposes REPLAN).
+    off = run(interp_with([box_on_floor(3.9, 0.0, label="cabinet", width=0.9)]), mp=_gap_in_a_mapped_wall(),
+              settings=GeometrySettings(progress_min_gain_m=None))
+    assert off.robots["go2"].candidate_path == []
+
+
+def test_no_progress_path_toward_a_person_in_the_way() -> None:
+    # A person does not go away for being driven up to: blocked by people, the robot
+    # waits (REPLAN) instead of starting and stopping in front of them.
+    scene = run(interp_with([box_on_floor(3.9, 0.0, label="person", width=0.9)]), mp=_gap_in_a_mapped_wall())
+    assert scene.robots["go2"].candidate_path == []
