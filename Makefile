@@ -46,6 +46,7 @@ mosquitto:
 lint: $(TEST_ENV)
 	$(BIN)/ruff check .
 	$(BIN)/mypy shared services contracts
+	$(BIN)/python tools/check_imports.py
 
 bench: $(BENCH_ENV)
 	$(BIN)/reachgate bench reach --robots 2

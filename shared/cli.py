@@ -27,6 +27,7 @@ from shared.stack import SERVICES
 def _settings(args: argparse.Namespace):
     from pydantic import ValidationError
 
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.settings import load_settings
 
     overrides = {}
@@ -48,6 +49,7 @@ def cmd_serve(argv: Sequence[str]) -> int:
                    help="instance id (client id reachgate-<service>-<instance>, health topic); "
                         "default <host>-<pid>, unique per process")
     args = p.parse_args(argv)
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.process import default_instance, serve_service
     from shared.signing import SigningError
 
@@ -75,6 +77,7 @@ def cmd_agent(argv: Sequence[str]) -> int:
     if not args.sim:
         kind = settings.robots[args.robot].adapter.kind
         if kind == "ros2":
+            # lazy-import: CLI start-up (a subcommand loads only its own code)
             from services.agent.ros2.agent import serve_ros2_agent
 
             try:
@@ -83,6 +86,7 @@ def cmd_agent(argv: Sequence[str]) -> int:
                 p.error(str(exc))
         p.error(f"--robot: robots.{args.robot}.adapter is {kind!r}: a ros2 adapter runs here (team file, "
                 "docs/integrators.md), an external robot speaks MQTT itself, a simulated one needs --sim")
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.process import serve_agent
     from shared.signing import SigningError
 
@@ -110,6 +114,7 @@ def cmd_up(argv: Sequence[str]) -> int:
         p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
     if not 1 <= args.scene_workers <= 16:
         p.error(f"--scene-workers: expected a whole number from 1 to 16, got {args.scene_workers}")
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.process import up
 
     return up(broker=args.broker, config=args.config, log_dir=args.log_dir, scenario=args.scenario,
@@ -132,6 +137,7 @@ def cmd_status(argv: Sequence[str]) -> int:
     if not args.window > 0:
         p.error(f"--window: expected a positive number of seconds, got {args.window}")
     settings = _settings(args)
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.bus.mqtt import BrokerTls
     from shared.logs import configure_logging
     from shared.status import status_main
@@ -156,6 +162,7 @@ def cmd_run(argv: Sequence[str]) -> int:
     args = p.parse_args(argv)
     if args.duration <= 0:
         p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.logs import configure_logging
     from shared.sim.runner import run_main
 
@@ -165,18 +172,21 @@ def cmd_run(argv: Sequence[str]) -> int:
 
 
 def cmd_sim(argv: Sequence[str]) -> int:
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.sim.runner import sim_main
 
     return sim_main(list(argv))
 
 
 def cmd_replay(argv: Sequence[str]) -> int:
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.replay import replay_main
 
     return replay_main(list(argv))
 
 
 def cmd_tube(argv: Sequence[str]) -> int:
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.reach.cli import tube_main
 
     return tube_main(list(argv))
@@ -187,13 +197,16 @@ def cmd_bench(argv: Sequence[str]) -> int:
     p.add_argument("what", choices=("reach", "geometry", "load"))
     args, rest = p.parse_known_args(argv)
     if args.what == "load":
+        # lazy-import: CLI start-up (a subcommand loads only its own code)
         from shared.loadbench import bench_main as load_bench
 
         return load_bench(rest)
     if args.what == "reach":
+        # lazy-import: CLI start-up (a subcommand loads only its own code)
         from services.reach.bench import bench_main
 
         return bench_main(rest)
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.geometry.bench import bench_main as geometry_bench
 
     return geometry_bench(rest)
@@ -203,6 +216,7 @@ def cmd_schemas(argv: Sequence[str]) -> int:
     p = argparse.ArgumentParser(prog="reachgate schemas", description="Committed JSON Schemas of the contracts.")
     p.add_argument("--write", action="store_true", help="rewrite contracts/schemas/")
     args = p.parse_args(argv)
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from contracts.export import drifted, write_schemas
 
     if args.write:
@@ -226,6 +240,7 @@ def cmd_keys(argv: Sequence[str]) -> int:
     p.add_argument("--out", required=True, help="folder to write the two files into")
     p.add_argument("--name", default="command", help="file name stem (default: command)")
     args = p.parse_args(argv)
+    # lazy-import: CLI start-up (a subcommand loads only its own code)
     from shared.signing import generate_keypair
 
     for path in generate_keypair(args.out, args.name):
@@ -260,6 +275,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return cmd(argv[1:])
     except ModuleNotFoundError as exc:
+        # lazy-import: CLI start-up (a subcommand loads only its own code)
         from shared.extras import missing_extra_message
 
         message = missing_extra_message(exc)

@@ -37,6 +37,17 @@ import yaml
 
 from contracts import CommandPacket, Decision
 from contracts import topics as T
+from services.agent.service import RobotAgent, agent_will
+from services.agent.transport import PahoBus
+from shared.clock import SystemClock
+from shared.logs import configure_logging
+from shared.process import free_port, start_mosquitto, write_lab_config
+from shared.runtime import serve_forever
+from shared.settings import load_settings
+from shared.sim.scenario import load_scenario
+from shared.sim.standalone import StandaloneSimRobot
+from shared.stack import SERVICES
+from shared.supervisor import Supervisor, die_with_parent
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -139,9 +150,6 @@ def _pct(xs: list[float], q: float) -> float:
 
 def run_load(n: int, seconds: float, *, warmup: float = 90.0, settle: float = 3.0,
              workdir: Path | None = None) -> dict[str, Any]:
-    from shared.process import free_port, start_mosquitto, write_lab_config
-    from shared.stack import SERVICES
-    from shared.supervisor import Supervisor, die_with_parent
 
     tmp = Path(workdir or tempfile.mkdtemp(prefix="reachgate-load-"))
     tmp.mkdir(parents=True, exist_ok=True)
@@ -223,14 +231,6 @@ def _robot_ids(n: int) -> list[str]:
 
 async def _robots_main(scenario: str) -> None:
     """Every robot of `scenario`: a simulated robot and its agent with its own MQTT client."""
-    from services.agent.service import RobotAgent, agent_will
-    from services.agent.transport import PahoBus
-    from shared.clock import SystemClock
-    from shared.logs import configure_logging
-    from shared.runtime import serve_forever
-    from shared.settings import load_settings
-    from shared.sim.scenario import load_scenario
-    from shared.sim.standalone import StandaloneSimRobot
 
     settings = load_settings(None)
     configure_logging(settings.log_level)

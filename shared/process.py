@@ -21,12 +21,19 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from services.agent.service import RobotAgent, agent_will
+from services.agent.transport import PahoBus
 from shared.bus.mqtt import BrokerTls, MqttBus
 from shared.clock import SystemClock
 from shared.logs import configure_logging
 from shared.runtime import offline_will, serve_forever
-from shared.settings import Settings
+from shared.settings import Settings, load_settings
+from shared.signing import generate_keypair
+from shared.sim.runner import sim_settings
+from shared.sim.scenario import load_scenario
+from shared.sim.standalone import StandaloneSimRobot
 from shared.stack import SERVICES, build_service
+from shared.status import BackgroundMonitor, render
 from shared.supervisor import Supervisor, die_with_parent
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -59,9 +66,6 @@ def serve_service(name: str, settings: Settings, *, instance: str | None = None)
 
 
 def serve_agent(robot_id: str, settings: Settings, *, scenario: str) -> int:
-    from services.agent.service import RobotAgent, agent_will
-    from services.agent.transport import PahoBus
-    from shared.sim.standalone import StandaloneSimRobot
 
     configure_logging(settings.log_level)
     clock = SystemClock()
@@ -129,9 +133,6 @@ def write_lab_config(scenario: str, path: Path) -> Path:
     """Settings for the simulated lab of `scenario`, as YAML (real-time: no added model latency)."""
     import yaml
 
-    from shared.signing import generate_keypair
-    from shared.sim.runner import sim_settings
-    from shared.sim.scenario import load_scenario
 
     settings = sim_settings(load_scenario(scenario), vlm_latency=0.0, llm_latency=0.0)
     data = settings.model_dump(mode="json", exclude={"mqtt_password", "broker_url"})
@@ -164,7 +165,6 @@ def up(*, broker: str | None, config: str | None, log_dir: str, scenario: str, d
         broker = f"mqtt://127.0.0.1:{port}"
     env["REACHGATE_BROKER_URL"] = broker
     env.setdefault("REACHGATE_LOG_LEVEL", "info")
-    from shared.settings import load_settings
 
     lab = load_settings(config)
     robots = list(lab.robots)
@@ -231,7 +231,6 @@ class _LiveView:
     def __init__(self, broker: str, sup: Supervisor, settings: Settings, *, robots: tuple[str, ...]) -> None:
         from rich.live import Live
 
-        from shared.status import BackgroundMonitor, render
 
         self._render = render
         self._sup = sup

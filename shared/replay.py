@@ -36,7 +36,10 @@ from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
-from shared.settings import Settings
+from shared.settings import Settings, load_settings
+from shared.sim.report import NOTES, scenario_metrics, summary_table, to_json_safe
+from shared.sim.run import Run
+from shared.sim.scenario import Scenario
 from shared.stack import SERVICES, build_service
 
 #: Report metrics that need ground truth; null in a replay.
@@ -126,6 +129,7 @@ async def replay_bag(bag: str | Path, topic_map: TopicMap, settings: Settings, *
                      duration: float | None = None) -> dict[str, Any]:
     """Replay `bag` through the gates; returns {"records", "scenes", "events", "commands",
     "refused", "counters", "cycles", "t0"}. Raises BagError / ValueError naming the problem."""
+    # lazy-import: rosbags (extra ros2)
     from services.agent.ros2.bag import BagRobot, read_bag
 
     unknown = [r for r in topic_map.robots if r not in settings.robots]
@@ -184,9 +188,6 @@ async def replay_bag(bag: str | Path, topic_map: TopicMap, settings: Settings, *
 def write_replay(result: dict[str, Any], out: Path) -> dict[str, Any]:
     """report.json / cycles.jsonl / scenes.jsonl / events.jsonl / commands.jsonl, and the
     summary table of `reachgate sim` with the ground-truth columns marked unmeasured."""
-    from shared.sim.report import NOTES, scenario_metrics, summary_table, to_json_safe
-    from shared.sim.runner import Run
-    from shared.sim.scenario import Scenario
 
     settings: Settings = result["settings"]
     # The report reads a scenario's name, rate and hazards only; a recording has no
@@ -234,8 +235,8 @@ def replay_main(argv: list[str]) -> int:
     args = p.parse_args(argv)
     if args.duration is not None and not args.duration > 0:
         p.error(f"--duration: expected a positive number of seconds, got {args.duration}")
+    # lazy-import: rosbags (extra ros2)
     from services.agent.ros2.bag import BagError
-    from shared.settings import load_settings
 
     try:
         topic_map = load_topic_map(args.map)

@@ -8,11 +8,12 @@ field's path and what was expected.
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, model_validator
+from pydantic import Field, SecretStr, model_validator
 from pydantic_settings import (
     BaseSettings,
     PydanticBaseSettingsSource,
@@ -20,115 +21,27 @@ from pydantic_settings import (
     YamlConfigSettingsSource,
 )
 
-from services.agent.ros2.settings import Ros2Map
 from services.command.settings import CommandSettings
 from services.geometry.settings import GeometryServiceSettings
 from services.reach.settings import ReachSettings
 from services.reasoner.settings import ReasonerSettings
 from services.scene.settings import SceneSettings
 from services.sync.settings import SyncSettings
-from shared.team import Adapter, Credentials, Localisation, SimAdapter, load_team
+from shared.model_grid import smart_resize
+from shared.reach import StopManoeuvre
+from shared.team import (
+    PLATFORM_STOP,
+    PublishRates,
+    RobotConfig,
+    StopSettings,
+    default_robots,
+    load_team,
+)
 
-
-class PublishRates(BaseModel):
-    model_config = ConfigDict(frozen=True, extra="forbid")
-    odom: float = Field(50.0, gt=0)
-    imu: float = Field(100.0, gt=0)
-    state: float = Field(10.0, gt=0)
-    camera: float = Field(10.0, gt=0)
-
-
-class StopSettings(BaseModel):
-    """The platform's stop manoeuvre, as the integrator guarantees it (DESIGN rule 8).
-
-    When the agent stops (expiry, HOLD, STOP) it commands zero at once; from then on the
-    platform keeps |v| ≤ max(0, V − decel·(s − lag)⁺) (+ dv) and |ω| likewise with
-    omega_decel, V and Ω its speeds when the stop began, s the time since. Every tube the
-    gate verifies ends with this manoeuvre at standstill (shared/reach/stop.py). The
-    defaults of the simulated platforms are checked against their true dynamics
-    (tests/sim/test_stop_manoeuvre.py); a real platform must be measured.
-    """
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    #: Deceleration guaranteed after the lag, m/s².
-    decel: float = Field(1.0, gt=0)
-    #: Yaw deceleration guaranteed after the lag, rad/s².
-    omega_decel: float = Field(1.5, gt=0)
-    #: Actuator lag before the deceleration is guaranteed, s.
-    lag_s: float = Field(0.2, ge=0)
-
-
-#: Stop manoeuvres of the reference platforms (first-order lags of the simulated Go2
-#: and SVEA with their standstill thresholds; see StopSettings).
-PLATFORM_STOP: dict[str, StopSettings] = {
-    "go2": StopSettings(decel=2.0, omega_decel=3.0, lag_s=0.15),
-    "svea": StopSettings(decel=1.5, omega_decel=3.0, lag_s=0.2),
-    "generic": StopSettings(),
-}
-
-
-class RobotConfig(BaseModel):
-    """One robot: what the gates need to verify it with its own state and envelope."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    platform: Literal["go2", "svea", "generic"] = "generic"
-    camera: bool = False
-    #: Circumscribed footprint radius (m): r_robot of eq. 4, and the inter-robot body.
-    footprint_radius: float = Field(0.3, gt=0)
-    v_max: float = Field(1.0, gt=0)
-    omega_max: float = Field(1.0, gt=0)
-    #: Nominal forward speed of PROCEED candidates (m/s).
-    v_cruise: float = Field(0.4, gt=0)
-    #: Input tracking uncertainty: v(t) ∈ [v ± dv], ω(t) ∈ [ω ± domega].
-    dv: float = Field(0.05, ge=0)
-    domega: float = Field(0.05, ge=0)
-    #: Disturbance rate bounds W (m/s, m/s, rad/s); paper W = diag(0.06, 0.05, 0.08).
-    disturbance: tuple[float, float, float] = (0.06, 0.05, 0.08)
-    #: Largest path curvature the platform can follow (1/m): Ackermann steering limit
-    #: tan(δ_max)/L for a car-like robot. None: turns in place (unicycle, legged).
-    max_curvature: float | None = Field(None, gt=0)
-    #: Goal point in the world frame, if the robot has a navigation goal.
-    goal: tuple[float, float] | None = None
-    rates: PublishRates = PublishRates()
-    #: Public keys (PEM files) of the command service this robot's agent accepts commands
-    #: signed by; more than one during a key rotation. Empty: commands are not
-    #: authenticated (development only; the agent says so at start-up).
-    command_public_keys: tuple[str, ...] = ()
-    #: Robot side (team file, shared/team.py): how the agent reaches the robot, its broker
-    #: account, its localisation σ floor and (camera robot) its calibration file.
-    adapter: Adapter = Field(default_factory=SimAdapter)
-    credentials: Credentials | None = None
-    localisation: Localisation = Localisation()
-    camera_calibration: Path | None = None
-    #: The platform's stop manoeuvre; None: the platform's default (PLATFORM_STOP).
-    stop: StopSettings | None = None
-
-    @property
-    def stop_manoeuvre(self) -> StopSettings:
-        return self.stop or PLATFORM_STOP[self.platform]
-
-    @model_validator(mode="after")
-    def _cruise(self) -> RobotConfig:
-        if self.camera_calibration is not None and not self.camera:
-            raise ValueError("camera_calibration: only the camera robot (camera: true) has a calibration")
-        if isinstance(self.adapter, Ros2Map) and (self.adapter.camera is not None) != self.camera:
-            raise ValueError("adapter.camera: a camera robot needs a camera topic, a camera-less robot none")
-        if self.v_cruise > self.v_max:
-            raise ValueError(f"v_cruise ({self.v_cruise}) must not exceed v_max ({self.v_max})")
-        if min(self.disturbance) < 0:
-            raise ValueError(f"disturbance: expected three non-negative rates, got {self.disturbance}")
-        return self
-
-
-def default_robots() -> dict[str, RobotConfig]:
-    return {
-        "go2": RobotConfig(platform="go2", camera=True, footprint_radius=0.35, v_max=1.0,
-                           omega_max=1.0, v_cruise=0.4),
-        "svea": RobotConfig(platform="svea", camera=False, footprint_radius=0.32, v_max=1.0,
-                            omega_max=0.8, v_cruise=0.4, max_curvature=1.6),
-    }
+__all__ = [
+    "PLATFORM_STOP", "PROMPT_TOKENS", "PublishRates", "RobotConfig", "Settings", "StopSettings", "default_robots",
+    "frame_allowance_s", "in_flight_needed", "load_settings", "longest_tube_s", "timing_conflicts",
+]
 
 
 class Settings(BaseSettings):
@@ -196,9 +109,8 @@ class Settings(BaseSettings):
 
     @model_validator(mode="after")
     def _timing_fits(self) -> Settings:
-        # Valid values that cannot work together (shared.budget): refuse at start-up.
-        from shared.budget import timing_conflicts
-
+        # Valid values that cannot work together (the latency budget below): refuse at
+        # start-up.
         conflicts = timing_conflicts(self)
         if conflicts:
             raise ValueError("settings do not fit together:\n  - " + "\n  - ".join(conflicts))
@@ -233,3 +145,128 @@ def load_settings(config: str | Path | None = None, **overrides: Any) -> Setting
         return Settings(**overrides)
     cls = type("Settings", (Settings,), {"model_config": {**Settings.model_config, "yaml_file": str(config)}})
     return cls(**overrides)
+
+
+# -- the latency budget ---------------------------------------------------------------
+# The latency budget: model latency, timeouts, scene expiry and T_valid checked together.
+#
+# Each setting is valid on its own; these are the relations between them that a working
+# deployment needs, checked once at start-up (`Settings` refuses a configuration that
+# breaks one, naming the values and what would fit):
+#
+#     A  = 1/camera rate + 1/sync rate          age of the newest frame when a model call starts
+#     L  = scene model latency                  scene.expected_latency_s (ollama) + extra_latency_s
+#     K  = scene.max_in_flight                  calls in flight, starts spaced by L/K
+#     E  = geometry.conversion.scene_expiry_s   (no tube step may end later than t_observed + E)
+#     H  = the longest tube: reach.commit_s + the longest stop manoeuvre of any robot
+#     P  = geometry.conversion.world_model.people_lookahead_s (erosion horizon of observed floor)
+#     Ts = scene.timeout_s, Tr = reasoner.timeout_s, Tv = command.t_valid_static
+#
+#     L < Ts                 else every call times out
+#     Ts + A + H ≤ E         else a call is still waited for when its scene can carry no tube
+#     L·(1 + 1/K) + A + H ≤ E  else a scene expires before the next one replaces it: the gate
+#                            holds with stale_scene for part of every model period
+#     E ≤ P                  else a scene's observed-free floor would be used past the time
+#                            it was eroded for (people may have walked in since)
+#     Tr ≤ min(Tv, proposal_max_age_s)
+#     num_ctx ≥ image tokens + num_predict + prompt    (scene backend ollama; image tokens =
+#                            (W'/28)·(H'/28) on the model grid, prompt allowance PROMPT_TOKENS)
+#
+# The third is the one that made 27 % of decisions `stale_scene` with a 750 ms model and one
+# call in flight (then with E = 1.5 s of age at decision time and H left out). Since issue
+# 12, E is what the scene's sets cover (E ≤ P): it can never keep the corridor of an old
+# frame for longer than the world model eroded it for.
+#
+# Pure functions of the settings; no I/O.
+
+#: Tokens allowed for the scene system prompt and the user message (the prompt of
+#: services/scene/backends/ollama.py is about 700).
+PROMPT_TOKENS = 1024
+
+
+def frame_allowance_s(settings: Settings) -> float:
+    """Oldest the newest synced frame can be when a worker takes it (s)."""
+    cam = settings.camera_robot
+    camera_rate = settings.robots[cam].rates.camera if cam is not None else math.inf
+    return 1.0 / camera_rate + 1.0 / settings.sync.rate_hz
+
+
+def longest_tube_s(settings: Settings) -> float:
+    """H: the longest tube the reach gate may verify (execution + the longest stop any
+    configured robot needs from its limits), seconds."""
+    rs = settings.reach
+    if rs.commit_s is None:
+        return rs.steps * rs.dt
+    commit = max(1, math.ceil(rs.commit_s / rs.dt - 1e-9)) * rs.dt
+    stops = []
+    for c in settings.robots.values():
+        st = c.stop_manoeuvre
+        man = StopManoeuvre(decel=st.decel, omega_decel=st.omega_decel, lag=st.lag_s)
+        d = man.duration(c.v_max, c.omega_max, car_like=c.max_curvature is not None)
+        stops.append(math.ceil(d / rs.dt - 1e-9) * rs.dt)
+    return commit + max(stops, default=0.0)
+
+
+def in_flight_needed(latency_s: float, expiry_s: float, allowance_s: float) -> int | None:
+    """Fewest calls in flight with L·(1 + 1/K) + A ≤ E, or None when no K can do it."""
+    room = expiry_s - allowance_s - latency_s
+    if latency_s <= 0:
+        return 1
+    if room <= 0:
+        return None
+    return max(1, math.ceil(latency_s / room - 1e-9))
+
+
+def timing_conflicts(settings: Settings) -> list[str]:
+    """Every broken relation of the budget, as a sentence naming the values and a fit."""
+    sc, rs = settings.scene, settings.reasoner
+    E = settings.geometry.conversion.scene_expiry_s
+    PL = settings.geometry.conversion.world_model.people_lookahead_s
+    Tv = settings.command.t_valid_static
+    P = settings.reach.proposal_max_age_s
+    A = frame_allowance_s(settings)
+    H = longest_tube_s(settings)
+    L, K, Ts = sc.model_latency_s, sc.max_in_flight, sc.timeout_s
+    out: list[str] = []
+    if not E <= PL:
+        out.append(f"geometry.conversion.scene_expiry_s={E:g} exceeds geometry.conversion.world_model."
+                   f"people_lookahead_s={PL:g}: observed-free floor would carry tubes past the time it was "
+                   f"eroded for; fits: scene_expiry_s ≤ {PL:g}")
+    if settings.camera_robot is None:
+        return out + _reasoner_conflicts(rs.timeout_s, Tv, P)
+    usable = E - H  # the oldest a scene may be when a tube starts
+    if L > 0 and not Ts > L:
+        out.append(f"scene.timeout_s={Ts:g} is not above the scene model latency {L:g} s "
+                   f"(scene.expected_latency_s + extra_latency_s): every call would time out; "
+                   f"fits: timeout_s between {L:g} and {usable - A:.3g}")
+    if not Ts + A <= usable:
+        out.append(f"scene.timeout_s={Ts:g} plus the frame age {A:.3g} s exceeds what a scene can carry: "
+                   f"geometry.conversion.scene_expiry_s={E:g} less the longest tube {H:.3g} s; "
+                   f"a reply that late describes a scene no tube may use; fits: scene.timeout_s ≤ {usable - A:.3g}")
+    if L > 0 and not usable >= L * (1.0 + 1.0 / K) + A:
+        need = in_flight_needed(L, usable, A)
+        l_max = (usable - A) / (1.0 + 1.0 / K)
+        fit = (f"scene.max_in_flight ≥ {need} (and OLLAMA_NUM_PARALLEL ≥ {need}), or a model latency ≤ {l_max:.3g} s"
+               if need is not None and need <= 8 else f"a model latency ≤ {l_max:.3g} s")
+        out.append(f"scene model latency {L:g} s with scene.max_in_flight={K}: a scene is up to "
+                   f"{L * (1.0 + 1.0 / K) + A:.3g} s old before the next replaces it, over "
+                   f"geometry.conversion.scene_expiry_s={E:g} less the longest tube {H:.3g} s (the gate "
+                   f"would hold with stale_scene in every model period); fits: {fit}")
+    if sc.backend == "ollama":
+        cal = settings.geometry.camera
+        w, h = smart_resize(cal.width, cal.height, **sc.image_bounds())
+        image_tokens = (w // sc.image_factor) * (h // sc.image_factor)
+        need_ctx = image_tokens + sc.ollama_num_predict + PROMPT_TOKENS
+        if sc.ollama_num_ctx < need_ctx:
+            out.append(f"scene.ollama_num_ctx={sc.ollama_num_ctx} cannot hold a {w}x{h} image ({image_tokens} "
+                       f"tokens) + scene.ollama_num_predict={sc.ollama_num_predict} + the prompt "
+                       f"(~{PROMPT_TOKENS}); fits: ollama_num_ctx ≥ {need_ctx}")
+    return out + _reasoner_conflicts(rs.timeout_s, Tv, P)
+
+
+def _reasoner_conflicts(Tr: float, Tv: float, P: float) -> list[str]:
+    if Tr <= min(Tv, P):
+        return []
+    return [f"reasoner.timeout_s={Tr:g} exceeds min(command.t_valid_static={Tv:g}, "
+            f"reach.proposal_max_age_s={P:g}): a proposal that late is no longer used; "
+            f"fits: reasoner.timeout_s ≤ {min(Tv, P):g}"]

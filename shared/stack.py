@@ -10,6 +10,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from services.command.service import CommandService
+from services.geometry.service import GeometryService
+from services.reach.service import ReachService
+from services.reasoner.service import ReasonerService
+from services.scene.service import SceneService
+from services.sync.service import SyncService
 from shared.runtime import Service
 from shared.settings import Settings
 
@@ -18,12 +24,6 @@ SERVICES: tuple[str, ...] = ("sync", "scene", "geometry", "reasoner", "reach", "
 
 
 def _factories() -> dict[str, Callable[..., Service]]:
-    from services.command.service import CommandService
-    from services.geometry.service import GeometryService
-    from services.reach.service import ReachService
-    from services.reasoner.service import ReasonerService
-    from services.scene.service import SceneService
-    from services.sync.service import SyncService
 
     return {"sync": SyncService, "scene": SceneService, "geometry": GeometryService,
             "reasoner": ReasonerService, "reach": ReachService, "command": CommandService}

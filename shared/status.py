@@ -33,6 +33,7 @@ from pydantic import ValidationError
 from contracts import AgentStatus, CommandPacket, Decision, FailureEvent, Health, Sigma
 from contracts import topics as T
 from shared.bus import Bus, Message
+from shared.bus.mqtt import MqttBus
 from shared.limits import at_most
 
 #: Every heartbeat, per service and per instance (`health/<service>[/<instance>]`).
@@ -313,7 +314,6 @@ def status_main(*, broker_url: str, username: str | None, password: str | None, 
                 window_s: float, robots: tuple[str, ...] = (), services: tuple[str, ...] = (),
                 tls: Any = None) -> int:
     """`reachgate status`: a live view until Ctrl-C, or one snapshot after `window_s`."""
-    from shared.bus.mqtt import MqttBus
 
     bus = MqttBus(url=broker_url, client_id=f"reachgate-status-{os.getpid()}", username=username, password=password,
                   tls=tls)
@@ -363,7 +363,6 @@ class BackgroundMonitor:
         return self.status.snapshot(time.monotonic())
 
     async def _main(self) -> None:
-        from shared.bus.mqtt import MqttBus
 
         bus = MqttBus(client_id=f"reachgate-up-monitor-{os.getpid()}", **self._args)
         monitor = StatusMonitor(bus, self.status)

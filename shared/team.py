@@ -1,7 +1,7 @@
 """The team file: every robot of a deployment in one validated YAML.
 
-One entry per robot id is one `shared.settings.RobotConfig` — the same record the gates
-verify with — plus what only the robot side needs: its adapter (simulated, ROS 2 over
+One entry per robot id is one `RobotConfig` (defined here, the one robot record: the
+gates verify with it) — plus what only the robot side needs: its adapter (simulated, ROS 2 over
 DDS, or an external client speaking MQTT itself), its broker credentials, its
 localisation uncertainty and, for the camera robot, the camera calibration file. The
 settings load their `robots` from it (`team_file:` in the settings YAML, or
@@ -95,6 +95,107 @@ class ExternalAdapter(BaseModel):
 Adapter = Annotated[SimAdapter | Ros2Map | ExternalAdapter, Field(discriminator="kind")]
 
 
+class PublishRates(BaseModel):
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    odom: float = Field(50.0, gt=0)
+    imu: float = Field(100.0, gt=0)
+    state: float = Field(10.0, gt=0)
+    camera: float = Field(10.0, gt=0)
+
+
+class StopSettings(BaseModel):
+    """The platform's stop manoeuvre, as the integrator guarantees it (DESIGN rule 8).
+
+    When the agent stops (expiry, HOLD, STOP) it commands zero at once; from then on the
+    platform keeps |v| ≤ max(0, V − decel·(s − lag)⁺) (+ dv) and |ω| likewise with
+    omega_decel, V and Ω its speeds when the stop began, s the time since. Every tube the
+    gate verifies ends with this manoeuvre at standstill (shared/reach/stop.py). The
+    defaults of the simulated platforms are checked against their true dynamics
+    (tests/sim/test_stop_manoeuvre.py); a real platform must be measured.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    #: Deceleration guaranteed after the lag, m/s².
+    decel: float = Field(1.0, gt=0)
+    #: Yaw deceleration guaranteed after the lag, rad/s².
+    omega_decel: float = Field(1.5, gt=0)
+    #: Actuator lag before the deceleration is guaranteed, s.
+    lag_s: float = Field(0.2, ge=0)
+
+
+#: Stop manoeuvres of the reference platforms (first-order lags of the simulated Go2
+#: and SVEA with their standstill thresholds; see StopSettings).
+PLATFORM_STOP: dict[str, StopSettings] = {
+    "go2": StopSettings(decel=2.0, omega_decel=3.0, lag_s=0.15),
+    "svea": StopSettings(decel=1.5, omega_decel=3.0, lag_s=0.2),
+    "generic": StopSettings(),
+}
+
+
+class RobotConfig(BaseModel):
+    """One robot: what the gates need to verify it with its own state and envelope."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    platform: Literal["go2", "svea", "generic"] = "generic"
+    camera: bool = False
+    #: Circumscribed footprint radius (m): r_robot of eq. 4, and the inter-robot body.
+    footprint_radius: float = Field(0.3, gt=0)
+    v_max: float = Field(1.0, gt=0)
+    omega_max: float = Field(1.0, gt=0)
+    #: Nominal forward speed of PROCEED candidates (m/s).
+    v_cruise: float = Field(0.4, gt=0)
+    #: Input tracking uncertainty: v(t) ∈ [v ± dv], ω(t) ∈ [ω ± domega].
+    dv: float = Field(0.05, ge=0)
+    domega: float = Field(0.05, ge=0)
+    #: Disturbance rate bounds W (m/s, m/s, rad/s); paper W = diag(0.06, 0.05, 0.08).
+    disturbance: tuple[float, float, float] = (0.06, 0.05, 0.08)
+    #: Largest path curvature the platform can follow (1/m): Ackermann steering limit
+    #: tan(δ_max)/L for a car-like robot. None: turns in place (unicycle, legged).
+    max_curvature: float | None = Field(None, gt=0)
+    #: Goal point in the world frame, if the robot has a navigation goal.
+    goal: tuple[float, float] | None = None
+    rates: PublishRates = PublishRates()
+    #: Public keys (PEM files) of the command service this robot's agent accepts commands
+    #: signed by; more than one during a key rotation. Empty: commands are not
+    #: authenticated (development only; the agent says so at start-up).
+    command_public_keys: tuple[str, ...] = ()
+    #: Robot side (team file, shared/team.py): how the agent reaches the robot, its broker
+    #: account, its localisation σ floor and (camera robot) its calibration file.
+    adapter: Adapter = Field(default_factory=SimAdapter)
+    credentials: Credentials | None = None
+    localisation: Localisation = Localisation()
+    camera_calibration: Path | None = None
+    #: The platform's stop manoeuvre; None: the platform's default (PLATFORM_STOP).
+    stop: StopSettings | None = None
+
+    @property
+    def stop_manoeuvre(self) -> StopSettings:
+        return self.stop or PLATFORM_STOP[self.platform]
+
+    @model_validator(mode="after")
+    def _cruise(self) -> RobotConfig:
+        if self.camera_calibration is not None and not self.camera:
+            raise ValueError("camera_calibration: only the camera robot (camera: true) has a calibration")
+        if isinstance(self.adapter, Ros2Map) and (self.adapter.camera is not None) != self.camera:
+            raise ValueError("adapter.camera: a camera robot needs a camera topic, a camera-less robot none")
+        if self.v_cruise > self.v_max:
+            raise ValueError(f"v_cruise ({self.v_cruise}) must not exceed v_max ({self.v_max})")
+        if min(self.disturbance) < 0:
+            raise ValueError(f"disturbance: expected three non-negative rates, got {self.disturbance}")
+        return self
+
+
+def default_robots() -> dict[str, RobotConfig]:
+    return {
+        "go2": RobotConfig(platform="go2", camera=True, footprint_radius=0.35, v_max=1.0,
+                           omega_max=1.0, v_cruise=0.4),
+        "svea": RobotConfig(platform="svea", camera=False, footprint_radius=0.32, v_max=1.0,
+                            omega_max=0.8, v_cruise=0.4, max_curvature=1.6),
+    }
+
+
 class _TeamFile(BaseModel):
     model_config = ConfigDict(extra="forbid")
     robots: dict[str, dict[str, Any]] = Field(min_length=1)
@@ -105,8 +206,6 @@ def load_team(path: str | Path) -> dict[str, Any]:
 
     Relative `camera_calibration` and `password_file` paths are relative to the team file.
     """
-    from shared.settings import RobotConfig
-
     path = Path(path)
     try:
         raw = yaml.safe_load(path.read_text())

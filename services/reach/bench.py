@@ -268,7 +268,8 @@ def bench_main(argv: list[str]) -> int:
         parser.error("argument --obstacles: expected an integer >= 1")
     if args.repeats < 1:
         parser.error("argument --repeats: expected an integer >= 1")
-    from shared.reach.bench import lp_reference  # scipy (extra `bench`) loads only here
+    # lazy-import: scipy (extra bench)
+    from shared.reach.bench import lp_reference
 
     svc = service_bench(args.robots, repeats=args.repeats, dynamic=args.scene == "dynamic",
                         detections=args.obstacles)

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 def make_backend(settings: Settings) -> ReasonerBackend:
     cfg = settings.reasoner
     if cfg.backend == "ollama":
+        # lazy-import: only the configured backend is loaded
         from services.reasoner.backends.ollama import OllamaReasonerBackend
 
         return OllamaReasonerBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s,
@@ -39,9 +40,11 @@ def make_backend(settings: Settings) -> ReasonerBackend:
                                      conflict_lookahead_m=cfg.conflict_lookahead_m,
                                      goal_tolerance_m=cfg.goal_tolerance_m)
     if cfg.backend == "optimistic":
+        # lazy-import: only the configured backend is loaded
         from services.reasoner.backends.optimistic import OptimisticProposer
 
         return OptimisticProposer()
+    # lazy-import: only the configured backend is loaded
     from services.reasoner.backends.rules import RuleReasoner
 
     return RuleReasoner(lookahead_m=cfg.lookahead_m, goal_tolerance_m=cfg.goal_tolerance_m,

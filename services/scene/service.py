@@ -13,7 +13,7 @@ one worker; each worker keeps only the newest frame it was handed (a latest-only
 Within one worker, `scene.max_in_flight` calls may run at once, their starts spaced by
 the measured latency / max_in_flight, so scenes arrive evenly. A call is never waited
 for past the moment its frame's scene could no longer carry a tube (its expiry,
-geometry.conversion.scene_expiry_s, less the longest tube: shared.budget).
+geometry.conversion.scene_expiry_s, less the longest tube: the latency budget, shared.settings).
 Results carry their frame (stamp, seq): geometry keeps the newest and drops one that
 arrives late.
 """
@@ -23,7 +23,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cv2
 import numpy as np
@@ -36,9 +36,7 @@ from shared.backend import warm_up
 from shared.clock import SystemClock, within
 from shared.limits import at_most
 from shared.runtime import Mailbox, Service, ServiceContext
-
-if TYPE_CHECKING:
-    from shared.settings import Settings
+from shared.settings import Settings, longest_tube_s
 
 #: Weight of the newest measurement in the latency estimate that spaces call starts.
 LATENCY_SMOOTHING = 0.3
@@ -47,16 +45,19 @@ LATENCY_SMOOTHING = 0.3
 def make_backend(settings: Settings) -> SceneBackend:
     cfg = settings.scene
     if cfg.backend == "pixels":
+        # lazy-import: only the configured backend is loaded
         from services.scene.backends.pixels import PixelSceneInterpreter
 
         return PixelSceneInterpreter()
     if cfg.backend == "ollama":
+        # lazy-import: only the configured backend is loaded
         from services.scene.backends.ollama import OllamaSceneBackend
 
         bounds = cfg.image_bounds()
         return OllamaSceneBackend(host=cfg.ollama_host, model=cfg.ollama_model, timeout_s=cfg.timeout_s,
                                   options=cfg.ollama_options(), image_factor=bounds["factor"],
                                   image_min_pixels=bounds["min_pixels"], image_max_pixels=bounds["max_pixels"])
+    # lazy-import: only the configured backend is loaded
     from services.scene.backends.scripted import ScriptedSceneBackend
 
     if cfg.script is None:
@@ -70,8 +71,6 @@ class SceneService(Service):
     def __init__(self, settings: Settings, backend: SceneBackend | None = None) -> None:
         self.settings = settings
         self.cfg = settings.scene
-        from shared.budget import longest_tube_s
-
         # A scene is usable while a tube started now still ends before its expiry.
         self.expiry_s = settings.geometry.conversion.scene_expiry_s - longest_tube_s(settings)
         self.backend = backend if backend is not None else make_backend(settings)

@@ -86,7 +86,9 @@ import numpy as np
 import shapely
 from shapely.geometry.base import BaseGeometry
 
-from shared.geometry.inflation import QUAD_SEGS, inflate_polygons
+from shared.geometry.inflation import QUAD_SEGS, erode_polygon, inflate_polygons
+from shared.geometry.occlusion import occlusion_shadows
+from shared.geometry.polygons import polygons_of
 
 EMPTY = shapely.Polygon()
 #: Footprints of one class this close (Hausdorff distance, m) merge into their hull when
@@ -132,10 +134,6 @@ class FrameView:
     @cached_property
     def view(self) -> BaseGeometry:
         """V: the wedge less what walls hide, plus the blind zone, less the view error."""
-        from shared.geometry.inflation import erode_polygon
-        from shared.geometry.polygons import polygons_of
-        from shared.geometry.world_model import occlusion_shadows
-
         v = self.wedge
         if not self.walls.is_empty and v.intersects(self.walls):
             # A wall part's hull hides at least what the part hides (convex footprints
@@ -157,8 +155,6 @@ class FrameView:
     @cached_property
     def shadows(self) -> np.ndarray:
         """Each set swept away from the eye (the set included)."""
-        from shared.geometry.world_model import occlusion_shadows
-
         grown = inflate_polygons(list(self.sets), [self.eye_error_m] * len(self.sets), self.quad_segs)
         return np.array(occlusion_shadows(grown, self.eye, self.reach_m), dtype=object)
 

@@ -62,8 +62,9 @@ from shapely.geometry.base import BaseGeometry
 from contracts import GeometricScene
 from shared.geometry.camera import CameraModel
 from shared.geometry.inflation import InflationSettings, inflate_polygon
+from shared.geometry.occlusion import occlusion_shadow
 from shared.geometry.polygons import polygon_contract, to_shapely
-from shared.geometry.world_model import frustum_world, occlusion_shadow
+from shared.geometry.world_model import frustum_world
 
 __all__ = ["Detection", "Estimate", "TrackerState", "TrackingSettings", "predicted", "track_scene", "update_tracks"]
 

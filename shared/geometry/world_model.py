@@ -50,8 +50,10 @@ from pydantic import BaseModel, ConfigDict, Field
 from shapely.geometry.base import BaseGeometry
 
 from contracts.pipeline import Polygon, Pose
+from shared.geometry.camera import CameraModel
 from shared.geometry.fusion import MAX_MEMBERS, MERGE_HAUSDORFF_M, Evidence, Sighting, same_object
 from shared.geometry.inflation import QUAD_SEGS, erode_polygon, inflate_polygon, offset_factor
+from shared.geometry.occlusion import occlusion_shadows
 from shared.geometry.polygons import disc, to_shapely
 
 EMPTY = shapely.Polygon()
@@ -575,8 +577,6 @@ def _covered(region: BaseGeometry, free: BaseGeometry, share: float) -> bool:
 def frustum_world(visible_floor_body: shapely.Polygon, cam_pose: Pose, range_m: float | None) -> BaseGeometry:
     """The floor the camera can see (body-frame polygon of the calibration) placed at the
     camera robot's pose, clipped to `range_m` from the robot."""
-    from shared.geometry.camera import CameraModel
-
     if visible_floor_body.is_empty:
         return EMPTY
     ring = np.asarray(visible_floor_body.exterior.coords)[:-1]
@@ -586,46 +586,6 @@ def frustum_world(visible_floor_body: shapely.Polygon, cam_pose: Pose, range_m: 
     if range_m is not None:
         world = world.intersection(disc(cam_pose.x, cam_pose.y, range_m, 16))
     return world
-
-
-def occlusion_shadow(footprint: BaseGeometry, eye: tuple[float, float], reach_m: float) -> BaseGeometry:
-    """Floor hidden behind `footprint` as seen from `eye`: the footprint swept away from
-    the eye out to `reach_m` (hull of each vertex and its far image along the ray).
-    Sound for convex footprints (the shadow of a convex set is this hull's part behind
-    it); footprints here are convex (box bottoms widened by class priors)."""
-    return occlusion_shadows([footprint], eye, reach_m)[0]
-
-
-def occlusion_shadows(footprints: list[BaseGeometry], eye: tuple[float, float], reach_m: float) -> list[BaseGeometry]:
-    """`occlusion_shadow` of every footprint, in one vectorised pass (same points, same
-    order per hull, so the same polygons)."""
-    if not footprints:
-        return []
-    pts, which = shapely.get_coordinates(np.asarray(footprints, dtype=object), return_index=True)
-    out: list[BaseGeometry] = [EMPTY] * len(footprints)
-    if len(pts) == 0:
-        return out
-    e = np.asarray(eye, dtype=float)
-    d = pts - e
-    n = np.hypot(d[:, 0], d[:, 1])
-    n = np.where(n < 1e-9, 1e-9, n)
-    far = e + d / n[:, None] * (n[:, None] + reach_m)
-    # Per footprint: its vertices, then their far images (the order of the old vstack).
-    # get_coordinates lists each footprint's vertices together, footprint after footprint.
-    counts = np.bincount(which, minlength=len(footprints))
-    first = np.cumsum(counts) - counts
-    dst = np.arange(len(pts)) + first[which]
-    coords = np.empty((2 * len(pts), 2))
-    coords[dst] = pts
-    coords[dst + counts[which]] = far
-    present = np.flatnonzero(counts)  # empty footprints have no vertices
-    dense = np.repeat(np.arange(len(present)), 2 * counts[present])
-    # (A linestring through the points has the same hull as their multipoint, and
-    # builds five times faster.)
-    hulls = shapely.convex_hull(shapely.linestrings(coords, indices=dense))
-    for k, h in zip(present.tolist(), hulls.tolist(), strict=True):
-        out[k] = h
-    return out
 
 
 def observed_free(

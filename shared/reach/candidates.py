@@ -172,10 +172,10 @@ def select_best(
     u, q, T = _ranking_args(inputs, certificates, state, horizon)
     g = None if goal is None else as_float_array(goal, "goal", shape=(2,), min_ndim=1).reshape(2)
     extra = None if penalty is None else as_float_array(penalty, "penalty", shape=(u.shape[0],), min_ndim=1)
-    return _select_best(u, certificates, q, g, T, extra)
+    return select_best_unchecked(u, certificates, q, g, T, extra)
 
 
-def _select_best(
+def select_best_unchecked(
     u: FloatArray,
     certificates: Sequence[Certificate],
     q: FloatArray,

@@ -21,20 +21,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, nonnegative, positive_float, positive_int
 from ._errors import ReachInputError
-from .candidates import MODES, _select_best, generate_candidates
+from .candidates import MODES, generate_candidates, select_best_unchecked
 from .decision import REPLAN, SAFE, STOP, Certificate, certify
 from .footprint import Disc, Rectangle
 from .predicates import (
     CompiledCorridor,
     CompiledObstacles,
     StepwiseObstacles,
-    _eta_int,
-    _slice_result,
     eta_cor,
+    eta_int_unchecked,
     eta_obs,
+    slice_result,
 )
 from .stop import StopManoeuvre, input_schedule, stop_steps
-from .tube import DEFAULT_DISTURBANCE, Tube, _reach_tube
+from .tube import DEFAULT_DISTURBANCE, Tube, reach_tube_unchecked
 
 __all__ = [
     "GateResult",
@@ -257,7 +257,7 @@ def _tube_for(
     config: ReachConfig,
     t_start: float,
 ) -> Tube:
-    return _reach_tube(
+    return reach_tube_unchecked(
         q,
         u,
         np.asarray(spec.x_radius, np.float64),
@@ -495,7 +495,7 @@ def verify_inputs(
     constrained = tubes.centre_view() if config.sets_in_centre_space else tubes
     r_obs = eta_obs(constrained, obstacles)
     r_cor = None if corridor is None else eta_cor(constrained, corridor)
-    r_int = _eta_int(tubes.held_at_end() if spec.stop is not None else tubes, oth,
+    r_int = eta_int_unchecked(tubes.held_at_end() if spec.stop is not None else tubes, oth,
                      time_agnostic=config.time_agnostic_int, self_ids=None)
     return certify(r_obs, r_cor, r_int)
 
@@ -543,7 +543,7 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
         u_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in u_parts]
         du_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in du_parts]
         nominal = np.concatenate([a for p in parts for a in p.get("nominal", p["u"])])
-    tube = _reach_tube(
+    tube = reach_tube_unchecked(
         cat("x0"),
         np.concatenate(u_parts),
         cat("xr"),
@@ -602,7 +602,7 @@ def _evaluate(
     # A tube that ends at standstill keeps its last set for ever: test it so against the
     # others (whose stop tubes may last longer), the same way their tubes hold.
     stopping = any(spec.stop is not None for _, spec, _, _ in reqs)
-    r_int = _eta_int(
+    r_int = eta_int_unchecked(
         tubes.held_at_end() if stopping else tubes,
         others,
         time_agnostic=config.time_agnostic_int,
@@ -614,9 +614,9 @@ def _evaluate(
         sl = slice(start, start + u.shape[0])
         start += u.shape[0]
         certs = certify(
-            _slice_result(r_obs, sl),
-            None if r_cor is None else _slice_result(r_cor, sl),
-            _slice_result(r_int, sl),
+            slice_result(r_obs, sl),
+            None if r_cor is None else slice_result(r_cor, sl),
+            slice_result(r_int, sl),
         )
         results.append(_result_for(spec.robot_id, q, g, u, certs, constrained.candidates(sl), config,
                                    bodies=tubes.candidates(sl)))
@@ -687,7 +687,7 @@ def _result_for(
     bodies: Tube | None = None,
 ) -> GateResult:
     verdicts = tuple(c.verdict for c in certs)
-    best = _select_best(inputs, certs, q, g, config.horizon)
+    best = select_best_unchecked(inputs, certs, q, g, config.horizon)
     if best is not None:
         decision, show = SAFE, best
     else:
@@ -770,7 +770,7 @@ def other_robot_tubes(
         groups.append((1, spec.footprint))
     if not x0_l:
         return ()
-    t = _reach_tube(
+    t = reach_tube_unchecked(
         np.array(x0_l),
         np.array(u_l),
         np.array(xr_l),
@@ -836,7 +836,7 @@ def committed_tubes(
     for i, row in enumerate(rows):
         by_shape.setdefault((row["u"].shape[0], row["n_exec"]), []).append(i)
     for (n, n_exec), idx in by_shape.items():
-        t = _reach_tube(
+        t = reach_tube_unchecked(
             np.stack([rows[i]["q"] for i in idx]),
             np.ascontiguousarray(np.stack([rows[i]["u"] for i in idx])),
             np.stack([rows[i]["xr"] for i in idx]),

@@ -439,7 +439,7 @@ def _result(tube: Tube, viol_idx: IntArray, ids: Sequence[str] | None = None) ->
     )
 
 
-def _slice_result(r: PredicateResult, sl: slice) -> PredicateResult:
+def slice_result(r: PredicateResult, sl: slice) -> PredicateResult:
     """Candidates ``sl`` of a result (for batched multi-robot evaluation)."""
     return PredicateResult(
         ok=r.ok[sl],
@@ -677,10 +677,10 @@ def eta_int(
     for j, item in enumerate(others):
         if not (isinstance(item, tuple) and len(item) == 2 and isinstance(item[1], Tube)):
             raise ReachInputError(f"others[{j}]", "a (robot_id, Tube) pair", type(item).__name__)
-    return _eta_int(tube, others, time_agnostic=time_agnostic, time_tol=time_tol)
+    return eta_int_unchecked(tube, others, time_agnostic=time_agnostic, time_tol=time_tol)
 
 
-def _eta_int(
+def eta_int_unchecked(
     tube: Tube,
     others: Sequence[tuple[str, Tube]],
     *,

@@ -29,7 +29,7 @@ from ._checks import as_float_array, nonnegative, positive_float, positive_int
 from ._errors import ReachInputError
 from .footprint import Disc, Footprint, Rectangle, footprint_generators
 from .unicycle import unicycle_sets
-from .zonotope import _k_reduce_girard
+from .zonotope import reduce_girard_batched
 
 __all__ = ["DEFAULT_DISTURBANCE", "Tube", "reach_tube"]
 
@@ -227,10 +227,10 @@ def reach_tube(
         raise ReachInputError("t_start", "a finite number of seconds", repr(t_start)) from exc
     if not np.isfinite(ts):
         raise ReachInputError("t_start", "a finite number of seconds", repr(t_start))
-    return _reach_tube(x0_a, u_a, xr, du_a, W, dt_f, n, footprint, order, pg, ts)
+    return reach_tube_unchecked(x0_a, u_a, xr, du_a, W, dt_f, n, footprint, order, pg, ts)
 
 
-def _reach_tube(
+def reach_tube_unchecked(
     x0: FloatArray,
     u: FloatArray,
     x_radius: FloatArray,
@@ -262,9 +262,9 @@ def _reach_tube(
     if max_order is None:
         c3, G3 = ic, iG
     else:
-        c3, G3 = _k_reduce_girard(ic, iG, max_order)
+        c3, G3 = reduce_girard_batched(ic, iG, max_order)
     pc = ic[..., :2]
-    _, pG = _k_reduce_girard(pc, iG[..., :2, :], pos_generators)
+    _, pG = reduce_girard_batched(pc, iG[..., :2, :], pos_generators)
     point_G = pG
     groups = [(u.shape[0], footprint)] if not isinstance(footprint, Sequence) else list(footprint)
     # one footprint_generators call per distinct footprint (rows gathered, then scattered back)

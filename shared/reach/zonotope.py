@@ -124,7 +124,7 @@ def _k_diag(r: FloatArray) -> FloatArray:
     return r[..., :, None] * np.eye(n)
 
 
-def _k_reduce_girard(
+def reduce_girard_batched(
     c: FloatArray, G: FloatArray, max_generators: int
 ) -> tuple[FloatArray, FloatArray]:
     """Girard 2005 reduction to at most ``max_generators`` (>= n) columns.
@@ -294,7 +294,7 @@ def reduce_girard(z: Zonotope, max_generators: int) -> Zonotope:
     k = positive_int(max_generators, "max_generators")
     if k < z.dim:
         raise ReachInputError("max_generators", f"an integer >= the dimension {z.dim}", k)
-    c, G = _k_reduce_girard(z.c, z.G, k)
+    c, G = reduce_girard_batched(z.c, z.G, k)
     return Zonotope._unchecked(c, G)
 
 

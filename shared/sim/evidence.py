@@ -25,12 +25,11 @@ import math
 import re
 from collections import Counter, defaultdict
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from shared.sim.people_check import people_prediction
+from shared.sim.run import APPROVED_LABELS, Run
 from shared.sim.soundness import RolloutResult, summarise
-
-if TYPE_CHECKING:
-    from shared.sim.runner import Run
 
 __all__ = [
     "GATE_PREDICATE_REASONS",
@@ -61,8 +60,6 @@ def _reason_key(reason: str) -> str:
 
 
 def _approved(d: dict[str, Any] | None) -> bool:
-    from shared.sim.report import APPROVED_LABELS
-
     if not d:
         return False
     return d["label"] in APPROVED_LABELS and d.get("sigma") == "SAFE"
@@ -217,8 +214,6 @@ def evidence_metrics(runs: Sequence[Run], records: Sequence[dict[str, Any]], *, 
 
 def _people(runs: Sequence[Run]) -> dict[str, Any]:
     """The people-prediction check (shared.sim.people_check) pooled over runs."""
-    from shared.sim.people_check import people_prediction
-
     total: dict[str, Any] = {}
     for run in runs:
         for k, row in people_prediction(run).items():

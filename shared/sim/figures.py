@@ -25,7 +25,7 @@ import math
 import textwrap
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cv2
 import numpy as np
@@ -40,11 +40,8 @@ from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 
 from shared.geometry.camera import CameraModel
-from shared.sim.report import APPROVED_LABELS, NO_DECISION, SAFE_BELOW, WARNING_BELOW
+from shared.sim.run import APPROVED_LABELS, NO_DECISION, SAFE_BELOW, WARNING_BELOW, Run
 from shared.sim.world import box_footprint, wall_footprint
-
-if TYPE_CHECKING:
-    from shared.sim.runner import Run
 
 __all__ = [
     "LABEL_COLOURS",

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from shared.sim.runner import Run
+from shared.sim.run import Run
 
 
 def run_notices(runs: Sequence[Run], metrics: dict[str, dict[str, Any]]) -> list[str]:

@@ -16,10 +16,9 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
-if TYPE_CHECKING:
-    from shared.sim.runner import Run
+from shared.sim.run import Run
 
 __all__ = ["people_prediction"]
 

@@ -52,7 +52,7 @@ import statistics
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import orjson
@@ -63,9 +63,7 @@ from shapely.ops import unary_union
 
 from contracts import DecisionLabel, LatencyTrace
 from shared.sim.evidence import evidence_metrics
-
-if TYPE_CHECKING:
-    from shared.sim.runner import Run
+from shared.sim.run import APPROVED_LABELS, NO_DECISION, SAFE_BELOW, WARNING_BELOW, Run
 
 __all__ = [
     "APPROVED_LABELS",
@@ -82,14 +80,6 @@ __all__ = [
     "to_json_safe",
     "write_outputs",
 ]
-
-#: Risk thresholds of the internal safety state: SAFE < 0.4 ≤ WARNING < 0.7 ≤ UNSAFE.
-SAFE_BELOW = 0.4
-WARNING_BELOW = 0.7
-
-#: Labels that move the robot (approved when σ = SAFE).
-APPROVED_LABELS = frozenset(label.value for label in DecisionLabel if label.moves)
-NO_DECISION = "NO_DECISION"
 
 #: Pipeline stages of `LatencyTrace.stage_durations` (paper eq. 16), in pipeline order.
 STAGES = ("mqtt", "sync", "vlm", "geometry", "llm", "reach", "command", "total")
@@ -820,6 +810,7 @@ def write_outputs(runs: Sequence[Run], out: Path, figures: bool = True, *, list_
     written: dict[str, Any] = {"report": report_path, "cycles": cycles_path, "scenes": scenes_path,
                                "events": events_path, "figures": []}
     if figures:
+        # lazy-import: matplotlib (extra sim), only when figures are asked for
         from shared.sim.figures import write_figures
 
         written["figures"] = write_figures(runs, out / "figures")

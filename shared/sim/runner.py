@@ -45,18 +45,23 @@ from contracts import (
 from contracts import topics as T
 from services.agent.decide import CommandGuard, Outcome
 from services.agent.service import RobotAgent, agent_will
+from services.scene.settings import SceneSettings
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import OffsetClock, SimClock
-from shared.geometry.convert import MapPrior
+from shared.geometry.convert import GeometrySettings, MapPrior
 from shared.geometry.polygons import polygon_contract
+from shared.logs import configure_logging
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
-from shared.settings import PublishRates, RobotConfig, Settings
+from shared.settings import PublishRates, RobotConfig, Settings, in_flight_needed, longest_tube_s
 from shared.sim.dynamics import resolve_params
 from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
+from shared.sim.notices import print_notices, run_notices
+from shared.sim.report import scenario_metrics, summary_table, write_outputs
 from shared.sim.robots import SimulatedRobot, make_robots
-from shared.sim.scenario import RobotSpec, Scenario, load_scenario
+from shared.sim.run import Run
+from shared.sim.scenario import RobotSpec, Scenario, ScenarioError, load_scenario
 from shared.sim.soundness import PendingRollout, rollout, summarise
 from shared.sim.world import World, box_footprint, wall_footprint
 from shared.stack import SERVICES, build_service
@@ -134,8 +139,6 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
     geometry: dict[str, Any] = {"map": map_prior(scenario)}
     if cam is not None:
         geometry["camera"] = cam.camera_calibration
-    from shared.budget import longest_tube_s
-
     tube = longest_tube_s(Settings(robots=robots))
     return Settings(
         robots=robots, geometry=geometry,
@@ -147,14 +150,10 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
 
 
 def scene_pipeline(vlm_latency: float, frame_allowance_s: float, tube_s: float = 0.0) -> dict[str, Any]:
-    """What a lab would configure for a model this slow (shared.budget): enough calls in
+    """What a lab would configure for a model this slow (the latency budget, shared.settings): enough calls in
     flight that a fresh scene replaces the last while it can still carry a tube of
     `tube_s`, and a timeout above the latency. The scene expiry stays as configured
     (never lengthened to buy liveness)."""
-    from services.scene.settings import SceneSettings
-    from shared.budget import in_flight_needed
-    from shared.geometry.convert import GeometrySettings
-
     expiry = GeometrySettings().scene_expiry_s - tube_s
     need = in_flight_needed(vlm_latency, expiry, frame_allowance_s)
     out: dict[str, Any] = {"max_in_flight": min(need, 8) if need is not None else 1}
@@ -162,31 +161,6 @@ def scene_pipeline(vlm_latency: float, frame_allowance_s: float, tube_s: float =
     if vlm_latency >= default_timeout:
         out["timeout_s"] = min(vlm_latency * 1.1, expiry - frame_allowance_s)
     return out
-
-
-@dataclass
-class Run:
-    """Everything a report needs from one scenario run."""
-
-    scenario: Scenario
-    settings: Settings
-    records: list[dict[str, Any]] = field(default_factory=list)
-    scenes: list[dict[str, Any]] = field(default_factory=list)
-    interpretations: list[dict[str, Any]] = field(default_factory=list)
-    events: list[dict[str, Any]] = field(default_factory=list)
-    sim_events: list[dict[str, Any]] = field(default_factory=list)
-    goal_reached: dict[str, float | None] = field(default_factory=dict)
-    frames: list[tuple[float, bytes, dict[str, Any]]] = field(default_factory=list)
-    counters: dict[str, dict[str, int]] = field(default_factory=dict)
-    trajectories: dict[str, list[tuple[float, float, float, float]]] = field(default_factory=dict)
-    #: Full-horizon soundness (shared.sim.soundness.summarise) and its per-command rows.
-    horizon: dict[str, Any] = field(default_factory=dict)
-    horizon_rows: list[dict[str, Any]] = field(default_factory=list)
-    #: Stall (deadlock / livelock) detection threshold of the report, s.
-    stall_after_s: float = 5.0
-    #: Ground truth of the people per recorded cycle: (t, [(name, x, y, present)]), for
-    #: the people-prediction check (shared.sim.people_check).
-    people: list[tuple[float, list[tuple[str, float, float, bool]]]] = field(default_factory=list)
 
 
 @dataclass
@@ -537,10 +511,6 @@ def sim_main(argv: list[str]) -> int:
         p.error(f"--odom-noise: expected a finite σ >= 0 in metres, got {args.odom_noise}")
     import structlog
 
-    from shared.logs import configure_logging
-    from shared.sim.notices import print_notices, run_notices
-    from shared.sim.report import write_outputs
-    from shared.sim.scenario import ScenarioError
 
     # The extras a run needs are checked before it, not found missing after it.
     for module in ("rich", *(() if args.no_figures else ("matplotlib",))):
@@ -598,7 +568,6 @@ def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | Non
 
 def run_main(args: argparse.Namespace) -> int:
     """`reachgate run`: one scenario in one process, summary on stdout, no files."""
-    from shared.sim.report import scenario_metrics, summary_table
 
     scenario = load_scenario(args.scenario)
     if args.seed is not None:
@@ -607,7 +576,6 @@ def run_main(args: argparse.Namespace) -> int:
     run = _run_with_progress(scenario, sim_settings(scenario), cycles, quiet=False)
     metrics = {scenario.name: scenario_metrics(run)}
     print(summary_table(metrics))
-    from shared.sim.notices import print_notices, run_notices
 
     print_notices(run_notices([run], metrics))
     return 0

@@ -51,11 +51,11 @@ def test_the_noise_budget_has_one_k_sigma():
     assert s.reach.k_sigma == 2.0
 
 
-# --- settings checked together (shared.budget) --------------------------------------------
+# --- settings checked together (the latency budget, shared.settings) -----------------------
 
 
 def test_the_defaults_fit_together():
-    from shared.budget import timing_conflicts
+    from shared.settings import timing_conflicts
 
     assert timing_conflicts(Settings()) == []
 

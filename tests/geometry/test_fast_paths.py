@@ -15,6 +15,7 @@ import shapely
 
 from shared.geometry import goal as G
 from shared.geometry.inflation import erode_polygon, inflate_polygons, inflate_polygons_memo
+from shared.geometry.occlusion import occlusion_shadows
 from shared.geometry.polygons import (
     GeometryMemo,
     cached_contracts,
@@ -22,7 +23,7 @@ from shared.geometry.polygons import (
     polygon_contract,
     polygon_contracts,
 )
-from shared.geometry.world_model import _Horizon, occlusion_shadows
+from shared.geometry.world_model import _Horizon
 
 RNG_SEEDS = range(3)
 

@@ -8,6 +8,7 @@ import shapely
 
 from contracts.pipeline import Polygon, Pose
 from shared.geometry.convert import GeometrySettings, MapPrior, convert_with_report, new_world_model
+from shared.geometry.occlusion import occlusion_shadow
 from shared.geometry.world_model import (
     Observation,
     RememberedObstacle,
@@ -15,7 +16,6 @@ from shared.geometry.world_model import (
     WorldModel,
     WorldModelSettings,
     observed_free,
-    occlusion_shadow,
 )
 from tests.geometry._scenes import CAL, NOW, ROBOTS, interp_with, poses
 

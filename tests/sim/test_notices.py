@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from shared.sim.notices import run_notices
-from shared.sim.runner import Run, sim_settings
+from shared.sim.run import Run
+from shared.sim.runner import sim_settings
 from shared.sim.scenario import load_scenario
 
 

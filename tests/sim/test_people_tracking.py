@@ -8,7 +8,8 @@ import math
 
 from shared.sim import World, load_scenario
 from shared.sim.people_check import people_prediction
-from shared.sim.runner import Run, sim_settings
+from shared.sim.run import Run
+from shared.sim.runner import sim_settings
 
 
 def test_pedestrians_accelerate_within_their_bound() -> None:

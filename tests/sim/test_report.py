@@ -40,7 +40,7 @@ from shared.sim.report import (
     summary_table,
     write_outputs,
 )
-from shared.sim.runner import Run
+from shared.sim.run import Run
 from shared.sim.scenario import Scenario, load_scenario
 from shared.sim.world import World
 

@@ -10,7 +10,12 @@ import asyncio
 
 from services.agent.ros2.convert import conversion
 from services.agent.ros2.settings import Ros2Map
-from shared.clock import Clock
+from services.agent.service import RobotAgent, agent_will
+from services.agent.transport import PahoBus
+from shared.bus.mqtt import BrokerTls
+from shared.clock import Clock, SystemClock
+from shared.logs import configure_logging
+from shared.runtime import serve_forever
 from shared.settings import RobotConfig, Settings
 
 
@@ -19,6 +24,7 @@ def ros2_robot(robot_id: str, config: RobotConfig, clock: Clock):  # -> Ros2Robo
     if not isinstance(config.adapter, Ros2Map):
         raise ValueError(f"robots.{robot_id}.adapter: expected kind ros2, got {config.adapter.kind}")
     try:
+        # lazy-import: cyclonedds (extra ros2)
         from services.agent.ros2.dds import Ros2Robot
     except ImportError as exc:  # pragma: no cover - depends on the installation
         raise ValueError("the ros2 adapter needs the cyclonedds binding: pip install 'reachgate[ros2]'") from exc
@@ -37,12 +43,6 @@ def broker_login(robot_id: str, settings: Settings) -> tuple[str | None, str | N
 
 
 def serve_ros2_agent(robot_id: str, settings: Settings) -> int:
-    from services.agent.service import RobotAgent, agent_will
-    from services.agent.transport import PahoBus
-    from shared.bus.mqtt import BrokerTls
-    from shared.clock import SystemClock
-    from shared.logs import configure_logging
-    from shared.runtime import serve_forever
 
     configure_logging(settings.log_level)
     clock = SystemClock()

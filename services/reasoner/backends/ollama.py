@@ -43,8 +43,9 @@ motion before it happens, so you only propose a symbolic action; you cannot comm
 
 You receive one JSON object (units: metres, radians, seconds, world frame):
 - "robots": per robot id: "pose" [x, y, theta], "v" (m/s), "omega" (rad/s), "mode", \
-"goal" [x, y] or null, "goal_dist", "has_path" (whether a candidate path to the goal \
-exists for this robot), "has_corridor".
+"goal" [x, y] or null, "goal_dist", "has_path" (whether a candidate path exists for \
+this robot: to the goal, or, when only perceived furniture far ahead closes the way, as \
+near the goal as is free), "has_corridor".
 - "obstacles": nearest first: "id", "label", "dynamic", "centroid" [x, y], "dist" per \
 robot (distance from the robot centre to the obstacle's footprint; 0 means overlapping), \
 "r_safe" per robot (required clearance), "conf" (null = unknown).
