@@ -361,6 +361,8 @@ class RobotConstraints(Contract):
     inflated: dict[str, Polygon]
     terms: dict[str, InflationTerms]
     corridor: Polygon | list[Polygon] | None
+    #: Advisory polyline from the robot: to the goal, or (perceived furniture alone
+    #: closing the way) to the reachable free point nearest it; [] when there is none.
     candidate_path: list[Point] = Field(default_factory=list)
     #: First point on the way to the robot's goal (within the look-ahead) that no camera
     #: has observed free and the map does not declare known-free; None when the way

@@ -11,8 +11,10 @@ cell), shared by the robots of one scene (cells free for all of them, one tree g
 from a common target), then greedy shortcutting. Every segment of a result is checked
 exactly with shapely against that robot's own sets before it is returned; a robot the
 shared search cannot serve gets its own search. Deterministic. An empty list means no
-path was found at this resolution (or the start lies in O⁺). The path is advisory:
-the reach gate decides.
+path was found at this resolution (or the start lies in O⁺). `progress_path` is the
+fallback the geometry gate uses when perceived furniture alone closes the way: a path
+to the reachable free point nearest the goal. Every path is advisory: the reach gate
+decides.
 """
 
 from __future__ import annotations
