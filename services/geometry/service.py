@@ -20,49 +20,22 @@ with the robot there are covered by the robot's own set whatever it did since.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 from contracts import SceneInterpretation, SyncedPacket
 from contracts import topics as T
-from shared.bus import Message
-from shared.geometry.camera import CameraModel
-from shared.geometry.convert import (
-    GeometryRejection,
-    GeometrySettings,
-    RobotGeometrySpec,
-    camera_model,
-    convert_with_report,
-    new_world_model,
+from services.geometry.decide import (
+    GeometryMemory,
+    decide_scene,
+    model_grid_conversion,
+    robot_specs,
 )
+from shared.bus import Message
+from shared.geometry.convert import GeometryRejection, new_world_model
 from shared.geometry.polygons import to_shapely
-from shared.geometry.tracking import TrackerState, track_scene
-from shared.geometry.world_model import WorldModel
-from shared.model_grid import model_pixel_scale
 from shared.runtime import LatestOnly, Service, ServiceContext
+from shared.settings import Settings
 
-if TYPE_CHECKING:
-    from shared.settings import Settings
-
-
-def model_grid_conversion(settings: Settings) -> GeometrySettings:
-    """Conversion settings with the reprojection budget in frame pixels.
-
-    The box-edge uncertainty (quantisation + jitter) is a property of the model's answer,
-    so it is in the pixels of the grid the model saw (Qwen2.5-VL's resized image). When
-    that grid is coarser than the frame, one model pixel is `model_pixel_scale` frame
-    pixels and the budget grows by that factor; it never shrinks below the configured one.
-    """
-    conv = settings.geometry.conversion
-    if settings.scene.backend != "ollama" or settings.camera_robot is None:
-        return conv
-    cal = settings.geometry.camera
-    scale = model_pixel_scale(cal.width, cal.height, **settings.scene.image_bounds())
-    if scale <= 1.0:
-        return conv
-    rep = conv.projection.reprojection
-    rep = rep.model_copy(update={"quantisation_px": rep.quantisation_px * scale,
-                                 "box_jitter_px": rep.box_jitter_px * scale})
-    return conv.model_copy(update={"projection": conv.projection.model_copy(update={"reprojection": rep})})
+__all__ = ["GeometryService", "model_grid_conversion"]
 
 
 class GeometryService(Service):
@@ -71,8 +44,7 @@ class GeometryService(Service):
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.cfg = settings.geometry
-        self.specs = {rid: RobotGeometrySpec(robot_id=rid, r_robot=c.footprint_radius, v_max=c.v_max, goal=c.goal)
-                      for rid, c in settings.robots.items()}
+        self.specs = robot_specs(settings)
         self.map_only = self.cfg.map_only if self.cfg.map_only is not None else settings.camera_robot is None
         self.poses: SyncedPacket | None = None
         self.cycle = 0
@@ -80,14 +52,11 @@ class GeometryService(Service):
         #: Stamp of the newest frame whose scene was taken: with several scene workers an
         #: older frame's scene can arrive after a newer one, and must not replace it.
         self.newest_frame: float = -math.inf
-        # The persistent world model (DESIGN rule 7); None only when switched off.
-        self.world: WorldModel | None = (new_world_model(self.cfg.map, self.conversion)
-                                         if self.conversion.world_model.enabled else None)
-        # People tracked across accepted scenes (issue 12); any refused scene ends every
-        # track (an unobserved interval can hide a swap of people).
-        self.tracks = TrackerState()
+        # The persistent world model (DESIGN rule 7; None only when switched off) and the
+        # people tracked across accepted scenes (issue 12): services/geometry/decide.py.
+        self.memory = GeometryMemory(world=new_world_model(self.cfg.map, self.conversion)
+                                     if self.conversion.world_model.enabled else None)
         self._walls = [to_shapely(w) for w in self.cfg.map.walls]
-        self._camera: CameraModel | None = None
 
     async def setup(self, ctx: ServiceContext) -> None:
         self.inbox: LatestOnly[SceneInterpretation | None] = LatestOnly(ctx, "scene")
@@ -127,30 +96,20 @@ class GeometryService(Service):
         t_in = ctx.clock.now()
         self.cycle += 1
         frame_stamp = interp.frame.stamp if interp is not None else None
-        try:
-            result = convert_with_report(
-                interp, calibration=self.cfg.camera, robots=self.specs,
-                poses={r: s.pose for r, s in self.poses.robots.items()}, map_prior=self.cfg.map,
-                settings=self.conversion, now=t_in,
-                cycle_id=interp.cycle_id if interp is not None else self.cycle, world=self.world)
-        except GeometryRejection as exc:
-            self.tracks = TrackerState()
-            await ctx.fail(exc.reason, detail=exc.detail, robots=list(exc.robots),
+        out = decide_scene(
+            self.memory, interp, poses={r: s.pose for r, s in self.poses.robots.items()},
+            calibration=self.cfg.camera, robots=self.specs, map_prior=self.cfg.map, settings=self.conversion,
+            now=t_in, cycle_id=interp.cycle_id if interp is not None else self.cycle,
+            walls=self._walls)
+        self.memory = out.memory
+        scene = out.result
+        if isinstance(scene, GeometryRejection):
+            await ctx.fail(scene.reason, detail=scene.detail, robots=list(scene.robots),
                            cycle_id=interp.cycle_id if interp else None, frame_stamp=frame_stamp or t_in)
             return
-        if result.world is not None:
-            self.world = result.world  # only an accepted scene enters the memory
-        scene = result.scene
-        if interp is not None and self.conversion.tracking.enabled:
-            if self._camera is None:
-                self._camera = camera_model(self.cfg.camera)
-            scene, self.tracks = track_scene(self.tracks, scene, model=self._camera,
-                                             walls=self._walls, inflation=self.conversion.inflation,
-                                             settings=self.conversion.tracking, now=t_in)
-            tracked = sum(o.velocity is not None for o in scene.obstacles)
-            if tracked:
-                ctx.count("tracked_people", tracked)
-        for item in result.rejections:
+        if out.tracked:
+            ctx.count("tracked_people", out.tracked)
+        for item in out.items:
             # A detection placed along its viewing rays is kept, not dropped: say which.
             kept = item.reason.startswith("placed_along_rays:")
             ctx.count(f"{'placed_item' if kept else 'dropped_item'}.{item.reason}")

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from contracts import FrameRef, Pose, VlmScene
-from services.geometry.service import model_grid_conversion
+from services.geometry.decide import model_grid_conversion
 from services.scene.backends.ollama import OllamaSceneBackend, to_frame_pixels
 from services.scene.decide import Refusal, validate_scene
 from shared.geometry.camera import CameraCalibration, CameraModel, load_calibration
