@@ -376,7 +376,8 @@ def convert_with_report(
         # from behind mapped furniture; only floor a camera observed, eroded by the
         # occlusion rule, is free of people (README, "World model"). With
         # `known_free_clears_people` off the map's floor is not part of the corridor by
-        # itself; on (the default for now: S1-S4's simulated VLM labels no floor), it is.
+        # itself; on (the default for now: under the occlusion rule one forward camera's floor
+        # is eroded away within about 1 s, so S1's robots never move), it is.
         parts = [g for g in (layers.observed_free,) if not g.is_empty]
         if settings.world_model.known_free_clears_people:
             parts += [g for g in (layers.known_free,) if not g.is_empty]

@@ -76,10 +76,11 @@ class WorldModelSettings(BaseModel):
     #: far, still the default). False is the sound rule for people (issue 8): they are
     #: handled in known-free floor like anywhere else, by the occlusion rule, so only
     #: floor a camera observed is free of them (README, "World model"). It is not yet the
-    #: default because a robot then moves only through floor a camera labelled: the
-    #: simulated VLM of S1-S4 labels none, so their robots would never move (S1: 0 %
-    #: approved). Scenario W5 runs with False; a site whose cameras label the floor, or
-    #: where people may be, should set it False.
+    #: default because under it S1's robots never move (0 % approved): one forward
+    #: camera's observed floor in an open room is gone within about 1 s of erosion at
+    #: v_ped, and the rule erodes by v_ped·(age + people_lookahead_s) (README, "World
+    #: model"). Scenario W5 runs with False; a site whose cameras cover the floor where
+    #: robots drive, or where people may be, should set it False.
     known_free_clears_people: bool = True
     #: Observed floor, obstacles and hazards not re-observed for this long are forgotten, s.
     memory_horizon_s: float = Field(default=30.0, gt=0.0)
