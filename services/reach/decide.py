@@ -26,10 +26,13 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+import shapely
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
+from shapely.geometry.base import BaseGeometry
 from shapely.ops import nearest_points
 
 from contracts import (
@@ -200,6 +203,12 @@ class RobotSets:
     raw_footprints: tuple[ShapelyPolygon, ...]
     corridor_shape: ShapelyPolygon | None
 
+    @cached_property
+    def corridor_boundary(self) -> BaseGeometry | None:
+        """Every ring of the corridor (holes included), built once: shapely builds a new
+        boundary geometry on every `.boundary` access."""
+        return self.corridor_shape.boundary if self.corridor_shape is not None else None
+
 
 def commit_steps(cfg: ReachSettings) -> int | None:
     """Steps of the execution phase (`commit_s` rounded up to whole steps), or None."""
@@ -364,14 +373,16 @@ def clearance_of(state: SyncedRobotState, robot: RobotModel, sets: RobotSets | N
     if sets is None:
         return None, None
     here = Point(state.pose.x, state.pose.y)
-    clearance = min((p.distance(here) for p in sets.raw_footprints), default=None)
-    if clearance is not None:
+    clearance = None
+    if sets.raw_footprints:
+        # (One vectorised call: the same distances as footprint by footprint.)
+        clearance = float(shapely.distance(np.asarray(sets.raw_footprints, dtype=object), here).min())
         clearance -= robot.footprint_radius
     margin = None
     if sets.corridor_shape is not None:
         # Polygon or MultiPolygon, holes included: the boundary is every ring.
         shape = sets.corridor_shape
-        margin = shape.boundary.distance(here) if shape.contains(here) else 0.0
+        margin = sets.corridor_boundary.distance(here) if shape.contains(here) else 0.0
     return clearance, margin
 
 
@@ -805,10 +816,11 @@ def centred_target(target: tuple[float, float], corridor: ShapelyPolygon | None,
         return target
     p = Point(target)
     inside = corridor.contains(p)
-    d = corridor.boundary.distance(p)
+    edge = corridor.boundary  # (a new geometry on every access: built once here)
+    d = edge.distance(p)
     if inside and d >= margin:
         return target
-    b = nearest_points(corridor.boundary, p)[0]
+    b = nearest_points(edge, p)[0]
     dx, dy = p.x - b.x, p.y - b.y
     n = math.hypot(dx, dy)
     if n < 1e-9:
@@ -819,7 +831,7 @@ def centred_target(target: tuple[float, float], corridor: ShapelyPolygon | None,
     step = margin
     for _ in range(8):
         c = Point(b.x + ux * step, b.y + uy * step)
-        if corridor.contains(c) and corridor.boundary.distance(c) >= 0.999 * min(step, margin):
+        if corridor.contains(c) and edge.distance(c) >= 0.999 * min(step, margin):
             return (float(c.x), float(c.y))
         step *= 0.5
     return target
@@ -835,8 +847,8 @@ def centred_choice(result: GateResult, q: tuple[float, float, float], target: tu
     horizon = cfg.dt * cfg.steps
     ends = nominal_endpoints(np.asarray(q, np.float64), result.inputs, horizon)
     shape = sets.corridor_shape
-    margins = np.array([shape.boundary.distance(Point(x, y)) if shape.contains(Point(x, y)) else 0.0
-                        for x, y in ends])
+    pts = shapely.points(ends)
+    margins = np.where(shapely.contains(shape, pts), shapely.distance(sets.corridor_boundary, pts), 0.0)
     penalty = np.maximum(0.0, margin - margins)
     best = select_best(result.inputs, result.certificates, q, target, horizon=horizon, penalty=penalty)
     return result if best is None or best == result.chosen_index else _choose(result, best)
