@@ -72,34 +72,31 @@ from shared.reach import (
     verify_inputs,
     verify_robot,
 )
+from shared.team import RobotConfig
 
 
 @dataclass(frozen=True)
 class RobotModel:
-    """What the gate knows of a robot from configuration."""
+    """A configured robot as the gate sees it: its id and its one record (`RobotConfig`,
+    shared/team.py). Nothing is copied from the record; the stop manoeuvre is the
+    record's, in the engine's terms."""
 
     robot_id: str
-    footprint_radius: float
-    v_max: float
-    omega_max: float
-    v_cruise: float
-    dv: float
-    domega: float
-    disturbance: tuple[float, float, float]
-    goal: tuple[float, float] | None
-    max_curvature: float | None = None
-    #: The platform's stop manoeuvre: tubes run to standstill (DESIGN rule 8). None: the
-    #: candidate's input is held over the horizon (no stop phase).
-    stop: StopManoeuvre | None = None
+    config: RobotConfig
+
+    @cached_property
+    def stop(self) -> StopManoeuvre:
+        """The platform's stop manoeuvre: every tube runs to standstill (DESIGN rule 8)."""
+        st = self.config.stop_manoeuvre
+        return StopManoeuvre(decel=st.decel, omega_decel=st.omega_decel, lag=st.lag_s)
 
     def max_tube_steps(self, state: SyncedRobotState, cfg: ReachSettings) -> int:
         """Most steps a tube of this robot can have this cycle (execution + the longest
         stop any hull of its inputs needs): dynamic obstacle bands are built this far."""
-        if self.stop is None:
-            return cfg.steps
-        v = max(self.v_max, abs(state.v))
-        w = max(self.omega_max, abs(state.omega))
-        stop = stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt, car_like=self.max_curvature is not None)
+        c = self.config
+        v = max(c.v_max, abs(state.v))
+        w = max(c.omega_max, abs(state.omega))
+        stop = stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt, car_like=c.max_curvature is not None)
         commit = commit_steps(cfg)
         if commit is not None:
             return commit + stop
@@ -241,14 +238,14 @@ def initial_radius(state: SyncedRobotState, robot: RobotModel, latency: float, c
     (v_max, ω_max) (the gate approves nothing beyond them), tracking within (δv, δω), and
     the disturbance W, for the whole age (see `held_inputs` for the tube after `now`).
     """
-    wx, wy, wt = robot.disturbance
+    wx, wy, wt = robot.config.disturbance
     if state.held is not None:
-        v_abs, w_abs = robot.v_max, robot.omega_max
+        v_abs, w_abs = robot.config.v_max, robot.config.omega_max
     else:
-        v_abs = max([min(robot.v_max, abs(state.v))] + [abs(u[0]) for u in executing])
-        w_abs = max([min(robot.omega_max, abs(state.omega))] + [abs(u[1]) for u in executing])
-    v = v_abs + robot.dv
-    w = w_abs + robot.domega
+        v_abs = max([min(robot.config.v_max, abs(state.v))] + [abs(u[0]) for u in executing])
+        w_abs = max([min(robot.config.omega_max, abs(state.omega))] + [abs(u[1]) for u in executing])
+    v = v_abs + robot.config.dv
+    w = w_abs + robot.config.domega
     rxy = cfg.k_sigma * state.pose.sigma_xy
     return (rxy + (v + wx) * latency, rxy + (v + wy) * latency,
             cfg.k_sigma * state.pose.sigma_theta + (w + wt) * latency)
@@ -259,16 +256,16 @@ def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float
     """The robot's own envelope for this cycle. Its measured (v, ω) is the input it applies
     now: with actuator lag the true input moves from there to the new command; every
     command it may still execute or is about to receive (`executing`) is in the hull too."""
-    return RobotReachSpec(robot_id=robot.robot_id, footprint=Disc(robot.footprint_radius), v_max=robot.v_max,
-                          omega_max=robot.omega_max, v_cruise=robot.v_cruise, dv=robot.dv, domega=robot.domega,
-                          disturbance=robot.disturbance, x_radius=x_radius, max_curvature=robot.max_curvature,
+    return RobotReachSpec(robot_id=robot.robot_id, footprint=Disc(robot.config.footprint_radius), v_max=robot.config.v_max,
+                          omega_max=robot.config.omega_max, v_cruise=robot.config.v_cruise, dv=robot.config.dv, domega=robot.config.domega,
+                          disturbance=robot.config.disturbance, x_radius=x_radius, max_curvature=robot.config.max_curvature,
                           current_input=(state.v, state.omega), stop=robot.stop, executing=tuple(executing))
 
 
 def held_inputs(robot: RobotModel) -> list[tuple[float, float]]:
     """Inputs a held robot may be applying at `now`: the corners of ±(v_max, ω_max), whose
     hull is every input it can have been commanded (its measured one is too old to say)."""
-    return [(sv * robot.v_max, sw * robot.omega_max) for sv in (1.0, -1.0) for sw in (1.0, -1.0)]
+    return [(sv * robot.config.v_max, sw * robot.config.omega_max) for sv in (1.0, -1.0) for sw in (1.0, -1.0)]
 
 
 def committed_tubes_for(
@@ -377,12 +374,12 @@ def clearance_of(state: SyncedRobotState, robot: RobotModel, sets: RobotSets | N
     if sets.raw_footprints:
         # (One vectorised call: the same distances as footprint by footprint.)
         clearance = float(shapely.distance(np.asarray(sets.raw_footprints, dtype=object), here).min())
-        clearance -= robot.footprint_radius
+        clearance -= robot.config.footprint_radius
     margin = None
-    if sets.corridor_shape is not None:
+    edge = sets.corridor_boundary
+    if sets.corridor_shape is not None and edge is not None:
         # Polygon or MultiPolygon, holes included: the boundary is every ring.
-        shape = sets.corridor_shape
-        margin = sets.corridor_boundary.distance(here) if shape.contains(here) else 0.0
+        margin = edge.distance(here) if sets.corridor_shape.contains(here) else 0.0
     return clearance, margin
 
 
@@ -556,7 +553,7 @@ def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, c
                         reason=f"proposal_{mode.value.lower()}", trace=inp.trace)
     spec = reach_spec(robot, inp.state, initial_radius(inp.state, robot, latency, cfg, inp.executing), inp.executing)
     q = (inp.state.pose.x, inp.state.pose.y, inp.state.pose.theta)
-    goal = robot.goal if robot.goal is not None else (inp.scene.goal.point if inp.scene.goal else None)
+    goal = robot.config.goal if robot.config.goal is not None else (inp.scene.goal.point if inp.scene.goal else None)
     target = view if looking else (path_target(inp.scene.robots[rid].candidate_path, (q[0], q[1]), cfg.path_lookahead_m) or goal)
     return RobotRequest(state=q, spec=spec, mode=mode, target=target, view=view if looking else None, base=base)
 
@@ -575,7 +572,7 @@ def steer_request(request: RobotRequest, robot: RobotModel, sets: RobotSets, oth
         return request
     here = (request.state[0], request.state[1])
     passing = detour_target(target, here, robot_bodies(robot.robot_id, others, standing=True),
-                            robot.footprint_radius, cfg.pass_margin_m, sets.corridor_shape)
+                            robot.config.footprint_radius, cfg.pass_margin_m, sets.corridor_shape)
     # Passing a robot, the room beside it matters more than the corridor's middle (the
     # detour target is already kept PASS_CENTRE_M inside the corridor).
     if passing != target:
@@ -799,7 +796,7 @@ def choose_yield(result: GateResult, q: tuple[float, float, float], robot: Robot
     if result.decision != "SAFE":
         return result, None
     ways, r_other = yield_ways(robot.robot_id, inp, others, cfg)
-    clear = robot.footprint_radius + r_other + cfg.yield_margin_m
+    clear = robot.config.footprint_radius + r_other + cfg.yield_margin_m
     best = select_yield(result.inputs, result.certificates, q, ways, clear, horizon=cfg.dt * cfg.steps)
     if best is None:
         return _choose(result, None, "yield: nothing verified"), None

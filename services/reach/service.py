@@ -61,7 +61,6 @@ from shared.reach import (
     GateResult,
     PlannedCandidates,
     StepwiseObstacles,
-    StopManoeuvre,
     Tube,
     compile_corridor,
     compile_obstacles,
@@ -101,14 +100,7 @@ class ReachService(Service):
         conv = settings.geometry.conversion
         self.pedestrian_speed = conv.inflation.pedestrian_speed_mps
         self.pedestrian_accel = conv.tracking.accel_mps2 if conv.tracking.enabled else None
-        self.robots = {
-            rid: RobotModel(robot_id=rid, footprint_radius=c.footprint_radius, v_max=c.v_max,
-                            omega_max=c.omega_max, v_cruise=c.v_cruise, dv=c.dv, domega=c.domega,
-                            disturbance=c.disturbance, goal=c.goal, max_curvature=c.max_curvature,
-                            stop=StopManoeuvre(decel=c.stop_manoeuvre.decel, omega_decel=c.stop_manoeuvre.omega_decel,
-                                               lag=c.stop_manoeuvre.lag_s))
-            for rid, c in settings.robots.items()
-        }
+        self.robots = {rid: RobotModel(robot_id=rid, config=c) for rid, c in settings.robots.items()}
         self.offsets = {rid: ClockOffsetEstimator(window_s=self.cfg.clock_window_s,
                                                   drift_bound=self.cfg.clock_drift_bound)
                         for rid in settings.robots}

@@ -52,6 +52,7 @@ from shared.reach import (
     plan_candidates,
     verify_robot,
 )
+from shared.team import RobotConfig
 
 LIMITS = PlatformLimits(v_max=0.6, omega_max=1.0, t_valid_max=2.0)
 
@@ -226,9 +227,9 @@ def test_a_wrong_offset_bound_is_caught_by_the_check_the_test_relies_on() -> Non
 # -- the ledger ------------------------------------------------------------------------
 
 STOP = StopManoeuvre(decel=2.0, omega_decel=3.0, lag=0.15)
-MODEL = {rid: RobotModel(robot_id=rid, footprint_radius=0.3, v_max=0.6, omega_max=1.0, v_cruise=0.4, dv=0.05,
-                         domega=0.05, disturbance=(0.06, 0.05, 0.08), goal=None, stop=STOP)
-         for rid in ("go2", "svea")}
+MODEL = {rid: RobotModel(robot_id=rid, config=RobotConfig(  # platform go2: its stop manoeuvre is STOP
+    platform="go2", footprint_radius=0.3, v_max=0.6, omega_max=1.0, v_cruise=0.4, dv=0.05, domega=0.05,
+    disturbance=(0.06, 0.05, 0.08))) for rid in ("go2", "svea")}
 
 
 def _state(rid: str, x: float, y: float, th: float) -> SyncedRobotState:
@@ -396,3 +397,12 @@ def test_an_approved_robot_is_seen_by_the_next_robots_through_its_verified_tube(
                                    latency={"go2": 0.05}, cfg=cfg)["go2"]
     np.testing.assert_array_equal(outlived[0].pos_centers, expected[0].pos_centers)
     assert outlived[0].exec_steps > tube.exec_steps
+
+
+def test_the_gate_reads_a_robot_from_its_one_record() -> None:
+    # The stop manoeuvre is the record's (platform default, or its own `stop`), in the
+    # engine's terms; nothing else is copied out of the record.
+    assert MODEL["go2"].stop == STOP
+    own = RobotModel(robot_id="cart", config=RobotConfig(stop={"decel": 0.5, "omega_decel": 1.0, "lag_s": 0.3}))
+    assert own.stop == StopManoeuvre(decel=0.5, omega_decel=1.0, lag=0.3)
+    assert own.config.v_max == RobotConfig().v_max

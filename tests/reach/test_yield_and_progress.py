@@ -31,21 +31,22 @@ from services.reach.decide import (
 from services.reach.settings import ReachSettings
 from shared.reach import (
     STOP,
-    StopManoeuvre,
     compile_corridor,
     compile_obstacles,
     generate_candidates,
     select_yield,
     verify_robot,
 )
+from shared.team import RobotConfig
 
 CFG = ReachSettings()
 
 
 def _model(car: bool = False) -> RobotModel:
-    return RobotModel(robot_id="r", footprint_radius=0.3, v_max=0.6, omega_max=1.0, v_cruise=0.4, dv=0.05,
-                      domega=0.05, disturbance=(0.06, 0.05, 0.08), goal=None, max_curvature=1.6 if car else None,
-                      stop=StopManoeuvre(decel=2.0, omega_decel=3.0, lag=0.15))
+    # (platform go2: its stop manoeuvre, decel 2.0, omega_decel 3.0, lag 0.15)
+    return RobotModel(robot_id="r", config=RobotConfig(
+        platform="go2", footprint_radius=0.3, v_max=0.6, omega_max=1.0, v_cruise=0.4, dv=0.05, domega=0.05,
+        disturbance=(0.06, 0.05, 0.08), max_curvature=1.6 if car else None))
 
 
 def _state(x: float, y: float, th: float, v: float = 0.0, w: float = 0.0) -> SyncedRobotState:
