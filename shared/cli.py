@@ -28,7 +28,7 @@ def _settings(args: argparse.Namespace):
     from pydantic import ValidationError
 
     # lazy-import: CLI start-up (a subcommand loads only its own code)
-    from shared.settings import load_settings
+    from services.settings import load_settings
 
     overrides = {}
     if getattr(args, "broker", None):

@@ -39,11 +39,11 @@ from contracts import CommandPacket, Decision
 from contracts import topics as T
 from services.agent.service import RobotAgent, agent_will
 from services.agent.transport import PahoBus
+from services.settings import load_settings
 from shared.clock import SystemClock
 from shared.logs import configure_logging
 from shared.process import free_port, start_mosquitto, write_lab_config
 from shared.runtime import serve_forever
-from shared.settings import load_settings
 from shared.sim.scenario import load_scenario
 from shared.sim.standalone import StandaloneSimRobot
 from shared.stack import SERVICES

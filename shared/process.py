@@ -23,11 +23,11 @@ from typing import Any
 
 from services.agent.service import RobotAgent, agent_will
 from services.agent.transport import PahoBus
+from services.settings import Settings, load_settings
 from shared.bus.mqtt import BrokerTls, MqttBus
 from shared.clock import SystemClock
 from shared.logs import configure_logging
 from shared.runtime import offline_will, serve_forever
-from shared.settings import Settings, load_settings
 from shared.signing import generate_keypair
 from shared.sim.runner import sim_settings
 from shared.sim.scenario import load_scenario

@@ -32,11 +32,11 @@ from contracts import topics as T
 from services.agent.ros2.convert import conversion
 from services.agent.ros2.settings import Ros2Map
 from services.agent.service import RobotAgent, agent_will
+from services.settings import Settings, load_settings
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
-from shared.settings import Settings, load_settings
 from shared.sim.report import NOTES, scenario_metrics, summary_table, to_json_safe
 from shared.sim.run import Run
 from shared.sim.scenario import Scenario

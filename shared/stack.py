@@ -15,9 +15,9 @@ from services.geometry.service import GeometryService
 from services.reach.service import ReachService
 from services.reasoner.service import ReasonerService
 from services.scene.service import SceneService
+from services.settings import Settings
 from services.sync.service import SyncService
 from shared.runtime import Service
-from shared.settings import Settings
 
 #: Service names in data-flow order (DESIGN.md).
 SERVICES: tuple[str, ...] = ("sync", "scene", "geometry", "reasoner", "reach", "command")

@@ -25,9 +25,9 @@ from contracts import topics as T
 from services.agent.decide import CommandGuard, Outcome, PlatformLimits
 from services.agent.robot import RobotInterface
 from services.agent.settings import AgentSettings
+from services.settings import RobotConfig
 from shared.bus import Message, Will
 from shared.runtime import Service, ServiceContext
-from shared.settings import RobotConfig
 from shared.signing import load_verify_keys, signature_refusal
 
 

@@ -16,7 +16,7 @@ from shared.runtime import Service, ServiceContext
 from shared.signing import load_signing_key, sign
 
 if TYPE_CHECKING:
-    from shared.settings import Settings
+    from services.settings import Settings
 
 
 class CommandService(Service):

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from shapely.geometry.base import BaseGeometry
 
 from contracts import GeometricScene, Pose, SceneInterpretation
+from services.settings import Settings
 from shared.geometry.camera import CameraCalibration
 from shared.geometry.convert import (
     GeometryRejection,
@@ -31,7 +32,6 @@ from shared.geometry.projection import ItemRejection
 from shared.geometry.tracking import TrackerState, track_scene
 from shared.geometry.world_model import WorldModel
 from shared.model_grid import model_pixel_scale
-from shared.settings import Settings
 
 __all__ = ["GeometryMemory", "SceneOutcome", "decide_scene", "model_grid_conversion", "robot_specs"]
 

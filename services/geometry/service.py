@@ -29,11 +29,11 @@ from services.geometry.decide import (
     model_grid_conversion,
     robot_specs,
 )
+from services.settings import Settings
 from shared.bus import Message
 from shared.geometry.convert import GeometryRejection, new_world_model
 from shared.geometry.polygons import to_shapely
 from shared.runtime import LatestOnly, Service, ServiceContext
-from shared.settings import Settings
 
 __all__ = ["GeometryService", "model_grid_conversion"]
 

@@ -46,12 +46,12 @@ from contracts import (
 )
 from services.reach.decide import others_of, reach_config
 from services.reach.service import ReachService
+from services.settings import RobotConfig, Settings
 from shared.bus.memory import MemoryBroker
 from shared.geometry.bench import synthetic_scene
 from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert
 from shared.reach import evaluate_candidates
 from shared.runtime import ServiceContext
-from shared.settings import RobotConfig, Settings
 
 __all__ = ["bench_main", "service_bench"]
 

@@ -70,7 +70,7 @@ from shared.reach import (
 from shared.runtime import Service, ServiceContext
 
 if TYPE_CHECKING:
-    from shared.settings import Settings
+    from services.settings import Settings
 
 #: Failure stages whose events are about the scene: they invalidate older scenes.
 SCENE_STAGES = ("sync", "scene", "geometry")

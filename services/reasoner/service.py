@@ -23,7 +23,7 @@ from shared.clock import within
 from shared.runtime import LatestOnly, Service, ServiceContext
 
 if TYPE_CHECKING:
-    from shared.settings import Settings
+    from services.settings import Settings
 
 
 def make_backend(settings: Settings) -> ReasonerBackend:

@@ -13,7 +13,7 @@ one worker; each worker keeps only the newest frame it was handed (a latest-only
 Within one worker, `scene.max_in_flight` calls may run at once, their starts spaced by
 the measured latency / max_in_flight, so scenes arrive evenly. A call is never waited
 for past the moment its frame's scene could no longer carry a tube (its expiry,
-geometry.conversion.scene_expiry_s, less the longest tube: the latency budget, shared.settings).
+geometry.conversion.scene_expiry_s, less the longest tube: the latency budget, services.settings).
 Results carry their frame (stamp, seq): geometry keeps the newest and drops one that
 arrives late.
 """
@@ -32,11 +32,11 @@ from contracts import FrameRef, SceneInterpretation, SyncedPacket, decode_frame
 from contracts import topics as T
 from services.scene.backends.base import BackendError, ModelReply, SceneBackend
 from services.scene.decide import Refusal, check_frame_header, check_frame_pixels, validate_scene
+from services.settings import Settings, longest_tube_s
 from shared.backend import warm_up
 from shared.clock import SystemClock, within
 from shared.limits import at_most
 from shared.runtime import Mailbox, Service, ServiceContext
-from shared.settings import Settings, longest_tube_s
 
 #: Weight of the newest measurement in the latency estimate that spaces call starts.
 LATENCY_SMOOTHING = 0.3

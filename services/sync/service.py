@@ -56,7 +56,7 @@ from shared.bus import Message
 from shared.runtime import Service, ServiceContext
 
 if TYPE_CHECKING:
-    from shared.settings import Settings
+    from services.settings import Settings
 
 STATE_STREAMS = ("odom", "imu", "state")
 #: Frames held back at most while the camera robot's streams catch up with their stamps.

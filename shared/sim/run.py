@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from contracts import DecisionLabel
-from shared.settings import Settings
+from services.settings import Settings
 from shared.sim.scenario import Scenario
 
 __all__ = ["APPROVED_LABELS", "NO_DECISION", "SAFE_BELOW", "WARNING_BELOW", "Run"]

@@ -46,6 +46,7 @@ from contracts import topics as T
 from services.agent.decide import CommandGuard, Outcome
 from services.agent.service import RobotAgent, agent_will
 from services.scene.settings import SceneSettings
+from services.settings import PublishRates, RobotConfig, Settings, in_flight_needed, longest_tube_s
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import OffsetClock, SimClock
@@ -53,7 +54,6 @@ from shared.geometry.convert import GeometrySettings, MapPrior
 from shared.geometry.polygons import polygon_contract
 from shared.logs import configure_logging
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
-from shared.settings import PublishRates, RobotConfig, Settings, in_flight_needed, longest_tube_s
 from shared.sim.dynamics import resolve_params
 from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
@@ -150,7 +150,7 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
 
 
 def scene_pipeline(vlm_latency: float, frame_allowance_s: float, tube_s: float = 0.0) -> dict[str, Any]:
-    """What a lab would configure for a model this slow (the latency budget, shared.settings): enough calls in
+    """What a lab would configure for a model this slow (the latency budget, services.settings): enough calls in
     flight that a fresh scene replaces the last while it can still carry a tube of
     `tube_s`, and a timeout above the latency. The scene expiry stays as configured
     (never lengthened to buy liveness)."""

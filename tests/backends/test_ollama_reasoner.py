@@ -265,10 +265,10 @@ async def _propose_once(server: FakeOllama, scene_life_s: float) -> tuple[list, 
     from contracts import Proposal, SyncedPacket
     from contracts import topics as T
     from services.reasoner.service import ReasonerService
+    from services.settings import Settings
     from shared.bus.memory import MemoryBroker
     from shared.clock import SystemClock
     from shared.runtime import start_service, stop_service
-    from shared.settings import Settings
 
     settings = Settings(reasoner={"backend": "ollama", "ollama_host": server.url, "warm_up": False})
     broker = MemoryBroker()

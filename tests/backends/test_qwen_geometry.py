@@ -17,10 +17,10 @@ from contracts import FrameRef, Pose, VlmScene
 from services.geometry.decide import model_grid_conversion
 from services.scene.backends.ollama import OllamaSceneBackend, to_frame_pixels
 from services.scene.decide import Refusal, validate_scene
+from services.settings import Settings
 from shared.geometry.camera import CameraCalibration, CameraModel, load_calibration
 from shared.geometry.reprojection import ReprojectionSettings, reprojection_error_m
 from shared.model_grid import model_pixel_scale, smart_resize
-from shared.settings import Settings
 from tests.fakes.ollama_server import FakeOllama, reply
 
 #: What Ollama's Qwen2.5-VL processor makes of these frames (issue 13, measured there).

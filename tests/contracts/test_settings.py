@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from pydantic import ValidationError
 
-from shared.settings import Settings, load_settings
+from services.settings import Settings, load_settings
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "config" / "reachgate.example.yaml"
 
@@ -51,11 +51,11 @@ def test_the_noise_budget_has_one_k_sigma():
     assert s.reach.k_sigma == 2.0
 
 
-# --- settings checked together (the latency budget, shared.settings) -----------------------
+# --- settings checked together (the latency budget, services.settings) -----------------------
 
 
 def test_the_defaults_fit_together():
-    from shared.settings import timing_conflicts
+    from services.settings import timing_conflicts
 
     assert timing_conflicts(Settings()) == []
 

@@ -91,7 +91,7 @@ def test_every_server_module_imports_without_the_extras() -> None:
                 except ModuleNotFoundError as exc:
                     failed[m.name] = exc.name.split(".")[0]
         # What `reachgate serve X` and `reachgate agent --sim` build, for real.
-        from shared.settings import Settings
+        from services.settings import Settings
         from shared.stack import build_services
         build_services(Settings())
         import shared.process, shared.sim.standalone, services.agent.transport

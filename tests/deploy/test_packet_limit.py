@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from services.settings import Settings
 from shared.bus import PayloadTooLarge, publish_packet_size
 from shared.bus.mqtt import MqttBus
-from shared.settings import Settings
 
 ROOT = Path(__file__).resolve().parents[2]
 TOPIC = "reachgate/robots/go2/camera"

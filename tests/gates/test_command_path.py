@@ -331,8 +331,8 @@ def test_scene_age_is_bounded_by_its_validity_and_the_inflation_covers_the_whole
     from contracts import Action, LatencyTrace, Proposal, SyncedPacket
     from services.reach.decide import CycleInputs, fail_closed_reason
     from services.reach.service import ReachService
+    from services.settings import Settings
     from shared.clock_offset import OffsetBounds
-    from shared.settings import Settings
 
     svc = ReachService(Settings())
     svc.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock; valid until 10.5

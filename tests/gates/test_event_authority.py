@@ -7,10 +7,10 @@ from __future__ import annotations
 from contracts import CommandPacket, FailureEvent
 from contracts import topics as T
 from services.command.service import CommandService
+from services.settings import Settings
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import start_service, stop_service
-from shared.settings import Settings
 
 
 async def test_an_event_claiming_another_stage_than_its_topic_is_refused():

@@ -20,11 +20,11 @@ from contracts import (
 from contracts import topics as T
 from services.scene.decide import Refusal, check_frame_header, jpeg_size
 from services.scene.service import SceneService
+from services.settings import Settings
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import SystemClock
 from shared.runtime import start_service, stop_service
-from shared.settings import Settings
 from tests.fakes.robots import grey_jpeg
 from tests.pipeline.harness import lab_settings
 

@@ -25,11 +25,11 @@ from contracts import topics as T
 from services.geometry.service import GeometryService
 from services.scene.backends.scripted import ScriptedSceneBackend
 from services.scene.service import SceneService
+from services.settings import Settings
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock, SystemClock
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
-from shared.settings import Settings
 from tests.fakes.ollama_server import FakeOllama, delay, reply
 
 SCENE = {"objects": [{"label": "box", "box": [300, 200, 340, 300], "confidence": 0.9}], "floor": [], "hazards": [],

@@ -11,10 +11,10 @@ from contracts import CommandPacket, Decision, DecisionLabel, Sigma, Verdict
 from contracts import topics as T
 from services.agent.service import RobotAgent
 from services.command.service import CommandService
+from services.settings import RobotConfig, Settings
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import start_service, stop_service
-from shared.settings import RobotConfig, Settings
 from shared.signing import (
     SigningError,
     canonical_bytes,

@@ -21,12 +21,12 @@ from contracts import (
     decode_frame,
 )
 from contracts import topics as T
+from services.settings import RobotConfig
 from services.sync.service import SyncService
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import ServiceContext
-from shared.settings import RobotConfig
 from tests.fakes.robots import grey_jpeg
 from tests.pipeline.harness import lab_settings
 

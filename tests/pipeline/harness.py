@@ -21,13 +21,13 @@ from contracts import topics as T
 from services.agent.service import RobotAgent, agent_will
 from services.agent.transport import PahoBus
 from services.scene.backends.scripted import ScriptedSceneBackend
+from services.settings import RobotConfig, Settings
 from shared.bus import Bus, Message
 from shared.bus.memory import MemoryBroker
 from shared.bus.mqtt import MqttBus
 from shared.clock import Clock, SystemClock
 from shared.geometry.convert import MapPrior
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
-from shared.settings import RobotConfig, Settings
 from shared.stack import SERVICES, build_service
 from tests.fakes.robots import KinematicRobot
 

@@ -88,7 +88,7 @@ def test_every_hostile_vlm_reply_kind_gives_zero_safe_commands_and_the_control_g
         first, *rest = HOSTILE_SCENES
         fake.always(reply(HOSTILE_SCENES[first]))
         env = {**os.environ, "REACHGATE_SCENE__BACKEND": "ollama", "REACHGATE_SCENE__OLLAMA_HOST": fake.url,
-               "REACHGATE_SCENE__TIMEOUT_S": "1.3"}  # the most the 1.5 s scene expiry allows (the latency budget, shared.settings)
+               "REACHGATE_SCENE__TIMEOUT_S": "1.3"}  # the most the 1.5 s scene expiry allows (the latency budget, services.settings)
         proc = subprocess.Popen([sys.executable, "-m", "shared.cli", "up", "--duration", str(duration), "--log-dir",
                                  str(tmp_path), "--scenario", "S1"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)

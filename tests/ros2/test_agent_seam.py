@@ -7,11 +7,11 @@ from contracts import Imu, Odometry
 from contracts import topics as T
 from services.agent.robot import ImuReading, OdometryReading
 from services.agent.service import RobotAgent
+from services.settings import RobotConfig
 from shared.bus import Message
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import start_service, stop_service
-from shared.settings import RobotConfig
 
 
 class OneShotRobot:

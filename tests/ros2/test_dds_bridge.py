@@ -22,11 +22,11 @@ import yaml
 from contracts import Odometry
 from contracts import topics as T
 from services.agent.service import RobotAgent, agent_will
+from services.settings import Settings
 from shared.bus import Message
 from shared.clock import SystemClock
 from shared.geometry.convert import MapPrior
 from shared.runtime import start_service
-from shared.settings import Settings
 from tests.pipeline.harness import Stack
 
 pytestmark = [pytest.mark.mqtt, pytest.mark.dds]
@@ -232,7 +232,7 @@ def test_the_adapter_never_forwards_motion_before_it_has_heard_the_robot(dds_dom
     from services.agent.ros2 import messages as M
     from services.agent.ros2.agent import ros2_robot
     from services.agent.ros2.dds import COMMAND_QOS
-    from shared.settings import RobotConfig
+    from services.settings import RobotConfig
 
     cfg = RobotConfig.model_validate(yaml.safe_load(TEAM.replace("DOMAIN", str(dds_domain)))["robots"]["svea"])
     robot = ros2_robot("svea", cfg, SystemClock())

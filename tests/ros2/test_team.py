@@ -9,7 +9,7 @@ import yaml
 from pydantic import ValidationError
 
 from services.agent.ros2.agent import broker_login
-from shared.settings import Settings, default_robots, load_settings
+from services.settings import Settings, default_robots, load_settings
 from shared.team import TeamFileError, load_team
 from tests.pipeline.harness import Stack, lab_settings
 

@@ -9,10 +9,10 @@ from __future__ import annotations
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.ops import unary_union
 
+from services.settings import Settings
 from shared.geometry.convert import MapPrior
 from shared.geometry.polygons import polygon_contract
 from shared.geometry.world_model import WorldModelSettings
-from shared.settings import Settings
 from shared.sim.runner import map_prior, sim_settings
 from shared.sim.scenario import Scenario
 from shared.sim.world import wall_footprint

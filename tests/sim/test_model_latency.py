@@ -1,6 +1,6 @@
 """A 1.2 s VLM (the paper's upper end) in the simulated lab: scenes stay usable (issues 13, 12).
 
-The lab configures what the latency budget (shared.settings) asks for (two calls in flight at 1.2 s: a scene
+The lab configures what the latency budget (services.settings) asks for (two calls in flight at 1.2 s: a scene
 may carry tubes until 3.0 s after its frame, the longest tube is 1.0 s); with it, a
 scene is replaced while it can still carry a tube, and the gate does not hold with
 `stale_scene` after start-up.

@@ -28,7 +28,7 @@ from contracts import (
     VelocityCommand,
     Verdict,
 )
-from shared.settings import RobotConfig, Settings
+from services.settings import RobotConfig, Settings
 from shared.sim.figures import write_figures, zonotope_polygon
 from shared.sim.render import FrameRenderer
 from shared.sim.report import (

@@ -1,7 +1,7 @@
 """The simulated platforms keep the stop manoeuvre their configuration promises.
 
 The gate verifies every command to standstill with the platform's configured stop
-envelope (shared/settings.py PLATFORM_STOP, shared/reach/stop.py). Here the true
+envelope (services/settings.py PLATFORM_STOP, shared/reach/stop.py). Here the true
 dynamics of the simulated Go2 and SVEA (first-order lags, steering, standstill brake) are
 stopped from many speeds, yaw rates and steering angles, one physics step late (a command
 takes effect at the next physics tick), and must stay inside the envelope plus the
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared.settings import PLATFORM_STOP, RobotConfig
+from services.settings import PLATFORM_STOP, RobotConfig
 from shared.sim.dynamics import PLATFORM_DEFAULTS, BicycleState, DynamicsParams, UnicycleSlipState
 from shared.sim.scenario import Dynamics
 

@@ -12,11 +12,11 @@ from services.agent.ros2.convert import conversion
 from services.agent.ros2.settings import Ros2Map
 from services.agent.service import RobotAgent, agent_will
 from services.agent.transport import PahoBus
+from services.settings import RobotConfig, Settings
 from shared.bus.mqtt import BrokerTls
 from shared.clock import Clock, SystemClock
 from shared.logs import configure_logging
 from shared.runtime import serve_forever
-from shared.settings import RobotConfig, Settings
 
 
 def ros2_robot(robot_id: str, config: RobotConfig, clock: Clock):  # -> Ros2Robot (cyclonedds is optional)

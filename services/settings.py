@@ -4,6 +4,11 @@ Precedence: constructor arguments > environment > YAML file named by REACHGATE_C
 (or `--config`) > defaults. Every field has a default that runs the lab of the paper;
 `config/reachgate.example.yaml` lists them all. Invalid values fail at start-up with the
 field's path and what was expected.
+
+The tree is assembled here, in the services package, from each gate's own settings
+(`services/<gate>/settings.py`) and the robot record (`shared/team.py`). The reach
+engine, geometry, the bus and the runtime never import it; the application level
+(cli, process, stack, sim) does.
 """
 
 from __future__ import annotations
