@@ -522,6 +522,36 @@ class RobotRequest:
         return (self.state, self.spec, self.mode.value, self.target)
 
 
+@dataclass(frozen=True)
+class EarlyHold:
+    """Why a robot is held before any tube is computed, and the counters that say so."""
+
+    reason: str
+    counters: tuple[str, ...]
+
+
+def early_hold(rid: str, state: SyncedRobotState | None, *, missing: Sequence[str],
+               unplaced: Sequence[str]) -> EarlyHold | None:
+    """The team-level holds of one cycle (fail closed), in this order; None: verify it.
+
+    - the packet does not hold the robot: it could be anywhere (`robot_unplaced:<id>`);
+    - the sync gate holds it, its own streams stale or out of step (`sync:<why>`); it
+      stays in the others' view as a set growing with its age;
+    - the packet lacks another robot (`missing`): nobody moves;
+    - another robot's clock cannot be placed (`unplaced`): its position in time is
+      unknown, so nobody moves near it. (A robot whose own clock cannot be placed is
+      held by `fail_closed_reason`, with its own reason.)"""
+    if state is None:
+        return EarlyHold(f"robot_unplaced:{rid}", ("rejected.robot_missing_from_packet", "held.robot_unplaced"))
+    if state.held is not None:
+        return EarlyHold(f"sync:{state.held}", ("held.sync",))
+    if missing:
+        return EarlyHold(f"robot_unplaced:{','.join(missing)}", ("held.robot_unplaced",))
+    if unplaced and rid not in unplaced:
+        return EarlyHold(f"clock_offset: clock of {', '.join(unplaced)} cannot be placed", ("rejected.clock_offset",))
+    return None
+
+
 def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, cfg: ReachSettings, *,
                   latency: float) -> Decision | RobotRequest:
     """The Decision this robot gets without asking the engine (missing, stale or invalid

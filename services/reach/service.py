@@ -44,6 +44,7 @@ from services.reach.decide import (
     committed_after_approval,
     committed_tubes_for,
     decision_for,
+    early_hold,
     others_of,
     prepare_robot,
     reach_config,
@@ -334,11 +335,13 @@ class ReachService(Service):
         trace = packet.trace.merge(self._scene_trace()).mark("reach_in", now)
         for rid, model in self.robots.items():
             state = states.get(rid)
+            hold = early_hold(rid, state, missing=missing, unplaced=unplaced)
             if state is None:
-                ctx.count("rejected.robot_missing_from_packet")
-                ctx.count("held.robot_unplaced")
+                assert hold is not None  # (a robot the packet lacks is always held)
+                for counter in hold.counters:
+                    ctx.count(counter)
                 cycle.early[rid] = self._held(packet, rid, now, packet.trace.marks.get("sensor", packet.stamp),
-                                              trace, f"robot_unplaced:{rid}")
+                                              trace, hold.reason)
                 continue
             view = views[rid]
             inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=self._sensor_stamp(view, packet),
@@ -346,24 +349,10 @@ class ReachService(Service):
                               scene_invalid=self.invalid[0] if self.invalid else None, proposal=self.proposal,
                               trace=trace, clock=view, executing=tuple(e.u for e in cycle.executing[rid]))
             cycle.inputs[rid] = inp
-            if state.held is not None:
-                # The sync gate holds it (its own streams are stale or out of step); it
-                # stays in the others' view as a set growing with its age.
-                ctx.count("held.sync")
-                cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace, f"sync:{state.held}")
-                continue
-            if missing:
-                # A robot the packet does not place could be anywhere: nobody moves.
-                ctx.count("held.robot_unplaced")
-                cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace,
-                                              f"robot_unplaced:{','.join(missing)}")
-                continue
-            if unplaced and rid not in unplaced:
-                # Another robot's clock cannot be placed: its position in time is
-                # unknown, so nobody moves near it (fail closed for everyone).
-                ctx.count("rejected.clock_offset")
-                cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace,
-                                              f"clock_offset: clock of {', '.join(unplaced)} cannot be placed")
+            if hold is not None:
+                for counter in hold.counters:
+                    ctx.count(counter)
+                cycle.early[rid] = self._held(packet, rid, now, inp.sensor_stamp, trace, hold.reason)
                 continue
             try:
                 sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),

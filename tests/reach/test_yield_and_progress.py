@@ -273,3 +273,23 @@ def test_creeping_past_a_robot_skips_the_reapproval_dwell_only_where_no_person_i
     # It never turns a withheld decision into an approval.
     held = decision(0.1, False).model_copy(update={"sigma": Sigma.UNSAFE, "label": DecisionLabel.WAIT})
     assert apply_reapproval_dwell(held, withheld, CFG) == held
+
+
+# -- team-level holds before any tube (services/reach/decide.py:early_hold) -------------
+
+def test_early_holds_fail_closed_for_the_team_in_order() -> None:
+    from services.reach.decide import early_hold
+
+    st = _state(0.0, 0.0, 0.0)
+    assert early_hold("r", st, missing=[], unplaced=[]) is None
+    missing = early_hold("r", None, missing=["r"], unplaced=[])
+    assert missing is not None and missing.reason == "robot_unplaced:r"
+    assert "rejected.robot_missing_from_packet" in missing.counters
+    held = early_hold("r", st.model_copy(update={"held": "stale_input:odom"}), missing=["x"], unplaced=["y"])
+    assert held is not None and held.reason == "sync:stale_input:odom"  # its own hold comes first
+    other = early_hold("r", st, missing=["x"], unplaced=[])
+    assert other is not None and other.reason == "robot_unplaced:x"  # a robot nobody can place holds everyone
+    clock = early_hold("r", st, missing=[], unplaced=["y"])
+    assert clock is not None and clock.reason.startswith("clock_offset: clock of y")
+    # Its own unplaceable clock is fail_closed_reason's (with the robot's own reason).
+    assert early_hold("y", st, missing=[], unplaced=["y"]) is None
