@@ -256,9 +256,10 @@ def reach_spec(robot: RobotModel, state: SyncedRobotState, x_radius: tuple[float
     """The robot's own envelope for this cycle. Its measured (v, ω) is the input it applies
     now: with actuator lag the true input moves from there to the new command; every
     command it may still execute or is about to receive (`executing`) is in the hull too."""
-    return RobotReachSpec(robot_id=robot.robot_id, footprint=Disc(robot.config.footprint_radius), v_max=robot.config.v_max,
-                          omega_max=robot.config.omega_max, v_cruise=robot.config.v_cruise, dv=robot.config.dv, domega=robot.config.domega,
-                          disturbance=robot.config.disturbance, x_radius=x_radius, max_curvature=robot.config.max_curvature,
+    c = robot.config
+    return RobotReachSpec(robot_id=robot.robot_id, footprint=Disc(c.footprint_radius), v_max=c.v_max,
+                          omega_max=c.omega_max, v_cruise=c.v_cruise, dv=c.dv, domega=c.domega,
+                          disturbance=c.disturbance, x_radius=x_radius, max_curvature=c.max_curvature,
                           current_input=(state.v, state.omega), stop=robot.stop, executing=tuple(executing))
 
 
@@ -602,13 +603,14 @@ def steer_request(request: RobotRequest, robot: RobotModel, sets: RobotSets, oth
         return request
     here = (request.state[0], request.state[1])
     passing = detour_target(target, here, robot_bodies(robot.robot_id, others, standing=True),
-                            robot.config.footprint_radius, cfg.pass_margin_m, sets.corridor_shape)
+                            robot.config.footprint_radius, cfg.pass_margin_m, sets.corridor_shape,
+                            edge=sets.corridor_boundary)
     # Passing a robot, the room beside it matters more than the corridor's middle (the
     # detour target is already kept PASS_CENTRE_M inside the corridor).
     if passing != target:
         return dataclasses.replace(request, target=passing, centring=PASS_CENTRE_M)
-    return dataclasses.replace(request, target=centred_target(target, sets.corridor_shape, cfg.centre_margin_m),
-                               centring=cfg.centre_margin_m)
+    centred = centred_target(target, sets.corridor_shape, cfg.centre_margin_m, edge=sets.corridor_boundary)
+    return dataclasses.replace(request, target=centred, centring=cfg.centre_margin_m)
 
 
 def refine_result(inp: CycleInputs, request: RobotRequest, robot: RobotModel, sets: RobotSets, result: GateResult,
@@ -752,7 +754,8 @@ def robot_bodies(robot_id: str, others: Sequence[tuple[str, Tube]], *,
 
 def detour_target(target: tuple[float, float], here: tuple[float, float],
                   bodies: Mapping[str, tuple[tuple[float, float], float]], r_self: float,
-                  margin: float, corridor: ShapelyPolygon | None = None) -> tuple[float, float]:
+                  margin: float, corridor: ShapelyPolygon | None = None,
+                  edge: BaseGeometry | None = None) -> tuple[float, float]:
     """The steering target moved beside robots standing in the way (issue 12).
 
     The candidate path is planned without the other robots, so its look-ahead point can
@@ -787,7 +790,7 @@ def detour_target(target: tuple[float, float], here: tuple[float, float],
         point = (here[0] + ahead * ux + lateral * nx, here[1] + ahead * uy + lateral * ny)
         if corridor is None:
             return point
-        point = centred_target(point, corridor, PASS_CENTRE_M)
+        point = centred_target(point, corridor, PASS_CENTRE_M, edge=edge)
         if corridor.covers(LineString([here, point])):
             return point  # reachable in a straight line through free space: the detour
     return target
@@ -835,7 +838,7 @@ def choose_yield(result: GateResult, q: tuple[float, float, float], robot: Robot
 
 
 def centred_target(target: tuple[float, float], corridor: ShapelyPolygon | None,
-                   margin: float) -> tuple[float, float]:
+                   margin: float, *, edge: BaseGeometry | None = None) -> tuple[float, float]:
     """A steering target less than `margin` inside the corridor (or outside it) moves
     away from the nearest boundary point until it is `margin` inside (at most; a passage
     narrower than 2·margin gets its middle). Selection only."""
@@ -843,7 +846,8 @@ def centred_target(target: tuple[float, float], corridor: ShapelyPolygon | None,
         return target
     p = Point(target)
     inside = corridor.contains(p)
-    edge = corridor.boundary  # (a new geometry on every access: built once here)
+    if edge is None:  # (the corridor's boundary: `RobotSets.corridor_boundary` when given)
+        edge = corridor.boundary
     d = edge.distance(p)
     if inside and d >= margin:
         return target
