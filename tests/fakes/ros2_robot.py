@@ -6,8 +6,9 @@ and, for a camera robot, sensor_msgs/CompressedImage (a grey JPEG), all stamped 
 ROS time (the system clock, as a chrony-synchronised robot would), with the ROS 2
 sensor-data QoS; it subscribes to cmd_vel (Twist or TwistStamped, reliable).
 
-Every received cmd_vel is appended to `out` as a JSON line `{"t", "robot", "v", "omega"}`
-(t: system clock at receipt), so a test sees what the robot saw. A file
+Every received cmd_vel is appended to `out` as a JSON line `{"t", "sent", "robot", "v",
+"omega"}` (t: system clock at receipt; sent: a TwistStamped's header stamp, else null), so a
+test sees what the robot saw. A file
 `<control>/<robot>.odom_off` silences that robot's odometry while it exists (a crashed
 localisation node). SPEC: {"domain_id", "out", "control", "robots": {id: {"odom",
 "imu", "camera"|null, "cmd_vel", "cmd_type", "odom_rate", "imu_rate", "camera_rate",
@@ -61,7 +62,12 @@ class FakeRos2Robot:
                 continue
             self._advance(now)
             self.v, self.omega = twist.linear.x, twist.angular.z
-            self.out.write(json.dumps({"t": now, "robot": self.rid, "v": self.v, "omega": self.omega}) + "\n")
+            # "t" is when this loop took it (late after a stall of this process);
+            # "sent" the sender's stamp, for a TwistStamped (what the agent decided when).
+            sent = (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                    if isinstance(msg, M.TwistStamped) else None)
+            self.out.write(json.dumps({"t": now, "sent": sent, "robot": self.rid,
+                                       "v": self.v, "omega": self.omega}) + "\n")
             self.out.flush()
         self._advance(now)
         stamp = M.Time(*ros_time(now))

@@ -206,15 +206,24 @@ async def test_a_robot_whose_odometry_stops_is_held_and_reported_by_name(
         silenced = time.time()
         fake.silence_odometry("svea")
         await stack.wait_for(lambda: fake.stopped("svea"), 2.0, "svea at zero velocity")
-        held_after = next(c["t"] for c in fake.commands("svea") if c["t"] >= silenced and c["v"] == 0.0) - silenced
+        # Judged on the agent's send stamps (TwistStamped): the fake robot's receipt time
+        # lags behind after a stall of its process (CI on two loaded cores drained a
+        # backlog of earlier cmd_vel in one go, 0.55 s after the silence).
+        sent = [c for c in fake.commands("svea") if c["sent"] >= silenced]
+        held_after = next(c["sent"] for c in sent if c["v"] == 0.0) - silenced
         assert held_after < 1.0, held_after  # the sync gate holds on the missing stream
         await stack.wait_for(lambda: svea.counters["silent.odom"] > reported_before, 4.0,
                              "the adapter reports the silent stream")
         assert svea.reports[-1] == "no odometry on rt/svea/odom after 2.0 s"
         assert svea.counters["silent.odom"] == reported_before + 1
         await asyncio.sleep(1.5)  # and it stays held
-        late = [c for c in fake.commands("svea") if c["t"] > silenced + 0.5]
-        assert late and all(c["v"] == 0.0 and c["omega"] == 0.0 for c in late)
+        # The last odometry is stamped before `silenced`, and a command lives at most
+        # T_valid past its state's stamp (the agent refuses it after), so no motion may be
+        # sent later than that, however late the robot takes it.
+        t_valid = max(c.T_valid for c in stack.safe_commands("svea"))
+        late = [c for c in fake.commands("svea") if c["sent"] > silenced + t_valid]
+        assert late and all(c["v"] == 0.0 and c["omega"] == 0.0 for c in late), (t_valid, late[:4])
+        assert fake.stopped("svea")
         assert svea.silent_streams() == ["odom"]
     finally:
         await stack.stop()
