@@ -11,7 +11,7 @@ publishes what it returns.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 from shapely.geometry.base import BaseGeometry
@@ -23,7 +23,6 @@ from shared.geometry.convert import (
     GeometryRejection,
     GeometrySettings,
     MapPrior,
-    RobotGeometrySpec,
     camera_model,
     convert_with_report,
 )
@@ -32,14 +31,9 @@ from shared.geometry.projection import ItemRejection
 from shared.geometry.tracking import TrackerState, track_scene
 from shared.geometry.world_model import WorldModel
 from shared.model_grid import model_pixel_scale
+from shared.team import RobotConfig
 
-__all__ = ["GeometryMemory", "SceneOutcome", "decide_scene", "model_grid_conversion", "robot_specs"]
-
-
-def robot_specs(settings: Settings) -> dict[str, RobotGeometrySpec]:
-    """The geometry gate's view of each configured robot (its one record, `RobotConfig`)."""
-    return {rid: RobotGeometrySpec(robot_id=rid, r_robot=c.footprint_radius, v_max=c.v_max, goal=c.goal)
-            for rid, c in settings.robots.items()}
+__all__ = ["GeometryMemory", "SceneOutcome", "decide_scene", "model_grid_conversion"]
 
 
 def model_grid_conversion(settings: Settings) -> GeometrySettings:
@@ -87,7 +81,7 @@ class SceneOutcome:
 
 def decide_scene(
     memory: GeometryMemory, interp: SceneInterpretation | None, *, poses: dict[str, Pose],
-    calibration: CameraCalibration, robots: dict[str, RobotGeometrySpec], map_prior: MapPrior,
+    calibration: CameraCalibration, robots: Mapping[str, RobotConfig], map_prior: MapPrior,
     settings: GeometrySettings, now: float, cycle_id: int, walls: Sequence[BaseGeometry] | None = None,
 ) -> SceneOutcome:
     """Convert `interp` (None: a map-only tick) with the robots at `poses`.

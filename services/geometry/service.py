@@ -27,7 +27,6 @@ from services.geometry.decide import (
     GeometryMemory,
     decide_scene,
     model_grid_conversion,
-    robot_specs,
 )
 from services.settings import Settings
 from shared.bus import Message
@@ -44,7 +43,6 @@ class GeometryService(Service):
     def __init__(self, settings: Settings) -> None:
         self.settings = settings
         self.cfg = settings.geometry
-        self.specs = robot_specs(settings)
         self.map_only = self.cfg.map_only if self.cfg.map_only is not None else settings.camera_robot is None
         self.poses: SyncedPacket | None = None
         self.cycle = 0
@@ -98,7 +96,7 @@ class GeometryService(Service):
         frame_stamp = interp.frame.stamp if interp is not None else None
         out = decide_scene(
             self.memory, interp, poses={r: s.pose for r, s in self.poses.robots.items()},
-            calibration=self.cfg.camera, robots=self.specs, map_prior=self.cfg.map, settings=self.conversion,
+            calibration=self.cfg.camera, robots=self.settings.robots, map_prior=self.cfg.map, settings=self.conversion,
             now=t_in, cycle_id=interp.cycle_id if interp is not None else self.cycle,
             walls=self._walls)
         self.memory = out.memory

@@ -49,7 +49,7 @@ from services.reach.service import ReachService
 from services.settings import RobotConfig, Settings
 from shared.bus.memory import MemoryBroker
 from shared.geometry.bench import synthetic_scene
-from shared.geometry.convert import GeometryRejection, RobotGeometrySpec, convert
+from shared.geometry.convert import GeometryRejection, convert
 from shared.reach import evaluate_candidates
 from shared.runtime import ServiceContext
 
@@ -101,7 +101,7 @@ def bench_scene(robots: int, dynamic: bool, *, seed: int = 7, detections: int | 
     specs = dict(specs)
     poses = dict(poses)
     for rid in _robot_ids(robots)[2:]:
-        specs[rid] = RobotGeometrySpec(robot_id=rid, r_robot=0.3, v_max=1.0)
+        specs[rid] = RobotConfig(footprint_radius=0.3, v_max=1.0)
     candidates = [(x, y) for x in np.arange(-1.0, 8.5, 0.9) for y in np.arange(-3.0, 3.1, 0.9)]
     order = rng.permutation(len(candidates))
     placed = [(p.x, p.y) for p in poses.values()]

@@ -19,7 +19,6 @@ from shared.geometry.convert import (
     GeometryRejection,
     GeometrySettings,
     MapPrior,
-    RobotGeometrySpec,
     camera_model,
 )
 from shared.geometry.corridor import free_space, robot_corridor
@@ -77,7 +76,6 @@ __all__ = [
     "ProjectionResult",
     "ProjectionSettings",
     "ReprojectionSettings",
-    "RobotGeometrySpec",
     "calibration_from_mapping",
     "camera_model",
     "candidate_path",

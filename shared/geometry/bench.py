@@ -34,12 +34,12 @@ from shared.geometry.camera import CameraCalibration, CameraModel
 from shared.geometry.convert import (
     GeometrySettings,
     MapPrior,
-    RobotGeometrySpec,
     camera_model,
     convert,
     convert_with_report,
     new_world_model,
 )
+from shared.team import RobotConfig
 
 #: (x, y, class, width) of the benchmark's objects in the camera robot's body frame.
 _LAYOUT: tuple[tuple[float, float, str, float], ...] = (
@@ -102,8 +102,8 @@ def synthetic_scene(n_detections: int, *, seed: int = 7, now: float = 100.0, age
         cycle_id=1, frame=frame, scene=VlmScene(objects=objects, floor=floor, hazards=hazards, goal=goal), backend="synthetic",
     )
     robots = {
-        "go2": RobotGeometrySpec(robot_id="go2", r_robot=0.35, v_max=0.8),
-        "svea": RobotGeometrySpec(robot_id="svea", r_robot=0.30, v_max=1.0),
+        "go2": RobotConfig(platform="go2", camera=True, footprint_radius=0.35, v_max=0.8),
+        "svea": RobotConfig(platform="svea", footprint_radius=0.30, v_max=1.0),
     }
     poses = {
         "go2": Pose(x=0.05, y=0.0, theta=0.0, sigma_xy=0.03, sigma_theta=0.01),

@@ -25,6 +25,7 @@ Reasons raised (GeometryRejection.reason):
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
@@ -95,6 +96,7 @@ from shared.geometry.world_model import (
     occlusion_shadows,
 )
 from shared.limits import at_least, at_most
+from shared.team import RobotConfig
 
 Point = tuple[float, float]
 
@@ -111,21 +113,6 @@ class GeometryRejection(Exception):
         self.detail = detail
         self.robots = robots
         self.rejections = rejections
-
-
-class RobotGeometrySpec(BaseModel):
-    """What gate 3 needs to know about one robot."""
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-
-    robot_id: str
-    #: Circumscribed radius of the robot's footprint, m.
-    r_robot: float = Field(gt=0.0)
-    #: Largest speed the robot may be commanded, m/s (for r_delay).
-    v_max: float = Field(ge=0.0)
-    #: The robot's own navigation goal (world frame). Its candidate path leads there;
-    #: without one it leads to the scene's goal region.
-    goal: Point | None = None
 
 
 class MapPrior(BaseModel):
@@ -235,7 +222,7 @@ def convert(
     interp: SceneInterpretation | None,
     *,
     calibration: CameraCalibration,
-    robots: dict[str, RobotGeometrySpec],
+    robots: Mapping[str, RobotConfig],
     poses: dict[str, Pose],
     map_prior: MapPrior,
     settings: GeometrySettings,
@@ -254,7 +241,7 @@ def convert_with_report(
     interp: SceneInterpretation | None,
     *,
     calibration: CameraCalibration,
-    robots: dict[str, RobotGeometrySpec],
+    robots: Mapping[str, RobotConfig],
     poses: dict[str, Pose],
     map_prior: MapPrior,
     settings: GeometrySettings,
@@ -383,7 +370,7 @@ def convert_with_report(
             parts += [g for g in (layers.known_free,) if not g.is_empty]
             if workspace is not None and map_prior.workspace not in world.site.known_free:
                 parts.append(workspace)  # (a model built from this map holds it in known_free)
-        parts.extend(body_discs(poses, {rid: sp.r_robot for rid, sp in robots.items()},
+        parts.extend(body_discs(poses, {rid: sp.footprint_radius for rid, sp in robots.items()},
                                 settings.world_model.self_margin_m, 4, union=False))
         base = shapely.unary_union(parts)
         if not layers.walls.is_empty:
@@ -451,7 +438,7 @@ def convert_with_report(
     excluded: list[str] = []
     for rid, spec in robots.items():
         pose = poses[rid]
-        corridor = robot_corridor(free, spec.r_robot, inf.quad_segs)
+        corridor = robot_corridor(free, spec.footprint_radius, inf.quad_segs)
         here = shapely.Point(pose.x, pose.y)
         if corridor.is_empty or not corridor.covers(here):
             excluded.append(rid)
@@ -459,7 +446,7 @@ def convert_with_report(
         terms: dict[str, InflationTerms] = {}
         for ob, _, lever in entries:
             terms[ob.obstacle_id] = inflation_terms(
-                ob, r_robot=spec.r_robot, v_max=spec.v_max,
+                ob, r_robot=spec.footprint_radius, v_max=spec.v_max,
                 camera_pose=mem_pose.get(ob.obstacle_id, cam_pose), lever_arm_m=lever, now=now, s=inf,
             )
         # (Obstacles that persist across scenes keep their dilation and its contract.)
@@ -538,7 +525,7 @@ def convert_with_report(
         blocked = [g for g in (layers.walls, *hazards, *footprints) if g is not None and not g.is_empty]
         for rid, (_, _, corridor) in built.items():
             aim = robots[rid].goal or (goal.point if goal is not None else None)
-            unobserved[rid] = first_unobserved(corridor, blocked, poses[rid], aim, robots[rid].r_robot,
+            unobserved[rid] = first_unobserved(corridor, blocked, poses[rid], aim, robots[rid].footprint_radius,
                                                settings.unobserved_lookahead_m)
     constraints = {
         rid: RobotConstraints(
@@ -624,7 +611,7 @@ def _way_exists(
 def _observe(
     world: WorldModel, model: CameraModel, proj: ProjectionResult, perceived: list[ProjectedObstacle],
     scene_hazards: list[BaseGeometry], floor_seen: BaseGeometry | None, frame: FrameRef | None, cam_pose: Pose | None,
-    poses: dict[str, Pose], robots: dict[str, RobotGeometrySpec], settings: GeometrySettings,
+    poses: dict[str, Pose], robots: Mapping[str, RobotConfig], settings: GeometrySettings,
     *, mates: list[ProjectedObstacle] = (), mapped: list[BaseGeometry] = (),  # type: ignore[assignment]
 ) -> WorldModel:
     """Feed this frame (if any) to the world model: observed-free floor with occlusion
@@ -652,7 +639,7 @@ def _observe(
     shade = [po.footprint for po in mates]
     # Team robots at their known poses (the interpreter may not even label them): a
     # disc grown by the motion since the frame, and the floor just behind it.
-    bodies = [disc(p.x, p.y, robots[rid].r_robot + wm.team_shadow_margin_m, 4)
+    bodies = [disc(p.x, p.y, robots[rid].footprint_radius + wm.team_shadow_margin_m, 4)
               for rid, p in poses.items() if rid != frame.robot_id and rid in robots]
     shade.extend(bodies)
     shades = occlusion_shadows(shade, eye_xy, wm.team_shadow_m)
@@ -809,10 +796,10 @@ def _associated_robot(po: ProjectedObstacle, poses: dict[str, Pose], camera_robo
 
 
 def _blind_zone(
-    model: CameraModel, cam_pose: Pose, pose_now: Pose | None, spec: RobotGeometrySpec | None, quad_segs: int
+    model: CameraModel, cam_pose: Pose, pose_now: Pose | None, spec: RobotConfig | None, quad_segs: int
 ) -> shapely.Polygon:
     """Hull of the camera robot's disc (at frame time and now) and the visible floor's near edge."""
-    r = (spec.r_robot if spec is not None else 0.3) * offset_factor(quad_segs) + 0.02
+    r = (spec.footprint_radius if spec is not None else 0.3) * offset_factor(quad_segs) + 0.02
     pts = [disc_ring(r, quad_segs) + (cam_pose.x, cam_pose.y)]
     if pose_now is not None:
         pts.append(disc_ring(r, quad_segs) + (pose_now.x, pose_now.y))

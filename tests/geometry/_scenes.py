@@ -17,7 +17,8 @@ from contracts.pipeline import (
 )
 from shared.geometry.bench import panel_box
 from shared.geometry.camera import CameraCalibration, CameraModel
-from shared.geometry.convert import GeometrySettings, MapPrior, RobotGeometrySpec
+from shared.geometry.convert import GeometrySettings, MapPrior
+from shared.team import RobotConfig
 
 CAL = CameraCalibration()
 MODEL = CameraModel(CAL)
@@ -59,8 +60,8 @@ def box_on_floor(x: float, y: float, width: float = 0.5, label: str = "chair", c
 
 
 ROBOTS = {
-    "go2": RobotGeometrySpec(robot_id="go2", r_robot=0.35, v_max=0.8),
-    "svea": RobotGeometrySpec(robot_id="svea", r_robot=0.30, v_max=1.0),
+    "go2": RobotConfig(platform="go2", camera=True, footprint_radius=0.35, v_max=0.8),
+    "svea": RobotConfig(platform="svea", footprint_radius=0.30, v_max=1.0),
 }
 
 

@@ -37,7 +37,7 @@ def test_map_prior_only_scene_uses_the_map_and_now() -> None:
     assert [o.source for o in scene.obstacles] == ["map"]
     assert scene.goal is not None and scene.goal.source == "map"
     for rid, rc in scene.robots.items():
-        assert rc.terms["map/0"].r_robot == ROBOTS[rid].r_robot
+        assert rc.terms["map/0"].r_robot == ROBOTS[rid].footprint_radius
         assert rc.terms["map/0"].r_perc == 0.0
 
 
@@ -122,7 +122,7 @@ def test_corridor_is_eroded_per_robot_and_excludes_obstacles() -> None:
     for rid, rc in scene.robots.items():
         cor = _region(rc.corridor)
         assert free.covers(cor)
-        assert free.boundary.distance(cor) >= ROBOTS[rid].r_robot * (1 - 1e-9)
+        assert free.boundary.distance(cor) >= ROBOTS[rid].footprint_radius * (1 - 1e-9)
         p = poses()[rid]
         assert cor.covers(shapely.Point(p.x, p.y))
 
