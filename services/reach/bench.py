@@ -165,8 +165,9 @@ def _age_ledger(service: ReachService) -> None:
     """Every packet starts at the same clock instant (the scene stays fresh), so the cycle
     period that passes between packets is given to the ledger instead: its commands are
     one period older at each packet, as in the service."""
-    service.ledger.entries = {rid: [dataclasses.replace(e, until=e.until - PERIOD_S) for e in es]
-                              for rid, es in service.ledger.entries.items()}
+    ledger = service.gate.ledger
+    ledger.entries = {rid: [dataclasses.replace(e, until=e.until - PERIOD_S) for e in es]
+                      for rid, es in ledger.entries.items()}
 
 
 async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
@@ -179,18 +180,19 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
     bus = MemoryBroker(max_payload=settings.max_payload).client("reach-bench")
     await bus.start()
     service.ctx = ServiceContext(name="reach", instance="bench", bus=bus, clock=clock)
-    service.scene = scene
-    service.proposal = Proposal(
+    gate = service.gate
+    gate.scene = scene
+    gate.proposal = Proposal(
         cycle_id=1, stamp=now - 0.1, backend="bench", action=Action.PROCEED,
         per_robot={rid: (Action.PROCEED if i % 2 == 0 else Action.AVOID_AND_PROCEED)
                    for i, rid in enumerate(scene.robots)})
     for rid in scene.robots:
         # Each robot has a recent approved command in the gate's ledger (η_int meets it)
         # and a clock the gate can place (telemetry stamped on a robot clock equal to it).
-        service.ledger.approve(rid, (0.3, 0.05), now + 0.5, 0)
+        gate.ledger.approve(rid, (0.3, 0.05), now + 0.5, 0)
         for k in range(20):
-            service.offsets[rid].telemetry(now - 0.02 - 0.05 * k, now - 0.05 * k)
-            service.offsets[rid].echo(now - 0.06 - 0.05 * k, now - 0.04 - 0.05 * k, now - 0.05 * k)
+            gate.offsets[rid].telemetry(now - 0.02 - 0.05 * k, now - 0.05 * k)
+            gate.offsets[rid].echo(now - 0.06 - 0.05 * k, now - 0.04 - 0.05 * k, now - 0.05 * k)
     warm, new_scene, cpu, kernel, kernel_cpu = [], [], [], [], []
     labels: dict[str, int] = {}
     rc = reach_config(service.cfg)
@@ -198,13 +200,13 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
     for i in range(warmup + repeats):
         _age_ledger(service)
         for rid in scene.robots:
-            service.ledger.applied(rid, i - ECHO_LAG_CYCLES)
+            gate.ledger.applied(rid, i - ECHO_LAG_CYCLES)
         packet = _packet(poses, now, i)
         # The engine alone, on this cycle's inputs (prepared outside the timed region).
         clock.restart()
-        cycle = service.prepare_cycle(packet)
+        cycle = gate.prepare_cycle(packet, clock.now())
         t0, c0 = time.perf_counter(), time.process_time()
-        committed, planned = service.plan_tubes(cycle)
+        committed, planned = gate.plan_tubes(cycle)
         for rid, p in planned.items():
             service_sets = cycle.sets[rid]
             evaluate_candidates(p, service_sets.obstacles, service_sets.corridor, others_of(rid, committed), rc)
@@ -217,14 +219,13 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
         await service.on_packet(packet, None)  # type: ignore[arg-type]
         warm.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
-        service._static_sets.clear()  # as on_scene does when a new scene arrives
-        service._inflation.clear()
+        gate.forget_scene_sets()  # as a new scene does
         _age_ledger(service)
         clock.restart()
         t0 = time.perf_counter()
         await service.on_packet(packet, None)  # type: ignore[arg-type]
         new_scene.append(time.perf_counter() - t0)
-        service.withheld.clear()  # keep every cycle an approving one, not a dwell
+        gate.withheld.clear()  # keep every cycle an approving one, not a dwell
     for key, count in service.ctx.counters.items():
         if key.startswith("decisions."):
             labels[key.split(".", 1)[1]] = count

@@ -25,7 +25,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -33,24 +33,29 @@ import shapely
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.geometry.base import BaseGeometry
-from shapely.ops import nearest_points
+from shapely.ops import nearest_points, unary_union
 
 from contracts import (
     ZERO_VELOCITY,
     Action,
     Decision,
     DecisionLabel,
+    FailureEvent,
     GeometricScene,
     LatencyTrace,
     Proposal,
+    RobotState,
     Sigma,
     StepSet,
+    SyncedPacket,
     SyncedRobotState,
     VelocityCommand,
     Verdict,
 )
 from services.reach.settings import ReachSettings
-from shared.clock_offset import OffsetBounds
+from services.reach.stepwise import StepwiseInflation
+from shared.clock_offset import ClockOffsetEstimator, OffsetBounds
+from shared.geometry.polygons import to_shapely
 from shared.geometry.ways import way_ahead
 from shared.limits import at_least, at_most
 from shared.reach import (
@@ -58,14 +63,19 @@ from shared.reach import (
     CompiledObstacles,
     Disc,
     GateResult,
+    PlannedCandidates,
     ReachConfig,
     RobotReachSpec,
     StepwiseObstacles,
     StopManoeuvre,
     Tube,
     committed_tubes,
+    compile_corridor,
+    compile_obstacles,
+    evaluate_candidates,
     nominal_endpoints,
     other_robot_tube,
+    plan_candidates,
     select_best,
     select_yield,
     stop_steps,
@@ -995,3 +1005,358 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
         "t_state": None, "valid_until_robot": None,
         "reason": f"reapproval_dwell: withheld {waited:.2f}s ago < {dwell:.2f}s",
     })
+
+
+# -- the team cycle ---------------------------------------------------------------------
+
+#: Failure stages whose events are about the scene: they invalidate older scenes.
+SCENE_STAGES = ("sync", "scene", "geometry")
+
+
+@dataclass
+class TeamCycle:
+    """One cycle's inputs before the engine runs (:meth:`TeamGate.prepare_cycle`), and
+    what the cycle wants counted and logged (the service drains both, :meth:`drain`)."""
+
+    now: float
+    states: dict[str, SyncedRobotState]
+    latency: dict[str, float]
+    executing: dict[str, list[LedgerEntry]]
+    inputs: dict[str, CycleInputs] = field(default_factory=dict)
+    #: Decisions that need no engine (held, or a proposal that asks for no motion).
+    early: dict[str, Decision] = field(default_factory=dict)
+    requests: dict[str, RobotRequest] = field(default_factory=dict)
+    sets: dict[str, RobotSets] = field(default_factory=dict)
+    #: Counter names, and (robot, exception) of every gate error, not yet reported.
+    counters: list[str] = field(default_factory=list)
+    errors: list[tuple[str, int, Exception]] = field(default_factory=list)
+
+    def drain(self) -> tuple[list[str], list[tuple[str, int, Exception]]]:
+        counters, errors = self.counters, self.errors
+        self.counters, self.errors = [], []
+        return counters, errors
+
+
+class TeamGate:
+    """Gate 4 for the whole team, pure: what it holds between packets (the latest scene
+    and proposal, scene invalidations, clock-offset bounds, the ledger of approved
+    commands, each robot's last withheld decision) and one cycle's decisions. Every time
+    is an argument, so a test drives it without a bus or a clock.
+
+    Robots are verified one after another in configuration order against the ledger of
+    every command this gate approved that may still be executing (not the bus echo of the
+    commands: a lost HOLD cannot shrink it); a robot approved earlier in the cycle is in
+    the ledger for the next ones. One cycle (the service's `on_packet`):
+    :meth:`prepare_cycle`, :meth:`plan_tubes`, then per robot :meth:`verify` and
+    :meth:`settle`."""
+
+    def __init__(self, robots: Mapping[str, RobotConfig], cfg: ReachSettings, *, pedestrian_speed: float,
+                 pedestrian_accel: float | None, camera_robot: str | None) -> None:
+        self.cfg = cfg
+        self.pedestrian_speed = pedestrian_speed
+        self.pedestrian_accel = pedestrian_accel
+        self.camera_robot = camera_robot
+        self.robots = {rid: RobotModel(robot_id=rid, config=c) for rid, c in robots.items()}
+        self.offsets = {rid: ClockOffsetEstimator(window_s=cfg.clock_window_s, drift_bound=cfg.clock_drift_bound)
+                        for rid in robots}
+        self.ledger = CommandLedger({})
+        self.scene: GeometricScene | None = None
+        self.proposal: Proposal | None = None
+        self.invalid: tuple[str, float] | None = None  # (reason, frame stamp)
+        self._static_sets: dict[tuple[int, str], RobotSets] = {}
+        self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
+        self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
+        # Per robot: when its last engine approval was made, and when one was last cut
+        # short (withheld by the gate within `commit_s` of it): `creep_after_cut_s`.
+        self.approved_at: dict[str, float] = {}
+        self.cut_short_at: dict[str, float] = {}
+
+    # -- inputs between packets ------------------------------------------------------
+
+    def scene_arrived(self, scene: GeometricScene, now: float) -> str | None:
+        """Take the scene, or say why not (`future_scene`, `older_scene`)."""
+        # A scene from the future would make every later real scene "older" for good.
+        cam = scene.frame.robot_id if scene.frame is not None else None
+        if not at_most(scene.observed_at, now + self.future_allowance(cam, now)):
+            return "future_scene"
+        if self.scene is not None and scene.observed_at < self.scene.observed_at:
+            return "older_scene"
+        self.scene = scene
+        self.forget_scene_sets()
+        if self.invalid is not None and scene.observed_at >= self.invalid[1]:
+            self.invalid = None
+        return None
+
+    def forget_scene_sets(self) -> None:
+        """Drop the sets compiled for the scenes so far (a new scene replaces them)."""
+        self._static_sets.clear()
+        self._inflation.clear()
+
+    def proposal_arrived(self, proposal: Proposal) -> None:
+        self.proposal = proposal
+
+    def event_arrived(self, event: FailureEvent, topic_stage: str | None, now: float) -> str | None:
+        """Note a failure event that invalidates the scene, or say why it is refused
+        (`event_stage_mismatch`, `future_event`); None also for events about no scene."""
+        if event.stage != topic_stage:
+            # The broker ACL lets each service write only its own events topic; a payload
+            # claiming another stage is refused, so no account can speak for another gate.
+            return "event_stage_mismatch"
+        if event.stage not in SCENE_STAGES or event.frame_stamp is None:
+            return None
+        if not at_most(event.frame_stamp, now + self.future_allowance(self.camera_robot, now)):
+            # It could never be cleared by a real scene: refuse it rather than hold forever.
+            return "future_event"
+        if self.scene is None or event.frame_stamp > self.scene.observed_at:
+            self.invalid = (event.reason, event.frame_stamp)
+        return None
+
+    def future_allowance(self, robot_id: str | None, now: float) -> float:
+        """How far a stamp on `robot_id`'s clock may lead the gate's: the configured bound
+        plus the upper bound of that robot's clock offset (when estimated, never more
+        than the largest offset the gate accepts at all)."""
+        est = self.offsets.get(robot_id) if robot_id is not None else None
+        bounds = est.bounds(now) if est is not None else None
+        lead = bounds.high if bounds is not None and at_most(bounds.high, self.cfg.max_clock_offset_s) else 0.0
+        return self.cfg.max_future_s + max(0.0, lead)
+
+    def telemetry_arrived(self, robot_id: str, topic_robot: str | None, stamp: float, now: float) -> bool:
+        """A telemetry stamp for the robot's clock-offset bound; False: refused (unknown
+        robot, or a payload on another robot's topic)."""
+        est = self.offsets.get(robot_id)
+        if est is None or topic_robot != robot_id:
+            return False
+        est.telemetry(stamp, now)
+        return True
+
+    def robot_state_arrived(self, state: RobotState, topic_robot: str | None, now: float) -> bool:
+        """A robot's state: its stamp and command echo bound its clock offset, and its
+        last applied cycle lets the ledger forget what it replaced; False: refused."""
+        if not self.telemetry_arrived(state.robot_id, topic_robot, state.stamp, now):
+            return False
+        est = self.offsets[state.robot_id]
+        if state.last_cmd_t_k is not None and state.last_cmd_received is not None:
+            est.echo(state.last_cmd_t_k, state.last_cmd_received, now)
+        if state.last_applied_cycle is not None:
+            self.ledger.applied(state.robot_id, state.last_applied_cycle)
+        return True
+
+    # -- one cycle ---------------------------------------------------------------------
+
+    def clock_view(self, robot_id: str, state: SyncedRobotState, now: float) -> ClockView:
+        """The robot's state stamp (its odometry, where the pose comes from) and offset
+        bounds, and the bound of the clock the current scene was stamped on."""
+        t_state = next((s.stamp for s in state.streams if s.stream == "odom"), None)
+        if t_state is None:
+            t_state = min(s.stamp for s in state.streams) if state.streams else float("nan")
+        shift: float | None = 0.0
+        if self.scene is not None and self.scene.frame is not None:
+            cam = self.offsets.get(self.scene.frame.robot_id)
+            cam_bounds = cam.bounds(now) if cam is not None else None
+            shift = cam_bounds.high if cam_bounds is not None else None
+        return ClockView(t_state=t_state, bounds=self.offsets[robot_id].bounds(now), scene_shift=shift)
+
+    def robot_sets(self, robot_id: str, now: float, *, steps: int | None = None,
+                   scene_shift: float = 0.0) -> RobotSets | None:
+        """The robot's compiled sets of the current scene at `now` (None: not in it).
+        Static sets are compiled once per scene; dynamic obstacles grow with `now`."""
+        scene = self.scene
+        if scene is None or robot_id not in scene.robots:
+            return None
+        key = (scene.cycle_id, robot_id)
+        cached = self._static_sets.get(key)
+        dynamic = any(o.dynamic for o in scene.obstacles)
+        if cached is not None:
+            if not dynamic:
+                return cached
+            # Only the dynamic obstacles' growth depends on `now` (rule 2).
+            return dataclasses.replace(
+                cached, obstacles=self._inflation[key].at(now, steps or self.cfg.steps, scene_shift))
+        rc = scene.robots[robot_id]
+        members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
+        ids = tuple(o.obstacle_id for o in members)
+        if dynamic:
+            self._inflation[key] = StepwiseInflation(
+                members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt,
+                band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands), accel=self.pedestrian_accel)
+            obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(
+                now, steps or self.cfg.steps, scene_shift)
+        else:
+            obstacles = compile_obstacles([to_shapely(rc.inflated[o.obstacle_id]) for o in members])
+        corridor_shape = None
+        corridor = None
+        if rc.corridor is not None:
+            parts = rc.corridor if isinstance(rc.corridor, list) else [rc.corridor]
+            corridor_shape = unary_union([to_shapely(p) for p in parts])
+            if not corridor_shape.is_empty:
+                corridor = compile_corridor(corridor_shape)
+        sets = RobotSets(obstacles=obstacles, obstacle_ids=ids, corridor=corridor,
+                         raw_footprints=tuple(to_shapely(o.footprint) for o in scene.obstacles),
+                         corridor_shape=corridor_shape if corridor is not None else None)
+        self._static_sets[key] = sets
+        return sets
+
+    def prepare_cycle(self, packet: SyncedPacket, now: float) -> TeamCycle:
+        """Everything of one cycle that comes before the tubes, at one instant `now`: every
+        robot's tubes, scene age and ledger are taken at it, so they agree (a decision
+        published later only finds its robot further along a tube that already covers the
+        inputs it may apply meanwhile). Robots that cannot be verified get their Decision
+        here (`early`); the others a request to the engine."""
+        states = {rid: st for rid, st in packet.robots.items() if rid in self.robots}
+        views = {rid: self.clock_view(rid, st, now) for rid, st in states.items()}
+        # Largest age of each robot's state on the server clock (for the initial-set growth
+        # and the others' tubes); a robot whose clock cannot be placed is held below.
+        latency = {rid: (state_age_bound(v, now) if clock_reason(v, now, self.cfg) is None else 0.0)
+                   + self.cfg.delivery_allowance_s for rid, v in views.items()}
+        unplaced = [rid for rid, v in views.items() if clock_reason(v, now, self.cfg) is not None]
+        missing = [rid for rid in self.robots if rid not in states]
+        cycle = TeamCycle(now=now, states=states, latency=latency,
+                          executing={rid: self.ledger.executing(rid, now) for rid in self.robots})
+        trace = packet.trace.merge(self.scene_trace()).mark("reach_in", now)
+        for rid, model in self.robots.items():
+            state = states.get(rid)
+            hold = early_hold(rid, state, missing=missing, unplaced=unplaced)
+            if state is None:
+                assert hold is not None  # (a robot the packet lacks is always held)
+                cycle.counters.extend(hold.counters)
+                cycle.early[rid] = held_decision(packet, rid, now, packet.trace.marks.get("sensor", packet.stamp),
+                                                 trace, hold.reason)
+                continue
+            view = views[rid]
+            inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=sensor_stamp(view, packet),
+                              state=state, scene=self.scene,
+                              scene_invalid=self.invalid[0] if self.invalid else None, proposal=self.proposal,
+                              trace=trace, clock=view, executing=tuple(e.u for e in cycle.executing[rid]))
+            cycle.inputs[rid] = inp
+            if hold is not None:
+                cycle.counters.extend(hold.counters)
+                cycle.early[rid] = held_decision(packet, rid, now, inp.sensor_stamp, trace, hold.reason)
+                continue
+            try:
+                sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),
+                                       scene_shift=view.scene_shift or 0.0)
+                prepared = prepare_robot(inp, model, sets, self.cfg, latency=latency[rid])
+            except Exception as exc:
+                cycle.early[rid] = gate_error(cycle, rid, inp, exc)
+                continue
+            if isinstance(prepared, Decision):
+                cycle.early[rid] = prepared
+            else:
+                assert sets is not None
+                cycle.requests[rid], cycle.sets[rid] = prepared, sets
+        return cycle
+
+    def plan_tubes(self, cycle: TeamCycle) -> tuple[dict[str, list[Tube]], dict[str, PlannedCandidates]]:
+        """The cycle's tubes, computed once (issue 16): every robot's committed tube and
+        every verified robot's candidate tubes, in as few batches as their shapes allow.
+        A failure holds every robot that was to be verified (gate error)."""
+        if not cycle.requests:
+            return {}, {}
+        try:
+            committed = committed_tubes_for(self.robots, cycle.states, cycle.executing, now=cycle.now,
+                                            latency=cycle.latency, cfg=self.cfg)
+            for rid, request in cycle.requests.items():
+                request = steer_request(request, self.robots[rid], cycle.sets[rid], others_of(rid, committed),
+                                        self.cfg)
+                if at_most(cycle.now - self.cut_short_at.get(rid, -math.inf), self.cfg.creep_after_cut_s):
+                    request = dataclasses.replace(request, creep_first=True)
+                cycle.requests[rid] = request
+            planned = plan_candidates([r.engine_request() for r in cycle.requests.values()], reach_config(self.cfg),
+                                      t_now=cycle.now)
+        except Exception as exc:
+            for rid in cycle.requests:
+                cycle.early[rid] = gate_error(cycle, rid, cycle.inputs[rid], exc)
+            return {}, {}
+        return committed, dict(zip(cycle.requests, planned, strict=True))
+
+    def verify(self, cycle: TeamCycle, rid: str, committed: Mapping[str, Sequence[Tube]],
+               planned: Mapping[str, PlannedCandidates]) -> tuple[Decision, GateResult | None]:
+        """The engine's verdict for one robot against the others' tubes as they stand now
+        (an approval earlier in this cycle is among them), and its Decision."""
+        decision = cycle.early.get(rid)
+        if decision is not None:
+            return decision, None
+        try:
+            others = others_of(rid, committed)
+            sets = cycle.sets[rid]
+            result = evaluate_candidates(planned[rid], sets.obstacles, sets.corridor, others, reach_config(self.cfg))
+            result, note = refine_result(cycle.inputs[rid], cycle.requests[rid], self.robots[rid], sets, result,
+                                         others, self.cfg)
+            return decision_for(cycle.inputs[rid], cycle.requests[rid], sets, result, self.cfg, note), result
+        except Exception as exc:
+            return gate_error(cycle, rid, cycle.inputs[rid], exc), None
+
+    def settle(self, cycle: TeamCycle, rid: str, decision: Decision, result: GateResult | None,
+               committed: dict[str, list[Tube]]) -> Decision:
+        """What the gate keeps of one robot's verdict, and the Decision it publishes: the
+        re-approval dwell applied; an approval in the ledger (and its verified tube in
+        place of the committed one) before the next robot is evaluated."""
+        if decision.reason.startswith("clock_offset") and not decision.label.moves:
+            cycle.counters.append("held.clock_offset")
+        if not decision.label.moves:
+            self.withheld[rid] = (decision.stamp, decision.label)  # the gate's verdict, before the dwell
+        self._note_cut_short(rid, decision, result)
+        decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
+        if decision.sigma is Sigma.SAFE and decision.verified_until is not None and result is not None:
+            # In the ledger before it is published: the next robot's η_int sees it,
+            # and so does every later cycle until it expires, echo or no echo.
+            self.ledger.approve(rid, (decision.u_safe.v, decision.u_safe.omega), decision.verified_until,
+                                decision.cycle_id)
+            committed[rid] = committed_after_approval(
+                result, self.ledger.executing(rid, cycle.now), self.robots[rid], cycle.states[rid], now=cycle.now,
+                latency=cycle.latency[rid], cfg=self.cfg)
+        return decision
+
+    def _note_cut_short(self, rid: str, decision: Decision, result: GateResult | None) -> None:
+        """Track approvals the gate itself withdraws at once (`creep_after_cut_s`): an
+        engine verdict that withholds within `commit_s` of the robot's last approval, for
+        the static scene (corridor or static obstacles; not another robot or a person,
+        whose sets move: creeping there only stutters, as S3 showed)."""
+        if result is None:
+            return
+        if decision.label.moves and decision.sigma is Sigma.SAFE:
+            self.approved_at[rid] = decision.stamp
+        elif (not decision.label.moves and result.decision != "SAFE" and not decision.dynamic_scene
+              and result.reason.startswith(("corridor_exit", "obstacle_intersection"))
+              and at_most(decision.stamp - self.approved_at.get(rid, -math.inf), self.cfg.commit_s or 0.0)):
+            self.cut_short_at[rid] = decision.stamp
+
+    def scene_trace(self) -> LatencyTrace:
+        """The model and geometry marks of the scene and proposal in use."""
+        marks = {}
+        model = {}
+        if self.scene is not None:
+            marks.update({k: v for k, v in self.scene.trace.marks.items() if k.startswith(("vlm", "geometry"))})
+            model.update({k: v for k, v in self.scene.trace.model.items() if k.startswith("vlm")})
+        if self.proposal is not None:
+            marks.update({k: v for k, v in self.proposal.trace.marks.items() if k.startswith("llm")})
+            model.update({k: v for k, v in self.proposal.trace.model.items() if k.startswith("llm")})
+        return LatencyTrace(marks=marks, model=model)
+
+
+def held_decision(packet: SyncedPacket, rid: str, now: float, sensor: float, trace: LatencyTrace,
+                  reason: str) -> Decision:
+    """HOLD before the engine is asked (the reason names what is missing)."""
+    return Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
+                    label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None, reason=reason, trace=trace)
+
+
+def gate_error(cycle: TeamCycle, rid: str, inp: CycleInputs, exc: Exception) -> Decision:
+    """A bug or a malformed scene must still end in an explicit HOLD for this robot (the
+    service counts and logs the error)."""
+    cycle.errors.append((rid, inp.cycle_id, exc))
+    return Decision(cycle_id=inp.cycle_id, robot_id=rid, stamp=inp.now, sensor_stamp=inp.sensor_stamp,
+                    label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
+                    reason=f"gate_error:{type(exc).__name__}", trace=inp.trace)
+
+
+def sensor_stamp(view: ClockView, packet: SyncedPacket) -> float:
+    """Earliest server time of the robot's state the decision uses (T_total starts
+    here). The scene's age is not in T_total since issue 12: it is bounded by the
+    scene's validity instead (no tube step may end after `expires_at`, and every set
+    is inflated for its age: DESIGN rule 2). Unplaceable clocks fall back to the
+    packet's sensor mark."""
+    fallback = packet.trace.marks.get("sensor", packet.stamp)
+    if view.bounds is None:
+        return fallback
+    return view.state_earliest()

@@ -329,17 +329,17 @@ def _dynamic_scene(observed_at: float):
 
 def test_scene_age_is_bounded_by_its_validity_and_the_inflation_covers_the_whole_tube() -> None:
     from contracts import Action, LatencyTrace, Proposal, SyncedPacket
-    from services.reach.decide import CycleInputs, fail_closed_reason
+    from services.reach.decide import CycleInputs, fail_closed_reason, sensor_stamp
     from services.reach.service import ReachService
     from services.settings import Settings
     from shared.clock_offset import OffsetBounds
 
     svc = ReachService(Settings())
-    svc.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock; valid until 10.5
+    svc.gate.scene = _dynamic_scene(observed_at=9.0)  # on the go2's clock; valid until 10.5
     view = ClockView(t_state=9.95, bounds=OffsetBounds(-0.002, 0.003), scene_shift=0.003)
     packet = SyncedPacket(cycle_id=1, stamp=10.0, robots={}, frame=None, skew=0.0,
                           trace=LatencyTrace(marks={"sensor": 9.95}))
-    sensor = svc._sensor_stamp(view, packet)
+    sensor = sensor_stamp(view, packet)
     # T_total runs from the robot's state (issue 12): the scene's age is bounded by its
     # validity instead, where every set is inflated for its age.
     assert sensor == pytest.approx(9.95 - 0.003)
@@ -351,19 +351,19 @@ def test_scene_age_is_bounded_by_its_validity_and_the_inflation_covers_the_whole
     # 1.0 s of age + a 0.4 s tube fits the 1.5 s, a 0.6 s tube does not.
     state = SyncedRobotState(robot_id="svea", pose=Pose(x=0.0, y=0.0, theta=0.0), v=0.0, omega=0.0,
                              yaw_rate=0.0, mode="active", streams=[])
-    inp = CycleInputs(cycle_id=1, now=10.0, sensor_stamp=sensor, state=state, scene=svc.scene, scene_invalid=None,
+    inp = CycleInputs(cycle_id=1, now=10.0, sensor_stamp=sensor, state=state, scene=svc.gate.scene, scene_invalid=None,
                       proposal=Proposal(cycle_id=1, stamp=9.9, action=Action.PROCEED, backend="t"),
                       trace=LatencyTrace(), clock=None)
     assert fail_closed_reason(inp, svc.cfg, horizon_s=0.4) is None
     why = fail_closed_reason(inp, svc.cfg, horizon_s=0.6)
     assert why is not None and why.startswith("stale_scene")
     # Dynamic bands reach the end of the longest tube (execution + stop) this cycle.
-    sets = svc.robot_sets("svea", 10.0, steps=19, scene_shift=0.003)
+    sets = svc.gate.robot_sets("svea", 10.0, steps=19, scene_shift=0.003)
     assert sets is not None and sets.obstacles.steps == 19
     # A scene from the future on the server clock (offset bound wrong) is refused, never clipped.
     with pytest.raises(ValueError, match="clock_offset"):
-        svc._static_sets.clear()
-        svc.robot_sets("svea", 10.0, steps=19, scene_shift=-5.0)
+        svc.gate.forget_scene_sets()
+        svc.gate.robot_sets("svea", 10.0, steps=19, scene_shift=-5.0)
 
 
 def test_an_approved_robot_is_seen_by_the_next_robots_through_its_verified_tube() -> None:

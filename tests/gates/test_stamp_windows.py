@@ -113,8 +113,8 @@ async def test_a_scene_or_event_from_the_future_cannot_pin_the_reach_gate():
         await monitor.publish(T.events("scene"), FailureEvent(stage="scene", reason="x", stamp=now,
                                                               frame_stamp=now + 1e6).to_bytes())
         await monitor.publish(T.GEOMETRY, _scene(now, 2).to_bytes())
-        await _until(lambda: service.scene is not None and service.scene.cycle_id == 2)
-        assert service.invalid is None
+        await _until(lambda: service.gate.scene is not None and service.gate.scene.cycle_id == 2)
+        assert service.gate.invalid is None
         assert ctx.counters["rejected.future_scene"] == 1
         assert ctx.counters["rejected.future_event"] == 1
         assert ctx.counters.get("rejected.older_scene", 0) == 0

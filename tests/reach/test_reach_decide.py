@@ -67,10 +67,11 @@ def _inputs(lab: dict[str, Any], rid: str = "go2", **over: Any) -> CycleInputs:
 
 def _decide(lab: dict[str, Any], inp: CycleInputs, rid: str = "go2") -> tuple[Decision, Any]:
     svc = ReachService(lab["settings"])
-    svc.scene = inp.scene if inp.scene is not None else lab["scene"]
-    others = others_of(rid, committed_tubes_for(svc.robots, {r: _state(lab, r) for r in svc.robots}, {},
-                                                now=lab["now"], latency={r: 0.07 for r in svc.robots}, cfg=svc.cfg))
-    return decide_robot(inp, svc.robots[rid], svc.robot_sets(rid, lab["now"]), others, svc.cfg, latency=0.07)
+    gate = svc.gate
+    gate.scene = inp.scene if inp.scene is not None else lab["scene"]
+    others = others_of(rid, committed_tubes_for(gate.robots, {r: _state(lab, r) for r in gate.robots}, {},
+                                                now=lab["now"], latency={r: 0.07 for r in gate.robots}, cfg=svc.cfg))
+    return decide_robot(inp, gate.robots[rid], gate.robot_sets(rid, lab["now"]), others, svc.cfg, latency=0.07)
 
 
 # -- fail_closed_reason ----------------------------------------------------------------
@@ -138,7 +139,7 @@ def test_the_initial_set_covers_the_commands_the_robot_may_be_executing(lab):
     with the fastest of them, not only with the measured input."""
     from services.reach.decide import initial_radius
 
-    model = ReachService(lab["settings"]).robots["go2"]
+    model = ReachService(lab["settings"]).gate.robots["go2"]
     state = _state(lab, "go2", v=0.1)
     cfg = lab["settings"].reach
     alone = initial_radius(state, model, 0.2, cfg)
@@ -176,17 +177,21 @@ def test_the_ledger_holds_every_unexpired_approval_until_the_robot_reports_a_new
     assert [e.u for e in ledger.executing("go2", now + 0.6)] == [(0.1, 0.0)]
 
 
-class _BrokenSets(ReachService):
-    """Fault injection at the service's seam: compiling the sets raises."""
+def _broken_sets(settings: Any) -> ReachService:
+    """Fault injection at the gate's seam: compiling the sets raises."""
+    svc = ReachService(settings)
 
-    def robot_sets(self, robot_id, now, **kw):  # type: ignore[override]
+    def broken(robot_id: str, now: float, **kw: Any) -> None:
         raise ZeroDivisionError("injected")
+
+    svc.gate.robot_sets = broken  # type: ignore[method-assign]
+    return svc
 
 
 def test_an_engine_exception_ends_in_an_explicit_hold_with_a_counter(lab):
     packet = SyncedPacket(cycle_id=3, stamp=lab["now"] - 0.02, skew=0.0,
                           robots={r: _state(lab, r) for r in ("go2", "svea")})
-    seen, counters = asyncio.run(_run_packet(lab, packet, svc=_BrokenSets(lab["settings"])))
+    seen, counters = asyncio.run(_run_packet(lab, packet, svc=_broken_sets(lab["settings"])))
     assert {d.robot_id for d in seen} == {"go2", "svea"}
     assert all(d.label is DecisionLabel.HOLD and d.sigma is Sigma.UNSAFE for d in seen)
     assert all(d.reason == "gate_error:ZeroDivisionError" for d in seen)
@@ -209,8 +214,8 @@ async def _run_packet(lab: dict[str, Any], packet: SyncedPacket, svc: ReachServi
     bus = broker.client("reach")
     await bus.start()
     svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=clock or SimClock(lab["now"]))
-    svc.scene, svc.proposal = lab["scene"], _proposal(lab)
-    for est in svc.offsets.values():  # clocks the gate can place: the engine is reached
+    svc.gate.scene, svc.gate.proposal = lab["scene"], _proposal(lab)
+    for est in svc.gate.offsets.values():  # clocks the gate can place: the engine is reached
         est.telemetry(lab["now"] - 0.05, lab["now"] - 0.03)
         est.echo(lab["now"] - 0.06, lab["now"] - 0.04, lab["now"] - 0.03)
     seen: list[Decision] = []
@@ -227,16 +232,16 @@ async def _run_packet(lab: dict[str, Any], packet: SyncedPacket, svc: ReachServi
 
 
 def test_a_robot_held_by_sync_holds_alone_and_stays_in_the_others_view_with_its_age(lab, monkeypatch):
-    import services.reach.service as reach_service
+    import services.reach.decide as reach_decide
 
     seen_states: list[Any] = []
-    real = reach_service.committed_tubes_for
+    real = reach_decide.committed_tubes_for
 
     def recording(robots, states, executing, *, now, latency, cfg):
         seen_states.append((dict(states), dict(latency), now))
         return real(robots, states, executing, now=now, latency=latency, cfg=cfg)
 
-    monkeypatch.setattr(reach_service, "committed_tubes_for", recording)
+    monkeypatch.setattr(reach_decide, "committed_tubes_for", recording)
     held = "stale_input: newest svea/odom is 0.800s old > max_age 0.25s"
     packet = SyncedPacket(cycle_id=3, stamp=lab["now"], skew=0.0,
                           robots={"go2": _age_state(lab, "go2", 0.02), "svea": _age_state(lab, "svea", 0.8, held=held)})
@@ -261,7 +266,7 @@ def test_a_robot_missing_from_the_packet_holds_every_robot(lab):
     assert counters["held.robot_unplaced"] == 2 and counters["rejected.robot_missing_from_packet"] == 1
     # A robot without a state has no committed tube: nothing may stand in for it.
     svc = ReachService(lab["settings"])
-    tubes = committed_tubes_for(svc.robots, {"go2": _state(lab, "go2")}, {}, now=lab["now"],
+    tubes = committed_tubes_for(svc.gate.robots, {"go2": _state(lab, "go2")}, {}, now=lab["now"],
                                 latency={"go2": 0.07}, cfg=svc.cfg)
     assert set(tubes) == {"go2"}
 
@@ -271,11 +276,11 @@ def test_every_robots_tubes_start_at_the_instant_its_latency_is_measured_at(lab,
     at the packet's arrival, while a later robot's tubes started later. The cycle now
     takes one instant for everything: every tube starts at it and every latency covers
     the state's age at it, however long the cycle then takes."""
-    import services.reach.service as reach_service
+    import services.reach.decide as reach_decide
 
     got: list[tuple[float, dict[str, float]]] = []
     starts: list[float] = []
-    real, real_plan = reach_service.committed_tubes_for, reach_service.plan_candidates
+    real, real_plan = reach_decide.committed_tubes_for, reach_decide.plan_candidates
 
     def recording(robots, states, executing, *, now, latency, cfg):
         got.append((now, dict(latency)))
@@ -285,8 +290,8 @@ def test_every_robots_tubes_start_at_the_instant_its_latency_is_measured_at(lab,
         starts.append(t_now)
         return real_plan(requests, config, t_now=t_now)
 
-    monkeypatch.setattr(reach_service, "committed_tubes_for", recording)
-    monkeypatch.setattr(reach_service, "plan_candidates", planning)
+    monkeypatch.setattr(reach_decide, "committed_tubes_for", recording)
+    monkeypatch.setattr(reach_decide, "plan_candidates", planning)
     clock = SimClock(lab["now"])
     ticks = iter(range(1, 1000))
     real_now = clock.now
