@@ -20,12 +20,9 @@ from .gate import (
     committed_tubes,
     evaluate_candidates,
     other_robot_tube,
-    other_robot_tubes,
     plan_candidates,
-    verify_cycle,
     verify_inputs,
     verify_robot,
-    verify_robots,
 )
 from .interval import (
     Interval,
@@ -125,7 +122,6 @@ __all__ = [
     "minkowski_sum",
     "nominal_endpoints",
     "other_robot_tube",
-    "other_robot_tubes",
     "plan_candidates",
     "polygon_vertices",
     "project",
@@ -138,8 +134,6 @@ __all__ = [
     "sup_abs_cos_sin",
     "support",
     "unicycle_sets",
-    "verify_cycle",
     "verify_inputs",
     "verify_robot",
-    "verify_robots",
 ]

@@ -47,11 +47,8 @@ __all__ = [
     "evaluate_candidates",
     "plan_candidates",
     "other_robot_tube",
-    "other_robot_tubes",
-    "verify_cycle",
     "verify_inputs",
     "verify_robot",
-    "verify_robots",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -336,37 +333,6 @@ def verify_robot(
     return evaluate_candidates(planned, obstacles, corridor, others, config)
 
 
-def verify_robots(
-    requests: Sequence[tuple[ArrayLike, RobotReachSpec, str, ArrayLike | None]],
-    obstacles: CompiledObstacles | StepwiseObstacles,
-    corridor: CompiledCorridor | None,
-    committed: Sequence[tuple[str, Tube]],
-    config: ReachConfig,
-    *,
-    t_now: float = 0.0,
-) -> tuple[GateResult, ...]:
-    """Verify several robots in one vectorised batch; same results as one :func:`verify_robot` each.
-
-    ``requests`` are (state, spec, mode, goal) per robot; ``committed`` are the
-    tubes of the commands robots may still be executing, keyed by robot id: a
-    robot is checked against every entry whose id differs from its own.
-    """
-    reqs = []
-    for i, item in enumerate(requests):
-        if not (isinstance(item, tuple) and len(item) == 4):
-            raise ReachInputError(
-                f"requests[{i}]", "a (state, spec, mode, goal) tuple", type(item).__name__
-            )
-        q, g = _check_request(*item[:4])
-        reqs.append((q, item[1], item[2], g))
-    _check_scene(obstacles, corridor, config)
-    oth = _check_others(committed)
-    t0 = _finite_time(t_now, "t_now")
-    if not reqs:
-        return ()
-    return _verify_batch(reqs, obstacles, corridor, oth, config, t0, exclude_self=True)
-
-
 def _finite_time(t: Any, argument: str) -> float:
     try:
         x = float(t)
@@ -496,24 +462,8 @@ def verify_inputs(
     r_obs = eta_obs(constrained, obstacles)
     r_cor = None if corridor is None else eta_cor(constrained, corridor)
     r_int = eta_int_unchecked(tubes.held_at_end() if spec.stop is not None else tubes, oth,
-                     time_agnostic=config.time_agnostic_int, self_ids=None)
+                     time_agnostic=config.time_agnostic_int)
     return certify(r_obs, r_cor, r_int)
-
-
-def _committed_args(
-    items: Sequence[tuple[FloatArray, RobotReachSpec, FloatArray]],
-) -> dict[str, Any]:
-    """Tube arguments of committed commands: inputs widened to [min(0,u), max(0,u)] ± δ."""
-    u_l, x0_l, xr_l, du_l, W_l, groups = [], [], [], [], [], []
-    for q, spec, cmd in items:
-        lo, hi = _committed_interval(spec, cmd)
-        u_l.append((0.5 * (lo + hi))[None])
-        du_l.append((0.5 * (hi - lo))[None])
-        x0_l.append(q[None])
-        xr_l.append(np.asarray(spec.x_radius, np.float64)[None])
-        W_l.append(np.asarray(spec.disturbance, np.float64)[None])
-        groups.append((1, spec.footprint))
-    return {"u": u_l, "x0": x0_l, "xr": xr_l, "du": du_l, "W": W_l, "groups": groups}
 
 
 def _committed_interval(spec: RobotReachSpec, cmd: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -561,24 +511,6 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
     return tube.with_exec_steps(min(n_exec)) if n_exec else tube
 
 
-def _verify_batch(
-    reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]],
-    obstacles: CompiledObstacles | StepwiseObstacles,
-    corridor: CompiledCorridor | None,
-    others: Sequence[tuple[str, Tube]],
-    config: ReachConfig,
-    t_now: float,
-    *,
-    exclude_self: bool,
-) -> tuple[GateResult, ...]:
-    """Candidates of all robots → one tube batch → predicates → per-robot results."""
-    inputs_l, args = _candidate_batch(reqs, config)
-    tubes = _batch_tube([args], config, t_now)
-    return _evaluate(
-        reqs, inputs_l, tubes, obstacles, corridor, others, config, exclude_self=exclude_self
-    )
-
-
 def _evaluate(
     reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]],
     inputs_l: Sequence[FloatArray],
@@ -587,14 +519,7 @@ def _evaluate(
     corridor: CompiledCorridor | None,
     others: Sequence[tuple[str, Tube]],
     config: ReachConfig,
-    *,
-    exclude_self: bool,
 ) -> tuple[GateResult, ...]:
-    self_ids = [
-        spec.robot_id
-        for (_, spec, _, _), u in zip(reqs, inputs_l, strict=True)
-        for _ in range(u.shape[0])
-    ]
     # Centre-point constraints are tested on reference-point sets; bodies meet bodies.
     constrained = tubes.centre_view() if config.sets_in_centre_space else tubes
     r_obs = eta_obs(constrained, obstacles)
@@ -606,7 +531,6 @@ def _evaluate(
         tubes.held_at_end() if stopping else tubes,
         others,
         time_agnostic=config.time_agnostic_int,
-        self_ids=self_ids if exclude_self else None,
     )
     results = []
     start = 0
@@ -621,58 +545,6 @@ def _evaluate(
         results.append(_result_for(spec.robot_id, q, g, u, certs, constrained.candidates(sl), config,
                                    bodies=tubes.candidates(sl)))
     return tuple(results)
-
-
-def verify_cycle(
-    robots: Sequence[tuple[ArrayLike, RobotReachSpec, str, ArrayLike | None, ArrayLike | None]],
-    obstacles: CompiledObstacles | StepwiseObstacles,
-    corridor: CompiledCorridor | None,
-    config: ReachConfig,
-    *,
-    t_now: float = 0.0,
-) -> tuple[tuple[GateResult, ...], tuple[tuple[str, Tube], ...]]:
-    """One gate cycle for all robots in a single vectorised batch.
-
-    ``robots`` are (state, spec, mode, goal, last_command) with
-    ``last_command`` the (v, ω) a robot may still be executing (None: none, so
-    the robot is modelled as commanded (0, 0), i.e. only its input
-    uncertainty and disturbance move it).  Each robot's committed tube
-    (:func:`other_robot_tube` semantics) is computed from its current state
-    in the same batch as all candidates, and every robot is verified against
-    all other robots' committed tubes.  Returns the results (in order) and the
-    committed (robot_id, tube) entries.
-    """
-    reqs, items = [], []
-    for i, item in enumerate(robots):
-        if not (isinstance(item, tuple) and len(item) == 5):
-            raise ReachInputError(
-                f"robots[{i}]",
-                "a (state, spec, mode, goal, last_command) tuple",
-                type(item).__name__,
-            )
-        q, g = _check_request(*item[:4])
-        cmd = (
-            np.zeros(2)
-            if item[4] is None
-            else as_float_array(item[4], "last_command", shape=(2,)).reshape(2)
-        )
-        reqs.append((q, item[1], item[2], g))
-        items.append((q, item[1], cmd))
-    _check_scene(obstacles, corridor, config)
-    t0 = _finite_time(t_now, "t_now")
-    if not reqs:
-        return (), ()
-    inputs_l, args = _candidate_batch(reqs, config)
-    tubes = _batch_tube([args, _committed_args(items)], config, t0)
-    n_cand = sum(u.shape[0] for u in inputs_l)
-    committed = tuple(
-        (spec.robot_id, tubes.candidates(slice(n_cand + i, n_cand + i + 1)))
-        for i, (_, spec, _) in enumerate(items)
-    )
-    cand = tubes.candidates(slice(0, n_cand))
-    return _evaluate(
-        reqs, inputs_l, cand, obstacles, corridor, committed, config, exclude_self=True
-    ), committed
 
 
 def _result_for(
@@ -740,50 +612,6 @@ def other_robot_tube(
     if not np.isfinite(ts):
         raise ReachInputError("t_start", "a finite time in seconds", t_start)
     return _tube_for(q, (0.5 * (lo + hi))[None, :], (0.5 * (hi - lo))[None, :], spec, config, ts)
-
-
-def other_robot_tubes(
-    items: Sequence[tuple[ArrayLike, RobotReachSpec, ArrayLike]],
-    config: ReachConfig,
-    *,
-    t_start: float = 0.0,
-) -> tuple[Tube, ...]:
-    """:func:`other_robot_tube` for several (state, spec, command_input) in one batch."""
-    if not isinstance(config, ReachConfig):
-        raise ReachInputError("config", "a ReachConfig", type(config).__name__)
-    ts = _finite_time(t_start, "t_start")
-    x0_l, u_l, du_l, xr_l, W_l, groups = [], [], [], [], [], []
-    for i, item in enumerate(items):
-        if not (isinstance(item, tuple) and len(item) == 3 and isinstance(item[1], RobotReachSpec)):
-            raise ReachInputError(
-                f"items[{i}]", "a (state, RobotReachSpec, command_input) tuple", type(item).__name__
-            )
-        q = _state(item[0])
-        spec = item[1]
-        cmd = as_float_array(item[2], "command_input", shape=(2,), min_ndim=1).reshape(2)
-        lo, hi = _committed_interval(spec, cmd)
-        x0_l.append(q)
-        u_l.append(0.5 * (lo + hi))
-        du_l.append(0.5 * (hi - lo))
-        xr_l.append(np.asarray(spec.x_radius, np.float64))
-        W_l.append(np.asarray(spec.disturbance, np.float64))
-        groups.append((1, spec.footprint))
-    if not x0_l:
-        return ()
-    t = reach_tube_unchecked(
-        np.array(x0_l),
-        np.array(u_l),
-        np.array(xr_l),
-        np.array(du_l),
-        np.array(W_l),
-        float(config.dt),
-        int(config.steps),
-        groups,
-        config.max_order,
-        int(config.pos_generators),
-        ts,
-    )
-    return tuple(t.candidates(slice(i, i + 1)) for i in range(len(x0_l)))
 
 
 def committed_tube(
@@ -945,8 +773,7 @@ def evaluate_candidates(
     _check_scene(obstacles, corridor, config)
     oth = _check_others(others)
     req = (planned.state, planned.spec, planned.mode, planned.goal)
-    return _evaluate([req], [planned.inputs], planned.tubes, obstacles, corridor, oth, config,
-                     exclude_self=False)[0]
+    return _evaluate([req], [planned.inputs], planned.tubes, obstacles, corridor, oth, config)[0]
 
 
 def candidate_tube(

@@ -328,25 +328,20 @@ def _concat_sets(parts: Sequence[_SetData]) -> _SetData:
 
 def _tube_box(tube: Tube) -> tuple[FloatArray, FloatArray]:
     """Axis-aligned box (lo, hi) of every position set of a tube, cached on the tube."""
-    cached = tube._cache.get("box")
-    if cached is None:
+    def build() -> tuple[FloatArray, FloatArray]:
         r = np.abs(tube.pos_generators).sum(axis=-1)  # (B, N, 2) half-widths
-        cached = ((tube.pos_centers - r).reshape(-1, 2).min(axis=0), (tube.pos_centers + r).reshape(-1, 2).max(axis=0))
-        tube._cache["box"] = cached
-    return cached  # type: ignore[return-value]
+        return (tube.pos_centers - r).reshape(-1, 2).min(axis=0), (tube.pos_centers + r).reshape(-1, 2).max(axis=0)
+
+    return tube.memo("box", build)
 
 
 def _tube_sets(tube: Tube) -> _SetData:
     """Set data of all (B·N) position sets of a tube, computed once per tube."""
-    cached = tube._cache.get("sets")
-    if cached is None:
+    def build() -> _SetData:
         B, N = tube.pos_centers.shape[:2]
-        cached = _set_data(
-            tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1)
-        )
-        tube._cache["sets"] = cached
-    assert isinstance(cached, _SetData)
-    return cached
+        return _set_data(tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1))
+
+    return tube.memo("sets", build)
 
 
 def _segment_hits(sd: _SetData, seg: _Segments) -> tuple[BoolArray, IntArray, IntArray]:
@@ -686,9 +681,8 @@ def eta_int_unchecked(
     *,
     time_agnostic: bool = False,
     time_tol: float = 1e-9,
-    self_ids: Sequence[str] | None = None,
 ) -> PredicateResult:
-    """Kernel of :func:`eta_int`; ``self_ids`` (one per candidate) skips a robot's own entries."""
+    """Kernel of :func:`eta_int` (arguments validated by the caller)."""
     ids = [str(rid) for rid, _ in others]
     B, N = tube.pos_centers.shape[:2]
     if not others:
@@ -728,13 +722,6 @@ def eta_int_unchecked(
     kk, ll = np.nonzero(tmask)
     p = (np.arange(B)[:, None] * N + kk[None, :]).reshape(-1)
     q = np.broadcast_to(ll, (B, ll.size)).reshape(-1)
-    if self_ids is not None:
-        uniq = sorted(set(ids) | set(self_ids))
-        code = {k: i for i, k in enumerate(uniq)}
-        mine = np.array([code[s] for s in self_ids], dtype=np.int64)
-        theirs = np.array([code[k] for k in ids], dtype=np.int64)[oown]
-        keep = mine[p // N] != theirs[q]
-        p, q = p[keep], q[keep]
     K = len(others)
     first = np.full(B * N, K, dtype=np.int64)
     if p.size:

@@ -18,9 +18,9 @@ operations that enlarge (projection, Girard reduction, Minkowski sums).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,6 +30,8 @@ from ._errors import ReachInputError
 from .footprint import Disc, Footprint, Rectangle, footprint_generators
 from .unicycle import unicycle_sets
 from .zonotope import reduce_girard_batched
+
+Derived = TypeVar("Derived")
 
 __all__ = ["DEFAULT_DISTURBANCE", "Tube", "reach_tube"]
 
@@ -70,6 +72,14 @@ class Tube:
                     pos_centers=self.pos_centers, pos_generators=self.point_generators,
                     inputs=self.inputs, point_generators=self.point_generators, exec_steps=self.exec_steps)
     _cache: dict[str, object] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def memo(self, key: str, build: Callable[[], Derived]) -> Derived:
+        """What `build` derives from this tube's sets, computed once per tube (the
+        predicates' bounding box and set data: a team's committed tubes are met by every
+        robot of the cycle). The tube is immutable, so the value never goes stale."""
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]  # type: ignore[return-value]
 
     @property
     def n_candidates(self) -> int:

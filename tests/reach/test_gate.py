@@ -20,12 +20,12 @@ from shared.reach import (
     compile_corridor,
     compile_obstacles,
     contains_points,
+    evaluate_candidates,
     generate_candidates,
     other_robot_tube,
-    other_robot_tubes,
+    plan_candidates,
     select_best,
     verify_robot,
-    verify_robots,
 )
 
 GO2 = RobotReachSpec(
@@ -107,21 +107,17 @@ def test_other_robot_tube_contains_early_stopping_and_slowing(rng: np.random.Gen
         assert contains_points(z, pts, tol=1e-12).all()
 
 
-def test_batched_verification_matches_per_robot_verification() -> None:
+def test_batched_planning_matches_per_robot_verification() -> None:
+    """The service's path (one batch of candidate tubes for the team, then each robot
+    evaluated against the others) gives what verifying each robot alone gives."""
     obs = compile_obstacles([box(2.0, 0.8, 2.5, 1.5), box(4.0, -1.0, 4.4, -0.2)])
     states = [np.array([0.0, 0.0, 0.0]), np.array([3.0, 1.0, np.pi])]
     cmds = [np.array([0.5, 0.0]), np.array([0.4, 0.1])]
-    committed = other_robot_tubes([(states[0], GO2, cmds[0]), (states[1], SVEA, cmds[1])], CFG)
-    batch = verify_robots(
-        [
-            (states[0], GO2, "PROCEED", (6.0, 0.0)),
-            (states[1], SVEA, "AVOID_AND_PROCEED", (0.0, 1.0)),
-        ],
-        obs,
-        ROOM,
-        [("go2", committed[0]), ("svea", committed[1])],
-        CFG,
-    )
+    committed = [other_robot_tube(states[0], GO2, cmds[0], CFG), other_robot_tube(states[1], SVEA, cmds[1], CFG)]
+    requests = [(states[0], GO2, "PROCEED", (6.0, 0.0)), (states[1], SVEA, "AVOID_AND_PROCEED", (0.0, 1.0))]
+    planned = plan_candidates(requests, CFG, t_now=0.0)
+    batch = [evaluate_candidates(planned[0], obs, ROOM, [("svea", committed[1])], CFG),
+             evaluate_candidates(planned[1], obs, ROOM, [("go2", committed[0])], CFG)]
     single0 = verify_robot(
         states[0], GO2, "PROCEED", (6.0, 0.0), obs, ROOM, [("svea", committed[1])], CFG
     )
@@ -201,22 +197,18 @@ def test_gate_rejects_bad_inputs_naming_the_argument() -> None:
 
 
 def test_cycle_verifies_every_robot_against_the_others_committed_commands() -> None:
-    from shared.reach import verify_cycle
-
     obs = compile_obstacles([box(4.0, -1.0, 4.4, -0.2)])
+    go2b = GO2.__class__(**{**GO2.__dict__, "robot_id": "go2b"})
     robots = [
         (np.array([0.0, 0.0, 0.0]), GO2, "PROCEED", (6.0, 0.0), (0.5, 0.0)),
         (np.array([1.6, 0.0, np.pi]), SVEA, "PROCEED", (-3.0, 0.0), (0.5, 0.0)),
-        (
-            np.array([0.0, 2.0, 0.0]),
-            GO2.__class__(**{**GO2.__dict__, "robot_id": "go2b"}),
-            "HOLD",
-            None,
-            None,
-        ),
+        (np.array([0.0, 2.0, 0.0]), go2b, "HOLD", None, (0.0, 0.0)),
     ]
-    results, committed = verify_cycle(robots, obs, ROOM, CFG)
-    assert [c[0] for c in committed] == ["go2", "svea", "go2b"]
+    committed = [(spec.robot_id, other_robot_tube(q, spec, cmd, CFG)) for q, spec, _, _, cmd in robots]
+    planned = plan_candidates([r[:4] for r in robots], CFG, t_now=0.0)
+    results = [evaluate_candidates(p, obs, ROOM, [c for c in committed if c[0] != p.robot_id], CFG)
+               for p in planned]
+    # Head-on within reach of each other: both stop, each for the other's commitment.
     assert results[0].decision == "STOP" and results[0].certificates[4].robot_id == "svea"
     assert results[1].decision == "STOP" and results[1].certificates[4].robot_id == "go2"
     assert results[2].decision == "SAFE" and results[2].chosen_input == (0.0, 0.0)
