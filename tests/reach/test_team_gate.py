@@ -1,0 +1,117 @@
+"""Gate 4's team cycle as a pure object (services/reach/decide.py:TeamGate): driven here
+with explicit times and no bus, clock or service, as a reader of the decision code would.
+
+What a reviewer asks: a cycle's approvals enter the ledger before the next robot is
+evaluated and stay there for later cycles; the same inputs give the same decisions; a
+scene or event from the future, an older scene and telemetry on another robot's topic
+are refused by name; an invalidating event holds until a newer scene arrives.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from contracts import (
+    Action,
+    Decision,
+    FailureEvent,
+    Proposal,
+    RobotState,
+    Sigma,
+    StreamStamp,
+    SyncedPacket,
+    SyncedRobotState,
+)
+from services.reach.bench import _settings, bench_scene
+from services.reach.decide import TeamGate
+
+
+@pytest.fixture(scope="module")
+def lab() -> dict[str, Any]:
+    scene, poses, t_scene = bench_scene(2, dynamic=False)
+    return {"scene": scene, "poses": poses, "now": t_scene + 0.05, "settings": _settings(scene)}
+
+
+def _gate(lab: dict[str, Any]) -> TeamGate:
+    s = lab["settings"]
+    gate = TeamGate(s.robots, s.reach, pedestrian_speed=1.5, pedestrian_accel=None, camera_robot=s.camera_robot)
+    now = lab["now"]
+    for rid in s.robots:  # clocks the gate can place: stamps and command echoes of each robot
+        assert gate.telemetry_arrived(rid, rid, now - 0.05, now - 0.03)
+        assert gate.robot_state_arrived(RobotState(robot_id=rid, seq=1, stamp=now - 0.05, last_cmd_t_k=now - 0.06,
+                                                   last_cmd_received=now - 0.04), rid, now - 0.03)
+    return gate
+
+
+def _packet(lab: dict[str, Any], cycle_id: int, now: float) -> SyncedPacket:
+    robots = {rid: SyncedRobotState(robot_id=rid, pose=lab["poses"][rid], v=0.0, omega=0.0, yaw_rate=0.0,
+                                    mode="active", streams=[StreamStamp(stream="odom", seq=cycle_id,
+                                                                        stamp=now - 0.02)])
+              for rid in ("go2", "svea")}
+    return SyncedPacket(cycle_id=cycle_id, stamp=now - 0.02, robots=robots, skew=0.0)
+
+
+def _cycle(gate: TeamGate, packet: SyncedPacket, now: float) -> dict[str, Decision]:
+    cycle = gate.prepare_cycle(packet, now)
+    committed, planned = gate.plan_tubes(cycle)
+    out = {}
+    for rid in gate.robots:
+        decision, result = gate.verify(cycle, rid, committed, planned)
+        out[rid] = gate.settle(cycle, rid, decision, result, committed)
+    assert cycle.drain() == ([], [])  # nothing to count or log on a clean cycle
+    return out
+
+
+def _ready(lab: dict[str, Any]) -> TeamGate:
+    gate = _gate(lab)
+    assert gate.scene_arrived(lab["scene"], lab["now"]) is None
+    gate.proposal_arrived(Proposal(cycle_id=1, stamp=lab["now"] - 0.1, action=Action.PROCEED, backend="test"))
+    return gate
+
+
+def test_one_cycle_without_a_bus_approves_and_the_ledger_keeps_it_for_the_next(lab):
+    gate, now = _ready(lab), lab["now"]
+    decisions = _cycle(gate, _packet(lab, 1, now), now)
+    approved = [rid for rid, d in decisions.items() if d.sigma is Sigma.SAFE and d.label.moves]
+    assert approved, {rid: d.reason for rid, d in decisions.items()}
+    for rid in approved:
+        d = decisions[rid]
+        assert [e.u for e in gate.ledger.executing(rid, now)] == [(d.u_safe.v, d.u_safe.omega)]
+    # The next cycle starts from that ledger: the approved command may still be executing.
+    nxt = gate.prepare_cycle(_packet(lab, 2, now + 0.033), now + 0.033)
+    for rid in approved:
+        assert (decisions[rid].u_safe.v, decisions[rid].u_safe.omega) in nxt.inputs[rid].executing
+
+
+def test_the_same_inputs_give_the_same_decisions(lab):
+    now = lab["now"]
+    a = _cycle(_ready(lab), _packet(lab, 1, now), now)
+    b = _cycle(_ready(lab), _packet(lab, 1, now), now)
+    assert {r: d.model_dump() for r, d in a.items()} == {r: d.model_dump() for r, d in b.items()}
+
+
+def test_future_and_older_scenes_and_foreign_telemetry_are_refused_by_name(lab):
+    gate, now = _ready(lab), lab["now"]
+    scene = lab["scene"]
+    assert gate.scene_arrived(scene.model_copy(update={"observed_at": now + 1e6}), now) == "future_scene"
+    assert gate.scene_arrived(scene.model_copy(update={"observed_at": scene.observed_at - 1.0}), now) == "older_scene"
+    assert gate.scene is scene
+    assert not gate.telemetry_arrived("go2", "svea", now - 0.01, now)  # go2's stamp on svea's topic
+    assert not gate.telemetry_arrived("cart", "cart", now - 0.01, now)  # not in the team
+
+
+def test_an_event_holds_every_robot_until_a_newer_scene_and_a_forged_one_is_refused(lab):
+    gate, now = _ready(lab), lab["now"]
+    scene = lab["scene"]
+    ev = FailureEvent(stage="scene", reason="vlm_timeout", stamp=now, frame_stamp=scene.observed_at + 0.01)
+    assert gate.event_arrived(ev, "geometry", now) == "event_stage_mismatch"  # another service's topic
+    assert gate.event_arrived(ev.model_copy(update={"frame_stamp": now + 1e6}), "scene", now) == "future_event"
+    assert gate.invalid is None
+    assert gate.event_arrived(ev, "scene", now) is None and gate.invalid == ("vlm_timeout", ev.frame_stamp)
+    held = _cycle(gate, _packet(lab, 1, now), now)
+    assert all(not d.label.moves and "vlm_timeout" in d.reason for d in held.values()), \
+        {r: d.reason for r, d in held.items()}
+    newer = scene.model_copy(update={"observed_at": ev.frame_stamp, "cycle_id": scene.cycle_id + 1})
+    assert gate.scene_arrived(newer, now) is None and gate.invalid is None
