@@ -232,4 +232,4 @@ async def _after_the_fuzz(monitor: Bus, clock: SystemClock, services: dict[str, 
     real = seeds(clock.now())["geometry"].model_copy(update={"cycle_id": 424242})
     await monitor.publish(T.GEOMETRY, real.to_bytes())
     reach = services["reach"]
-    report.scene_replaced_after = await _wait(lambda: reach.scene is not None and reach.scene.cycle_id == 424242, 3.0)
+    report.scene_replaced_after = await _wait(lambda: reach.gate.scene is not None and reach.gate.scene.cycle_id == 424242, 3.0)
