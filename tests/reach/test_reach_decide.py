@@ -28,7 +28,6 @@ from contracts import (
     SyncedRobotState,
 )
 from contracts import topics as T
-from services.reach.bench import _settings, bench_scene
 from services.reach.decide import (
     CycleInputs,
     committed_tubes_for,
@@ -40,13 +39,6 @@ from services.reach.service import ReachService
 from shared.bus.memory import MemoryBroker
 from shared.clock import SimClock
 from shared.runtime import ServiceContext
-
-
-@pytest.fixture(scope="module")
-def lab() -> dict[str, Any]:
-    scene, poses, t_scene = bench_scene(2, dynamic=False)
-    settings = _settings(scene)
-    return {"scene": scene, "poses": poses, "now": t_scene + 0.05, "settings": settings}
 
 
 def _state(lab: dict[str, Any], rid: str, v: float = 0.0, omega: float = 0.0) -> SyncedRobotState:

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import pytest
-
 from contracts import (
     Action,
     Decision,
@@ -24,14 +22,7 @@ from contracts import (
     SyncedPacket,
     SyncedRobotState,
 )
-from services.reach.bench import _settings, bench_scene
 from services.reach.decide import TeamGate
-
-
-@pytest.fixture(scope="module")
-def lab() -> dict[str, Any]:
-    scene, poses, t_scene = bench_scene(2, dynamic=False)
-    return {"scene": scene, "poses": poses, "now": t_scene + 0.05, "settings": _settings(scene)}
 
 
 def _gate(lab: dict[str, Any]) -> TeamGate:
