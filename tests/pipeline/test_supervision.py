@@ -32,6 +32,7 @@ class Monitor:
         self.lock = threading.Lock()
         self.packets: list[tuple[float, CommandPacket]] = []
         self.status: dict[str, AgentStatus] = {}
+        self.online_at: dict[str, float] = {}  # when each agent last said it is online
         c = mqtt.Client(callback_api_version=mqtt.CallbackAPIVersion.VERSION2, client_id="test-supervision",
                         protocol=mqtt.MQTTv5)
         c.on_message = self._on_message
@@ -48,6 +49,8 @@ class Monitor:
             elif msg.payload:
                 st = AgentStatus.from_bytes(msg.payload)
                 self.status[st.robot_id] = st
+                if st.online and not msg.retain:
+                    self.online_at[st.robot_id] = time.time()
 
     def safe_since(self, t0: float) -> dict[str, int]:
         with self.lock:
@@ -76,6 +79,17 @@ class Monitor:
                 return
             time.sleep(0.1)
         raise AssertionError(f"no decisions for both robots after recovery: {self.decided_since(t0)}")
+
+    def wait_for_agent(self, robot: str, t0: float, timeout: float) -> None:
+        """Until the robot's agent says it is online after `t0` (a restarted agent is up:
+        on two loaded cores its start-up alone took more than the 5 s the test once gave)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.lock:
+                if self.online_at.get(robot, 0.0) > t0:
+                    return
+            time.sleep(0.1)
+        raise AssertionError(f"the {robot} agent did not come back online")
 
     def wait_for_motion(self, t0: float, timeout: float) -> None:
         deadline = time.monotonic() + timeout
@@ -138,6 +152,8 @@ def test_killed_processes_are_restarted_robots_hold_meanwhile_and_stop_on_exit(t
             kills[victim] = time.time()
             os.kill(pids[victim], signal.SIGKILL)
             time.sleep(3.0)  # let the outage outlast every command in force (T_valid ≤ 2 s)
+            if victim.startswith("agent-"):
+                monitor.wait_for_agent(victim.removeprefix("agent-"), kills[victim], 30)
             monitor.wait_for_pipeline(time.time(), 30)
             print(f"recovery {victim}: decisions for both robots {time.time() - kills[victim]:.1f} s after the kill")
         # The broker itself: restarted on the same port, every client reconnects.
