@@ -6,9 +6,9 @@ and, for a camera robot, sensor_msgs/CompressedImage (a grey JPEG), all stamped 
 ROS time (the system clock, as a chrony-synchronised robot would), with the ROS 2
 sensor-data QoS; it subscribes to cmd_vel (Twist or TwistStamped, reliable).
 
-Every received cmd_vel is appended to `out` as a JSON line `{"t", "sent", "robot", "v",
-"omega"}` (t: system clock at receipt; sent: a TwistStamped's header stamp, else null), so a
-test sees what the robot saw. A file
+Every received cmd_vel is appended to `out` as a JSON line `{"t", "gap", "sent", "robot",
+"v", "omega"}` (t: system clock when this process took it, which arrived within `gap`
+before; sent: a TwistStamped's header stamp, else null), so a test sees what the robot saw. A file
 `<control>/<robot>.odom_off` silences that robot's odometry while it exists (a crashed
 localisation node). SPEC: {"domain_id", "out", "control", "robots": {id: {"odom",
 "imu", "camera"|null, "cmd_vel", "cmd_type", "odom_rate", "imu_rate", "camera_rate",
@@ -53,9 +53,13 @@ class FakeRos2Robot:
         cmd_type = M.TwistStamped if spec.get("cmd_type") == "TwistStamped" else M.Twist
         self.cmd_r = DataReader(dp, Topic(dp, dds_topic(spec["cmd_vel"]), cmd_type), qos=COMMAND_QOS)
         self.frames = 0
+        self.last_step = time.time()
         self.next = {"odom": 0.0, "imu": 0.0, "camera": 0.0}
 
     def step(self, now: float) -> None:
+        # A cmd_vel taken now arrived after the previous step: `gap` says how long this
+        # process was away (a stall on a loaded machine delays every receipt by that).
+        gap, self.last_step = now - self.last_step, now
         for msg in self.cmd_r.take(N=64):
             twist = msg.twist if isinstance(msg, M.TwistStamped) else msg
             if not isinstance(twist, M.Twist):
@@ -66,7 +70,7 @@ class FakeRos2Robot:
             # "sent" the sender's stamp, for a TwistStamped (what the agent decided when).
             sent = (msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
                     if isinstance(msg, M.TwistStamped) else None)
-            self.out.write(json.dumps({"t": now, "sent": sent, "robot": self.rid,
+            self.out.write(json.dumps({"t": now, "gap": gap, "sent": sent, "robot": self.rid,
                                        "v": self.v, "omega": self.omega}) + "\n")
             self.out.flush()
         self._advance(now)

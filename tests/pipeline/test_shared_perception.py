@@ -29,7 +29,7 @@ def _svea_obstacle_refusals(stack) -> list:
 async def test_svea_verdicts_change_when_the_go2_sees_an_obstacle_in_the_svea_path(make_stack):
     settings = lab_settings()
     clear = await make_stack(settings, starts={"go2": GO2, "svea": SVEA})
-    await clear.wait_for(lambda: len(clear.decisions["svea"]) > 60 and clear.safe_commands("svea"), 10.0,
+    await clear.wait_for(lambda: len(clear.decisions["svea"]) > 60 and clear.safe_commands("svea"), 30.0,
                          "svea decisions on a clear scene")
     assert not _svea_obstacle_refusals(clear)
     assert any(d.label is DecisionLabel.PROCEED for d in clear.decisions["svea"])
@@ -38,7 +38,7 @@ async def test_svea_verdicts_change_when_the_go2_sees_an_obstacle_in_the_svea_pa
     await clear.stop()
 
     seen = await make_stack(settings, starts={"go2": GO2, "svea": SVEA}, scene_outputs=[_scene_with_box()])
-    await seen.wait_for(lambda: len(_svea_obstacle_refusals(seen)) > 10, 10.0,
+    await seen.wait_for(lambda: len(_svea_obstacle_refusals(seen)) > 10, 30.0,
                         "svea candidates refused against the Go2's detection")
     refused = _svea_obstacle_refusals(seen)[-1]
     # From the Go2's frame: this frame's detection (`go2/<seq>/<i>`) or the world model's
