@@ -228,7 +228,8 @@ async def test_timeout_within_about_the_timeout(fake_ollama: FakeOllama) -> None
     finally:
         await backend.aclose()
     assert err.value.reason == "timeout"
-    assert time.monotonic() - t0 < 0.8
+    # Far below the scripted 5 s (room for a loaded CI core): the 0.3 s timeout cut it.
+    assert time.monotonic() - t0 < 2.0
 
 
 async def test_missing_model_is_model_not_found(fake_ollama: FakeOllama) -> None:

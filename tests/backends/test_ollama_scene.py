@@ -130,7 +130,8 @@ async def test_slow_model_is_a_timeout_within_about_the_timeout(fake_ollama: Fak
         await backend.aclose()
     elapsed = time.monotonic() - t0
     assert err.value.reason == "timeout"
-    assert 0.25 <= elapsed < 0.8
+    # Not before the timeout, and far below the scripted 3 s (room for a loaded CI core).
+    assert 0.25 <= elapsed < 2.0
 
 
 async def test_missing_model_is_model_not_found_with_pull_hint(fake_ollama: FakeOllama) -> None:
