@@ -1,17 +1,17 @@
 """Gate 4 wiring: at every synced packet, verify each robot and publish its Decision.
 
 Inputs: synced packets (cycle rate), the latest geometric scene and proposal, failure
-events that invalidate the scene, and each robot's telemetry stamps and command echoes
-(its clock offset bounds, shared/clock_offset.py). What the gate decides, and keeps
-between packets, is `decide.TeamGate` (pure: every time is an argument); this module
-subscribes, reads the clock, counts, logs and publishes.
+events that invalidate the scene, and each robot's state stamps and command echoes (its
+clock offset bounds, shared/clock_offset.py). What the gate decides, and keeps between
+packets, is `decide.TeamGate` (pure: every time is an argument); this module subscribes,
+reads the clock, counts, logs and publishes.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from contracts import FailureEvent, GeometricScene, Odometry, Proposal, RobotState, SyncedPacket
+from contracts import FailureEvent, GeometricScene, Proposal, RobotState, SyncedPacket
 from contracts import topics as T
 from services.reach.decide import TeamCycle, TeamGate
 from shared.bus import Message
@@ -36,14 +36,16 @@ class ReachService(Service):
         await ctx.subscribe(T.GEOMETRY, self.on_scene, model=GeometricScene)
         await ctx.subscribe(T.PROPOSAL, self.on_proposal, model=Proposal)
         await ctx.subscribe(T.ALL_EVENTS, self.on_event, model=FailureEvent)
-        # Telemetry for the clock-offset bounds and the ledger: the newest message of each
-        # robot's topic is enough, and it must not queue behind the others (one FIFO per
-        # broker connection: 8 robots' odometry and state ahead of every synced packet).
+        # Robot states for the clock-offset bounds (stamp and command echo) and the ledger;
+        # the newest of each robot's topic is enough. Not odometry: the sync gate reads it,
+        # and here its 60 Hz per robot only added stamps to a bound that the 10 Hz states
+        # already make (S1-S4 decide the same without it) while it queued in front of every
+        # synced packet on this connection's one FIFO: with 8 robots sync_out → reach_in
+        # grew to 1.8 s (`bench load`), 0.1 s without it.
         # Sound: a sample handled later than it arrived only loosens its offset bound
         # (θ ≥ stamp − handling time ≥ stamp − arrival time), a skipped one only removes
         # an observation, and a state's last applied cycle only grows, so the ledger keeps
         # at least what the skipped states would have let it forget.
-        await ctx.subscribe(T.ALL_ODOM, self.on_odom, model=Odometry, latest_only=True)
         await ctx.subscribe(T.ALL_STATE, self.on_robot_state, model=RobotState, latest_only=True)
         # Only the newest packet matters: one that arrives while a cycle is being decided
         # replaces any older one still waiting (counted), so no backlog builds up.
@@ -63,10 +65,6 @@ class ReachService(Service):
         refused = self.gate.event_arrived(event, T.stage_of(raw.topic), self.ctx.clock.now())
         if refused is not None:
             self.ctx.count(f"rejected.{refused}")
-
-    async def on_odom(self, odom: Odometry, raw: Message) -> None:
-        if not self.gate.telemetry_arrived(odom.robot_id, T.robot_of(raw.topic), odom.stamp, self.ctx.clock.now()):
-            self.ctx.count("rejected.clock_sample")
 
     async def on_robot_state(self, state: RobotState, raw: Message) -> None:
         if not self.gate.robot_state_arrived(state, T.robot_of(raw.topic), self.ctx.clock.now()):
