@@ -9,7 +9,11 @@ Measured (after a warm-up, over `--seconds`):
 - `e2e_p50_ms` / `e2e_p99_ms`: oldest robot stamp the decision used → command packet
   received by a client on the broker (what a robot would see), one machine, one clock;
 - `rss_growth_pct`: largest growth of a service's resident memory over the measurement;
-- `lost_commands`: decisions for which no command packet arrived.
+- `lost_commands`: decisions for which no command packet arrived;
+- `in_time_pct`: the share of those command packets that arrived within their own
+  T_valid of the state they were computed from (what a robot could still act on: a
+  command older than that is refused as stale). A high decision rate on old packets
+  shows here, not in `decision_rate_hz`.
 
 The robots live in one extra process (`python -m shared.loadbench robots ...`): on a real
 team every robot has its own computer, so their agents are kept off the server's process
@@ -94,6 +98,7 @@ class Recorder:
         self.decisions: dict[tuple[str, int], Decision] = {}
         self.commands: dict[tuple[str, int], float] = {}
         self.e2e: list[float] = []
+        self.in_time: list[bool] = []
         self.gate: list[float] = []
         c = mqtt.Client(callback_api_version=mqtt.CallbackAPIVersion.VERSION2, client_id="reachgate-bench-load",
                         protocol=mqtt.MQTTv5)
@@ -124,7 +129,9 @@ class Recorder:
                 # still on their way when it closes.
                 self.commands[(p.robot_id, p.cycle_id)] = now
                 if self.measuring and "sensor" in p.trace.marks:
-                    self.e2e.append((now - p.trace.marks["sensor"]) * 1e3)
+                    age = now - p.trace.marks["sensor"]
+                    self.e2e.append(age * 1e3)
+                    self.in_time.append(age <= p.T_valid)
 
     def close(self) -> None:
         self._client.loop_stop()
@@ -219,6 +226,7 @@ def run_load(n: int, seconds: float, *, warmup: float = 90.0, settle: float = 3.
             "e2e_p99_ms": round(_pct(rec.e2e, 0.99), 1),
             "rss_growth_pct": round(max(growth, default=0.0), 2),
             "lost_commands": lost,
+            "in_time_pct": round(100.0 * statistics.fmean(rec.in_time), 1) if rec.in_time else 0.0,
             "decisions_per_robot": per_robot,
             "restarts": restarts,
             "logs": str(tmp),

@@ -47,7 +47,7 @@ SUBSCRIBED: dict[str, tuple[str, ...]] = {
     "scene": ("frame",),
     "geometry": ("scene", "synced"),
     "reasoner": ("geometry", "synced"),
-    "reach": ("geometry", "proposal", "events", "cmd", "synced"),
+    "reach": ("geometry", "proposal", "events", "state", "synced"),
     "command": ("decision", "events"),
 }
 

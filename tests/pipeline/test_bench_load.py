@@ -21,7 +21,7 @@ def test_bench_load_prints_the_promised_keys_from_a_real_stack(tmp_path: Path):
     assert out.returncode == 0, out.stderr
     res = json.loads(out.stdout.strip().splitlines()[-1])
     for key in ("robots", "decision_rate_hz", "gate_p50_ms", "e2e_p50_ms", "e2e_p99_ms", "rss_growth_pct",
-                "lost_commands"):
+                "lost_commands", "in_time_pct"):
         assert key in res, key
     assert res["robots"] == 3
     assert res["decision_rate_hz"] > 0 and res["e2e_p50_ms"] > 0  # decisions flowed to every robot
