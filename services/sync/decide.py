@@ -20,6 +20,15 @@ from dataclasses import dataclass, field
 from itertools import combinations
 from typing import Any
 
+from contracts import (
+    FrameRef,
+    LatencyTrace,
+    Odometry,
+    Pose,
+    StreamStamp,
+    SyncedPacket,
+    SyncedRobotState,
+)
 from services.sync.settings import SyncSettings
 from shared.limits import at_most, finite
 
@@ -196,3 +205,49 @@ def admit_robots(
         first = next((a.held for a in out.values() if a.held is not None), None)
         return first if first is not None else Refusal("missing_stream", "no robot configured")
     return out
+
+
+@dataclass(frozen=True)
+class Arrival:
+    """A buffered sample's message and when it arrived (server clock: `sync_in`)."""
+
+    msg: Any
+    received: float
+
+
+def frame_to_publish(frame_stamps: Sequence[float], caught_up_to: float, now: float,
+                     frame_wait: float) -> int | None:
+    """Index of the newest waiting frame that is ready, or None: ready when the camera
+    robot's streams have caught up with its stamp (its pose is the one at the stamp, not
+    an extrapolation) or it has waited `frame_wait`. The older ones are superseded."""
+    ready = [i for i, t in enumerate(frame_stamps) if t <= caught_up_to or not now - t < frame_wait]
+    return ready[-1] if ready else None
+
+
+def synced_packet(admitted: Sequence[RobotAdmission], streams: Sequence[str], *, cycle_id: int, now: float,
+                  sync_out: float, frame: FrameRef | None) -> SyncedPacket:
+    """A packet of these robots' states (samples hold `Arrival`s of odometry, IMU and
+    robot state, in `streams` order). The trace's `sensor` mark is the oldest stamp of
+    the admitted robots: a held robot's old state is its own, carried with its age for
+    the others' tubes, not the start of every robot's latency."""
+    robots = {}
+    used: list[Sample] = []
+    for adm in admitted:
+        rid = adm.robot_id
+        od_s, im_s, st_s = (adm.samples[(rid, s)] for s in streams)
+        if adm.held is None:
+            used.extend(adm.samples.values())
+        od: Odometry = od_s.value.msg
+        robots[rid] = SyncedRobotState(
+            robot_id=rid,
+            pose=Pose(x=od.x, y=od.y, theta=od.theta, sigma_xy=od.sigma_xy, sigma_theta=od.sigma_theta),
+            v=od.v, omega=od.omega, yaw_rate=im_s.value.msg.yaw_rate, mode=st_s.value.msg.mode,
+            streams=[StreamStamp(stream=k[1], seq=x.seq, stamp=x.stamp)
+                     for k, x in adm.samples.items() if k[0] == rid],
+            held=f"{adm.held.reason}: {adm.held.detail}" if adm.held is not None else None,
+        )
+    trace = LatencyTrace(marks={"sensor": min(x.stamp for x in used),
+                                "sync_in": max(x.value.received for x in used),
+                                "sync_out": sync_out})
+    skew = max((a.skew for a in admitted if a.held is None), default=0.0)
+    return SyncedPacket(cycle_id=cycle_id, stamp=now, robots=robots, frame=frame, skew=skew, trace=trace)

@@ -32,25 +32,23 @@ from contracts import (
     CameraFrameHeader,
     FrameRef,
     Imu,
-    LatencyTrace,
     Odometry,
     Pose,
     RobotState,
-    StreamStamp,
-    SyncedPacket,
-    SyncedRobotState,
     decode_frame,
     encode_frame,
 )
 from contracts import topics as T
 from services.sync.decide import (
+    Arrival,
     Refusal,
     RobotAdmission,
-    Sample,
     StreamBuffers,
     StreamKey,
     admit_robots,
     assemble,
+    frame_to_publish,
+    synced_packet,
 )
 from shared.bus import Message
 from shared.runtime import Service, ServiceContext
@@ -61,12 +59,6 @@ if TYPE_CHECKING:
 STATE_STREAMS = ("odom", "imu", "state")
 #: Frames held back at most while the camera robot's streams catch up with their stamps.
 MAX_PENDING_FRAMES = 8
-
-
-@dataclass(frozen=True)
-class _Arrival:
-    msg: Any
-    received: float
 
 
 @dataclass(frozen=True)
@@ -114,7 +106,7 @@ class SyncService(Service):
             ctx.log.warning("robot_id_mismatch", topic=topic, robot_id=key[0])
             return False
         before = self.buffers.evicted
-        refusal = self.buffers.ingest(key, seq, stamp, _Arrival(value, ctx.clock.now()), self.robot_now(key[0]))
+        refusal = self.buffers.ingest(key, seq, stamp, Arrival(value, ctx.clock.now()), self.robot_now(key[0]))
         if self.buffers.evicted > before:
             n = self.buffers.evicted - before
             ctx.count("rejected.ahead_of_clock_evicted", n)
@@ -169,7 +161,8 @@ class SyncService(Service):
             await self._refuse(ctx, result)
         else:
             self._last_refusal.pop(None, None)
-            packet = self._packet(list(result.values()), now, frame=None)
+            packet = synced_packet(list(result.values()), STATE_STREAMS, cycle_id=self.cycle_id, now=now,
+                                   sync_out=ctx.clock.now(), frame=None)
             await ctx.publish(T.SYNCED, packet)
             held: dict[str, dict[str, Refusal]] = {}
             for rid, adm in result.items():
@@ -197,11 +190,9 @@ class SyncService(Service):
         newest = [self.buffers.latest(k, now) for k in needed]
         stamps = [s.stamp for s in newest if s is not None]
         caught_up_to = min(stamps) if len(stamps) == len(needed) else float("-inf")
-        ready = [i for i, f in enumerate(waiting)
-                 if f.header.stamp <= caught_up_to or not now - f.header.stamp < self.cfg.frame_wait]
-        if not ready:
+        pick = frame_to_publish([f.header.stamp for f in waiting], caught_up_to, now, self.cfg.frame_wait)
+        if pick is None:
             return
-        pick = ready[-1]
         pending = waiting[pick]
         if pick:
             ctx.count("dropped.superseded.camera", pick)
@@ -219,7 +210,8 @@ class SyncService(Service):
                          height=pending.header.height,
                          camera_pose=Pose(x=odom.x, y=odom.y, theta=odom.theta,
                                           sigma_xy=odom.sigma_xy, sigma_theta=odom.sigma_theta))
-        packet = self._packet([RobotAdmission(cam, result.samples, None, result.skew)], now, frame=frame)
+        packet = synced_packet([RobotAdmission(cam, result.samples, None, result.skew)], STATE_STREAMS,
+                               cycle_id=self.cycle_id, now=now, sync_out=ctx.clock.now(), frame=frame)
         await ctx.publish(T.SYNCED_FRAME, encode_frame(packet, pending.jpeg))
 
     def _repeat(self, key: str | None, reason: str) -> tuple[bool, int]:
@@ -256,30 +248,3 @@ class SyncService(Service):
             ctx.count(f"rejected.{reason}", len(refusals) - 1)
         await ctx.fail(reason, detail=detail, cycle_id=self.cycle_id, robots=list(refusals),
                        log=changed or repeats % 30 == 0)
-
-    def _packet(self, admitted: list[RobotAdmission], now: float, frame: FrameRef | None) -> SyncedPacket:
-        """A packet of these robots' states. The trace's `sensor` mark is the oldest stamp
-        of the admitted robots: a held robot's old state is its own, carried with its age
-        for the others' tubes, not the start of every robot's latency."""
-        robots = {}
-        used: list[Sample] = []
-        for adm in admitted:
-            rid = adm.robot_id
-            od_s, im_s, st_s = (adm.samples[(rid, s)] for s in STATE_STREAMS)
-            if adm.held is None:
-                used.extend(adm.samples.values())
-            od: Odometry = od_s.value.msg
-            robots[rid] = SyncedRobotState(
-                robot_id=rid,
-                pose=Pose(x=od.x, y=od.y, theta=od.theta, sigma_xy=od.sigma_xy, sigma_theta=od.sigma_theta),
-                v=od.v, omega=od.omega, yaw_rate=im_s.value.msg.yaw_rate, mode=st_s.value.msg.mode,
-                streams=[StreamStamp(stream=k[1], seq=x.seq, stamp=x.stamp)
-                         for k, x in adm.samples.items() if k[0] == rid],
-                held=f"{adm.held.reason}: {adm.held.detail}" if adm.held is not None else None,
-            )
-        trace = LatencyTrace(marks={"sensor": min(x.stamp for x in used),
-                                    "sync_in": max(x.value.received for x in used),
-                                    "sync_out": self.ctx.clock.now()})
-        skew = max((a.skew for a in admitted if a.held is None), default=0.0)
-        return SyncedPacket(cycle_id=self.cycle_id, stamp=now, robots=robots, frame=frame,
-                            skew=skew, trace=trace)

@@ -117,3 +117,33 @@ def test_a_robot_never_heard_from_or_no_robot_admitted_refuses_the_team():
     _feed(b, "svea", 10.0, streams=("state",))
     out = admit_robots(b, ["go2", "svea"], ("odom", "imu", "state"), now=11.0)  # everyone stale
     assert isinstance(out, Refusal) and out.reason == "stale_input"
+
+
+def test_the_newest_ready_frame_is_published_and_none_before_its_state_caught_up():
+    from services.sync.decide import frame_to_publish
+
+    # The camera robot's streams reach 10.05: frames up to it are ready, the newest wins.
+    assert frame_to_publish([10.00, 10.04, 10.08], caught_up_to=10.05, now=10.09, frame_wait=0.1) == 1
+    # None ready yet: the state has not reached the frame's stamp and it has not waited.
+    assert frame_to_publish([10.08], caught_up_to=10.05, now=10.09, frame_wait=0.1) is None
+    # Waited `frame_wait`: published with the nearest state rather than held for ever.
+    assert frame_to_publish([10.08], caught_up_to=10.05, now=10.19, frame_wait=0.1) == 0
+    assert frame_to_publish([], caught_up_to=10.05, now=10.18, frame_wait=0.1) is None
+
+
+def test_a_packet_starts_its_latency_at_the_oldest_admitted_stamp_not_a_held_robots():
+    from contracts import Imu, Odometry, RobotState
+    from services.sync.decide import Arrival, RobotAdmission, Sample, synced_packet
+
+    def adm(rid, stamp, held=None):
+        msgs = {"odom": Odometry(robot_id=rid, seq=1, stamp=stamp, x=1.0, y=2.0, theta=0.1, v=0.3, omega=0.0),
+                "imu": Imu(robot_id=rid, seq=1, stamp=stamp, yaw_rate=0.02),
+                "state": RobotState(robot_id=rid, seq=1, stamp=stamp)}
+        samples = {(rid, k): Sample(seq=1, stamp=stamp, value=Arrival(m, stamp + 0.01)) for k, m in msgs.items()}
+        return RobotAdmission(rid, samples, held, 0.0)
+
+    packet = synced_packet([adm("go2", 10.0), adm("svea", 8.0, Refusal("stale_input", "old"))],
+                           ("odom", "imu", "state"), cycle_id=3, now=10.05, sync_out=10.06, frame=None)
+    assert packet.trace.marks == {"sensor": 10.0, "sync_in": 10.01, "sync_out": 10.06}
+    assert packet.robots["svea"].held == "stale_input: old" and packet.robots["go2"].held is None
+    assert packet.robots["go2"].pose.x == 1.0 and packet.robots["go2"].yaw_rate == 0.02
