@@ -1120,21 +1120,14 @@ class TeamGate:
         lead = bounds.high if bounds is not None and at_most(bounds.high, self.cfg.max_clock_offset_s) else 0.0
         return self.cfg.max_future_s + max(0.0, lead)
 
-    def telemetry_arrived(self, robot_id: str, topic_robot: str | None, stamp: float, now: float) -> bool:
-        """A telemetry stamp for the robot's clock-offset bound; False: refused (unknown
-        robot, or a payload on another robot's topic)."""
-        est = self.offsets.get(robot_id)
-        if est is None or topic_robot != robot_id:
-            return False
-        est.telemetry(stamp, now)
-        return True
-
     def robot_state_arrived(self, state: RobotState, topic_robot: str | None, now: float) -> bool:
         """A robot's state: its stamp and command echo bound its clock offset, and its
-        last applied cycle lets the ledger forget what it replaced; False: refused."""
-        if not self.telemetry_arrived(state.robot_id, topic_robot, state.stamp, now):
+        last applied cycle lets the ledger forget what it replaced; False: refused
+        (unknown robot, or a payload on another robot's topic)."""
+        est = self.offsets.get(state.robot_id)
+        if est is None or topic_robot != state.robot_id:
             return False
-        est = self.offsets[state.robot_id]
+        est.telemetry(state.stamp, now)
         if state.last_cmd_t_k is not None and state.last_cmd_received is not None:
             est.echo(state.last_cmd_t_k, state.last_cmd_received, now)
         if state.last_applied_cycle is not None:
@@ -1219,7 +1212,7 @@ class TeamGate:
             if state is None:
                 assert hold is not None  # (a robot the packet lacks is always held)
                 cycle.counters.extend(hold.counters)
-                cycle.early[rid] = held_decision(packet, rid, now, packet.trace.marks.get("sensor", packet.stamp),
+                cycle.early[rid] = held_decision(packet.cycle_id, rid, now, packet.trace.marks.get("sensor", packet.stamp),
                                                  trace, hold.reason)
                 continue
             view = views[rid]
@@ -1230,7 +1223,7 @@ class TeamGate:
             cycle.inputs[rid] = inp
             if hold is not None:
                 cycle.counters.extend(hold.counters)
-                cycle.early[rid] = held_decision(packet, rid, now, inp.sensor_stamp, trace, hold.reason)
+                cycle.early[rid] = held_decision(packet.cycle_id, rid, now, inp.sensor_stamp, trace, hold.reason)
                 continue
             try:
                 sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),
@@ -1334,10 +1327,10 @@ class TeamGate:
         return LatencyTrace(marks=marks, model=model)
 
 
-def held_decision(packet: SyncedPacket, rid: str, now: float, sensor: float, trace: LatencyTrace,
+def held_decision(cycle_id: int, rid: str, now: float, sensor: float, trace: LatencyTrace,
                   reason: str) -> Decision:
     """HOLD before the engine is asked (the reason names what is missing)."""
-    return Decision(cycle_id=packet.cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
+    return Decision(cycle_id=cycle_id, robot_id=rid, stamp=now, sensor_stamp=sensor,
                     label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None, reason=reason, trace=trace)
 
 
@@ -1345,9 +1338,7 @@ def gate_error(cycle: TeamCycle, rid: str, inp: CycleInputs, exc: Exception) -> 
     """A bug or a malformed scene must still end in an explicit HOLD for this robot (the
     service counts and logs the error)."""
     cycle.errors.append((rid, inp.cycle_id, exc))
-    return Decision(cycle_id=inp.cycle_id, robot_id=rid, stamp=inp.now, sensor_stamp=inp.sensor_stamp,
-                    label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
-                    reason=f"gate_error:{type(exc).__name__}", trace=inp.trace)
+    return held_decision(inp.cycle_id, rid, inp.now, inp.sensor_stamp, inp.trace, f"gate_error:{type(exc).__name__}")
 
 
 def sensor_stamp(view: ClockView, packet: SyncedPacket) -> float:

@@ -41,7 +41,7 @@ class ReachService(Service):
         # and here its 60 Hz per robot only added stamps to a bound that the 10 Hz states
         # already make (S1-S4 decide the same without it) while it queued in front of every
         # synced packet on this connection's one FIFO: with 8 robots sync_out → reach_in
-        # grew to 1.8 s (`bench load`), 0.1 s without it.
+        # grew to 1.7 s (p50, `bench load`), 42 ms without it.
         # Sound: a sample handled later than it arrived only loosens its offset bound
         # (θ ≥ stamp − handling time ≥ stamp − arrival time), a skipped one only removes
         # an observation, and a state's last applied cycle only grows, so the ledger keeps

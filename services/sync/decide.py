@@ -207,6 +207,11 @@ def admit_robots(
     return out
 
 
+#: A robot's state streams, in the order a synced state combines them: the pose (odom),
+#: the yaw rate (imu) and the mode (state).
+STATE_STREAMS = ("odom", "imu", "state")
+
+
 @dataclass(frozen=True)
 class Arrival:
     """A buffered sample's message and when it arrived (server clock: `sync_in`)."""
@@ -224,17 +229,17 @@ def frame_to_publish(frame_stamps: Sequence[float], caught_up_to: float, now: fl
     return ready[-1] if ready else None
 
 
-def synced_packet(admitted: Sequence[RobotAdmission], streams: Sequence[str], *, cycle_id: int, now: float,
-                  sync_out: float, frame: FrameRef | None) -> SyncedPacket:
-    """A packet of these robots' states (samples hold `Arrival`s of odometry, IMU and
-    robot state, in `streams` order). The trace's `sensor` mark is the oldest stamp of
+def synced_packet(admitted: Sequence[RobotAdmission], *, cycle_id: int, now: float, sync_out: float,
+                  frame: FrameRef | None) -> SyncedPacket:
+    """A packet of these robots' states (samples hold `Arrival`s of their
+    `STATE_STREAMS`). The trace's `sensor` mark is the oldest stamp of
     the admitted robots: a held robot's old state is its own, carried with its age for
     the others' tubes, not the start of every robot's latency."""
     robots = {}
     used: list[Sample] = []
     for adm in admitted:
         rid = adm.robot_id
-        od_s, im_s, st_s = (adm.samples[(rid, s)] for s in streams)
+        od_s, im_s, st_s = (adm.samples[(rid, s)] for s in STATE_STREAMS)
         if adm.held is None:
             used.extend(adm.samples.values())
         od: Odometry = od_s.value.msg

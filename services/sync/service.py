@@ -40,6 +40,7 @@ from contracts import (
 )
 from contracts import topics as T
 from services.sync.decide import (
+    STATE_STREAMS,
     Arrival,
     Refusal,
     RobotAdmission,
@@ -56,7 +57,6 @@ from shared.runtime import Service, ServiceContext
 if TYPE_CHECKING:
     from services.settings import Settings
 
-STATE_STREAMS = ("odom", "imu", "state")
 #: Frames held back at most while the camera robot's streams catch up with their stamps.
 MAX_PENDING_FRAMES = 8
 
@@ -82,7 +82,6 @@ class SyncService(Service):
         self.pending: dict[str, list[_PendingFrame]] = {}
         #: Last refusal reason and its repeats, per robot held (None: the whole team).
         self._last_refusal: dict[str | None, tuple[str, int]] = {}
-        self.required: list[StreamKey] = [(r, s) for r in settings.robots for s in STATE_STREAMS]
 
     async def setup(self, ctx: ServiceContext) -> None:
         await ctx.subscribe(T.ALL_ODOM, self._on_stream("odom"), model=Odometry)
@@ -161,8 +160,8 @@ class SyncService(Service):
             await self._refuse(ctx, result)
         else:
             self._last_refusal.pop(None, None)
-            packet = synced_packet(list(result.values()), STATE_STREAMS, cycle_id=self.cycle_id, now=now,
-                                   sync_out=ctx.clock.now(), frame=None)
+            packet = synced_packet(list(result.values()), cycle_id=self.cycle_id, now=now, sync_out=ctx.clock.now(),
+                                   frame=None)
             await ctx.publish(T.SYNCED, packet)
             held: dict[str, dict[str, Refusal]] = {}
             for rid, adm in result.items():
@@ -210,8 +209,8 @@ class SyncService(Service):
                          height=pending.header.height,
                          camera_pose=Pose(x=odom.x, y=odom.y, theta=odom.theta,
                                           sigma_xy=odom.sigma_xy, sigma_theta=odom.sigma_theta))
-        packet = synced_packet([RobotAdmission(cam, result.samples, None, result.skew)], STATE_STREAMS,
-                               cycle_id=self.cycle_id, now=now, sync_out=ctx.clock.now(), frame=frame)
+        packet = synced_packet([RobotAdmission(cam, result.samples, None, result.skew)], cycle_id=self.cycle_id,
+                               now=now, sync_out=ctx.clock.now(), frame=frame)
         await ctx.publish(T.SYNCED_FRAME, encode_frame(packet, pending.jpeg))
 
     def _repeat(self, key: str | None, reason: str) -> tuple[bool, int]:

@@ -143,7 +143,7 @@ def test_a_packet_starts_its_latency_at_the_oldest_admitted_stamp_not_a_held_rob
         return RobotAdmission(rid, samples, held, 0.0)
 
     packet = synced_packet([adm("go2", 10.0), adm("svea", 8.0, Refusal("stale_input", "old"))],
-                           ("odom", "imu", "state"), cycle_id=3, now=10.05, sync_out=10.06, frame=None)
+                           cycle_id=3, now=10.05, sync_out=10.06, frame=None)
     assert packet.trace.marks == {"sensor": 10.0, "sync_in": 10.01, "sync_out": 10.06}
     assert packet.robots["svea"].held == "stale_input: old" and packet.robots["go2"].held is None
     assert packet.robots["go2"].pose.x == 1.0 and packet.robots["go2"].yaw_rate == 0.02

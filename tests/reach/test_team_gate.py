@@ -30,7 +30,6 @@ def _gate(lab: dict[str, Any]) -> TeamGate:
     gate = TeamGate(s.robots, s.reach, pedestrian_speed=1.5, pedestrian_accel=None, camera_robot=s.camera_robot)
     now = lab["now"]
     for rid in s.robots:  # clocks the gate can place: stamps and command echoes of each robot
-        assert gate.telemetry_arrived(rid, rid, now - 0.05, now - 0.03)
         assert gate.robot_state_arrived(RobotState(robot_id=rid, seq=1, stamp=now - 0.05, last_cmd_t_k=now - 0.06,
                                                    last_cmd_received=now - 0.04), rid, now - 0.03)
     return gate
@@ -89,8 +88,8 @@ def test_future_and_older_scenes_and_foreign_telemetry_are_refused_by_name(lab):
     assert gate.scene_arrived(scene.model_copy(update={"observed_at": now + 1e6}), now) == "future_scene"
     assert gate.scene_arrived(scene.model_copy(update={"observed_at": scene.observed_at - 1.0}), now) == "older_scene"
     assert gate.scene is scene
-    assert not gate.telemetry_arrived("go2", "svea", now - 0.01, now)  # go2's stamp on svea's topic
-    assert not gate.telemetry_arrived("cart", "cart", now - 0.01, now)  # not in the team
+    assert not gate.robot_state_arrived(RobotState(robot_id="go2", seq=2, stamp=now - 0.01), "svea", now)  # on svea's topic
+    assert not gate.robot_state_arrived(RobotState(robot_id="cart", seq=2, stamp=now - 0.01), "cart", now)  # not in the team
 
 
 def test_an_event_holds_every_robot_until_a_newer_scene_and_a_forged_one_is_refused(lab):
