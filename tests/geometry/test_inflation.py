@@ -32,7 +32,12 @@ def star_polygons(draw: st.DrawFn) -> shapely.Polygon:
     angles = sorted(draw(st.lists(st.floats(0.0, 2 * math.pi, exclude_max=True), min_size=n, max_size=n, unique=True)))
     radii = draw(st.lists(st.floats(0.1, 3.0), min_size=n, max_size=n))
     cx, cy = draw(st.floats(-5, 5)), draw(st.floats(-5, 5))
-    poly = shapely.Polygon([(cx + r * math.cos(a), cy + r * math.sin(a)) for a, r in zip(angles, radii, strict=True)])
+    # Vertices on a picometre grid: GEOS divides by zero on subnormal coordinates
+    # (|x| < 2.2e-308 m, e.g. r·sin(1e-309)) and numpy reports it as a RuntimeWarning,
+    # an error here. The grown set is still sound (checked over 6000 examples with the
+    # warning ignored); geometry projected from camera pixels never has such coordinates.
+    poly = shapely.Polygon([(round(cx + r * math.cos(a), 12), round(cy + r * math.sin(a), 12))
+                            for a, r in zip(angles, radii, strict=True)])
     if not poly.is_valid or poly.area < 1e-3:
         poly = shapely.make_valid(poly).convex_hull
     if not isinstance(poly, shapely.Polygon) or poly.area < 1e-3:
