@@ -56,6 +56,18 @@ class ServiceContext:
     def count(self, key: str, n: int = 1) -> None:
         self.counters[key] += n
 
+    def refused(self, reason: str, **fields: Any) -> bool:
+        """Count a refusal (`rejected.<reason>`) and log it; a repeated reason is logged
+        for its first 10 occurrences and then every 100th (a hold at 30 Hz must not flood
+        the log). True when this one was logged."""
+        key = f"rejected.{reason}"
+        n = self.counters[key]
+        self.counters[key] += 1
+        if n < 10 or n % 100 == 0:
+            self.log.warning(reason, occurrence=n + 1, **fields)
+            return True
+        return False
+
     async def subscribe(
         self,
         topic_filter: str,

@@ -125,31 +125,57 @@ class LedgerEntry:
 
 @dataclass
 class CommandLedger:
-    """Every command the gate approved, per robot, until it can no longer be executing.
+    """Every command the gate approved, per robot, until it can no longer move the robot.
 
     Independent of the bus: it learns commands from the gate's own approvals, not from
     their echo, so a lost or reordered HOLD (QoS 0) cannot make a robot look stopped
     while it may still be executing an earlier command (DESIGN rule 4). A robot executes
     at most one command at a time, but with packets lost it may be any unexpired one.
+    Entries are kept in approval order, which is the order of their command packets (the
+    command service numbers them as the decisions arrive, and the agent never goes back).
     """
 
     entries: dict[str, list[LedgerEntry]]
 
     def approve(self, robot_id: str, u: tuple[float, float], until: float, cycle_id: int = -1) -> None:
-        self.entries.setdefault(robot_id, []).append(LedgerEntry(u, until, cycle_id))
+        # Entries that ended LEDGER_MEMORY_S before this one's end can move no robot whose
+        # state the gate accepts (`clock_reason` holds an older state): forgotten.
+        kept = [e for e in self.entries.get(robot_id, []) if e.until > until - LEDGER_MEMORY_S]
+        self.entries[robot_id] = [*kept, LedgerEntry(u, until, cycle_id)]
 
-    def applied(self, robot_id: str, cycle_id: int) -> None:
+    def applied(self, robot_id: str, cycle_id: int) -> bool:
         """The robot reports it applied the command of `cycle_id`: it will never apply a
-        command of an earlier cycle again, so those entries go (only the robot's own
-        report of what it applied shrinks the ledger; no HOLD, lost or not, does)."""
-        self.entries[robot_id] = [e for e in self.entries.get(robot_id, []) if e.cycle_id >= cycle_id]
+        command approved before that one again, so those entries go (only the robot's own
+        report of what it applied shrinks the ledger; no HOLD, lost or not, does).
 
-    def executing(self, robot_id: str, now: float) -> list[LedgerEntry]:
-        """Unexpired entries of a robot (expired ones are dropped: after its expiry the
-        robot's measured input and the stop manoeuvre from it cover the rest)."""
-        live = [e for e in self.entries.get(robot_id, []) if now < e.until]
-        self.entries[robot_id] = live
-        return live
+        By approval order, not by comparing cycle ids: ids start again when the sync gate
+        restarts, and a robot still reporting the last cycle of the old run (5000) must not
+        retire the new run's approval of cycle 3 that it is about to execute. A cycle the
+        ledger does not hold (expired, or never approved here) retires nothing (False)."""
+        entries = self.entries.get(robot_id, [])
+        at = next((i for i in range(len(entries) - 1, -1, -1) if entries[i].cycle_id == cycle_id), None)
+        if at is None:
+            return False
+        self.entries[robot_id] = entries[at:]
+        return True
+
+    def executing(self, robot_id: str, since: float) -> list[LedgerEntry]:
+        """Entries that may move the robot after `since` (server clock): those whose
+        execution ends later. `since` is the earliest time the robot's state may have been
+        measured at (less the gate's allowance): a command that ended after it is not in
+        that state's measured input, and the robot may still be executing it or, after its
+        expiry, stopping from it (issue: a state 0.2 s old showed v = 0 while the robot was
+        at speed; dropping the entry at its expiry left the stop outside every tube). An
+        entry that ended before the state was measured is in it: the measured input and
+        the stop manoeuvre from it cover the rest."""
+        return [e for e in self.entries.get(robot_id, []) if since < e.until]
+
+
+#: Seconds an expired ledger entry is remembered (`CommandLedger.approve`); a robot state
+#: older than this (its earliest measurement time, server clock) is treated as one the
+#: sync gate holds (`TeamGate.prepare_cycle`): bounded by its platform alone, since the
+#: ledger may no longer list every command it executed since.
+LEDGER_MEMORY_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -440,6 +466,9 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings, horizon_s: float = 
         return "no_proposal"
     if not at_most(inp.now - inp.proposal.stamp, cfg.proposal_max_age_s):
         return f"stale_proposal: {inp.now - inp.proposal.stamp:.3f}s old"
+    if not at_most(inp.proposal.stamp - inp.now, cfg.max_future_s):
+        # (`proposal_arrived` refuses these; a proposal from the future never grows old.)
+        return f"stale_proposal: stamped {inp.proposal.stamp - inp.now:.3f}s ahead"
     return None
 
 
@@ -1021,6 +1050,9 @@ class TeamCycle:
     now: float
     states: dict[str, SyncedRobotState]
     latency: dict[str, float]
+    #: Per robot, the earliest server time its state may have been measured at, less the
+    #: gate's allowance: ledger entries ending after it are `executing`.
+    since: dict[str, float]
     executing: dict[str, list[LedgerEntry]]
     inputs: dict[str, CycleInputs] = field(default_factory=dict)
     #: Decisions that need no engine (held, or a proposal that asks for no motion).
@@ -1092,8 +1124,14 @@ class TeamGate:
         self._static_sets.clear()
         self._inflation.clear()
 
-    def proposal_arrived(self, proposal: Proposal) -> None:
+    def proposal_arrived(self, proposal: Proposal, now: float) -> str | None:
+        """Take the proposal, or say why not (`future_proposal`: stamped further ahead of
+        the gate's clock than `max_future_s`, the reasoner's clock being the server's; it
+        would never grow stale)."""
+        if not at_most(proposal.stamp, now + self.cfg.max_future_s):
+            return "future_proposal"
         self.proposal = proposal
+        return None
 
     def event_arrived(self, event: FailureEvent, topic_stage: str | None, now: float) -> str | None:
         """Note a failure event that invalidates the scene, or say why it is refused
@@ -1102,13 +1140,18 @@ class TeamGate:
             # The broker ACL lets each service write only its own events topic; a payload
             # claiming another stage is refused, so no account can speak for another gate.
             return "event_stage_mismatch"
-        if event.stage not in SCENE_STAGES or event.frame_stamp is None:
+        if event.stage not in SCENE_STAGES:
             return None
-        if not at_most(event.frame_stamp, now + self.future_allowance(self.camera_robot, now)):
+        # The frame the failure is about; a failure its service could not tie to a frame
+        # (an exception, an unparseable or unpublishable payload, a frame stamped in the
+        # future) is about whatever that service saw up to the event: every scene observed
+        # before the event's own stamp is suspect until a newer one arrives.
+        about = event.frame_stamp if event.frame_stamp is not None else event.stamp
+        if not at_most(about, now + self.future_allowance(self.camera_robot, now)):
             # It could never be cleared by a real scene: refuse it rather than hold forever.
             return "future_event"
-        if self.scene is None or event.frame_stamp > self.scene.observed_at:
-            self.invalid = (event.reason, event.frame_stamp)
+        if self.scene is None or about > self.scene.observed_at:
+            self.invalid = (event.reason, about)
         return None
 
     def future_allowance(self, robot_id: str | None, now: float) -> float:
@@ -1202,9 +1245,16 @@ class TeamGate:
         latency = {rid: (state_age_bound(v, now) if clock_reason(v, now, self.cfg) is None else 0.0)
                    + self.cfg.delivery_allowance_s for rid, v in views.items()}
         unplaced = [rid for rid, v in views.items() if clock_reason(v, now, self.cfg) is not None]
+        for rid, age in latency.items():
+            if states[rid].held is None and not at_most(age, LEDGER_MEMORY_S):
+                states[rid] = states[rid].model_copy(update={"held": "state_older_than_ledger"})
         missing = [rid for rid in self.robots if rid not in states]
-        cycle = TeamCycle(now=now, states=states, latency=latency,
-                          executing={rid: self.ledger.executing(rid, now) for rid in self.robots})
+        # What each robot may execute after its state was measured (an unplaced or missing
+        # robot: everything remembered; nobody moves near it anyway).
+        since = {rid: now - latency[rid] if rid in latency and rid not in unplaced else -math.inf
+                 for rid in self.robots}
+        cycle = TeamCycle(now=now, states=states, latency=latency, since=since,
+                          executing={rid: self.ledger.executing(rid, since[rid]) for rid in self.robots})
         trace = packet.trace.merge(self.scene_trace()).mark("reach_in", now)
         for rid, model in self.robots.items():
             state = states.get(rid)
@@ -1233,6 +1283,10 @@ class TeamGate:
                 cycle.early[rid] = gate_error(cycle, rid, inp, exc)
                 continue
             if isinstance(prepared, Decision):
+                if prepared.label is DecisionLabel.HOLD and not prepared.reason.startswith("clock_offset"):
+                    # A fail-closed input (no, stale or invalid scene or proposal): counted
+                    # and logged by reason (the clock's holds are counted in `settle`).
+                    cycle.counters.append(f"rejected.{prepared.reason.split(':', 1)[0]}")
                 cycle.early[rid] = prepared
             else:
                 assert sets is not None
@@ -1296,7 +1350,7 @@ class TeamGate:
             self.ledger.approve(rid, (decision.u_safe.v, decision.u_safe.omega), decision.verified_until,
                                 decision.cycle_id)
             committed[rid] = committed_after_approval(
-                result, self.ledger.executing(rid, cycle.now), self.robots[rid], cycle.states[rid], now=cycle.now,
+                result, self.ledger.executing(rid, cycle.since[rid]), self.robots[rid], cycle.states[rid], now=cycle.now,
                 latency=cycle.latency[rid], cfg=self.cfg)
         return decision
 

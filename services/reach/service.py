@@ -59,7 +59,10 @@ class ReachService(Service):
                 self.ctx.log.warning("future_scene", observed_at=scene.observed_at, cycle_id=scene.cycle_id)
 
     async def on_proposal(self, proposal: Proposal, raw: Message) -> None:
-        self.gate.proposal_arrived(proposal)
+        refused = self.gate.proposal_arrived(proposal, self.ctx.clock.now())
+        if refused is not None:
+            self.ctx.count(f"rejected.{refused}")
+            self.ctx.log.warning(refused, stamp=proposal.stamp, cycle_id=proposal.cycle_id)
 
     async def on_event(self, event: FailureEvent, raw: Message) -> None:
         refused = self.gate.event_arrived(event, T.stage_of(raw.topic), self.ctx.clock.now())
@@ -89,7 +92,10 @@ class ReachService(Service):
     def _report(self, cycle: TeamCycle) -> None:
         counters, errors = cycle.drain()
         for name in counters:
-            self.ctx.count(name)
+            if name.startswith("rejected."):
+                self.ctx.refused(name.removeprefix("rejected."))
+            else:
+                self.ctx.count(name)
         for rid, cycle_id, exc in errors:
             self.ctx.count("rejected.gate_error")
             self.ctx.log.error("gate_error", robot_id=rid, cycle_id=cycle_id, exc_info=exc)

@@ -43,21 +43,24 @@ def _packet(lab: dict[str, Any], cycle_id: int, now: float) -> SyncedPacket:
     return SyncedPacket(cycle_id=cycle_id, stamp=now - 0.02, robots=robots, skew=0.0)
 
 
-def _cycle(gate: TeamGate, packet: SyncedPacket, now: float) -> dict[str, Decision]:
+def _cycle(gate: TeamGate, packet: SyncedPacket, now: float, counted: tuple[str, ...] = ()) -> dict[str, Decision]:
+    """One cycle; `counted`: the refusals it must count (and the service log), nothing
+    else (a clean cycle counts nothing)."""
     cycle = gate.prepare_cycle(packet, now)
     committed, planned = gate.plan_tubes(cycle)
     out = {}
     for rid in gate.robots:
         decision, result = gate.verify(cycle, rid, committed, planned)
         out[rid] = gate.settle(cycle, rid, decision, result, committed)
-    assert cycle.drain() == ([], [])  # nothing to count or log on a clean cycle
+    assert cycle.drain() == (list(counted), [])
     return out
 
 
 def _ready(lab: dict[str, Any]) -> TeamGate:
     gate = _gate(lab)
     assert gate.scene_arrived(lab["scene"], lab["now"]) is None
-    gate.proposal_arrived(Proposal(cycle_id=1, stamp=lab["now"] - 0.1, action=Action.PROCEED, backend="test"))
+    assert gate.proposal_arrived(Proposal(cycle_id=1, stamp=lab["now"] - 0.1, action=Action.PROCEED, backend="test"),
+                                 lab["now"]) is None
     return gate
 
 
@@ -100,8 +103,35 @@ def test_an_event_holds_every_robot_until_a_newer_scene_and_a_forged_one_is_refu
     assert gate.event_arrived(ev.model_copy(update={"frame_stamp": now + 1e6}), "scene", now) == "future_event"
     assert gate.invalid is None
     assert gate.event_arrived(ev, "scene", now) is None and gate.invalid == ("vlm_timeout", ev.frame_stamp)
-    held = _cycle(gate, _packet(lab, 1, now), now)
+    held = _cycle(gate, _packet(lab, 1, now), now, counted=("rejected.scene_invalid",) * 2)
     assert all(not d.label.moves and "vlm_timeout" in d.reason for d in held.values()), \
         {r: d.reason for r, d in held.items()}
     newer = scene.model_copy(update={"observed_at": ev.frame_stamp, "cycle_id": scene.cycle_id + 1})
     assert gate.scene_arrived(newer, now) is None and gate.invalid is None
+
+
+def test_a_scene_failure_tied_to_no_frame_holds_every_robot_until_a_newer_scene(lab):
+    # An exception or an unpublishable scene in gate 3 has no frame stamp: it held for
+    # one cycle only, the next SAFE decision replacing the command service's HOLD.
+    gate, now = _ready(lab), lab["now"]
+    ev = FailureEvent(stage="geometry", reason="run_error", stamp=now)
+    assert gate.event_arrived(ev, "geometry", now) is None and gate.invalid == ("run_error", now)
+    for k in (1, 2):  # not just the next cycle
+        held = _cycle(gate, _packet(lab, k, now + 0.033 * k), now + 0.033 * k,
+                      counted=("rejected.scene_invalid",) * 2)
+        assert all(not d.label.moves and d.reason == "scene_invalid:run_error" for d in held.values())
+    assert gate.event_arrived(ev.model_copy(update={"stamp": now + 1e6}), "geometry", now) == "future_event"
+    newer = lab["scene"].model_copy(update={"observed_at": now, "cycle_id": lab["scene"].cycle_id + 1})
+    assert gate.scene_arrived(newer, now) is None and gate.invalid is None
+
+
+def test_a_proposal_from_the_future_is_refused_and_would_never_open_the_gate(lab):
+    # Only `now - stamp <= max age` was checked: a proposal stamped 10^6 s ahead never
+    # went stale, and after 600 s of reasoner silence it still gave PROCEED.
+    gate, now = _ready(lab), lab["now"]
+    taken = gate.proposal
+    future = Proposal(cycle_id=9, stamp=now + 1e6, action=Action.PROCEED, backend="hostile")
+    assert gate.proposal_arrived(future, now) == "future_proposal" and gate.proposal is taken
+    gate.proposal = future  # had it been taken, the cycle refuses it too
+    held = _cycle(gate, _packet(lab, 1, now), now, counted=("rejected.stale_proposal",) * 2)
+    assert all(not d.label.moves and d.reason.startswith("stale_proposal") for d in held.values())

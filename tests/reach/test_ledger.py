@@ -1,0 +1,148 @@
+"""The reach gate's ledger of approved commands (services/reach/decide.py:CommandLedger),
+attacked: what another robot is verified against must hold every command a robot may
+still be executing, whatever the robot reports and however old its state is.
+
+Two found by a red-team pass and kept here:
+- a sync gate restart starts cycle ids again, and a robot still reporting the last
+  cycle of the old run (5000) retired the new run's approval of cycle 1 (ids compared,
+  not approval order): the next robot was approved into its way;
+- an approval left the ledger at its expiry, but the robot's state in the packet may be
+  older than that expiry (it showed v = 0 while the robot was at speed), so the robot's
+  stop after the expiry was outside every tube the others were verified against.
+"""
+
+from __future__ import annotations
+
+import math
+
+from contracts import (
+    Action,
+    Decision,
+    FrameRef,
+    GeometricScene,
+    Polygon,
+    Pose,
+    Proposal,
+    RobotConstraints,
+    RobotState,
+    StreamStamp,
+    SyncedPacket,
+    SyncedRobotState,
+)
+from services.reach.decide import LEDGER_MEMORY_S, CommandLedger, TeamGate
+from services.reach.settings import ReachSettings
+from shared.team import RobotConfig
+
+ROOM = Polygon(exterior=[(-6.0, -6.0), (6.0, -6.0), (6.0, 6.0), (-6.0, 6.0)])
+T0 = 100.0
+
+
+def _gate(cfg: ReachSettings | None = None) -> TeamGate:
+    """Two Go2-like robots `a` and `b` in an open room, clocks placed at T0."""
+    goals = {"a": (4.0, 0.0), "b": (-4.0, 0.0)}
+    robots = {rid: RobotConfig(platform="go2", camera=(rid == "a"), footprint_radius=0.3, v_max=0.6, omega_max=1.0,
+                               v_cruise=0.5, goal=g) for rid, g in goals.items()}
+    gate = TeamGate(robots, cfg or ReachSettings(), pedestrian_speed=1.5, pedestrian_accel=None, camera_robot="a")
+    for rid in robots:
+        _clock_sample(gate, rid, T0)
+    rc = {rid: RobotConstraints(robot_id=rid, inflated={}, terms={}, corridor=ROOM) for rid in robots}
+    frame = FrameRef(robot_id="a", camera_id="front", seq=1, stamp=T0 - 0.2, width=640, height=480,
+                     camera_pose=Pose(x=0.0, y=0.0, theta=0.0))
+    assert gate.scene_arrived(GeometricScene(cycle_id=1, observed_at=T0 - 0.2, expires_at=T0 + 2.8, frame=frame,
+                                             obstacles=[], free_space=ROOM, robots=rc), T0) is None
+    assert gate.proposal_arrived(Proposal(cycle_id=1, stamp=T0 - 0.1, action=Action.PROCEED, backend="test"), T0) is None
+    return gate
+
+
+def _clock_sample(gate: TeamGate, rid: str, now: float, **report: int) -> None:
+    assert gate.robot_state_arrived(RobotState(robot_id=rid, seq=1, stamp=now - 0.05, last_cmd_t_k=now - 0.06,
+                                               last_cmd_received=now - 0.04, **report), rid, now - 0.03)
+
+
+def _packet(cycle_id: int, now: float, b_ahead: float, state_stamp: float) -> SyncedPacket:
+    """`a` at the origin facing +x, `b` `b_ahead` metres in front of it facing `a`, both
+    measured standing at `state_stamp`."""
+    poses = {"a": (0.0, 0.0, 0.0), "b": (b_ahead, 0.0, math.pi)}
+    robots = {rid: SyncedRobotState(robot_id=rid, pose=Pose(x=x, y=y, theta=th, sigma_xy=0.01, sigma_theta=0.005),
+                                    v=0.0, omega=0.0, yaw_rate=0.0, mode="active",
+                                    streams=[StreamStamp(stream="odom", seq=cycle_id, stamp=state_stamp)])
+              for rid, (x, y, th) in poses.items()}
+    return SyncedPacket(cycle_id=cycle_id, stamp=state_stamp, robots=robots, skew=0.0)
+
+
+def _cycle(gate: TeamGate, packet: SyncedPacket, now: float) -> dict[str, Decision]:
+    cycle = gate.prepare_cycle(packet, now)
+    committed, planned = gate.plan_tubes(cycle)
+    out = {}
+    for rid in gate.robots:
+        decision, result = gate.verify(cycle, rid, committed, planned)
+        out[rid] = gate.settle(cycle, rid, decision, result, committed)
+    return out
+
+
+def _hold_a(gate: TeamGate, now: float) -> None:
+    """The reasoner now asks `a` to hold: its HOLD may be lost (QoS 0), which is what the
+    ledger is for; `b` may proceed if its way is clear."""
+    assert gate.proposal_arrived(Proposal(cycle_id=2, stamp=now - 0.01, action=Action.PROCEED, backend="test",
+                                          per_robot={"a": Action.HOLD}), now) is None
+
+
+def test_a_report_from_before_a_sync_restart_does_not_retire_the_new_runs_approval() -> None:
+    gate = _gate(ReachSettings(reapproval_dwell_s=0.0))  # b is re-verified at once
+    first = _cycle(gate, _packet(1, T0, 1.2, T0 - 0.02), T0)  # the first cycle after the sync restart
+    assert first["a"].label.moves and first["b"].reason == "robot_intersection"
+    # a's agent still reports the last command it applied before the restart.
+    _clock_sample(gate, "a", T0 + 0.02, last_applied_cycle=5000)
+    assert [e.cycle_id for e in gate.ledger.executing("a", T0)] == [1]
+    now = T0 + 1 / 30
+    _hold_a(gate, now)
+    second = _cycle(gate, _packet(2, now, 1.2, now - 0.02), now)
+    assert not second["b"].label.moves and second["b"].reason == "robot_intersection"
+
+
+def test_a_command_that_ended_after_the_state_was_measured_still_keeps_the_others_away() -> None:
+    gate = _gate()
+    first = _cycle(gate, _packet(1, T0, 1.25, T0 - 0.02), T0)
+    assert first["a"].label.moves and first["a"].verified_until is not None
+    expiry = first["a"].verified_until
+    # Just after a's command expired (it may have arrived late and run until then, and a
+    # is stopping from it now), the synced state of a is still one measured standing,
+    # before it started: 0.21 s old, inside the sync gate's bound.
+    now = expiry + 0.01
+    for rid in ("a", "b"):
+        _clock_sample(gate, rid, now)
+    _hold_a(gate, now)
+    decided = _cycle(gate, _packet(2, now, 1.25, T0 + 0.20), now)
+    assert not decided["b"].label.moves and decided["b"].reason == "robot_intersection"
+
+
+def test_the_ledger_retires_by_approval_order_and_only_on_a_cycle_it_holds() -> None:
+    ledger = CommandLedger({})
+    ledger.approve("a", (0.5, 0.0), T0 + 0.4, cycle_id=4999)
+    ledger.approve("a", (0.3, 0.0), T0 + 0.5, cycle_id=5000)
+    ledger.approve("a", (0.2, 0.0), T0 + 0.6, cycle_id=1)  # sync restarted: ids begin again
+    assert ledger.applied("a", 5000) and [e.cycle_id for e in ledger.executing("a", T0)] == [5000, 1]
+    assert not ledger.applied("a", 77)  # a cycle the ledger never approved (or forgot) retires nothing
+    assert [e.cycle_id for e in ledger.executing("a", T0)] == [5000, 1]
+    assert ledger.applied("a", 1) and [e.cycle_id for e in ledger.executing("a", T0)] == [1]
+    # Entries count from the time the robot's state was measured, not from now.
+    assert [e.cycle_id for e in ledger.executing("a", T0 + 0.55)] == [1]
+    assert ledger.executing("a", T0 + 0.6) == []
+    # An entry is forgotten only LEDGER_MEMORY_S after it ended.
+    ledger.approve("a", (0.1, 0.0), T0 + 0.6 + LEDGER_MEMORY_S - 0.01, cycle_id=2)
+    assert [e.cycle_id for e in ledger.entries["a"]] == [1, 2]
+    ledger.approve("a", (0.1, 0.0), T0 + 0.6 + LEDGER_MEMORY_S + 0.01, cycle_id=3)
+    assert [e.cycle_id for e in ledger.entries["a"]] == [2, 3]
+
+
+def test_a_state_older_than_the_ledgers_memory_is_held_like_a_stale_one() -> None:
+    gate = _gate()
+    now = T0 + 0.1
+    old = now - LEDGER_MEMORY_S - 1.0
+    for rid in ("a", "b"):
+        # Offsets the gate can place even so (a robot clock far behind the server's is
+        # what makes such a state look fresh to the sync gate).
+        _clock_sample(gate, rid, now)
+    cycle = gate.prepare_cycle(_packet(2, now, 3.0, old), now)
+    assert {rid: (d.label.moves, d.reason) for rid, d in cycle.early.items()} == {
+        rid: (False, "sync:state_older_than_ledger") for rid in ("a", "b")}
