@@ -2,6 +2,7 @@
 # extras it uses (pyproject.toml): the server itself needs none of them.
 #   make demo   - create .venv, install .[sim], run scenario S3 end to end, print the report
 #   make test   - check for Mosquitto, create .venv, install .[test,sim,bench,ros2], run the suite
+#                 (real-timer tests one at a time, then the simulations on every core)
 #   make test-fast - the same without the tests marked slow (the inner loop)
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   ?= .venv
@@ -11,6 +12,10 @@ PYTEST_ARGS ?=
 # The default is one process: the pipeline tests run every service and Mosquitto on real
 # timers, and on a 2-core machine two workers slow them past their freshness bounds.
 TEST_WORKERS ?= 0
+# The simulations on the simulated clock (marker `sim_clock`) know no wall clock: `make
+# test` runs them afterwards, on every core.
+SIM_WORKERS ?= auto
+PYTEST := $(BIN)/python -m pytest
 
 .PHONY: demo test test-fast lint bench schemas up clean mosquitto
 
@@ -34,11 +39,18 @@ demo: $(SIM_ENV)
 	$(BIN)/reachgate sim --scenario S3 --out runs/demo
 
 # The Mosquitto check comes first: it fails in a second, the install takes minutes.
+# Two runs: the tests on real timers one at a time, then the simulations on every core.
+# pytest exits 5 when a selection holds no test (PYTEST_ARGS naming one file): fine for
+# one of the runs, an error for both.
 test: mosquitto $(TEST_ENV)
-	$(BIN)/python -m pytest -n $(TEST_WORKERS) $(PYTEST_ARGS)
+	@rc=0; $(PYTEST) -n $(TEST_WORKERS) -m "not sim_clock" $(PYTEST_ARGS) || rc=$$?; \
+	if [ $$rc -ne 0 ] && [ $$rc -ne 5 ]; then exit $$rc; fi; \
+	rc2=0; $(PYTEST) -n $(SIM_WORKERS) -m sim_clock $(PYTEST_ARGS) || rc2=$$?; \
+	if [ $$rc -eq 5 ] && [ $$rc2 -eq 5 ]; then echo "make test: no test selected" >&2; exit 5; fi; \
+	if [ $$rc2 -ne 0 ] && [ $$rc2 -ne 5 ]; then exit $$rc2; fi
 
 test-fast: mosquitto $(TEST_ENV)
-	$(BIN)/python -m pytest -n $(TEST_WORKERS) -m "not slow" $(PYTEST_ARGS)
+	$(PYTEST) -n $(TEST_WORKERS) -m "not slow" $(PYTEST_ARGS)
 
 mosquitto:
 	@sh deploy/ensure-mosquitto.sh

@@ -20,6 +20,10 @@ from shared.sim.report import scenario_metrics
 from shared.sim.runner import run_scenario, sim_settings
 from shared.sim.scenario import load_scenario
 
+# Simulations on the simulated clock only (no wall-clock bound): `make test` runs
+# these on every core.
+pytestmark = pytest.mark.sim_clock
+
 
 def _run(*, progress: bool):
     sc = load_scenario("C1")

@@ -21,6 +21,10 @@ from shared.sim.runner import run_scenario, sim_main, sim_settings
 from shared.sim.scenario import load_scenario
 from shared.sim.soundness import body_margins
 
+# Simulations on the simulated clock only (no wall-clock bound): `make test` runs
+# these on every core.
+pytestmark = pytest.mark.sim_clock
+
 
 def _run(name: str, seconds: float, *, reasoner: str = "rules", shrink: float = 0.0):
     sc = load_scenario(name)

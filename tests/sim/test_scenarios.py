@@ -18,6 +18,10 @@ from shared.sim.report import scenario_metrics
 from shared.sim.runner import run_scenario, sim_settings
 from shared.sim.scenario import load_scenario
 
+# Simulations on the simulated clock only (no wall-clock bound): `make test` runs
+# these on every core.
+pytestmark = pytest.mark.sim_clock
+
 
 def _run(name: str, seconds: float | None = None, seed: int | None = None):
     sc = load_scenario(name)

@@ -23,6 +23,10 @@ from shared.sim.runner import run_scenario, sim_settings
 from shared.sim.scenario import WORLD_MODEL_SCENARIOS, load_scenario
 from tests.sim.legacy import legacy_settings
 
+# Simulations on the simulated clock only (no wall-clock bound): `make test` runs
+# these on every core.
+pytestmark = pytest.mark.sim_clock
+
 SOUND_PEOPLE_RULE = {"W5"}
 
 
