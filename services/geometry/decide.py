@@ -30,10 +30,11 @@ from shared.geometry.polygons import to_shapely
 from shared.geometry.projection import ItemRejection
 from shared.geometry.tracking import TrackerState, track_scene
 from shared.geometry.world_model import WorldModel
+from shared.limits import at_most
 from shared.model_grid import model_pixel_scale
 from shared.team import RobotConfig
 
-__all__ = ["GeometryMemory", "SceneOutcome", "decide_scene", "model_grid_conversion"]
+__all__ = ["GeometryMemory", "SceneOutcome", "decide_scene", "model_grid_conversion", "scene_admission"]
 
 
 def model_grid_conversion(settings: Settings) -> GeometrySettings:
@@ -55,6 +56,22 @@ def model_grid_conversion(settings: Settings) -> GeometrySettings:
     rep = rep.model_copy(update={"quantisation_px": rep.quantisation_px * scale,
                                  "box_jitter_px": rep.box_jitter_px * scale})
     return conv.model_copy(update={"projection": conv.projection.model_copy(update={"reprojection": rep})})
+
+
+def scene_admission(stamp: float, *, newest_frame: float, now: float, clock_tolerance_s: float) -> str | None:
+    """Whether a scene that just arrived is queued for conversion: None when it is, else
+    why not — `scene_from_future` (a refusal: HOLD) or `scene_out_of_order` (a counted
+    drop: a newer frame's scene was already taken, so downstream loses nothing).
+
+    The future bound comes first, with the conversion's own tolerance: the newest-frame
+    mark moves only for a stamp the conversion could accept, so one stamp far ahead of
+    the clock cannot make every later real scene look older than it and be dropped
+    without an event until the clock catches up (red-team F2). A NaN stamp refuses."""
+    if not at_most(stamp - now, clock_tolerance_s):
+        return "scene_from_future"
+    if not stamp > newest_frame:
+        return "scene_out_of_order"
+    return None
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,7 @@ from services.geometry.decide import (
     GeometryMemory,
     decide_scene,
     model_grid_conversion,
+    scene_admission,
 )
 from services.settings import Settings
 from shared.bus import Message
@@ -48,7 +49,8 @@ class GeometryService(Service):
         self.cycle = 0
         self.conversion = model_grid_conversion(settings)
         #: Stamp of the newest frame whose scene was taken: with several scene workers an
-        #: older frame's scene can arrive after a newer one, and must not replace it.
+        #: older frame's scene can arrive after a newer one, and must not replace it. A
+        #: stamp beyond the clock tolerance never moves it (`scene_admission`).
         self.newest_frame: float = -math.inf
         # The persistent world model (DESIGN rule 7; None only when switched off) and the
         # people tracked across accepted scenes (issue 12): services/geometry/decide.py.
@@ -60,9 +62,17 @@ class GeometryService(Service):
         self.inbox: LatestOnly[SceneInterpretation | None] = LatestOnly(ctx, "scene")
 
         async def on_scene(interp: SceneInterpretation, raw: Message) -> None:
-            if not interp.frame.stamp > self.newest_frame:
-                ctx.count("dropped.scene_out_of_order")
-                ctx.log.info("scene_out_of_order", frame_seq=interp.frame.seq, frame_stamp=interp.frame.stamp,
+            now = ctx.clock.now()
+            why = scene_admission(interp.frame.stamp, newest_frame=self.newest_frame, now=now,
+                                  clock_tolerance_s=self.conversion.clock_tolerance_s)
+            if why == "scene_from_future":
+                # Refused here, before it can move the newest-frame mark (decide.py).
+                await ctx.fail(why, detail=f"frame stamp is {interp.frame.stamp - now:.3f} s ahead of now",
+                               cycle_id=interp.cycle_id, frame_stamp=interp.frame.stamp)
+                return
+            if why is not None:
+                ctx.count(f"dropped.{why}")
+                ctx.log.info(why, frame_seq=interp.frame.seq, frame_stamp=interp.frame.stamp,
                              newest_stamp=self.newest_frame)
                 return
             self.newest_frame = interp.frame.stamp

@@ -4,7 +4,7 @@ what it keeps between scenes."""
 from __future__ import annotations
 
 from contracts import GeometricScene
-from services.geometry.decide import GeometryMemory, decide_scene
+from services.geometry.decide import GeometryMemory, decide_scene, scene_admission
 from shared.geometry.convert import GeometryRejection, GeometrySettings, new_world_model
 from shared.geometry.tracking import TrackerState
 from tests.geometry._scenes import CAL, NOW, ROBOTS, box_on_floor, interp_with, map_prior, poses
@@ -34,3 +34,18 @@ def test_a_refused_scene_is_not_remembered_and_ends_every_track() -> None:
     assert isinstance(out.result, GeometryRejection) and out.result.reason == "scene_expired"
     assert out.memory.world is memory.world  # a refused scene never enters the memory
     assert out.memory.tracks == TrackerState()  # an unobserved interval can hide a swap of people
+
+
+def test_a_scene_from_the_future_is_refused_before_it_can_move_the_newest_frame_mark() -> None:
+    # Red-team F2: a stamp 10^6 s ahead is refused, whatever the mark says; only a stamp
+    # the conversion could accept is compared with the newest frame taken.
+    def admit(stamp: float, newest: float) -> str | None:
+        return scene_admission(stamp, newest_frame=newest, now=NOW, clock_tolerance_s=0.05)
+
+    assert admit(NOW + 1e6, float("-inf")) == "scene_from_future"
+    assert admit(NOW + 1e6, NOW + 2e6) == "scene_from_future"  # not a silent out-of-order drop
+    assert admit(float("nan"), float("-inf")) == "scene_from_future"  # NaN refuses
+    assert admit(NOW + 0.04, float("-inf")) is None  # within the clock tolerance
+    assert admit(NOW - 0.2, NOW - 0.1) == "scene_out_of_order"
+    assert admit(NOW - 0.1, NOW - 0.1) == "scene_out_of_order"
+    assert admit(NOW - 0.1, NOW - 0.2) is None

@@ -342,6 +342,68 @@ async def test_geometry_drops_an_older_scene_that_arrives_late() -> None:
     await stop_service(ctx)
 
 
+async def test_geometry_refuses_a_scene_from_the_future_and_keeps_taking_real_scenes() -> None:
+    """Red-team F2: one frame stamped 10^6 s ahead pinned the newest-frame mark, and every
+    later real scene was dropped as out of order, with no event and no geometric scene."""
+    from contracts import StreamStamp, SyncedRobotState
+    from tests.geometry._scenes import floor_image_polygon
+
+    settings = Settings()
+    clock = SimClock(100.0)
+    broker = MemoryBroker()
+    ctx = await start_service(GeometryService(settings), bus=broker.client("geometry"), clock=clock,
+                              instance="g0", heartbeat=False)
+    pub = broker.client("scene")
+    mon = broker.client("monitor")
+    await pub.start()
+    await mon.start()
+    scenes: list[Message] = []
+    events: list[FailureEvent] = []
+
+    async def on_geometry(msg: Message) -> None:
+        scenes.append(msg)
+
+    async def on_event(msg: Message) -> None:
+        events.append(FailureEvent.model_validate_json(msg.payload))
+
+    await mon.subscribe(T.GEOMETRY, on_geometry)
+    await mon.subscribe(T.events("geometry"), on_event)
+    floor = {"objects": [], "floor": [{"label": "floor", "polygon": floor_image_polygon()}], "hazards": []}
+    at = {rid: (0.0, 0.0) if rid == settings.camera_robot else (0.0, -2.0) for rid in settings.robots}
+
+    def states(now: float) -> bytes:
+        robots = {rid: SyncedRobotState(robot_id=rid, pose=Pose(x=x, y=y, theta=0.0, sigma_xy=0.02, sigma_theta=0.01),
+                                        v=0.0, omega=0.0, yaw_rate=0.0, mode="active",
+                                        streams=[StreamStamp(stream="odom", seq=1, stamp=now)])
+                  for rid, (x, y) in at.items()}
+        return SyncedPacket(cycle_id=1, stamp=now, robots=robots, skew=0.0).to_bytes()
+
+    def interp(seq: int, stamp: float) -> bytes:
+        frame = FrameRef(robot_id="go2", camera_id="front", seq=seq, stamp=stamp, width=640, height=480,
+                         camera_pose=Pose(x=0.0, y=0.0, theta=0.0, sigma_xy=0.02, sigma_theta=0.01))
+        return SceneInterpretation(cycle_id=seq, frame=frame, scene=VlmScene.model_validate(floor),
+                                   backend="scripted").to_bytes()
+
+    async def settle() -> None:
+        for _ in range(20):
+            await broker.settle()
+            await asyncio.sleep(0)
+
+    await pub.publish(T.SYNCED, states(clock.now()))
+    await pub.publish(T.SCENE, interp(1, clock.now() + 1e6))
+    await settle()
+    assert [e.reason for e in events] == ["scene_from_future"]
+    for k in range(3):
+        clock.advance_to(clock.now() + 0.5)
+        await pub.publish(T.SYNCED, states(clock.now()))
+        await pub.publish(T.SCENE, interp(2 + k, clock.now() - 0.2))
+        await settle()
+    assert len(scenes) == 3  # every real scene after it is converted and published
+    assert [e.reason for e in events] == ["scene_from_future"]
+    assert "dropped.scene_out_of_order" not in ctx.counters
+    await stop_service(ctx)
+
+
 def test_serve_refuses_an_instance_name_that_is_not_a_topic_level(capsys) -> None:  # type: ignore[no-untyped-def]
     import pytest
 
