@@ -20,6 +20,9 @@ Reasons raised (GeometryRejection.reason):
     above_horizon_only      no map workspace, and every floor region is above the horizon
     no_floor_and_no_map     no map workspace and no traversable floor in the scene
     corridor_excludes_robot a robot's current position is outside its own corridor
+    duplicate_obstacle_id   two obstacles of the scene carry one id (never expected: the
+                            world model's keys are unique; refused rather than letting one
+                            obstacle stand for, or hide, the other)
 """
 
 from __future__ import annotations
@@ -339,12 +342,16 @@ def convert_with_report(
     footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
     layers: WorldLayersNow | None = None
     remembered: list[RememberedObstacle] = []
+    # Keys of this frame's detections, `prefix/index`: unique in the world model even
+    # when the camera's frame seq restarts (WorldModel.sighting_prefix, red-team F5).
+    prefix = ((world.sighting_prefix(frame.robot_id, frame.seq) if world is not None
+               else f"{frame.robot_id}/{frame.seq}") if frame is not None else "")
     if world is not None:
         world = _observe(world, model, proj, perceived, hazards[len(map_haz):], floor_seen, frame, cam_pose,
-                         poses, robots, settings, mates=mate_dets, mapped=[g for _, g in map_obs])
+                         poses, robots, settings, mates=mate_dets, mapped=[g for _, g in map_obs], prefix=prefix)
         # Aged to the end of the last tube that may use this scene, not just to now.
         layers = world.layers(now, people_until=now + settings.world_model.people_lookahead_s)
-        current = {f"{frame.robot_id}/{frame.seq}/{po.index}" for po in perceived} if frame is not None else set()
+        current = {f"{prefix}/{po.index}" for po in perceived} if frame is not None else set()
         # A remembered detection of furniture the map knows is that furniture: the map's
         # footprint (exact) stands for it once it is out of view.
         remembered = [o for o in layers.obstacles if o.key not in current
@@ -354,7 +361,7 @@ def convert_with_report(
         # fusion.py) is that object's entry in the scene, not an obstacle of its own.
         stood_for = {k for o in remembered for k in o.stands_for} & current
         if stood_for and frame is not None:
-            perceived = [po for po in perceived if f"{frame.robot_id}/{frame.seq}/{po.index}" not in stood_for]
+            perceived = [po for po in perceived if f"{prefix}/{po.index}" not in stood_for]
             footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
         hazards.extend(layers.hazards)
         footprints.extend(o.footprint for o in remembered)
@@ -424,11 +431,17 @@ def convert_with_report(
     for po in perceived:
         assert frame is not None
         ob = Obstacle(
-            obstacle_id=f"{frame.robot_id}/{frame.seq}/{po.index}", label=po.cls, source="perception",
+            obstacle_id=f"{prefix}/{po.index}", label=po.cls, source="perception",
             footprint=shapes[len(entries)], dynamic=po.prior.dynamic, confidence=po.confidence,
             reprojection_error_m=po.reprojection_error_m, range_m=po.range_m, observed_at=observed_at,
         )
         entries.append((ob, po.footprint, po.lever_arm_m))
+    ids = [ob.obstacle_id for ob, _, _ in entries]
+    if len(set(ids)) != len(ids):
+        # The per-robot sets are keyed by id: one would overwrite the other's O⁺.
+        twice = sorted({i for i in ids if ids.count(i) > 1})
+        raise GeometryRejection("duplicate_obstacle_id", f"obstacle ids {', '.join(twice)} occur more than once",
+                                rejections=tuple(rejections))
 
     # -- per robot: O⁺, corridor, candidate path ------------------------------------------
     goal_geom = to_shapely(goal.region) if goal is not None else None
@@ -613,10 +626,12 @@ def _observe(
     scene_hazards: list[BaseGeometry], floor_seen: BaseGeometry | None, frame: FrameRef | None, cam_pose: Pose | None,
     poses: dict[str, Pose], robots: Mapping[str, RobotConfig], settings: GeometrySettings,
     *, mates: list[ProjectedObstacle] = (), mapped: list[BaseGeometry] = (),  # type: ignore[assignment]
+    prefix: str = "",
 ) -> WorldModel:
     """Feed this frame (if any) to the world model: observed-free floor with occlusion
     shadows removed, and its static detections and hazards to remember. `mates`: the
-    detections associated with team robots; `mapped`: the map's furniture footprints."""
+    detections associated with team robots; `mapped`: the map's furniture footprints;
+    `prefix`: the frame's `WorldModel.sighting_prefix` (a sighting's key is prefix/index)."""
     if frame is None or cam_pose is None:
         return world
     inf = settings.inflation
@@ -677,7 +692,7 @@ def _observe(
     for po in perceived:
         if po.prior.dynamic:
             continue
-        key = f"{frame.robot_id}/{frame.seq}/{po.index}"
+        key = f"{prefix or world.sighting_prefix(frame.robot_id, frame.seq)}/{po.index}"
         seen = Sighting(key, view, slot[id(po)])
         rec = RememberedObstacle(
             key=key, label=po.cls, footprint=po.footprint,
@@ -686,7 +701,8 @@ def _observe(
             u_m=u[slot[id(po)]], sighting=seen, stands_for=(key,),
         )
         statics.append(replace(rec, members=(Evidence(seen, record=rec),)))
-    return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards))
+    return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards,
+                                              source=(frame.robot_id, frame.seq)))
 
 
 @lru_cache(maxsize=16)

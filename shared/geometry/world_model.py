@@ -223,7 +223,8 @@ class RememberedObstacle:
     `shared.geometry.fusion`), kept after it leaves the view. Never changed in place (a
     twin model shares them): updates are new objects (`dataclasses.replace`)."""
 
-    #: Key of the best sighting (robot/seq/index): the scene's obstacle is `mem/<key>`.
+    #: Key of the best sighting (`WorldModel.sighting_prefix` + "/index", unique in the
+    #: model even when a camera's frame seq restarts): the scene's obstacle is `mem/<key>`.
     key: str
     label: str
     footprint: shapely.Polygon
@@ -278,6 +279,8 @@ class Observation:
     #: Static detections of the scene (dynamic ones are not remembered).
     obstacles: list[RememberedObstacle]
     hazards: list[BaseGeometry]
+    #: The frame's camera robot and seq (None: no frame): moves its sighting prefix on.
+    source: tuple[str, int] | None = None
 
 
 @dataclass
@@ -323,8 +326,29 @@ class WorldModel:
         self._obstacles: list[RememberedObstacle] = []
         self._hazards: list[RememberedHazard] = []
         self._count = 0
+        # Per camera robot: the seq of its last observed frame and its epoch (see
+        # `sighting_prefix`).
+        self._seq_marks: dict[str, tuple[int, int]] = {}
 
     # -- reading ---------------------------------------------------------------------
+
+    def sighting_prefix(self, robot_id: str, seq: int) -> str:
+        """`robot/seq` for the keys of a frame's sightings (`prefix/index`), unique in this
+        model. A camera agent that restarts counts its frame seq from 0 again (the sync
+        gate takes a lower seq with a newer stamp), so seq alone may name a frame whose
+        sightings are still remembered: the old key made the new frame's detection stand
+        in for the remembered object (it vanished from the scene), and two remembered
+        objects with one key made duplicate obstacle ids (red-team F5). A seq that does
+        not exceed the robot's last observed one starts a new epoch, `robot/seq~epoch`;
+        while seqs increase the prefix is the plain `robot/seq`, as before."""
+        return _prefix(robot_id, seq, self._next_epoch(robot_id, seq))
+
+    def _next_epoch(self, robot_id: str, seq: int) -> int:
+        mark = self._seq_marks.get(robot_id)
+        if mark is None:
+            return 0
+        last, epoch = mark
+        return epoch if seq > last else epoch + 1
 
     @property
     def walls(self) -> BaseGeometry:
@@ -384,6 +408,7 @@ class WorldModel:
         twin._horizon = self._horizon.copy()
         twin._obstacles = list(self._obstacles)
         twin._hazards = [RememberedHazard(h.region, h.observed_at, h.seen_at) for h in self._hazards]
+        twin._seq_marks = dict(self._seq_marks)
         twin.observe(obs)
         return twin
 
@@ -391,6 +416,9 @@ class WorldModel:
         """Merge one accepted scene. Older-than-model observations are aged to the model's
         time first, so scenes of several cameras may arrive slightly out of order."""
         self._count += 1
+        if obs.source is not None:
+            robot_id, seq = obs.source
+            self._seq_marks[robot_id] = (seq, self._next_epoch(robot_id, seq))
         t = obs.t
         free = self._close_to_walls(obs.free) if not obs.free.is_empty else EMPTY
         if self._free_t is None:
@@ -554,6 +582,10 @@ class WorldModel:
         merged.extend(fresh)
         merged.sort(key=lambda h: h.seen_at)
         self._hazards = merged[-self.settings.max_hazards:] if self.settings.max_hazards else []
+
+
+def _prefix(robot_id: str, seq: int, epoch: int) -> str:
+    return f"{robot_id}/{seq}" if epoch == 0 else f"{robot_id}/{seq}~{epoch}"
 
 
 def _joined(a: tuple[Evidence, ...], b: tuple[Evidence, ...]) -> tuple[Evidence, ...]:

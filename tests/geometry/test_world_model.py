@@ -205,3 +205,81 @@ def test_a_detection_of_mapped_furniture_shifted_by_the_camera_pose_error_is_tha
     assert _known_furniture(det(7.88), mapped, tol=0.29) == "map/0"  # within the transfer error
     assert _known_furniture(det(8.3), mapped, tol=0.29) is None  # 0.45 m away: another piece
     assert _known_furniture(det(7.88, "chair"), mapped, tol=0.29) is None  # another class
+
+
+def _frame_seq(interp, seq: int):  # type: ignore[no-untyped-def]
+    return interp.model_copy(update={"frame": interp.frame.model_copy(update={"seq": seq})})
+
+
+def test_a_camera_that_restarts_its_frame_seq_forgets_no_remembered_obstacle():
+    """Red-team F5: a restarted camera agent counts its frame seq from 0 again. A new
+    frame with a remembered obstacle's seq took it for its own detection (it vanished
+    from the scene), and two remembered obstacles with one key made every later scene
+    fail with a bare ValueError (duplicate obstacle ids)."""
+    from contracts.pipeline import SceneObject
+    from shared.geometry.bench import panel_box
+    from tests.geometry._scenes import MODEL, box_on_floor, map_prior
+
+    settings, mp = GeometrySettings(), map_prior()
+    ahead = Pose(x=0.0, y=0.0, theta=0.0, sigma_xy=0.02, sigma_theta=0.01)
+    away = Pose(x=0.0, y=0.0, theta=2.5, sigma_xy=0.02, sigma_theta=0.01)  # the box is out of view
+    box_at = shapely.box(3.6, -0.25, 4.0, 0.25)
+    world = new_world_model(mp, settings)
+
+    def scene_of(objects, pose: Pose, seq: int, now: float, floor=None):  # type: ignore[no-untyped-def]
+        nonlocal world
+        out = convert_with_report(_frame_seq(interp_with(objects, camera_pose=pose, stamp=now - 0.2, floor=floor), seq),
+                                  calibration=CAL, robots=ROBOTS, poses=poses(go2=pose), map_prior=mp,
+                                  settings=settings, now=now, cycle_id=seq, world=world)
+        world = out.world
+        return out.scene
+
+    def box_in(scene) -> bool:  # type: ignore[no-untyped-def]
+        from shared.geometry.polygons import to_shapely
+        return any(to_shapely(o.footprint).intersection(box_at).area > 0.5 * box_at.area for o in scene.obstacles)
+
+    box = SceneObject(label="box", box=panel_box(MODEL, ahead, (3.6, 0.0), 0.5, 0.3), confidence=0.9)
+    assert box_in(scene_of([box], ahead, 120, NOW))
+    assert box_in(scene_of([], away, 121, NOW + 0.5, floor=[]))
+    # The camera agent restarts; 10 s later its seq is back at 120, a chair in view.
+    assert box_in(scene_of([], away, 119, NOW + 10.0, floor=[]))
+    chair = box_on_floor(3.0, 0.5, label="chair", confidence=0.9, pose=away)
+    reused = scene_of([chair], away, 120, NOW + 10.2, floor=[])
+    assert box_in(reused)  # the remembered box is still an obstacle of the scene
+    assert len(reused.obstacles) == 2
+    later = scene_of([], away, 121, NOW + 10.4, floor=[])  # no ValueError
+    assert box_in(later) and len(later.obstacles) == 2
+    assert len({o.obstacle_id for o in later.obstacles}) == 2
+
+
+def test_sighting_keys_stay_plain_while_the_frame_seq_increases():
+    # Runs without a restart keep the ids they always had (robot/seq/index).
+    wm = _model()
+    assert wm.sighting_prefix("go2", 5) == "go2/5"
+    wm.observe(Observation(t=0.0, free=_box(0, 0, 1, 1), obstacles=[], hazards=[], source=("go2", 5)))
+    assert wm.sighting_prefix("go2", 6) == "go2/6"
+    assert wm.sighting_prefix("svea", 5) == "svea/5"  # each camera robot counts its own
+    restarted = wm.sighting_prefix("go2", 0)
+    assert restarted != "go2/0" and restarted.startswith("go2/0")
+
+
+def test_two_obstacles_with_one_id_refuse_the_scene_with_a_reason_not_a_bare_error():
+    # Red-team F5 (b): the guard behind the unique keys. Were two remembered objects ever
+    # to share a key, one would overwrite the other's O⁺: the scene is refused (HOLD).
+    from shared.geometry.convert import GeometryRejection
+    from tests.geometry._scenes import map_prior
+
+    settings, mp = GeometrySettings(), map_prior()
+    world = new_world_model(mp, settings)
+
+    def cabinet(x: float) -> RememberedObstacle:
+        return RememberedObstacle(key="go2/120/0", label="cabinet", footprint=_box(x, 2.0, x + 0.5, 2.5), confidence=0.9,
+                                  reprojection_error_m=0.05, range_m=3.0, lever_arm_m=3.0, camera_pose=POSE,
+                                  observed_at=NOW - 1.0, seen_at=NOW - 1.0)
+
+    world = world.with_observation(_obs(NOW - 1.0, shapely.Polygon(), [cabinet(3.0), cabinet(6.0)]))
+    assert len(world.layers(NOW).obstacles) == 2
+    with pytest.raises(GeometryRejection) as refused:
+        convert_with_report(None, calibration=CAL, robots=ROBOTS, poses=poses(), map_prior=mp, settings=settings,
+                            now=NOW, cycle_id=1, world=world)
+    assert refused.value.reason == "duplicate_obstacle_id" and "mem/go2/120/0" in refused.value.detail
