@@ -95,7 +95,7 @@ from shared.geometry.world_model import (
     WorldModelSettings,
     body_discs,
     frustum_world,
-    observed_free,
+    observed_and_assumed_free,
     occlusion_shadows,
 )
 from shared.limits import at_least, at_most
@@ -642,9 +642,11 @@ def _observe(
     blind = None
     if settings.assume_blind_zone_free and frame.robot_id in robots:
         blind = _blind_zone(model, cam_pose, None, robots.get(frame.robot_id), inf.quad_segs)
-    # Every detection occludes the floor behind it, except team robots (associated
-    # detections): the floor behind a team robot counts as seen (README, "what is
-    # assumed"), else a robot the camera watches could never leave its own shadow.
+    # Every detection occludes the floor behind it, team robots (associated detections
+    # and known bodies) too. Their body and up to `team_shadow_m` behind them are assumed
+    # free instead (README, "what is assumed"), else a robot the camera watches could
+    # never leave its own shadow; assumed, not observed: never evidence that a remembered
+    # obstacle or hazard is gone, and nothing farther behind counts (red-team F4).
     # Mapped furniture hides the floor behind it whether or not the VLM reported it (a
     # detection of it is not a team robot: a person may stand behind it, issue 8).
     occluders = [po.footprint for po in perceived] + [g.convex_hull for g in mapped if g.intersects(frustum)]
@@ -666,11 +668,9 @@ def _observe(
             behind = shapely.unary_union([g for g in polygons_of(behind.difference(world.walls))
                                           if any(g.distance(shapely.Point(p.x, p.y)) < 1e-6 or g.contains(shapely.Point(p.x, p.y))
                                                  for rid, p in poses.items() if rid != frame.robot_id)])
-    extras = [g for g in (blind, behind) if g is not None and not g.is_empty]
-    extra = extras[0] if len(extras) == 1 else shapely.unary_union(extras)
-    free = observed_free(floor_seen if floor_seen is not None else shapely.Polygon(), frustum,
-                         eye=eye_xy, occluders=occluders, hazards=scene_hazards,
-                         extra_free=extra, reach_m=reach + 1.0)
+    free, assumed = observed_and_assumed_free(
+        floor_seen if floor_seen is not None else shapely.Polygon(), frustum, eye=eye_xy, occluders=occluders,
+        hazards=scene_hazards, extra_free=blind, reach_m=reach + 1.0, team=shade, assumed=behind)
     # What this frame could see, for the fusion of static sightings (shared/geometry/
     # fusion.py): every detection (team robots' and known furniture's too) and the team
     # robots' bodies occlude; each has its placement uncertainty u = r_loc + r_perc.
@@ -702,7 +702,7 @@ def _observe(
         )
         statics.append(replace(rec, members=(Evidence(seen, record=rec),)))
     return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards,
-                                              source=(frame.robot_id, frame.seq)))
+                                              source=(frame.robot_id, frame.seq), assumed=assumed))
 
 
 @lru_cache(maxsize=16)

@@ -281,6 +281,11 @@ class Observation:
     hazards: list[BaseGeometry]
     #: The frame's camera robot and seq (None: no frame): moves its sighting prefix on.
     source: tuple[str, int] | None = None
+    #: Floor assumed free, not observed: the team shadow (a team robot's body and up to
+    #: `team_shadow_m` behind it, README "what is assumed"). It joins the observed-free
+    #: layer, less every remembered obstacle and hazard, and is never evidence that one
+    #: is absent (red-team F4: a box the SVEA hid was forgotten as "re-observed absent").
+    assumed: BaseGeometry = EMPTY
 
 
 @dataclass
@@ -420,7 +425,11 @@ class WorldModel:
             robot_id, seq = obs.source
             self._seq_marks[robot_id] = (seq, self._next_epoch(robot_id, seq))
         t = obs.t
-        free = self._close_to_walls(obs.free) if not obs.free.is_empty else EMPTY
+        # `seen`: what this frame observed free, the only evidence of absence; `free`: the
+        # floor layer's new part, the assumed floor included (never over something kept).
+        seen = self._close_to_walls(obs.free) if not obs.free.is_empty else EMPTY
+        assumed = self._assumed_part(obs.assumed)
+        free = seen if assumed.is_empty else self._close_to_walls(shapely.union(obs.free, assumed))
         if self._free_t is None:
             self._free, self._free_t = free, t
         elif t >= self._free_t:
@@ -433,9 +442,21 @@ class WorldModel:
                 self._free = shapely.union(self._free, late)
         if not free.is_empty:
             self._horizon.add(t, free)
-        self._remember_obstacles(obs, free)
-        self._remember_hazards(obs, free)
+        self._remember_obstacles(obs, seen)
+        self._remember_hazards(obs, seen)
         self._forget(t)
+
+    def _assumed_part(self, assumed: BaseGeometry) -> BaseGeometry:
+        """Assumed floor less every remembered obstacle's footprint and hazard: an
+        assumption about people (nobody hides behind a team robot) says nothing about a
+        static object or a drop-off the camera saw there before."""
+        if assumed.is_empty:
+            return EMPTY
+        kept = [o.footprint for o in self._obstacles] + [h.region for h in self._hazards]
+        kept = [g for g in kept if g.intersects(assumed)]
+        if kept:
+            assumed = assumed.difference(kept[0] if len(kept) == 1 else shapely.union_all(kept))
+        return assumed if not assumed.is_empty else EMPTY
 
     def _close_to_walls(self, free: BaseGeometry) -> BaseGeometry:
         """Fill gaps narrower than 2·`wall_gap_m` between observed floor and a wall (left
@@ -632,6 +653,25 @@ def observed_free(
     reach_m: float,
 ) -> BaseGeometry:
     """F = (floor labelled traversable ∩ frustum) − shadows − occluders − hazards (∪ extra)."""
+    return observed_and_assumed_free(floor_seen, frustum, eye=eye, occluders=occluders, hazards=hazards,
+                                     extra_free=extra_free, reach_m=reach_m)[0]
+
+
+def observed_and_assumed_free(
+    floor_seen: BaseGeometry,
+    frustum: BaseGeometry,
+    *,
+    eye: tuple[float, float],
+    occluders: list[BaseGeometry],
+    hazards: list[BaseGeometry],
+    extra_free: BaseGeometry | None = None,
+    reach_m: float,
+    team: list[BaseGeometry] = (),  # type: ignore[assignment]
+    assumed: BaseGeometry | None = None,
+) -> tuple[BaseGeometry, BaseGeometry]:
+    """(F, A): F as `observed_free`, where the `team` footprints (team robots' bodies and
+    detections) occlude as well, so no floor behind a team robot is observed, at any
+    range; A = `assumed` (the team shadow) − the other occluders' shadows − hazards."""
     if floor_seen.is_empty or frustum.is_empty:
         f: BaseGeometry = EMPTY
     elif frustum.contains(floor_seen):
@@ -639,13 +679,21 @@ def observed_free(
     else:
         f = floor_seen.intersection(frustum)
     cut = occlusion_shadows(occluders, eye, reach_m) + [h for h in hazards if not h.is_empty]
+    if team and not f.is_empty:
+        # Only the labelled floor: `extra_free` (the camera robot's blind zone) is assumed
+        # on other grounds, and the team shadow comes back as A.
+        team_cut = occlusion_shadows(list(team), eye, reach_m)
+        f = f.difference(team_cut[0] if len(team_cut) == 1 else shapely.disjoint_subset_union_all(team_cut))
     if extra_free is not None and not extra_free.is_empty:
         f = shapely.union(f, extra_free) if not f.is_empty else extra_free
-    if cut and not f.is_empty:
+    a = assumed if assumed is not None and not assumed.is_empty else EMPTY
+    if cut and not (f.is_empty and a.is_empty):
         # (Shadows overlap each other, hazards mostly do not: the disjoint-subset union
         # unions only what overlaps; the same set as unary_union.)
-        f = f.difference(cut[0] if len(cut) == 1 else shapely.disjoint_subset_union_all(cut))
-    return f if not f.is_empty else EMPTY
+        shade = cut[0] if len(cut) == 1 else shapely.disjoint_subset_union_all(cut)
+        f = f.difference(shade) if not f.is_empty else f
+        a = a.difference(shade) if not a.is_empty else a
+    return (f if not f.is_empty else EMPTY), (a if not a.is_empty else EMPTY)
 
 
 @overload

@@ -283,3 +283,73 @@ def test_two_obstacles_with_one_id_refuse_the_scene_with_a_reason_not_a_bare_err
         convert_with_report(None, calibration=CAL, robots=ROBOTS, poses=poses(), map_prior=mp, settings=settings,
                             now=NOW, cycle_id=1, world=world)
     assert refused.value.reason == "duplicate_obstacle_id" and "mem/go2/120/0" in refused.value.detail
+
+
+def _team_shadow_frames(box_x: float):  # type: ignore[no-untyped-def]
+    """Frame 1 sees an unmapped box on the camera axis; frame 2 (seq 8) sees the SVEA,
+    labelled "robot", at (2.5, 0) between the camera and the box; frame 3 (seq 9) looks
+    away while the SVEA backs off. Returns the three conversion results."""
+    from contracts.pipeline import SceneObject
+    from shared.geometry.bench import panel_box
+    from tests.geometry._scenes import MODEL, map_prior
+
+    settings, mp = GeometrySettings(), map_prior()
+    cam = Pose(x=0.0, y=0.0, theta=0.0, sigma_xy=0.02, sigma_theta=0.01)
+    away = Pose(x=0.0, y=0.0, theta=2.5, sigma_xy=0.02, sigma_theta=0.01)
+    box = SceneObject(label="box", box=panel_box(MODEL, cam, (box_x, 0.0), 0.5, 0.3), confidence=0.9)
+    svea = SceneObject(label="robot", box=panel_box(MODEL, cam, (2.25, 0.0), 0.5, 0.5), confidence=0.9)
+    frames = [
+        (_frame_seq(interp_with([box], camera_pose=cam, stamp=NOW - 1.2), 7), NOW - 1.0,
+         poses(go2=cam, svea=Pose(x=0.0, y=-2.0, theta=0.0, sigma_xy=0.04))),
+        (_frame_seq(interp_with([svea], camera_pose=cam, stamp=NOW - 0.2), 8), NOW,
+         poses(go2=cam, svea=Pose(x=2.5, y=0.0, theta=0.0, sigma_xy=0.04))),
+        (_frame_seq(interp_with([], floor=[], camera_pose=away, stamp=NOW + 0.3), 9), NOW + 0.5,
+         poses(go2=away, svea=Pose(x=1.0, y=-1.5, theta=0.0, sigma_xy=0.04))),
+    ]
+    world, out = new_world_model(mp, settings), []
+    for interp, now, at in frames:
+        res = convert_with_report(interp, calibration=CAL, robots=ROBOTS, poses=at, map_prior=mp, settings=settings,
+                                  now=now, cycle_id=interp.frame.seq, world=world)
+        world = res.world
+        out.append(res)
+    return out
+
+
+@pytest.mark.parametrize("box_x", [3.6, 6.3])  # inside and beyond the 3 m team shadow
+def test_a_box_a_team_robot_now_hides_is_not_forgotten(box_x: float):
+    """Red-team F4: the floor behind a team robot is assumed free, not observed; it counted
+    as "re-observed absent" and the box the SVEA hid was forgotten, then lay in the SVEA's
+    corridor outside every O⁺."""
+    from shared.geometry.polygons import to_shapely
+
+    box_at = shapely.box(box_x, -0.25, box_x + 0.4, 0.25)
+    for res in _team_shadow_frames(box_x)[1:]:
+        scene = res.scene
+        assert any(o.obstacle_id.startswith("mem/") and to_shapely(o.footprint).intersects(box_at)
+                   for o in scene.obstacles)
+        plus = shapely.union_all([to_shapely(p) for p in scene.robots["svea"].inflated.values()])
+        assert plus.covers(box_at)
+
+
+def test_floor_behind_a_team_robot_counts_as_free_only_up_to_team_shadow_m():
+    # The SVEA's body ends at x = 3.0 (with the motion margin): floor up to 3 m behind it
+    # is assumed free, floor the VLM labels farther behind it is hidden, not observed.
+    world = _team_shadow_frames(3.6)[1].world
+    free = world.layers(NOW - 0.2).observed_free
+    assert free.covers(shapely.Point(2.5, 0.0))  # the body
+    assert free.covers(shapely.Point(5.0, 0.0))  # within team_shadow_m behind it
+    assert not free.intersects(shapely.Point(7.0, 0.0))  # beyond it: not observed
+    assert not free.intersects(shapely.box(3.6, -0.25, 4.0, 0.25).centroid)  # the hidden box stays out
+
+
+def test_assumed_floor_over_a_remembered_hazard_keeps_it_and_stays_out_of_the_floor_layer():
+    wm = _model()
+    drop = _box(3, -0.5, 4, 0.5)
+    wm.observe(Observation(t=0.0, free=_box(0, -1, 2.5, 1), obstacles=[], hazards=[drop]))
+    wm.observe(Observation(t=0.1, free=EMPTY_FLOOR, obstacles=[], hazards=[], assumed=_box(2.5, -1, 5, 1)))
+    now = wm.layers(0.1)
+    assert now.hazards and now.hazards[0].covers(drop)  # assumed floor is no evidence it is gone
+    assert not now.observed_free.intersects(drop.centroid)
+
+
+EMPTY_FLOOR = shapely.Polygon()
