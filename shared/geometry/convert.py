@@ -307,8 +307,9 @@ def convert_with_report(
     perceived: list[ProjectedObstacle] = []
     mate_dets: list[ProjectedObstacle] = []  # detections of team robots
     cam_robot = frame.robot_id if frame is not None else None
+    mates = associate_team_robots(proj.obstacles, poses, cam_robot, settings.robot_association_m)
     for po in proj.obstacles:
-        mate = _associated_robot(po, poses, cam_robot, settings.robot_association_m)
+        mate = mates.get(po.index)
         known = (_known_furniture(po, map_obs, transfer_radius(cam_pose, po.lever_arm_m, inf) if cam_pose else 0.0)
                  if world is not None else None)
         if mate is not None:
@@ -797,18 +798,36 @@ def _known_furniture(po: ProjectedObstacle, map_obs: list[tuple[str, BaseGeometr
                  if lab == po.cls and g.distance(po.footprint) <= tol), None)
 
 
-def _associated_robot(po: ProjectedObstacle, poses: dict[str, Pose], camera_robot: str | None, within: float) -> str | None:
-    # An obstacle placed along its viewing rays is not a measured robot sighting.
-    if po.cls != "robot" or within <= 0.0 or po.placed_along_rays is not None:
-        return None
-    best, best_d = None, math.inf
-    for rid, p in sorted(poses.items()):
-        if rid == camera_robot:
+def associate_team_robots(
+    detections: list[ProjectedObstacle], poses: dict[str, Pose], camera_robot: str | None, within: float,
+) -> dict[int, str]:
+    """Which detections are team robots: detection index → robot id, one to one.
+
+    A detection of class "robot" whose footprint lies within `within` of a team robot's
+    position (the camera robot excepted) may be that robot. Each team robot is at most one
+    detection: the pairs are taken nearest first, each robot and each detection once, so
+    a second robot-labelled detection near a team robot (a foreign robot beside the SVEA)
+    stays an obstacle (red-team F3: every such detection was dropped as the SVEA). With
+    one candidate per team robot this is the nearest robot of each detection, as before
+    (ties to the robot whose id sorts first)."""
+    if within <= 0.0:
+        return {}
+    pairs = []
+    for po in detections:
+        # An obstacle placed along its viewing rays is not a measured robot sighting.
+        if po.cls != "robot" or po.placed_along_rays is not None:
             continue
-        d = po.footprint.distance(shapely.Point(p.x, p.y))
-        if d <= within and d < best_d:
-            best, best_d = rid, d
-    return best
+        for rid, p in sorted(poses.items()):
+            if rid == camera_robot:
+                continue
+            d = po.footprint.distance(shapely.Point(p.x, p.y))
+            if d <= within:  # (NaN never is)
+                pairs.append((d, rid, po.index))
+    taken: dict[int, str] = {}
+    for _, rid, index in sorted(pairs):
+        if index not in taken and rid not in taken.values():
+            taken[index] = rid
+    return taken
 
 
 def _blind_zone(

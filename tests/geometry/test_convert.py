@@ -188,6 +188,23 @@ def test_team_robot_seen_by_the_camera_is_not_an_obstacle() -> None:
     assert [r.reason for r in res.rejections if r.kind == "object"] == ["associated_with_robot"]
 
 
+def test_a_second_robot_beside_a_team_robot_stays_an_obstacle() -> None:
+    # Red-team F3: every "robot" detection within 0.6 m of the SVEA was taken for the
+    # SVEA; a foreign robot 0.7 m beside it vanished from every robot's O⁺. One detection,
+    # the nearest, is the SVEA; the other stays an obstacle, whatever order they come in.
+    pm = poses(svea=Pose(x=3.0, y=0.0, theta=0.0, sigma_xy=0.04))
+    cam = Pose(x=0.0, y=0.0, theta=0.0)
+    svea = SceneObject(label="robot", box=panel_box(MODEL, cam, (2.8, 0.0), 0.5, 0.4), confidence=0.9)
+    foreign = SceneObject(label="robot", box=panel_box(MODEL, cam, (2.8, 0.7), 0.4, 0.4), confidence=0.9)
+    for objects, foreign_index in (([svea, foreign], 1), ([foreign, svea], 0)):
+        res = run(interp_with(objects), pose_map=pm, report=True)
+        assert [(o.obstacle_id, o.label) for o in res.scene.obstacles] == [(f"go2/7/{foreign_index}", "robot")]
+        assert [(r.index, r.reason) for r in res.rejections if r.kind == "object"] == [(1 - foreign_index, "associated_with_robot")]
+        body = shapely.Point(3.0, 0.7).buffer(0.2)
+        assert all(shapely.union_all([to_shapely(p) for p in rc.inflated.values()]).covers(body)
+                   for rc in res.scene.robots.values())
+
+
 def test_item_rejections_are_reported_not_hidden() -> None:
     hv = MODEL.horizon_v()
     lamp = SceneObject(label="lamp", box=(300.0, hv - 80, 340.0, hv - 20), confidence=0.9)
