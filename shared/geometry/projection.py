@@ -208,11 +208,23 @@ def project_objects(
             why = ("beyond_max_range", f"bottom edge meets the floor beyond {cal.max_range_m} m")
         elif not math.isfinite(e):
             why = ("beyond_max_range", "pixel uncertainty reaches the horizon: no bounded error")
+        hidden_row = None
+        if why is None:
+            # A bottom edge resting on detections placed on the floor (a person's feet
+            # behind a low crate) is where the view is cut, not the floor contact: the base
+            # is hidden behind them and may be anywhere from their contact outward (red-team
+            # F1: placed at its bottom edge the person landed 1.5 m too far).
+            hidden_row = _occluder_row(k, boxes, finite, ok & ~above, s)
+            if hidden_row is not None:
+                why = ("base_occluded", f"bottom edge v={v1:.1f} rests on detections placed on the floor "
+                                        f"(lowest contact row {hidden_row:.1f}): its floor contact is hidden")
         if why is not None:
             # Never dropped (DESIGN rule 10): where the floor contact cannot be measured
             # the object may stand anywhere along its viewing rays.
-            out.append(_place_along_rays(model, obj, index, cls, prior, camera_pose, s, why,
-                                         occluder_row=_occluder_row(k, boxes, finite, ok & ~above, s)))
+            out.append(_place_along_rays(
+                model, obj, index, cls, prior, camera_pose, s, why,
+                occluder_row=hidden_row if hidden_row is not None else _occluder_row(k, boxes, finite, ok & ~above, s),
+                base_hidden=hidden_row is not None))
             continue
         cut_bottom = v1 >= cal.height - m
         cut_side = u0 <= m or u1 >= cal.width - m
@@ -305,7 +317,7 @@ def _occluder_row(k: int, boxes: np.ndarray, finite: np.ndarray, placed: np.ndar
 
 def _place_along_rays(
     model: CameraModel, obj: SceneObject, index: int, cls: str, prior: ClassPrior, camera_pose: Pose,
-    s: ProjectionSettings, why: tuple[str, str], occluder_row: float | None = None,
+    s: ProjectionSettings, why: tuple[str, str], occluder_row: float | None = None, base_hidden: bool = False,
 ) -> ProjectedObstacle | ItemRejection:
     """Conservative footprint of a detection whose floor contact cannot be placed.
 
@@ -316,6 +328,9 @@ def _place_along_rays(
       its bottom edge rests on detections placed on the floor that span all its columns
       (`occluder_row`, see `_occluder_row`): its base is hidden behind them, so no nearer
       than their floor contact, and the trace starts there;
+    - bottom edge below the horizon but resting on such detections (`base_hidden`: its
+      bottom edge is where the view is cut, not its floor contact): the same trace from
+      their floor contact outward;
     - otherwise (a floor contact beyond range, at the horizon, or with no bounded error):
       the trace from the nearest floor point its bottom row allows (row + the pixel
       uncertainty) outward, or, when even that is beyond range, the last `depth_m` of the
@@ -342,7 +357,7 @@ def _place_along_rays(
     # A bottom edge within the pixel uncertainty of the horizon is a far floor contact,
     # not an object floating above the floor.
     clearly_above = not (v1 + delta > model.horizon_v((u0 + u1) / 2) + s.horizon_margin_px)
-    if clearly_above and occluder_row is not None:
+    if occluder_row is not None and (clearly_above or base_hidden):
         parts = trace(min(float(cal.height), occluder_row + delta)) or trace(float(cal.height))
     elif not clearly_above:
         parts = trace(min(float(cal.height), v1 + delta))

@@ -130,3 +130,29 @@ def test_an_object_whose_base_is_hidden_behind_a_detected_chair_is_placed_behind
     # Without the chair nothing hides its base: the whole rays, near ones included.
     alone = run(interp_with([sliver]))
     assert to_shapely(alone.obstacles[0].footprint).bounds[0] < 1.5
+
+
+def test_a_person_whose_feet_are_hidden_behind_a_low_crate_is_placed_from_the_crate_outward() -> None:
+    # Red-team F1: the person's visible box ends on the crate's top edge, below the
+    # horizon. Taken for the floor contact, that edge put the person near 5 m; it stands
+    # at 3.4 m, behind the crate, where the old scene left the floor free.
+    from shared.geometry.bench import panel_box
+
+    cam = Pose(x=0.0, y=0.0, theta=0.0)
+    crate = panel_box(MODEL, cam, (2.0, 0.0), 0.8, 0.25)
+    full = panel_box(MODEL, cam, (3.4, 0.0), 0.5, 1.7)
+    visible = (full[0], max(0.0, full[1]), full[2], crate[1])
+    assert visible[3] > MODEL.horizon_v()  # a bottom edge that could be a floor contact
+    res = run(interp_with([SceneObject(label="box", box=crate, confidence=0.9),
+                           SceneObject(label="person", box=visible, confidence=0.9)]), report=True)
+    person = next(o for o in res.scene.obstacles if o.label == "person")
+    assert person.dynamic and person.confidence is None  # placed along its rays: maximum uncertainty
+    assert to_shapely(person.footprint).covers(shapely.Point(3.4, 0.0).buffer(0.2))
+    assert to_shapely(person.footprint).bounds[0] > 1.8  # no nearer than the crate
+    placed = [(r.index, r.reason) for r in res.rejections if r.reason.startswith("placed_along_rays")]
+    assert placed == [(1, "placed_along_rays:base_occluded")]  # the crate keeps its measured contact
+    # A person beside the crate, its feet in view, keeps its measured floor contact.
+    beside = box_on_floor(3.4, 1.2, width=0.5, label="person", confidence=0.9)
+    apart = run(interp_with([SceneObject(label="box", box=crate, confidence=0.9), beside]), report=True)
+    assert not [r for r in apart.rejections if r.reason.startswith("placed_along_rays")]
+    assert next(o for o in apart.scene.obstacles if o.label == "person").confidence == 0.9
