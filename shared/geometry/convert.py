@@ -20,6 +20,9 @@ Reasons raised (GeometryRejection.reason):
     above_horizon_only      no map workspace, and every floor region is above the horizon
     no_floor_and_no_map     no map workspace and no traversable floor in the scene
     corridor_excludes_robot a robot's current position is outside its own corridor
+    duplicate_obstacle_id   two obstacles of the scene carry one id (never expected: the
+                            world model's keys are unique; refused rather than letting one
+                            obstacle stand for, or hide, the other)
 """
 
 from __future__ import annotations
@@ -92,7 +95,7 @@ from shared.geometry.world_model import (
     WorldModelSettings,
     body_discs,
     frustum_world,
-    observed_free,
+    observed_and_assumed_free,
     occlusion_shadows,
 )
 from shared.limits import at_least, at_most
@@ -304,8 +307,9 @@ def convert_with_report(
     perceived: list[ProjectedObstacle] = []
     mate_dets: list[ProjectedObstacle] = []  # detections of team robots
     cam_robot = frame.robot_id if frame is not None else None
+    mates = associate_team_robots(proj.obstacles, poses, cam_robot, settings.robot_association_m)
     for po in proj.obstacles:
-        mate = _associated_robot(po, poses, cam_robot, settings.robot_association_m)
+        mate = mates.get(po.index)
         known = (_known_furniture(po, map_obs, transfer_radius(cam_pose, po.lever_arm_m, inf) if cam_pose else 0.0)
                  if world is not None else None)
         if mate is not None:
@@ -339,12 +343,16 @@ def convert_with_report(
     footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
     layers: WorldLayersNow | None = None
     remembered: list[RememberedObstacle] = []
+    # Keys of this frame's detections, `prefix/index`: unique in the world model even
+    # when the camera's frame seq restarts (WorldModel.sighting_prefix, red-team F5).
+    prefix = ((world.sighting_prefix(frame.robot_id, frame.seq) if world is not None
+               else f"{frame.robot_id}/{frame.seq}") if frame is not None else "")
     if world is not None:
         world = _observe(world, model, proj, perceived, hazards[len(map_haz):], floor_seen, frame, cam_pose,
-                         poses, robots, settings, mates=mate_dets, mapped=[g for _, g in map_obs])
+                         poses, robots, settings, mates=mate_dets, mapped=[g for _, g in map_obs], prefix=prefix)
         # Aged to the end of the last tube that may use this scene, not just to now.
         layers = world.layers(now, people_until=now + settings.world_model.people_lookahead_s)
-        current = {f"{frame.robot_id}/{frame.seq}/{po.index}" for po in perceived} if frame is not None else set()
+        current = {f"{prefix}/{po.index}" for po in perceived} if frame is not None else set()
         # A remembered detection of furniture the map knows is that furniture: the map's
         # footprint (exact) stands for it once it is out of view.
         remembered = [o for o in layers.obstacles if o.key not in current
@@ -354,7 +362,7 @@ def convert_with_report(
         # fusion.py) is that object's entry in the scene, not an obstacle of its own.
         stood_for = {k for o in remembered for k in o.stands_for} & current
         if stood_for and frame is not None:
-            perceived = [po for po in perceived if f"{frame.robot_id}/{frame.seq}/{po.index}" not in stood_for]
+            perceived = [po for po in perceived if f"{prefix}/{po.index}" not in stood_for]
             footprints = [g for _, g in map_obs] + [po.footprint for po in perceived]
         hazards.extend(layers.hazards)
         footprints.extend(o.footprint for o in remembered)
@@ -424,11 +432,17 @@ def convert_with_report(
     for po in perceived:
         assert frame is not None
         ob = Obstacle(
-            obstacle_id=f"{frame.robot_id}/{frame.seq}/{po.index}", label=po.cls, source="perception",
+            obstacle_id=f"{prefix}/{po.index}", label=po.cls, source="perception",
             footprint=shapes[len(entries)], dynamic=po.prior.dynamic, confidence=po.confidence,
             reprojection_error_m=po.reprojection_error_m, range_m=po.range_m, observed_at=observed_at,
         )
         entries.append((ob, po.footprint, po.lever_arm_m))
+    ids = [ob.obstacle_id for ob, _, _ in entries]
+    if len(set(ids)) != len(ids):
+        # The per-robot sets are keyed by id: one would overwrite the other's O⁺.
+        twice = sorted({i for i in ids if ids.count(i) > 1})
+        raise GeometryRejection("duplicate_obstacle_id", f"obstacle ids {', '.join(twice)} occur more than once",
+                                rejections=tuple(rejections))
 
     # -- per robot: O⁺, corridor, candidate path ------------------------------------------
     goal_geom = to_shapely(goal.region) if goal is not None else None
@@ -613,10 +627,12 @@ def _observe(
     scene_hazards: list[BaseGeometry], floor_seen: BaseGeometry | None, frame: FrameRef | None, cam_pose: Pose | None,
     poses: dict[str, Pose], robots: Mapping[str, RobotConfig], settings: GeometrySettings,
     *, mates: list[ProjectedObstacle] = (), mapped: list[BaseGeometry] = (),  # type: ignore[assignment]
+    prefix: str = "",
 ) -> WorldModel:
     """Feed this frame (if any) to the world model: observed-free floor with occlusion
     shadows removed, and its static detections and hazards to remember. `mates`: the
-    detections associated with team robots; `mapped`: the map's furniture footprints."""
+    detections associated with team robots; `mapped`: the map's furniture footprints;
+    `prefix`: the frame's `WorldModel.sighting_prefix` (a sighting's key is prefix/index)."""
     if frame is None or cam_pose is None:
         return world
     inf = settings.inflation
@@ -627,9 +643,11 @@ def _observe(
     blind = None
     if settings.assume_blind_zone_free and frame.robot_id in robots:
         blind = _blind_zone(model, cam_pose, None, robots.get(frame.robot_id), inf.quad_segs)
-    # Every detection occludes the floor behind it, except team robots (associated
-    # detections): the floor behind a team robot counts as seen (README, "what is
-    # assumed"), else a robot the camera watches could never leave its own shadow.
+    # Every detection occludes the floor behind it, team robots (associated detections
+    # and known bodies) too. Their body and up to `team_shadow_m` behind them are assumed
+    # free instead (README, "what is assumed"), else a robot the camera watches could
+    # never leave its own shadow; assumed, not observed: never evidence that a remembered
+    # obstacle or hazard is gone, and nothing farther behind counts (red-team F4).
     # Mapped furniture hides the floor behind it whether or not the VLM reported it (a
     # detection of it is not a team robot: a person may stand behind it, issue 8).
     occluders = [po.footprint for po in perceived] + [g.convex_hull for g in mapped if g.intersects(frustum)]
@@ -651,11 +669,9 @@ def _observe(
             behind = shapely.unary_union([g for g in polygons_of(behind.difference(world.walls))
                                           if any(g.distance(shapely.Point(p.x, p.y)) < 1e-6 or g.contains(shapely.Point(p.x, p.y))
                                                  for rid, p in poses.items() if rid != frame.robot_id)])
-    extras = [g for g in (blind, behind) if g is not None and not g.is_empty]
-    extra = extras[0] if len(extras) == 1 else shapely.unary_union(extras)
-    free = observed_free(floor_seen if floor_seen is not None else shapely.Polygon(), frustum,
-                         eye=eye_xy, occluders=occluders, hazards=scene_hazards,
-                         extra_free=extra, reach_m=reach + 1.0)
+    free, assumed = observed_and_assumed_free(
+        floor_seen if floor_seen is not None else shapely.Polygon(), frustum, eye=eye_xy, occluders=occluders,
+        hazards=scene_hazards, extra_free=blind, reach_m=reach + 1.0, team=shade, assumed=behind)
     # What this frame could see, for the fusion of static sightings (shared/geometry/
     # fusion.py): every detection (team robots' and known furniture's too) and the team
     # robots' bodies occlude; each has its placement uncertainty u = r_loc + r_perc.
@@ -677,7 +693,7 @@ def _observe(
     for po in perceived:
         if po.prior.dynamic:
             continue
-        key = f"{frame.robot_id}/{frame.seq}/{po.index}"
+        key = f"{prefix or world.sighting_prefix(frame.robot_id, frame.seq)}/{po.index}"
         seen = Sighting(key, view, slot[id(po)])
         rec = RememberedObstacle(
             key=key, label=po.cls, footprint=po.footprint,
@@ -686,7 +702,8 @@ def _observe(
             u_m=u[slot[id(po)]], sighting=seen, stands_for=(key,),
         )
         statics.append(replace(rec, members=(Evidence(seen, record=rec),)))
-    return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards))
+    return world.with_observation(Observation(t=frame.stamp, free=free, obstacles=statics, hazards=scene_hazards,
+                                              source=(frame.robot_id, frame.seq), assumed=assumed))
 
 
 @lru_cache(maxsize=16)
@@ -781,18 +798,36 @@ def _known_furniture(po: ProjectedObstacle, map_obs: list[tuple[str, BaseGeometr
                  if lab == po.cls and g.distance(po.footprint) <= tol), None)
 
 
-def _associated_robot(po: ProjectedObstacle, poses: dict[str, Pose], camera_robot: str | None, within: float) -> str | None:
-    # An obstacle placed along its viewing rays is not a measured robot sighting.
-    if po.cls != "robot" or within <= 0.0 or po.placed_along_rays is not None:
-        return None
-    best, best_d = None, math.inf
-    for rid, p in sorted(poses.items()):
-        if rid == camera_robot:
+def associate_team_robots(
+    detections: list[ProjectedObstacle], poses: dict[str, Pose], camera_robot: str | None, within: float,
+) -> dict[int, str]:
+    """Which detections are team robots: detection index → robot id, one to one.
+
+    A detection of class "robot" whose footprint lies within `within` of a team robot's
+    position (the camera robot excepted) may be that robot. Each team robot is at most one
+    detection: the pairs are taken nearest first, each robot and each detection once, so
+    a second robot-labelled detection near a team robot (a foreign robot beside the SVEA)
+    stays an obstacle (red-team F3: every such detection was dropped as the SVEA). With
+    one candidate per team robot this is the nearest robot of each detection, as before
+    (ties to the robot whose id sorts first)."""
+    if within <= 0.0:
+        return {}
+    pairs = []
+    for po in detections:
+        # An obstacle placed along its viewing rays is not a measured robot sighting.
+        if po.cls != "robot" or po.placed_along_rays is not None:
             continue
-        d = po.footprint.distance(shapely.Point(p.x, p.y))
-        if d <= within and d < best_d:
-            best, best_d = rid, d
-    return best
+        for rid, p in sorted(poses.items()):
+            if rid == camera_robot:
+                continue
+            d = po.footprint.distance(shapely.Point(p.x, p.y))
+            if d <= within:  # (NaN never is)
+                pairs.append((d, rid, po.index))
+    taken: dict[int, str] = {}
+    for _, rid, index in sorted(pairs):
+        if index not in taken and rid not in taken.values():
+            taken[index] = rid
+    return taken
 
 
 def _blind_zone(
