@@ -4,6 +4,13 @@ No service calls `time.time()` or `asyncio.sleep()` directly: they take a `Clock
 deployment uses `SystemClock`; the simulated lab and replays use `SimClock`, which a
 driver advances, so the same service code runs faster than real time and
 deterministically (timers fire in deadline order, ties in the order they were set).
+
+Two readings: `now()` is the deployment's wall clock, which stamps and checks messages
+(DESIGN rule 9) and may be stepped (chrony `makestep`, `date -s`, an RTC fix at boot);
+`monotonic()` never steps and measures how long something has lasted, so a deadline
+that must hold whatever the wall clock does (the robot agent's watchdog, DESIGN rule 6)
+and a periodic loop keep time on it. A simulated clock never steps: its monotonic
+reading is its own time, so simulated runs decide exactly as they did on one reading.
 """
 
 from __future__ import annotations
@@ -21,12 +28,23 @@ T = TypeVar("T")
 @runtime_checkable
 class Clock(Protocol):
     def now(self) -> float:
-        """Seconds on the deployment clock."""
+        """Seconds on the deployment clock (wall time; may be stepped)."""
+        ...
+
+    def monotonic(self) -> float:
+        """Seconds on a clock that never steps (its origin means nothing)."""
         ...
 
     async def sleep(self, seconds: float) -> None: ...
 
-    async def sleep_until(self, t: float) -> None: ...
+    async def sleep_until(self, t: float) -> None:
+        """Until `now()` reaches `t`: a wall clock stepped back while asleep lengthens the
+        sleep by the step. Periodic loops use `sleep_until_monotonic`."""
+        ...
+
+    async def sleep_until_monotonic(self, t: float) -> None:
+        """Until `monotonic()` reaches `t`."""
+        ...
 
 
 class SystemClock:
@@ -35,11 +53,18 @@ class SystemClock:
     def now(self) -> float:
         return time.time()
 
+    def monotonic(self) -> float:
+        return time.monotonic()
+
     async def sleep(self, seconds: float) -> None:
         await asyncio.sleep(max(0.0, seconds))
 
     async def sleep_until(self, t: float) -> None:
         await asyncio.sleep(max(0.0, t - time.time()))
+
+    async def sleep_until_monotonic(self, t: float) -> None:
+        # asyncio's timers run on time.monotonic() too: a relative sleep cannot oversleep.
+        await asyncio.sleep(max(0.0, t - time.monotonic()))
 
 
 class SimClock:
@@ -53,8 +78,15 @@ class SimClock:
     def now(self) -> float:
         return self._now
 
+    def monotonic(self) -> float:
+        # Simulated time never steps: one reading serves both.
+        return self._now
+
     async def sleep(self, seconds: float) -> None:
         await self.sleep_until(self._now + max(0.0, seconds))
+
+    async def sleep_until_monotonic(self, t: float) -> None:
+        await self.sleep_until(t)
 
     async def sleep_until(self, t: float) -> None:
         if t <= self._now:
@@ -101,6 +133,12 @@ class OffsetClock:
     def now(self) -> float:
         return self.offset + self.rate * self.base.now()
 
+    def monotonic(self) -> float:
+        # The same transform of the base's monotonic reading: over a SimClock, bit for bit
+        # `now()` (the simulated lab decides exactly as on one reading); over a stepping
+        # base, it does not step with it.
+        return self.offset + self.rate * self.base.monotonic()
+
     def to_base(self, t: float) -> float:
         return (t - self.offset) / self.rate
 
@@ -111,6 +149,9 @@ class OffsetClock:
         # Wake a nanosecond late rather than a rounding error early: a sleeper that wakes
         # with now() still below t would sleep until t again without time moving.
         await self.base.sleep_until(self.to_base(t) + 1e-9)
+
+    async def sleep_until_monotonic(self, t: float) -> None:
+        await self.base.sleep_until_monotonic(self.to_base(t) + 1e-9)
 
 
 async def within(clock: Clock, work: Awaitable[T], seconds: float) -> T:

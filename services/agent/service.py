@@ -5,6 +5,11 @@ the camera robot, JPEG frames at the configured rates; applies a command only th
 `CommandGuard` (eq. 15); and a watchdog re-applies the guarded velocity at `watchdog_hz`,
 which is zero as soon as no fresh SAFE command is in force: a lost broker, a dead server
 or stale packets all end in zero velocity within T_valid.
+
+Messages are stamped and checked on the clock's wall reading (`now`); the watchdog's
+deadline and every loop's schedule are on its monotonic reading, so a wall clock stepped
+back (chrony `makestep`, an RTC fix at boot) neither extends a command nor stalls the
+watchdog and telemetry for the size of the step.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from contracts import (
     encode_frame,
 )
 from contracts import topics as T
-from services.agent.decide import CommandGuard, Outcome, PlatformLimits
+from services.agent.decide import CommandGuard, Outcome, PlatformLimits, wall_clock_step
 from services.agent.robot import RobotInterface
 from services.agent.settings import AgentSettings
 from services.settings import RobotConfig
@@ -75,17 +80,17 @@ class RobotAgent(Service):
         await ctx.subscribe(T.command(self.robot_id), self.on_command, model=CommandPacket)
 
     async def on_command(self, pkt: CommandPacket, raw: Message) -> None:
-        now = self.ctx.clock.now()
+        now, mono = self.ctx.clock.now(), self.ctx.clock.monotonic()
         refusal = signature_refusal(pkt, self._keys) if self._keys else None
         if refusal is not None:
             # Checked before anything else: an unauthenticated packet changes nothing,
             # not even the sequence number (the watchdog still stops at expiry).
             self.ctx.count(f"rejected.{refusal}")
             self.ctx.log.warning("command_refused", reason=refusal, seq=pkt.seq, robot_id=self.robot_id)
-            held = self.guard.on_tick(now)
+            held = self.guard.on_tick(now, mono)
             self._apply(Outcome(held.v, held.omega, refusal, False), pkt.seq)
             return
-        outcome = self.guard.on_packet(pkt, now)
+        outcome = self.guard.on_packet(pkt, now, mono)
         if not outcome.accepted:
             self.ctx.count(f"rejected.{outcome.reason}")
             self.ctx.log.info("command_refused", reason=outcome.reason, seq=pkt.seq, robot_id=self.robot_id)
@@ -103,7 +108,7 @@ class RobotAgent(Service):
         self.robot.apply_velocity(outcome.v, outcome.omega)
 
     async def run(self, ctx: ServiceContext) -> None:
-        self._apply(self.guard.on_tick(ctx.clock.now()))
+        self._apply(self.guard.on_tick(ctx.clock.now(), ctx.clock.monotonic()))
         rates = self.config.rates
         ctx.spawn(self._every(1.0 / rates.odom, self._publish_odom), "odom")
         ctx.spawn(self._every(1.0 / rates.imu, self._publish_imu), "imu")
@@ -114,32 +119,49 @@ class RobotAgent(Service):
         await self._watchdog_loop()
 
     async def _every(self, period: float, step) -> None:
+        # Scheduled on the monotonic clock: a wall clock stepped back must not silence
+        # the robot's telemetry for the size of the step.
         clock = self.ctx.clock
-        t = clock.now()
+        t = clock.monotonic()
         while True:
             await step()
             t += period
-            if t < clock.now():
-                t = clock.now()
-            await clock.sleep_until(t)
+            if t < clock.monotonic():
+                t = clock.monotonic()
+            await clock.sleep_until_monotonic(t)
 
     async def _watchdog_loop(self) -> None:
-        """Re-apply the guarded velocity every period, and wake at the exact expiry of the
-        command in force: the stop manoeuvre the gate verified starts at the expiry, not
-        up to one watchdog period later."""
+        """Re-apply the guarded velocity every period, and wake when the command in force
+        stops (`CommandGuard.stop_due`): the stop manoeuvre the gate verified starts at the
+        expiry, not up to one watchdog period later. Both on the monotonic clock, so a
+        wall-clock step back does not put the wake-up off; one forward is seen at the next
+        tick, which stops the command early."""
         clock = self.ctx.clock
         period = 1.0 / self.watchdog_hz
-        next_tick = clock.now()
+        next_tick = clock.monotonic()
+        last = (clock.now(), next_tick)
         while True:
-            now = clock.now()
-            self._apply(self.guard.on_tick(now))
-            if now >= next_tick:
-                next_tick = max(next_tick + period, now)
+            now, mono = clock.now(), clock.monotonic()
+            self._note_clock_step(last, (now, mono))
+            last = (now, mono)
+            self._apply(self.guard.on_tick(now, mono))
+            if mono >= next_tick:
+                next_tick = max(next_tick + period, mono)
             wake = next_tick
-            end = self.guard.expiry()
-            if end is not None and now < end < wake:
-                wake = end
-            await clock.sleep_until(wake)
+            due = self.guard.stop_due(now, mono)
+            if due is not None and mono < due < wake:
+                wake = due
+            await clock.sleep_until_monotonic(wake)
+
+    def _note_clock_step(self, before: tuple[float, float], after: tuple[float, float]) -> None:
+        step = wall_clock_step(before, after)
+        if step is None:
+            return
+        # The watchdog is unaffected; the robot's stamps jumped with its wall clock, which
+        # the server's offset estimate sees (it holds this robot until it settles).
+        self.ctx.count("clock.wall_step")
+        self.ctx.log.warning("wall_clock_step", step_s=round(step, 6), robot_id=self.robot_id,
+                             moving=self.applied != (0.0, 0.0))
 
     def _next(self, stream: str) -> int:
         n = self.seq[stream]

@@ -73,11 +73,17 @@ class ReplayClock:
     def now(self) -> float:
         return self.start + (time.perf_counter() - self._wall)
 
+    def monotonic(self) -> float:
+        return self.now()  # perf_counter never steps
+
     async def sleep(self, seconds: float) -> None:
         await asyncio.sleep(max(0.0, seconds))
 
     async def sleep_until(self, t: float) -> None:
         await asyncio.sleep(max(0.0, t - self.now()))
+
+    async def sleep_until_monotonic(self, t: float) -> None:
+        await self.sleep_until(t)
 
 #: Detections of the two scenes: the first 8 of the geometry bench's layout are
 #: furniture; the 9th is a person (dynamic), 10 adds one more box.

@@ -180,8 +180,8 @@ class ReceiptGuard(CommandGuard):
         own = {f.name: getattr(guard, f.name) for f in dataclasses.fields(guard)}
         return cls(**own, receipts=receipts, sim_now=sim_now)
 
-    def on_packet(self, pkt: CommandPacket, now: float) -> Outcome:
-        outcome = super().on_packet(pkt, now)
+    def on_packet(self, pkt: CommandPacket, now: float, mono: float) -> Outcome:
+        outcome = super().on_packet(pkt, now, mono)
         if outcome.accepted and pkt.sigma is Sigma.SAFE:
             self.receipts.setdefault((self.robot_id, pkt.seq), self.sim_now() if self.sim_now else now)
         return outcome

@@ -56,22 +56,22 @@ def _packet(seq: int, t_k: float, *, sigma: Sigma = Sigma.SAFE, v: float = 0.3, 
 
 def test_guard_applies_only_fresh_safe_newer_commands_for_this_robot():
     g = CommandGuard("svea")
-    assert g.on_packet(_packet(1, 10.0), now=10.1).v == 0.3
-    assert g.on_packet(_packet(1, 10.1), now=10.2).reason == "old_seq"
-    assert g.on_packet(_packet(2, 8.0), now=10.2).reason == "stale_command"
-    assert g.on_packet(_packet(3, 10.5), now=10.2).reason == "future_command"
-    assert g.on_packet(_packet(4, 10.2, robot="go2"), now=10.2).reason == "wrong_robot"
+    assert g.on_packet(_packet(1, 10.0), now=10.1, mono=10.1).v == 0.3
+    assert g.on_packet(_packet(1, 10.1), now=10.2, mono=10.2).reason == "old_seq"
+    assert g.on_packet(_packet(2, 8.0), now=10.2, mono=10.2).reason == "stale_command"
+    assert g.on_packet(_packet(3, 10.5), now=10.2, mono=10.2).reason == "future_command"
+    assert g.on_packet(_packet(4, 10.2, robot="go2"), now=10.2, mono=10.2).reason == "wrong_robot"
     # Refusals keep the still-valid command in force.
-    assert g.on_tick(10.3).v == 0.3
+    assert g.on_tick(10.3, 10.3).v == 0.3
 
 
 def test_a_hold_stops_at_once_and_the_watchdog_stops_an_expired_command():
     g = CommandGuard("svea")
-    g.on_packet(_packet(1, 10.0), now=10.0)
-    assert g.on_packet(_packet(2, 10.0, sigma=Sigma.UNSAFE), now=10.01).v == 0.0
-    g.on_packet(_packet(3, 10.1), now=10.1)
-    assert g.on_tick(11.5).v == 0.3
-    out = g.on_tick(11.61)
+    g.on_packet(_packet(1, 10.0), now=10.0, mono=10.0)
+    assert g.on_packet(_packet(2, 10.0, sigma=Sigma.UNSAFE), now=10.01, mono=10.01).v == 0.0
+    g.on_packet(_packet(3, 10.1), now=10.1, mono=10.1)
+    assert g.on_tick(11.5, 11.5).v == 0.3
+    out = g.on_tick(11.61, 11.61)
     assert (out.v, out.reason) == (0.0, "command_expired")
 
 
@@ -79,11 +79,11 @@ def test_a_restarted_command_service_is_recognised_by_its_epoch_not_by_waiting()
     # Changed: the old guard followed a lower seq once the last command had expired
     # (a replay after expiry was applied); now only a newer epoch resets the order.
     g = CommandGuard("svea")
-    g.on_packet(_packet(50, 10.0), now=10.0)
-    assert g.on_packet(_packet(1, 10.5), now=10.5).reason == "old_seq"
-    assert g.on_packet(_packet(2, 11.6), now=11.6).reason == "old_seq"
-    assert g.on_packet(_packet(1, 10.6, epoch=7), now=10.6).v == 0.3
-    assert g.on_packet(_packet(51, 10.7), now=10.7).reason == "old_epoch"
+    g.on_packet(_packet(50, 10.0), now=10.0, mono=10.0)
+    assert g.on_packet(_packet(1, 10.5), now=10.5, mono=10.5).reason == "old_seq"
+    assert g.on_packet(_packet(2, 11.6), now=11.6, mono=11.6).reason == "old_seq"
+    assert g.on_packet(_packet(1, 10.6, epoch=7), now=10.6, mono=10.6).v == 0.3
+    assert g.on_packet(_packet(51, 10.7), now=10.7, mono=10.7).reason == "old_epoch"
 
 
 def test_reapproval_dwell_only_withholds_and_keeps_the_withheld_label():

@@ -87,9 +87,9 @@ def test_the_agent_refuses_commands_outside_its_platform_limits(update, field) -
     raw.update(update)
     pkt = CommandPacket.model_construct(**{**raw, "u_safe": _safe(1, 10.0).u_safe.model_construct(**raw["u_safe"])
                                            if isinstance(raw["u_safe"], dict) else raw["u_safe"]})
-    out = g.on_packet(pkt, now=10.05)
+    out = g.on_packet(pkt, now=10.05, mono=10.05)
     assert (out.v, out.accepted, out.reason) == (0.0, False, f"outside_limits:{field}")
-    assert g.on_packet(_safe(2, 10.05), now=10.06).v == 0.3  # a good one is still followed
+    assert g.on_packet(_safe(2, 10.05), now=10.06, mono=10.06).v == 0.3  # a good one is still followed
 
 
 def test_the_command_service_turns_no_out_of_limit_decision_into_motion() -> None:
@@ -117,19 +117,19 @@ def test_a_stale_hold_never_lowers_the_sequence_mark() -> None:
     """Reproduction of the issue: seq 100 applied, a stale HOLD with seq 50, then the old
     SAFE seq 60 was applied again. Now the HOLD stops the robot, the mark stays at 100."""
     g = CommandGuard("go2", LIMITS)
-    assert g.on_packet(_safe(100, 10.0), now=10.0).v == 0.3
-    stop = g.on_packet(_hold(50, 9.0), now=10.1)
+    assert g.on_packet(_safe(100, 10.0), now=10.0, mono=10.0).v == 0.3
+    stop = g.on_packet(_hold(50, 9.0), now=10.1, mono=10.1)
     assert stop.v == 0.0 and stop.accepted  # stopping is always allowed
     assert g.last_seq == 100
-    assert g.on_packet(_safe(60, 10.1), now=10.15).reason == "old_seq"
+    assert g.on_packet(_safe(60, 10.1), now=10.15, mono=10.15).reason == "old_seq"
 
 
 def test_a_replay_after_a_stop_is_refused() -> None:
     g = CommandGuard("go2", LIMITS)
     last = _safe(7, 10.0)
-    g.on_packet(last, now=10.0)
-    g.on_packet(_hold(8, 10.05), now=10.05)
-    out = g.on_packet(last, now=10.06)  # the last SAFE packet, replayed within its validity
+    g.on_packet(last, now=10.0, mono=10.0)
+    g.on_packet(_hold(8, 10.05), now=10.05, mono=10.05)
+    out = g.on_packet(last, now=10.06, mono=10.06)  # the last SAFE packet, replayed within its validity
     assert (out.v, out.reason) == (0.0, "old_seq")
 
 
@@ -142,7 +142,7 @@ def test_reordered_packets_never_apply_an_older_command() -> None:
         g = CommandGuard("go2", LIMITS)
         newest_applied = -1
         for pkt in pkts:
-            out = g.on_packet(pkt, now=10.8)
+            out = g.on_packet(pkt, now=10.8, mono=10.8)
             if out.accepted and out.moving:
                 assert pkt.seq > newest_applied and pkt.seq > max(
                     (p.seq for p in pkts[: pkts.index(pkt)]), default=-1)
@@ -151,9 +151,9 @@ def test_reordered_packets_never_apply_an_older_command() -> None:
 
 def test_a_restarted_command_service_is_recognised_by_its_epoch() -> None:
     g = CommandGuard("go2", LIMITS)
-    g.on_packet(_safe(900, 10.0, epoch=5), now=10.0)
-    assert g.on_packet(_safe(1, 10.1, epoch=6), now=10.1).v == 0.3  # at once, no waiting for expiry
-    assert g.on_packet(_safe(901, 10.2, epoch=5), now=10.2).reason == "old_epoch"
+    g.on_packet(_safe(900, 10.0, epoch=5), now=10.0, mono=10.0)
+    assert g.on_packet(_safe(1, 10.1, epoch=6), now=10.1, mono=10.1).v == 0.3  # at once, no waiting for expiry
+    assert g.on_packet(_safe(901, 10.2, epoch=5), now=10.2, mono=10.2).reason == "old_epoch"
 
 
 # -- one clock -------------------------------------------------------------------------

@@ -61,11 +61,17 @@ class OffsetClock:
     def now(self) -> float:
         return self.base.now() + self.offset
 
+    def monotonic(self) -> float:
+        return self.base.monotonic()
+
     async def sleep(self, seconds: float) -> None:
         await self.base.sleep(seconds)
 
     async def sleep_until(self, t: float) -> None:
         await self.base.sleep_until(t - self.offset)
+
+    async def sleep_until_monotonic(self, t: float) -> None:
+        await self.base.sleep_until_monotonic(t)
 
 
 class Stack:
