@@ -122,3 +122,8 @@ class PahoBus:
                         await handler(msg)
                     except Exception:
                         log.exception("handler for %s failed", topic_filter)
+            # Give the loop back between messages: Queue.get does not suspend while
+            # messages wait, nor does a handler that refuses one, so a flood (garbage on
+            # the command topic) would otherwise keep the watchdog from its timer and the
+            # robot past its command's expiry (DESIGN rule 6).
+            await asyncio.sleep(0)
