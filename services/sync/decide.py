@@ -31,6 +31,7 @@ from contracts import (
 )
 from services.sync.settings import SyncSettings
 from shared.limits import at_most, finite
+from shared.team import RobotConfig
 
 StreamKey = tuple[str, str]  # (robot_id, stream)
 
@@ -227,6 +228,21 @@ def frame_to_publish(frame_stamps: Sequence[float], caught_up_to: float, now: fl
     an extrapolation) or it has waited `frame_wait`. The older ones are superseded."""
     ready = [i for i, t in enumerate(frame_stamps) if t <= caught_up_to or not now - t < frame_wait]
     return ready[-1] if ready else None
+
+
+def camera_pose_at(odom: Odometry, t_frame: float, robot: RobotConfig, k_sigma: float) -> Pose:
+    """The camera robot's pose for its frame stamped `t_frame`, from the odometry sample
+    nearest to it: that sample's pose, its σ grown by what the platform can move between
+    the two stamps (|v| ≤ v_max + δv plus the disturbance, |ω| likewise, as for a held
+    robot's initial set), in σ units, since gate 3 multiplies σ by k_σ. The two stamps may
+    be up to ε_t (50 ms) apart: turning at 1 rad/s that is 0.05 rad, 0.25 m sideways at
+    5 m, which the sample's own σ_θ (0.01) did not cover (red-team finding)."""
+    gap = abs(t_frame - odom.stamp)
+    wx, wy, wt = robot.disturbance
+    grow_xy = (robot.v_max + robot.dv + max(wx, wy)) * gap / k_sigma
+    grow_theta = (robot.omega_max + robot.domega + wt) * gap / k_sigma
+    return Pose(x=odom.x, y=odom.y, theta=odom.theta, sigma_xy=odom.sigma_xy + grow_xy,
+                sigma_theta=odom.sigma_theta + grow_theta)
 
 
 def synced_packet(admitted: Sequence[RobotAdmission], *, cycle_id: int, now: float, sync_out: float,

@@ -33,7 +33,6 @@ from contracts import (
     FrameRef,
     Imu,
     Odometry,
-    Pose,
     RobotState,
     decode_frame,
     encode_frame,
@@ -48,6 +47,7 @@ from services.sync.decide import (
     StreamKey,
     admit_robots,
     assemble,
+    camera_pose_at,
     frame_to_publish,
     synced_packet,
 )
@@ -207,8 +207,8 @@ class SyncService(Service):
         frame = FrameRef(robot_id=cam, camera_id=pending.header.camera_id,
                          seq=pending.header.seq, stamp=t_frame, width=pending.header.width,
                          height=pending.header.height,
-                         camera_pose=Pose(x=odom.x, y=odom.y, theta=odom.theta,
-                                          sigma_xy=odom.sigma_xy, sigma_theta=odom.sigma_theta))
+                         camera_pose=camera_pose_at(odom, t_frame, self.settings.robots[cam],
+                                                    self.settings.reach.k_sigma))
         packet = synced_packet([RobotAdmission(cam, result.samples, None, result.skew)], cycle_id=self.cycle_id,
                                now=now, sync_out=ctx.clock.now(), frame=frame)
         await ctx.publish(T.SYNCED_FRAME, encode_frame(packet, pending.jpeg))

@@ -296,6 +296,13 @@ def reach_tube_unchecked(
         for idx, b in blocks:
             fG[idx, ..., : b.shape[-1]] = b
         pG = np.concatenate([pG, fG], axis=-1)
+    if not (np.isfinite(pc).all() and np.isfinite(pG).all()):
+        # An overflow (finite inputs can still overflow: an initial set grown over an age of
+        # 1e200 s, σ_θ of 1e155 squared) would give NaN sets, and NaN meets nothing: a team
+        # mate's NaN tube passed η_int and the next robot was approved toward it. The one
+        # check every tube passes through; the caller fails closed (gate error: HOLD).
+        raise ReachInputError("x_radius", "a state, initial set and inputs whose tube stays finite",
+                              f"non-finite sets (initial half-widths up to {float(np.max(np.abs(x_radius))):.3g})")
     k = np.arange(steps, dtype=np.float64)
     return Tube(
         t0=t_start + k * dt,

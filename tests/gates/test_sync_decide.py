@@ -147,3 +147,23 @@ def test_a_packet_starts_its_latency_at_the_oldest_admitted_stamp_not_a_held_rob
     assert packet.trace.marks == {"sensor": 10.0, "sync_in": 10.01, "sync_out": 10.06}
     assert packet.robots["svea"].held == "stale_input: old" and packet.robots["go2"].held is None
     assert packet.robots["go2"].pose.x == 1.0 and packet.robots["go2"].yaw_rate == 0.02
+
+
+def test_a_frames_camera_pose_covers_the_motion_between_the_frame_and_its_odometry():
+    # The pose of the odometry sample nearest the frame was published as the pose at the
+    # frame, up to ε_t = 50 ms away: turning at 1 rad/s that is 0.05 rad of heading the
+    # sample's σ_θ (0.01, × k_σ = 3) did not cover (red-team finding).
+    from contracts import Odometry
+    from services.sync.decide import camera_pose_at
+    from shared.team import RobotConfig
+
+    robot = RobotConfig(platform="go2", camera=True, v_max=1.0, omega_max=1.0)
+    odom = Odometry(robot_id="go2", seq=1, stamp=100.35, x=1.0, y=2.0, theta=0.35, v=0.0, omega=1.0,
+                    sigma_xy=0.02, sigma_theta=0.01)
+    same = camera_pose_at(odom, 100.35, robot, k_sigma=3.0)
+    assert (same.x, same.y, same.theta, same.sigma_xy, same.sigma_theta) == (1.0, 2.0, 0.35, 0.02, 0.01)
+    for t_frame in (100.30, 100.40):  # the sample after the frame, and before it
+        pose = camera_pose_at(odom, t_frame, robot, k_sigma=3.0)
+        gap = abs(t_frame - odom.stamp)
+        assert 3.0 * pose.sigma_theta >= 3.0 * 0.01 + robot.omega_max * gap  # the heading it may have turned
+        assert 3.0 * pose.sigma_xy >= 3.0 * 0.02 + robot.v_max * gap  # the way it may have driven

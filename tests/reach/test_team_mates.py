@@ -1,14 +1,17 @@
-"""The reach gate's ledger of approved commands (services/reach/decide.py:CommandLedger),
-attacked: what another robot is verified against must hold every command a robot may
-still be executing, whatever the robot reports and however old its state is.
+"""What a robot is verified against: its team mates' tubes (services/reach/decide.py:
+CommandLedger, committed tubes), attacked. They must hold every command a mate may still
+be executing, whatever it reports, however old its state, however absurd its numbers.
 
-Two found by a red-team pass and kept here:
+Found by red-team passes and kept here:
 - a sync gate restart starts cycle ids again, and a robot still reporting the last
   cycle of the old run (5000) retired the new run's approval of cycle 1 (ids compared,
   not approval order): the next robot was approved into its way;
 - an approval left the ledger at its expiry, but the robot's state in the packet may be
   older than that expiry (it showed v = 0 while the robot was at speed), so the robot's
-  stop after the expiry was outside every tube the others were verified against.
+  stop after the expiry was outside every tube the others were verified against;
+- a held mate whose newest stamp is -1e200 (its age 1e200 s), or a mate reporting
+  σ_θ = 1e155, overflowed its tube to NaN; NaN meets nothing, so the next robot was
+  approved straight at it.
 """
 
 from __future__ import annotations
@@ -59,14 +62,18 @@ def _clock_sample(gate: TeamGate, rid: str, now: float, **report: int) -> None:
                                                last_cmd_received=now - 0.04, **report), rid, now - 0.03)
 
 
-def _packet(cycle_id: int, now: float, b_ahead: float, state_stamp: float) -> SyncedPacket:
+def _packet(cycle_id: int, now: float, b_ahead: float, state_stamp: float, *, b_stamp: float | None = None,
+            b_held: str | None = None, b_sigma_theta: float = 0.005) -> SyncedPacket:
     """`a` at the origin facing +x, `b` `b_ahead` metres in front of it facing `a`, both
-    measured standing at `state_stamp`."""
+    measured standing at `state_stamp` (`b` at `b_stamp` when given)."""
     poses = {"a": (0.0, 0.0, 0.0), "b": (b_ahead, 0.0, math.pi)}
-    robots = {rid: SyncedRobotState(robot_id=rid, pose=Pose(x=x, y=y, theta=th, sigma_xy=0.01, sigma_theta=0.005),
-                                    v=0.0, omega=0.0, yaw_rate=0.0, mode="active",
-                                    streams=[StreamStamp(stream="odom", seq=cycle_id, stamp=state_stamp)])
-              for rid, (x, y, th) in poses.items()}
+    robots = {rid: SyncedRobotState(
+        robot_id=rid, pose=Pose(x=x, y=y, theta=th, sigma_xy=0.01,
+                                sigma_theta=b_sigma_theta if rid == "b" else 0.005),
+        v=0.0, omega=0.0, yaw_rate=0.0, mode="active", held=b_held if rid == "b" else None,
+        streams=[StreamStamp(stream="odom", seq=cycle_id,
+                             stamp=b_stamp if rid == "b" and b_stamp is not None else state_stamp)])
+        for rid, (x, y, th) in poses.items()}
     return SyncedPacket(cycle_id=cycle_id, stamp=state_stamp, robots=robots, skew=0.0)
 
 
@@ -146,3 +153,14 @@ def test_a_state_older_than_the_ledgers_memory_is_held_like_a_stale_one() -> Non
     cycle = gate.prepare_cycle(_packet(2, now, 3.0, old), now)
     assert {rid: (d.label.moves, d.reason) for rid, d in cycle.early.items()} == {
         rid: (False, "sync:state_older_than_ledger") for rid in ("a", "b")}
+
+
+def test_a_mate_whose_numbers_overflow_its_tube_holds_the_team_instead_of_vanishing() -> None:
+    now = T0
+    # Control: b 3 m ahead, held with an old (but representable) state: a waits for it.
+    held = _cycle(_gate(), _packet(1, now, 3.0, now - 0.02, b_stamp=0.0, b_held="stale_input"), now)
+    assert not held["a"].label.moves and held["a"].reason == "robot_intersection"
+    for packet in (_packet(1, now, 3.0, now - 0.02, b_stamp=-1e200, b_held="stale_input"),
+                   _packet(1, now, 3.0, now - 0.02, b_sigma_theta=1e155)):
+        decided = _cycle(_gate(), packet, now)
+        assert not decided["a"].label.moves and decided["a"].reason.startswith("gate_error"), decided["a"].reason
