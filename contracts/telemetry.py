@@ -80,6 +80,11 @@ class RobotState(Contract):
     #: one again (its guard orders packets by (epoch, seq)), so the reach gate's ledger
     #: may forget this robot's commands approved in earlier cycles.
     last_applied_cycle: StrictInt | None = Field(default=None, ge=0)
+    #: The robot's clock epoch: it changes whenever its wall clock was stepped (the
+    #: agent sees it against its monotonic clock) or the agent restarted. Offset
+    #: observations of an earlier epoch say nothing of the clock now: the reach gate
+    #: starts its estimate again (and holds the robot until it has one).
+    clock_epoch: StrictInt = Field(default=0, ge=0)
 
     _check = field_validator("stamp")(_finite)
 

@@ -181,9 +181,12 @@ class CommandGuard:
 
 
 #: A wall clock that gains or loses more than this against the monotonic clock between
-#: two watchdog ticks, beyond what slewing explains, has been stepped. Reported only: the
-#: watchdog's deadline holds either way.
-CLOCK_STEP_S = 0.05
+#: two watchdog ticks, beyond what slewing explains, has been stepped. The watchdog's
+#: deadline holds either way; the step starts a new clock epoch (RobotState.clock_epoch),
+#: so the reach gate estimates the offset afresh. Small: a step below it goes unnoticed
+#: by the gate's estimate (the two clock reads are adjacent; a false alarm only restarts
+#: the estimate, holding the robot until the next command echo).
+CLOCK_STEP_S = 0.01
 #: chrony slews at most 83 ms/s by default (`maxslewrate` 83333 ppm); 0.1 s/s covers it.
 MAX_SLEW_RATE = 0.1
 

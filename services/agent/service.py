@@ -68,12 +68,16 @@ class RobotAgent(Service):
         self.watchdog_hz = watchdog_hz or self.settings.watchdog_hz
         self.seq: Counter[str] = Counter()
         self.applied = (0.0, 0.0)
+        #: Reported in every RobotState (`clock_epoch`): the milliseconds of this run's
+        #: start, plus one for every wall-clock step seen since.
+        self.clock_epoch = 0
         self.reason = "no_command"
         self.log: list[AppliedLog] | None = [] if keep_log else None
         self._keys = load_verify_keys(config.command_public_keys,
                                       field=f"robots.{robot_id}.command_public_keys")
 
     async def setup(self, ctx: ServiceContext) -> None:
+        self.clock_epoch = max(0, int(ctx.clock.now() * 1000.0))
         if not self._keys:
             ctx.log.warning("commands_unauthenticated", robot_id=self.robot_id,
                             hint="set command_public_keys for this robot to refuse unsigned commands")
@@ -157,8 +161,12 @@ class RobotAgent(Service):
         step = wall_clock_step(before, after)
         if step is None:
             return
-        # The watchdog is unaffected; the robot's stamps jumped with its wall clock, which
-        # the server's offset estimate sees (it holds this robot until it settles).
+        # The watchdog is unaffected; the robot's stamps jumped with its wall clock: a new
+        # clock epoch tells the reach gate to estimate this clock's offset afresh (a step
+        # smaller than the estimate's width would otherwise go unnoticed there).
+        self.clock_epoch += 1
+        # The last echo's receipt time is on the clock before the step: not reported again.
+        self.guard.last_t_k = self.guard.last_received = None
         self.ctx.count("clock.wall_step")
         self.ctx.log.warning("wall_clock_step", step_s=round(step, 6), robot_id=self.robot_id,
                              moving=self.applied != (0.0, 0.0))
@@ -190,7 +198,8 @@ class RobotAgent(Service):
             platform=self.config.platform, mode="active" if self.applied != (0.0, 0.0) else "stopped",
             last_cmd_seq=self.guard.last_seq, applied_v=self.applied[0], applied_omega=self.applied[1],
             last_cmd_t_k=self.guard.last_t_k, last_cmd_received=self.guard.last_received,
-            last_applied_cycle=self.guard.following.cycle_id if self.guard.following is not None else None))
+            last_applied_cycle=self.guard.following.cycle_id if self.guard.following is not None else None,
+            clock_epoch=self.clock_epoch))
 
     async def _publish_frame(self) -> None:
         stamp = self.ctx.clock.now()

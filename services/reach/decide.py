@@ -190,6 +190,8 @@ class ClockView:
     t_state: float
     bounds: OffsetBounds | None
     scene_shift: float | None
+    #: The lower bound of that offset (a band of a tracked person's prediction spans both).
+    scene_shift_low: float | None = None
 
     def state_earliest(self) -> float:
         """Earliest server time the state may have been measured at."""
@@ -435,6 +437,8 @@ class CycleInputs:
     clock: ClockView | None = None
     #: Commands this robot may still be executing or is about to receive (the ledger).
     executing: tuple[tuple[float, float], ...] = ()
+    #: Why the reasoner's last proposal was withdrawn (`TeamGate.event_arrived`).
+    proposal_invalid: str | None = None
 
 
 def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings, horizon_s: float = 0.0) -> str | None:
@@ -463,7 +467,7 @@ def fail_closed_reason(inp: CycleInputs, cfg: ReachSettings, horizon_s: float = 
     if inp.state.robot_id not in inp.scene.robots:
         return "robot_not_in_scene"
     if inp.proposal is None:
-        return "no_proposal"
+        return f"proposal_invalid:{inp.proposal_invalid}" if inp.proposal_invalid else "no_proposal"
     if not at_most(inp.now - inp.proposal.stamp, cfg.proposal_max_age_s):
         return f"stale_proposal: {inp.now - inp.proposal.stamp:.3f}s old"
     if not at_most(inp.proposal.stamp - inp.now, cfg.max_future_s):
@@ -1089,12 +1093,16 @@ class TeamGate:
         self.pedestrian_accel = pedestrian_accel
         self.camera_robot = camera_robot
         self.robots = {rid: RobotModel(robot_id=rid, config=c) for rid, c in robots.items()}
+        #: Per robot, the clock epochs seen (RobotState.clock_epoch), the current one last.
+        self._clock_epochs: dict[str, list[int]] = {}
         self.offsets = {rid: ClockOffsetEstimator(window_s=cfg.clock_window_s, drift_bound=cfg.clock_drift_bound)
                         for rid in robots}
         self.ledger = CommandLedger({})
         self.scene: GeometricScene | None = None
         self.proposal: Proposal | None = None
         self.invalid: tuple[str, float] | None = None  # (reason, frame stamp)
+        #: The reasoner's failure that withdrew the last proposal (None: none withdrawn).
+        self.proposal_invalid: str | None = None
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
         self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
@@ -1130,7 +1138,7 @@ class TeamGate:
         would never grow stale)."""
         if not at_most(proposal.stamp, now + self.cfg.max_future_s):
             return "future_proposal"
-        self.proposal = proposal
+        self.proposal, self.proposal_invalid = proposal, None
         return None
 
     def event_arrived(self, event: FailureEvent, topic_stage: str | None, now: float) -> str | None:
@@ -1140,6 +1148,15 @@ class TeamGate:
             # The broker ACL lets each service write only its own events topic; a payload
             # claiming another stage is refused, so no account can speak for another gate.
             return "event_stage_mismatch"
+        if event.stage == "reasoner":
+            # The reasoner governs proposals: one that failed after the proposal in force
+            # was made (its loop crashed, its reply was refused) leaves no proposal until a
+            # newer one arrives (a HOLD proposal usually follows at once).
+            if not at_most(event.stamp, now + self.cfg.max_future_s):
+                return "future_event"
+            if self.proposal is not None and self.proposal.stamp <= event.stamp:
+                self.proposal, self.proposal_invalid = None, event.reason
+            return None
         if event.stage not in SCENE_STAGES:
             return None
         # The frame the failure is about; a failure its service could not tie to a frame
@@ -1170,6 +1187,16 @@ class TeamGate:
         est = self.offsets.get(state.robot_id)
         if est is None or topic_robot != state.robot_id:
             return False
+        epoch = self._clock_epochs.setdefault(state.robot_id, [state.clock_epoch])
+        if state.clock_epoch != epoch[-1]:
+            if state.clock_epoch in epoch:
+                return True  # a state from before the step, delivered late: not about this clock
+            # The robot's wall clock was stepped (or its agent restarted): what was observed
+            # of its offset no longer holds, even a step smaller than the bounds' width.
+            est = self.offsets[state.robot_id] = ClockOffsetEstimator(
+                window_s=self.cfg.clock_window_s, drift_bound=self.cfg.clock_drift_bound)
+            epoch.append(state.clock_epoch)
+            del epoch[:-16]
         est.telemetry(state.stamp, now)
         if state.last_cmd_t_k is not None and state.last_cmd_received is not None:
             est.echo(state.last_cmd_t_k, state.last_cmd_received, now)
@@ -1186,14 +1213,17 @@ class TeamGate:
         if t_state is None:
             t_state = min(s.stamp for s in state.streams) if state.streams else float("nan")
         shift: float | None = 0.0
+        shift_low: float | None = 0.0
         if self.scene is not None and self.scene.frame is not None:
             cam = self.offsets.get(self.scene.frame.robot_id)
             cam_bounds = cam.bounds(now) if cam is not None else None
             shift = cam_bounds.high if cam_bounds is not None else None
-        return ClockView(t_state=t_state, bounds=self.offsets[robot_id].bounds(now), scene_shift=shift)
+            shift_low = cam_bounds.low if cam_bounds is not None else None
+        return ClockView(t_state=t_state, bounds=self.offsets[robot_id].bounds(now), scene_shift=shift,
+                         scene_shift_low=shift_low)
 
     def robot_sets(self, robot_id: str, now: float, *, steps: int | None = None,
-                   scene_shift: float = 0.0) -> RobotSets | None:
+                   scene_shift: float = 0.0, scene_shift_low: float | None = None) -> RobotSets | None:
         """The robot's compiled sets of the current scene at `now` (None: not in it).
         Static sets are compiled once per scene; dynamic obstacles grow with `now`."""
         scene = self.scene
@@ -1207,7 +1237,7 @@ class TeamGate:
                 return cached
             # Only the dynamic obstacles' growth depends on `now` (rule 2).
             return dataclasses.replace(
-                cached, obstacles=self._inflation[key].at(now, steps or self.cfg.steps, scene_shift))
+                cached, obstacles=self._inflation[key].at(now, steps or self.cfg.steps, scene_shift, scene_shift_low))
         rc = scene.robots[robot_id]
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
         ids = tuple(o.obstacle_id for o in members)
@@ -1216,7 +1246,7 @@ class TeamGate:
                 members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt,
                 band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands), accel=self.pedestrian_accel)
             obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(
-                now, steps or self.cfg.steps, scene_shift)
+                now, steps or self.cfg.steps, scene_shift, scene_shift_low)
         else:
             obstacles = compile_obstacles([to_shapely(rc.inflated[o.obstacle_id]) for o in members])
         corridor_shape = None
@@ -1269,6 +1299,7 @@ class TeamGate:
             inp = CycleInputs(cycle_id=packet.cycle_id, now=now, sensor_stamp=sensor_stamp(view, packet),
                               state=state, scene=self.scene,
                               scene_invalid=self.invalid[0] if self.invalid else None, proposal=self.proposal,
+                              proposal_invalid=self.proposal_invalid,
                               trace=trace, clock=view, executing=tuple(e.u for e in cycle.executing[rid]))
             cycle.inputs[rid] = inp
             if hold is not None:
@@ -1277,7 +1308,7 @@ class TeamGate:
                 continue
             try:
                 sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),
-                                       scene_shift=view.scene_shift or 0.0)
+                                       scene_shift=view.scene_shift or 0.0, scene_shift_low=view.scene_shift_low)
                 prepared = prepare_robot(inp, model, sets, self.cfg, latency=latency[rid])
             except Exception as exc:
                 cycle.early[rid] = gate_error(cycle, rid, inp, exc)

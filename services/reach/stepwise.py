@@ -9,8 +9,11 @@ clipped.
 
 A tracked person (issue 12: velocity and its error bound in the scene, under the
 acceleration bound `accel`) gets the tighter set-based prediction of
-`shared.geometry.tracking.predicted` instead: the untracked disc intersected with the
-footprint moved by v̂·τ and grown by δ·τ + a·τ²/2 (both contain the person).
+`shared.geometry.tracking.predicted_over` instead: the untracked disc intersected with the
+footprint moved by v̂·τ and grown by δ·τ + a·τ²/2 (both contain the person), over every
+age of the band: from its first step's start at the camera clock's smallest offset to
+its last step's end at the largest. (The tracked set moves while it grows: a set for the
+band's end age alone left the person's earlier positions outside, red-team finding.)
 
 Only that growth depends on `now`: the static members' O⁺ and the dynamic members'
 footprints are the scene's. `StepwiseInflation` converts and compiles the static part
@@ -25,7 +28,7 @@ from collections.abc import Sequence
 
 from contracts import Obstacle, RobotConstraints
 from shared.geometry.polygons import to_shapely
-from shared.geometry.tracking import predicted
+from shared.geometry.tracking import predicted_over
 from shared.limits import at_least
 from shared.reach import CompiledObstacles, StepwiseObstacles, compile_obstacles, concat_obstacles
 
@@ -49,20 +52,22 @@ class StepwiseInflation:
             else:
                 self._static.append(compile_obstacles([to_shapely(rc.inflated[obs.obstacle_id])]))
 
-    def at(self, now: float, n: int, scene_shift: float = 0.0) -> StepwiseObstacles:
-        """The bands of an `n`-step tube starting at `now`."""
+    def at(self, now: float, n: int, scene_shift: float = 0.0, scene_shift_low: float | None = None) -> StepwiseObstacles:
+        """The bands of an `n`-step tube starting at `now`. `scene_shift`/`scene_shift_low`:
+        the bounds of the camera clock's offset (low = high when it is known exactly)."""
+        low = scene_shift if scene_shift_low is None else scene_shift_low
         out = []
         for start in range(0, n, self.per):
             stop = min(n, start + self.per)
-            t_end = now + stop * self.dt
+            t_start, t_end = now + start * self.dt, now + stop * self.dt
             grown = []
             for oid, footprint, base, seen, obs in self._dynamic:
                 age = t_end - (seen - scene_shift)
                 if not at_least(age, 0.0):
                     raise ValueError(f"clock_offset: obstacle {oid} observed after the tube's step")
                 tracked = obs.velocity is not None and obs.velocity_error_mps is not None and self.accel is not None
-                grown.append(compile_obstacles([predicted(
-                    footprint, base, age, v_ped=self.pedestrian_speed,
+                grown.append(compile_obstacles([predicted_over(
+                    footprint, base, t_start - (seen - low), age, v_ped=self.pedestrian_speed,
                     velocity=obs.velocity if tracked else None, error_mps=obs.velocity_error_mps if tracked else None,
                     accel=self.accel if tracked else None)]))
             it = iter(grown)

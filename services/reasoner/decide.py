@@ -37,9 +37,14 @@ def parse_proposal(raw: str | bytes | dict[str, Any], robots: list[str]) -> Pars
             return Refusal("malformed_json", str(exc)[:200])
     if not isinstance(raw, dict) or "action" not in raw:
         return Refusal("schema_invalid", "expected an object with an 'action' field")
+    per_robot_raw = raw.get("per_robot") or {}
+    if not isinstance(per_robot_raw, dict):
+        # (A list or a string here raised AttributeError, which ended the service's loop
+        # and left the previous proposal in force, red-team finding.)
+        return Refusal("schema_invalid", f"per_robot must map robot ids to actions, got {type(per_robot_raw).__name__}")
     try:
         action = Action(str(raw["action"]).upper())
-        per_robot = {str(k): Action(str(v).upper()) for k, v in (raw.get("per_robot") or {}).items()}
+        per_robot = {str(k): Action(str(v).upper()) for k, v in per_robot_raw.items()}
     except ValueError as exc:
         return Refusal("unknown_action", f"{exc}; expected one of {[a.value for a in Action]}")
     unknown = sorted(set(per_robot) - set(robots))

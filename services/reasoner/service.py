@@ -115,11 +115,17 @@ class ReasonerService(Service):
         except BackendError as exc:
             await self._hold(ctx, scene, exc.reason, exc.detail)
             return
+        except Exception as exc:  # a backend bug is a failed proposal, not a dead gate
+            await self._hold(ctx, scene, "backend_failure", f"{type(exc).__name__}: {str(exc)[:300]}")
+            return
         durations: dict[str, float] = {}
         if isinstance(raw, ModelReply):
             durations = raw.durations
             raw = raw.text
-        parsed = parse_proposal(raw, list(self.settings.robots))
+        try:
+            parsed = parse_proposal(raw, list(self.settings.robots))
+        except Exception as exc:  # whatever the reply, a HOLD proposal, never a dead loop
+            parsed = Refusal("schema_invalid", f"{type(exc).__name__}: {str(exc)[:300]}")
         if isinstance(parsed, Refusal):
             await self._hold(ctx, scene, parsed.reason, parsed.detail)
             return

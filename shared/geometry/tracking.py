@@ -258,6 +258,33 @@ def predicted(footprint: BaseGeometry, base_m: float, age_s: float, *, v_ped: fl
     return both
 
 
+def predicted_over(footprint: BaseGeometry, base_m: float, age_lo_s: float, age_hi_s: float, *, v_ped: float,
+                   velocity: tuple[float, float] | None = None, error_mps: float | None = None,
+                   accel: float | None = None, quad_segs: int = 4) -> BaseGeometry:
+    """Where a dynamic obstacle may be at ANY age in [age_lo_s, age_hi_s]: one set for a
+    band of tube steps (the reach gate's `StepwiseInflation`).
+
+    The untracked disc only grows with the age, so its largest age covers the band. The
+    tracked set moves with v̂ while it grows, so its set at the band's last age leaves the
+    person's earlier positions behind (red-team finding: 0.09 m at the first step of a
+    default band): it is the convex hull of the tracked sets at both ends. Sound: with
+    τ = (1−λ)τ_lo + λτ_hi its radius r(τ) = base + δτ + aτ²/2 is convex, so r(τ) ≤
+    (1−λ)r(τ_lo) + λr(τ_hi), and every f + v̂τ + b (f ∈ F, |b| ≤ r(τ)) is the same convex
+    combination of points of the two end sets. Intersected with the untracked disc at the
+    largest age, which holds the person at every age of the band."""
+    lo, hi = max(0.0, age_lo_s), max(0.0, age_hi_s)
+    untracked = inflate_polygon(footprint, base_m + v_ped * hi, quad_segs)
+    if velocity is None or error_mps is None or accel is None:
+        return untracked
+    ends = [inflate_polygon(shapely.affinity.translate(footprint, velocity[0] * tau, velocity[1] * tau),
+                            base_m + error_mps * tau + 0.5 * accel * tau * tau, quad_segs) for tau in (lo, hi)]
+    tracked = shapely.union_all(ends).convex_hull
+    both = untracked.intersection(tracked)
+    if both.is_empty or not isinstance(both, shapely.Polygon):
+        return untracked if untracked.area <= tracked.area else tracked
+    return both
+
+
 def track_scene(
     state: TrackerState,
     scene: GeometricScene,

@@ -459,10 +459,12 @@ class StepwiseObstacles:
     covering steps [start, stop) in order, every band listing the same obstacles in the
     same order (so indices in certificates agree).
 
-    A dynamic obstacle's unsafe set at step k only has to cover its possible motion up to
-    the end of that step, t1_k (DESIGN rule 2 asks for [t_observed, t_now + T] as a whole):
-    inflating it per band, by the motion up to the band's last step, is sound and far
-    less conservative for the early steps.
+    A dynamic obstacle's unsafe set at step k only has to hold it at every time of that
+    step, [t0_k, t1_k] (DESIGN rule 2 asks for [t_observed, t_now + T] as a whole): a set
+    per band that holds it at every time of the band's steps is sound and far less
+    conservative for the early steps. For an untracked person that is the disc of the
+    band's last time (it only grows); a tracked person's set moves, so its band set spans
+    the band's first and last times (services/reach/stepwise.py).
     """
 
     bands: tuple[tuple[int, int, CompiledObstacles], ...]

@@ -311,3 +311,12 @@ async def test_the_reasoner_proposal_carries_the_models_durations(fake_ollama: F
     (proposal,) = got
     assert proposal.action.value == "HOLD"  # what ANSWER says
     assert proposal.trace.model["llm.total"] == 0.001 and "llm.eval" in proposal.trace.model
+
+
+async def test_a_reply_whose_per_robot_is_not_an_object_becomes_a_hold_proposal(fake_ollama: FakeOllama) -> None:
+    # A list here raised AttributeError, which ended the service's loop without a HOLD
+    # proposal: the previous PROCEED stayed in force (red-team finding).
+    fake_ollama.script(reply(json.dumps({"action": "STOP", "per_robot": ["go2", "STOP"], "rationale": "x"})))
+    got, _ = await _propose_once(fake_ollama, 1.0)
+    (proposal,) = got
+    assert proposal.action.value == "HOLD" and proposal.rationale.startswith("schema_invalid")

@@ -128,9 +128,10 @@ async def test_the_agent_stops_within_t_valid_of_receipt_whatever_the_wall_clock
     probe = broker.client("probe")
     await probe.start()
     states: list[float] = []  # true time of each state message
+    reports: list[RobotState] = []
 
     async def on_state(msg: Message) -> None:
-        RobotState.from_bytes(msg.payload)
+        reports.append(RobotState.from_bytes(msg.payload))
         states.append(base.now())
     await probe.subscribe(T.state("svea"), on_state)
     try:
@@ -158,6 +159,16 @@ async def test_the_agent_stops_within_t_valid_of_receipt_whatever_the_wall_clock
         assert stops[0] <= received + T_VALID + period
         assert agent.applied == (0.0, 0.0) and agent.reason == "command_expired"
         assert ctx.counters["clock.wall_step"] == (1 if step else 0)
+        # The state stream tells the server's offset estimate: a new clock epoch after a
+        # step, and no echo of a command received on the clock before it.
+        before = [r for r, t in zip(reports, states, strict=True) if t < received + 0.1]
+        after = [r for r, t in zip(reports, states, strict=True) if t > received + 0.2]
+        assert before and after and before[-1].last_cmd_received is not None
+        if step:
+            assert {r.clock_epoch for r in after} == {before[-1].clock_epoch + 1}
+            assert all(r.last_cmd_received is None for r in after)
+        else:
+            assert {r.clock_epoch for r in after} == {before[-1].clock_epoch}
         # Telemetry keeps its rate through the step (no loop sleeps for the step's size).
         assert [t for t in states if received + 0.2 < t < received + 0.5]
     finally:

@@ -135,3 +135,17 @@ def test_a_proposal_from_the_future_is_refused_and_would_never_open_the_gate(lab
     gate.proposal = future  # had it been taken, the cycle refuses it too
     held = _cycle(gate, _packet(lab, 1, now), now, counted=("rejected.stale_proposal",) * 2)
     assert all(not d.label.moves and d.reason.startswith("stale_proposal") for d in held.values())
+
+
+def test_a_reasoner_failure_withdraws_the_proposal_until_a_newer_one(lab):
+    # The reasoner's loop crashed (run_error) after its last PROCEED: the gate kept that
+    # proposal in force for its whole 3 s life (red-team finding).
+    gate, now = _ready(lab), lab["now"]
+    assert gate.event_arrived(FailureEvent(stage="reasoner", reason="run_error", stamp=now), "reasoner", now) is None
+    held = _cycle(gate, _packet(lab, 1, now), now, counted=("rejected.proposal_invalid",) * 2)
+    assert all(not d.label.moves and d.reason == "proposal_invalid:run_error" for d in held.values())
+    older = FailureEvent(stage="reasoner", reason="timeout", stamp=now - 1.0)
+    fresh = Proposal(cycle_id=2, stamp=now, action=Action.PROCEED, backend="test")
+    assert gate.proposal_arrived(fresh, now) is None
+    assert gate.event_arrived(older, "reasoner", now) is None and gate.proposal is fresh  # about an older one
+    assert gate.event_arrived(older.model_copy(update={"stamp": now + 1e6}), "reasoner", now) == "future_event"

@@ -164,3 +164,24 @@ def test_a_mate_whose_numbers_overflow_its_tube_holds_the_team_instead_of_vanish
                    _packet(1, now, 3.0, now - 0.02, b_sigma_theta=1e155)):
         decided = _cycle(_gate(), packet, now)
         assert not decided["a"].label.moves and decided["a"].reason.startswith("gate_error"), decided["a"].reason
+
+
+def test_a_new_clock_epoch_starts_the_offset_estimate_again() -> None:
+    # A robot clock stepped by 30 ms, less than the bounds' width, left bounds that no
+    # longer held the true offset, and the gate did not hold the robot (red-team
+    # finding). The agent now reports a new clock epoch after a step it sees.
+    gate = _gate()
+    now = T0
+    assert gate.offsets["a"].bounds(now) is not None
+    assert gate.robot_state_arrived(RobotState(robot_id="a", seq=5, stamp=now + 0.03, clock_epoch=7), "a", now)
+    decided = _cycle(gate, _packet(1, now, 3.0, now - 0.02), now)
+    assert not decided["a"].label.moves and decided["a"].reason.startswith("clock_offset")
+    # A state from before the step, delivered late, does not feed the new estimate.
+    assert gate.robot_state_arrived(RobotState(robot_id="a", seq=4, stamp=now - 0.2, last_cmd_t_k=now - 0.3,
+                                               last_cmd_received=now - 0.29), "a", now)
+    assert gate.offsets["a"].bounds(now) is None
+    # Samples of the new epoch (the clock now 30 ms ahead) place the clock again.
+    assert gate.robot_state_arrived(RobotState(robot_id="a", seq=6, stamp=now + 0.02, last_cmd_t_k=now - 0.02,
+                                               last_cmd_received=now + 0.015, clock_epoch=7), "a", now)
+    bounds = gate.offsets["a"].bounds(now)
+    assert bounds is not None and bounds.low - 1e-9 <= 0.03 <= bounds.high

@@ -112,12 +112,17 @@ def test_odometry_in_another_frame_is_refused(frame: str, child: str) -> None:
 def test_stamps_move_to_the_agent_clock_and_a_skewed_clock_is_refused() -> None:
     conv = Conversion(**{**CONV.__dict__, "clock_offset_s": 1000.0})
     assert odometry_reading(odometry(5.0, (0, 0, 0)), conv, receipt=1005.1).stamp == pytest.approx(1005.0)
-    for receipt in (1005.6, 1004.4):  # 0.6 s late or early: another clock
+    for receipt, reason in ((1005.6, "clock_skew"), (1004.4, "clock_lead"), (1004.999, "clock_lead")):
+        # 0.6 s late: another clock; measured 0.6 s or 1 ms after its own receipt: the ROS
+        # clock runs ahead of the agent's, and every state would look younger than it is.
         with pytest.raises(BadMessage) as exc:
             odometry_reading(odometry(5.0, (0, 0, 0)), conv, receipt=receipt)
-        assert exc.value.reason == "clock_skew"
-    with pytest.raises(BadMessage, match="clock_skew"):
+        assert exc.value.reason == reason
+    with pytest.raises(BadMessage, match="clock_"):
         odometry_reading(odometry(5.0, (0, 0, 0)), conv, receipt=float("nan"))
+    # Two hosts vouched to within 5 ms: accepted, and taken 5 ms earlier (as old as it may be).
+    led = Conversion(**{**conv.__dict__, "max_clock_lead_s": 0.005})
+    assert odometry_reading(odometry(5.0, (0, 0, 0)), led, receipt=1004.999).stamp == pytest.approx(1004.995)
 
 
 def test_non_finite_pose_or_twist_and_a_broken_quaternion_are_refused() -> None:

@@ -68,6 +68,8 @@ class Conversion:
     sigma_xy: float
     sigma_theta: float
     camera_id: str = "front"
+    #: How far the robot's ROS clock may run ahead of the agent's (s, `Ros2Map`).
+    max_clock_lead_s: float = 0.0
 
 
 def wrap(a: float) -> float:
@@ -95,14 +97,24 @@ def ros_time(t: float) -> tuple[int, int]:
 
 
 def agent_stamp(stamp: Any, conv: Conversion, receipt: float) -> float:
-    """The message's stamp on the agent's clock; refused when it is implausibly far from
-    its receipt time (another clock) — the sync gate's windows are tighter still."""
+    """The message's measurement time on the agent's clock, as early as it may be.
+
+    The reach gate bounds the agent's clock against the server's, not the ROS clock: a
+    ROS clock ahead of the agent's by δ makes every state look δ younger than it is
+    (red-team finding: 60 ms ahead, a 70 ms old state taken for 12 ms). So the stamp is
+    moved `max_clock_lead_s` earlier (the lead the integrator vouches for), and a stamp
+    ahead of its own receipt by more than that (measured after it arrived) is refused,
+    as is one implausibly far from it (another clock); the sync gate's windows are
+    tighter still."""
     t = ros_seconds(stamp) + conv.clock_offset_s
     skew = receipt - t
+    if not at_most(-skew, conv.max_clock_lead_s):
+        raise BadMessage("clock_lead", f"stamp is {-skew:.3f} s after its receipt on the agent clock "
+                                       f"(max_clock_lead_s {conv.max_clock_lead_s}; check chrony or clock_offset_s)")
     if not at_most(abs(skew), conv.max_clock_skew_s):
         raise BadMessage("clock_skew", f"stamp is {skew:+.3f} s from its receipt on the agent clock "
                                        f"(max_clock_skew_s {conv.max_clock_skew_s}; check chrony or clock_offset_s)")
-    return t
+    return t - conv.max_clock_lead_s
 
 
 # -- covariance ------------------------------------------------------------------------
@@ -254,4 +266,4 @@ def conversion(ros: Ros2Map, *, sigma_xy: float, sigma_theta: float, camera_id: 
         odom_to_world=Se2(*ros.odom_to_world), odom_frame=ros.odom.frame_id, base_frame=ros.odom.child_frame_id,
         imu_frame=ros.imu.frame_id, camera_frame=ros.camera.frame_id if ros.camera else None,
         clock_offset_s=ros.clock_offset_s, max_clock_skew_s=ros.max_clock_skew_s,
-        sigma_xy=sigma_xy, sigma_theta=sigma_theta, camera_id=camera_id)
+        max_clock_lead_s=ros.max_clock_lead_s, sigma_xy=sigma_xy, sigma_theta=sigma_theta, camera_id=camera_id)

@@ -72,6 +72,11 @@ class Ros2Map(BaseModel):
     #: refused: a robot on another clock (simulated time, unsynchronised) is caught here,
     #: by name, instead of as sync-gate holds.
     max_clock_skew_s: float = Field(0.5, gt=0)
+    #: How far the ROS clock may run ahead of the agent's (s): stamps are taken this much
+    #: earlier, and one further ahead of its receipt is refused (`clock_lead`). 0 when ROS
+    #: and the agent share a host clock (the default: a stamp after its own receipt is then
+    #: refused by name); a few ms for two chrony-synchronised hosts.
+    max_clock_lead_s: float = Field(0.0, ge=0, lt=0.5)
 
     @field_validator("odom_to_world")
     @classmethod
