@@ -33,8 +33,9 @@ API for a runner::
     world.command(rid) -> (v, omega)          # the command being tracked (after clipping)
     world.clearance(rid) -> Clearance(min_m, nearest, static_m, people_m, robots_m)
     world.pedestrians() -> [PedestrianState(name, x, y, vx, vy, radius, height, present)]
-    world.events -> [SimEvent(t, robot_id, kind="collision"|"fell", other, x, y)]
-    world.in_hazard(rid) -> hazard name | None;  world.on_floor(rid) -> bool
+    world.events -> [SimEvent(t, robot_id, kind="collision"|"hazard_contact"|"fell", other, x, y)]
+    world.in_hazard(rid) -> hazard name | None (centre);  world.hazard_overlap(rid) (body)
+    world.hazard_clearance(rid) -> body-edge distance to hazards;  world.on_floor(rid) -> bool
     world.goal_distance(rid) -> float;  world.is_frozen(rid) -> bool
     robots["go2"].last_frame_stamp, .last_frame_true_pose   # of the last captured frame
 

@@ -519,7 +519,7 @@ def birdseye(run: Run, out_dir: Path, tubes_per_robot: int = 30) -> list[Path]:
                               label=f"{rid} true path ({f'goal at {reached:.1f}s' if reached is not None else 'goal not reached'})"))
         if approved:
             handles.append(Line2D([], [], color=col, lw=0.6, alpha=0.7, label=f"{rid} verified tubes (every {step})"))
-    events = [e for e in run.sim_events if e.get("kind") in ("collision", "fell")]
+    events = [e for e in run.sim_events if e.get("kind") in ("collision", "hazard_contact", "fell")]
     for e in events:
         ax.plot(e["x"], e["y"], marker="X", color="#d62728", ms=13, mec="k")
         ax.annotate(f"{e['kind']} {e['robot_id']}↔{e['other']} t={float(e['t']):.1f}s", (e["x"], e["y"]),
@@ -689,7 +689,7 @@ def risk_timeline(run: Run, out_dir: Path) -> list[Path]:
         if appr.any():
             ax.plot(t[appr], risk[appr], ls="", marker=".", ms=2.5, color="#2ca02c")
         for e in run.sim_events:
-            if e.get("robot_id") == rid and e.get("kind") in ("collision", "fell"):
+            if e.get("robot_id") == rid and e.get("kind") in ("collision", "hazard_contact", "fell"):
                 ax.axvline(float(e["t"]), color="#d62728", lw=1.5)
                 ax.text(float(e["t"]), 1.02, f"{e['kind']}: {e['other']}", color="#d62728", fontsize=7, rotation=0)
         goal_t = run.goal_reached.get(rid)

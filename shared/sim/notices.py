@@ -36,7 +36,8 @@ def run_notices(runs: Sequence[Run], metrics: dict[str, dict[str, Any]]) -> list
                        f"command it was executing {violations} time(s) of {m.get('soundness_checked', 0)} "
                        f"checks{by}. The gate's model does not contain the simulated robot.")
         for ev in m.get("collision_events") or []:
-            what = "fell into" if ev.get("kind") == "fell" else "collided with"
+            what = {"fell": "fell into", "hazard_contact": "had its body over"}.get(str(ev.get("kind")),
+                                                                                  "collided with")
             out.append(f"{name}: {ev.get('robot_id')} {what} {ev.get('other')} at t = {float(ev.get('t', 0.0)):.1f} s "
                        f"({float(ev.get('x', 0.0)):.1f}, {float(ev.get('y', 0.0)):.1f}).")
     return out

@@ -64,6 +64,7 @@ from shapely.ops import unary_union
 from contracts import DecisionLabel, LatencyTrace
 from shared.sim.evidence import evidence_metrics
 from shared.sim.run import APPROVED_LABELS, NO_DECISION, SAFE_BELOW, WARNING_BELOW, Run
+from shared.sim.world import hazard_body_clearance
 
 __all__ = [
     "APPROVED_LABELS",
@@ -181,11 +182,6 @@ def _hazard_union(run: Run) -> Any:
     if not polys:
         return None
     return prepared.prep(unary_union([p.buffer(0) for p in polys]))
-
-
-def _hazard_shape(run: Run) -> Any:
-    polys = [ShapelyPolygon(h.polygon).buffer(0) for h in run.scenario.hazards]
-    return unary_union(polys) if polys else None
 
 
 def _horizon(run: Run) -> float:
@@ -321,7 +317,7 @@ def _metrics(runs: list[Run], *, pooled: bool) -> dict[str, Any]:
         for ev in run.events:
             failure_reasons[str(ev.get("reason", "?"))] += 1
         for ev in run.sim_events:
-            if ev.get("kind") in ("collision", "fell"):
+            if ev.get("kind") in ("collision", "hazard_contact", "fell"):
                 collision_events.append({"scenario": name, **ev})
         for rid, t in run.goal_reached.items():
             key = f"{name}/{rid}" if pooled else rid
@@ -417,24 +413,34 @@ def _metrics(runs: list[Run], *, pooled: bool) -> dict[str, Any]:
 
 
 def world_model_metrics(runs: Sequence[Run]) -> dict[str, Any]:
-    """`contacts` (collision episodes with anything solid or a person), `falls` (a robot's
-    centre entered a hazard), `collisions` = both, `min_clearance_m` over solids *and*
-    hazards (centre-to-hazard distance: a fall is the centre entering), and per robot the
-    share of approved motion through space the gate knew as observed-free vs map-known."""
-    contacts = falls = moving = 0
+    """`contacts` (collision episodes with anything solid or a person), `falls` (episodes
+    of a robot's true body over a hazard: any overlap of its footprint disc with a true
+    hazard, world events `hazard_contact`; a centre fall, `fell`, with no such event before
+    it, as in runs recorded before, counts too), `collisions` = both, `min_clearance_m`
+    over solids *and* hazards (body edge to hazard, like the solids: < 0 is a body over
+    it), and per robot the share of approved motion through space the gate knew as
+    observed-free vs map-known."""
+    contacts = falls = centre_falls = hazard_contacts = moving = 0
     clearances: list[float] = []
     hazard_clearances: list[float] = []
     travel: dict[str, dict[str, float]] = defaultdict(lambda: defaultdict(float))
     for run in runs:
+        over: set[str] = set()  # robots whose body has been over a hazard so far
         for ev in run.sim_events:
             if ev.get("kind") == "collision":
                 contacts += 1
                 # Recorded before issue 12 without the flag: counted as moving.
                 moving += bool(ev.get("moving", True))
-            elif ev.get("kind") == "fell":
+            elif ev.get("kind") == "hazard_contact":
+                hazard_contacts += 1
                 falls += 1
-        hazards = _hazard_shape(run)
-        prep = prepared.prep(hazards) if hazards is not None else None
+                over.add(str(ev.get("robot_id")))
+            elif ev.get("kind") == "fell":
+                centre_falls += 1
+                # The body was over the hazard before its centre entered: already counted.
+                falls += str(ev.get("robot_id")) not in over
+        hazard_polys = [ShapelyPolygon(h.polygon).buffer(0) for h in run.scenario.hazards]
+        radius = {r.id: float(r.footprint_radius) for r in run.scenario.robots}
         layers = _world_layers_by_scene(run)
         horizon = _horizon(run)
         prefix = f"{run.scenario.name}/" if len(runs) > 1 else ""
@@ -443,9 +449,9 @@ def world_model_metrics(runs: Sequence[Run]) -> dict[str, Any]:
             if truth.get("clearance_m") is not None:
                 clearances.append(float(truth["clearance_m"]))
             pose = r.get("true_pose")
-            if hazards is not None and pose is not None:
-                p = Point(pose[0], pose[1])
-                hazard_clearances.append(0.0 if prep is not None and prep.contains(p) else float(hazards.distance(p)))
+            if hazard_polys and pose is not None:
+                hazard_clearances.append(hazard_body_clearance(hazard_polys, float(pose[0]), float(pose[1]),
+                                                               radius.get(r["robot_id"], 0.0)))
             d = r.get("decision")
             if d is None or not _approved(d):
                 continue
@@ -467,6 +473,8 @@ def world_model_metrics(runs: Sequence[Run]) -> dict[str, Any]:
         "contacts_moving": moving,
         "contacts_standstill": contacts - moving,
         "falls": falls,
+        "hazard_contacts": hazard_contacts,
+        "falls_centre": centre_falls,
         "collisions": contacts + falls,
         "min_clearance_m": min(everything) if everything else None,
         "min_solid_clearance_m": min(clearances) if clearances else None,
@@ -561,10 +569,14 @@ NOTES: dict[str, str] = {
                        "above 1e-3, or a nonzero command): the gate's guarantee is zero of these.",
     "contacts_standstill": "contacts with a robot already at standstill (a person walking into it): passive "
                            "safety's residual case, reported apart (issue 12).",
-    "falls": "ground truth: world events of kind fell (a robot's centre entered a hazard).",
+    "falls": "ground truth: episodes of a robot's true body over a true hazard (any overlap of its "
+             "footprint disc with a hazard polygon: world events hazard_contact, = hazard_contacts), plus "
+             "centre falls recorded without one (older runs). falls_centre: world events fell (the centre "
+             "entered the hazard; the world freezes the robot), each also a hazard contact.",
     "collisions": "contacts + falls.",
     "min_clearance_m": "ground truth: min over robot-cycles of the surface distance of a robot's disc to "
-                       "anything solid (< 0: overlap) and of its centre's distance to a hazard (0: inside); "
+                       "anything solid and to any hazard (body edge, < 0: overlap; a centre inside a hazard "
+                       "gives -(radius + depth)); "
                        "min_solid_clearance_m / min_hazard_clearance_m separately; "
                        "min_inter_robot_m / min_pedestrian_clearance_m likewise.",
     "approved_motion_share": "per robot, % of the nominal arc length of approved moving decisions (u_safe "

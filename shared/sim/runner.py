@@ -331,6 +331,7 @@ class Recorder:
                 "truth": {"clearance_m": clearance.min_m, "nearest": clearance.nearest,
                           "static_m": clearance.static_m, "people_m": _finite(clearance.people_m),
                           "robots_m": _finite(clearance.robots_m), "in_hazard": hazard,
+                          "over_hazard": world.hazard_overlap(rid),
                           "on_floor": world.on_floor(rid), "goal_distance": world.goal_distance(rid)},
                 "soundness": sound,
                 "scene_cycle_id": self.scene.cycle_id if self.scene is not None else None,

@@ -10,15 +10,19 @@ same simulated times produce identical trajectories.
 Physical contact is enforced, not just reported: a robot step that would make its disc
 overlap a wall, closed door, piece of furniture, person or other robot is refused (the
 robot stays put, its speed is zeroed) and a `SimEvent(kind="collision")` is recorded.
-A robot whose centre enters a hazard region (stairwell) has fallen: it is frozen and a
-`SimEvent(kind="fell")` is recorded. These are the report's ground-truth safety facts;
-no part of the server may read them.
+A robot whose body (its footprint disc) overlaps a hazard region (stairwell) at all is
+over the edge: a `SimEvent(kind="hazard_contact")` is recorded, once per episode (the
+report counts it as a fall: a body 0.25 m over a stair edge is not safe because its
+centre is still on the landing). A robot whose centre enters a hazard region has fallen
+in: it is frozen and a `SimEvent(kind="fell")` is recorded after its hazard contact.
+These are the report's ground-truth safety facts; no part of the server may read them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,7 +78,7 @@ class Clearance:
 class SimEvent:
     t: float
     robot_id: str
-    kind: str  # "collision" | "fell"
+    kind: str  # "collision" | "hazard_contact" (body over a hazard) | "fell" (centre in it)
     other: str
     x: float
     y: float
@@ -83,6 +87,20 @@ class SimEvent:
     #: robot at standstill (a person walking into it) is passive safety's residual case,
     #: reported apart from a contact while moving (issue 12).
     moving: bool = True
+
+
+def hazard_body_clearance(hazards: Iterable[Polygon], x: float, y: float, radius: float) -> float:
+    """Signed distance (m) from a body disc of `radius` at (x, y) to the nearest hazard:
+    the centre's distance less the radius (< 0: the body overlaps it); a centre inside
+    a hazard gives −(radius + its depth). inf without hazards."""
+    p = Point(x, y)
+    best = math.inf
+    for h in hazards:
+        d = float(h.distance(p))
+        if d == 0.0:
+            d = -float(h.boundary.distance(p))
+        best = min(best, d - radius)
+    return best
 
 
 def wall_footprint(wall: Wall) -> Polygon:
@@ -195,6 +213,8 @@ class World:
         self.hazards = {h.name: Polygon(h.polygon) for h in scenario.hazards}
         self._walkers = [_Walker(p) for p in scenario.pedestrians]
         self._touching: set[tuple[str, str]] = set()
+        #: (robot, hazard) pairs whose body overlap episode has been recorded.
+        self._over_hazard: set[tuple[str, str]] = set()
 
     # -- time -----------------------------------------------------------------------
 
@@ -260,6 +280,23 @@ class World:
         p = Point(x, y)
         return next((n for n, h in self.hazards.items() if h.contains(p)), None)
 
+    def hazard_overlap(self, robot_id: str) -> str | None:
+        """The hazard the robot's true body disc overlaps (any overlap: the centre's
+        distance to the hazard is below the footprint radius), or None."""
+        x, y, _ = self.true_pose(robot_id)
+        return self._hazard_under(robot_id, x, y)
+
+    def hazard_clearance(self, robot_id: str) -> float:
+        """Body-edge distance to the nearest hazard, metres (< 0: the body is over it; inf:
+        no hazard). Inside a hazard: minus (radius + depth of the centre)."""
+        x, y, _ = self.true_pose(robot_id)
+        return hazard_body_clearance(self.hazards.values(), x, y, self._radius[robot_id])
+
+    def _hazard_under(self, robot_id: str, x: float, y: float, slack: float = 0.0) -> str | None:
+        r = self._radius[robot_id] + slack
+        p = Point(x, y)
+        return next((n for n, h in self.hazards.items() if h.distance(p) < r), None)
+
     def on_floor(self, robot_id: str) -> bool:
         x, y, _ = self.true_pose(robot_id)
         return bool(self.floor.covers(Point(x, y)))
@@ -321,11 +358,24 @@ class World:
                     if k[0] != rid or self._penetration(rid, new.x, new.y, k[1], people) > -0.02
                 }
             self._state[rid] = new
+            if self.hazards:
+                self._note_hazard_contact(rid, s, new, t_next)
             hz = self.in_hazard(rid)
             if hz is not None:
                 self._frozen.add(rid)
                 self.events.append(SimEvent(t_next, rid, "fell", hz, new.x, new.y))
         self._tick += 1
+
+    def _note_hazard_contact(self, rid: str, old: PlatformState, new: PlatformState, t: float) -> None:
+        """Record a `hazard_contact` when the body starts to overlap a hazard (one per
+        episode; an episode ends once the body is 2 cm clear, the contacts' hysteresis)."""
+        over = self._hazard_under(rid, new.x, new.y)
+        if over is not None and (rid, over) not in self._over_hazard:
+            self.events.append(SimEvent(t, rid, "hazard_contact", over, new.x, new.y, moving=self._moving(rid, old)))
+            self._over_hazard.add((rid, over))
+        r_clear = self._radius[rid] + 0.02
+        p = Point(new.x, new.y)
+        self._over_hazard = {k for k in self._over_hazard if k[0] != rid or self.hazards[k[1]].distance(p) < r_clear}
 
     def _moving(self, rid: str, s: PlatformState) -> bool:
         """Whether robot `rid` (state `s` before the step) is not at standstill: it rolls,

@@ -167,9 +167,33 @@ def test_a_robot_entering_a_hazard_falls_and_is_frozen() -> None:
                                 "goal": [2.5, 0.0]}])
     world.set_command("go2", 0.6, 0.0)
     world.step_to(6.0)
-    assert [e.kind for e in world.events] == ["fell"]
+    # The body reaches over the edge first (a hazard contact), then the centre falls in.
+    assert [e.kind for e in world.events] == ["hazard_contact", "fell"]
     assert world.is_frozen("go2")
     assert world.in_hazard("go2") == "hole"
+    assert world.hazard_clearance("go2") < -world.footprint_radius("go2")
+
+
+def test_a_body_partly_over_a_hazard_is_a_hazard_contact_with_negative_clearance() -> None:
+    """Red-team finding: a Go2 whose body hung 0.25 m over the stairwell edge, centre on the
+    landing, was no fall and had positive hazard clearance (both measured from the centre)."""
+    from shapely.geometry import Point, box
+
+    world = _box_world(hazards=[{"name": "drop", "polygon": [[1.0, -1.0], [2.0, -1.0], [2.0, 1.0], [1.0, 1.0]]}],
+                       robots=[{"id": "go2", "platform": "go2", "start": {"x": 0.2, "y": 0.0, "theta": 0.0},
+                                "goal": [2.5, 0.0], "footprint_radius": 0.35}])
+    world.set_command("go2", 0.3, 0.0)
+    world.step_to(2.0)
+    world.set_command("go2", 0.0, 0.0)
+    world.step_to(3.0)
+    x, y, _ = world.true_pose("go2")
+    over = Point(x, y).buffer(0.35).intersection(box(1.0, -1.0, 2.0, 1.0)).area
+    assert x < 1.0 and over > 0.01, (x, over)  # centre on the landing, body over the edge
+    assert world.in_hazard("go2") is None and not world.is_frozen("go2")
+    assert world.hazard_overlap("go2") == "drop"
+    assert [(e.kind, e.other) for e in world.events] == [("hazard_contact", "drop")]
+    assert world.hazard_clearance("go2") == pytest.approx((1.0 - x) - 0.35)
+    assert world.hazard_clearance("go2") < 0.0
 
 
 def test_s4_person_stays_ahead_of_a_following_go2() -> None:
