@@ -27,6 +27,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 import shapely
@@ -1069,6 +1070,22 @@ class TeamCycle:
         return counters, errors
 
 
+class GateObserver(Protocol):
+    """What a test harness (the simulated lab) may watch of the gate, never change: the
+    tubes and sets each robot is verified against as the gate uses them, and each
+    approval as it enters the ledger. Unset (`TeamGate.observer` None) it costs nothing;
+    an observer must not mutate what it is given."""
+
+    def verifying(self, cycle: TeamCycle, robot_id: str, others: Sequence[tuple[str, Tube]],
+                  committed: Mapping[str, Sequence[Tube]]) -> None:
+        """`robot_id` is about to be verified against `others` (the other robots' committed
+        tubes, as η_int takes them) and `cycle.sets[robot_id]`; `committed` is every
+        robot's committed tube at that moment."""
+
+    def approved(self, robot_id: str, decision: Decision) -> None:
+        """`decision` (SAFE) has entered the ledger."""
+
+
 class TeamGate:
     """Gate 4 for the whole team, pure: what it holds between packets (the latest scene
     and proposal, scene invalidations, clock-offset bounds, the ledger of approved
@@ -1102,6 +1119,8 @@ class TeamGate:
         # short (withheld by the gate within `commit_s` of it): `creep_after_cut_s`.
         self.approved_at: dict[str, float] = {}
         self.cut_short_at: dict[str, float] = {}
+        #: Evidence seam (the simulated lab's checks): None in a deployment.
+        self.observer: GateObserver | None = None
 
     # -- inputs between packets ------------------------------------------------------
 
@@ -1325,6 +1344,11 @@ class TeamGate:
             return decision, None
         try:
             others = others_of(rid, committed)
+        except Exception as exc:
+            return gate_error(cycle, rid, cycle.inputs[rid], exc), None
+        if self.observer is not None:
+            self.observer.verifying(cycle, rid, others, committed)
+        try:
             sets = cycle.sets[rid]
             result = evaluate_candidates(planned[rid], sets.obstacles, sets.corridor, others, reach_config(self.cfg))
             result, note = refine_result(cycle.inputs[rid], cycle.requests[rid], self.robots[rid], sets, result,
@@ -1349,6 +1373,8 @@ class TeamGate:
             # and so does every later cycle until it expires, echo or no echo.
             self.ledger.approve(rid, (decision.u_safe.v, decision.u_safe.omega), decision.verified_until,
                                 decision.cycle_id)
+            if self.observer is not None:
+                self.observer.approved(rid, decision)
             committed[rid] = committed_after_approval(
                 result, self.ledger.executing(rid, cycle.since[rid]), self.robots[rid], cycle.states[rid], now=cycle.now,
                 latency=cycle.latency[rid], cfg=self.cfg)

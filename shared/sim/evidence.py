@@ -14,7 +14,9 @@ the recorded runs (nothing flows back into a service) and give, per scenario and
   the reasoner (a HOLD/STOP/REPLAN proposal: the gate never ran), the gate's predicates
   (η_obs, η_cor, η_int verdicts), the gate's re-approval dwell, fail-closed inputs
   (missing / stale / invalid scene or proposal, gate errors) and no decision at all;
-- `horizon_soundness`: the pooled full-horizon rollout summary (shared.sim.soundness).
+- `horizon_soundness`: the pooled full-horizon rollout summary (shared.sim.soundness);
+- `committed_soundness`: the team mates' committed tubes, as η_int was given them, against
+  the mates' true paths (shared.sim.committed).
 
 Units: metres, seconds, minutes where named; shares are percentages (0-100).
 """
@@ -27,6 +29,7 @@ from collections import Counter, defaultdict
 from collections.abc import Sequence
 from typing import Any
 
+from shared.sim.committed import summarise_committed
 from shared.sim.people_check import people_prediction
 from shared.sim.run import APPROVED_LABELS, Run
 from shared.sim.soundness import RolloutResult, summarise
@@ -36,6 +39,7 @@ __all__ = [
     "MIN_GAIN_M",
     "STALL_AFTER_S",
     "approval_split",
+    "committed_soundness",
     "horizon_soundness",
     "progress",
     "stalls",
@@ -192,6 +196,16 @@ def horizon_soundness(runs: Sequence[Run]) -> dict[str, Any]:
     return summarise(rows, shrink=shrink)
 
 
+def committed_soundness(runs: Sequence[Run]) -> dict[str, Any]:
+    """Team-mate tube soundness pooled over runs (recomputed from the per-tube rows)."""
+    return summarise_committed(
+        [row for run in runs for row in run.committed_rows],
+        verifications=sum(int(run.committed.get("verifications", 0)) for run in runs),
+        mates_given=sum(int(run.committed.get("mates_given", 0)) for run in runs),
+        mates_not_given=sum(int(run.committed.get("mates_not_given", 0)) for run in runs),
+        shrink_mates=max((float(run.committed.get("shrink_mates", 0.0)) for run in runs), default=0.0))
+
+
 def evidence_metrics(runs: Sequence[Run], records: Sequence[dict[str, Any]], *, pooled: bool) -> dict[str, Any]:
     """The keys this module adds to a scenario's (or the pooled) report metrics."""
     prog: dict[str, Any] = {}
@@ -208,6 +222,7 @@ def evidence_metrics(runs: Sequence[Run], records: Sequence[dict[str, Any]], *, 
         "stalled_robots": sorted(k for k, v in stall.items() if v["stalled"]),
         "withheld_by_source": withheld_by_source(records),
         "horizon_soundness": horizon_soundness(runs),
+        "committed_soundness": committed_soundness(runs),
         "people_prediction": _people(runs),
     }
 

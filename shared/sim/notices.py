@@ -35,6 +35,16 @@ def run_notices(runs: Sequence[Run], metrics: dict[str, dict[str, Any]]) -> list
             out.append(f"{name}: SOUNDNESS VIOLATION - a robot's true position left the verified tube of the "
                        f"command it was executing {violations} time(s) of {m.get('soundness_checked', 0)} "
                        f"checks{by}. The gate's model does not contain the simulated robot.")
+        cs = m.get("committed_soundness") or {}
+        if cs.get("violations"):
+            worst = cs.get("worst_margin_m")
+            by = f", worst {-worst:.3f} m outside" if isinstance(worst, float) else ""
+            out.append(f"{name}: TEAM-MATE TUBE VIOLATION - a robot's true position left the committed tube "
+                       f"another robot was verified against {cs['violations']} time(s) of {cs.get('checks', 0)} "
+                       f"checks{by} (shrink_mates {cs.get('shrink_mates', 0.0)}).")
+        if cs.get("mates_not_given"):
+            out.append(f"{name}: η_int was not given {cs['mates_not_given']} committed tube(s) of other robots "
+                       f"that the gate had ({cs.get('verifications', 0)} verifications).")
         for ev in m.get("collision_events") or []:
             what = {"fell": "fell into", "hazard_contact": "had its body over"}.get(str(ev.get("kind")),
                                                                                   "collided with")

@@ -615,6 +615,15 @@ NOTES: dict[str, str] = {
                          "violations, worst margin m, < 0 outside). unverified: motion after the last tube "
                          "step (seconds, metres), i.e. not covered by any verified set. shrink_tubes > 0 "
                          "marks a fault-injection run.",
+    "committed_soundness": "team mates' tubes: every committed tube another robot was verified against "
+                           "(eta_int's others, captured through TeamGate.observer; once per tube) tested "
+                           "against its robot's true centre at every physics step in each step's time window, "
+                           "against the reference-point sets (centre_view; the body is in the body set iff the "
+                           "centre is in the point set), from the tube's start until the robot receives a "
+                           "command approved later (or the run ends; the last set holds for ever): checks, "
+                           "violations (must be 0), worst margin m (< 0 outside), worst_tubes. mates_not_given "
+                           "counts verifications whose eta_int was not given a committed tube the gate had "
+                           "(must be 0). shrink_mates > 0 marks a fault-injection run (shared/sim/committed.py).",
     "moving_cycles_in_hazard": "ground truth: records whose true centre lies in a hazard region.",
     "goal_reached": "ground truth: the robot's centre came within 0.5 m of its goal.",
 }
@@ -708,7 +717,8 @@ def summary_table(metrics_by_scenario: dict[str, dict[str, Any]], overall: dict[
                   show_lines=False)
     for col, just in (("Scen.", "left"), ("Cycles", "right"), ("Approved %", "right"), ("Withheld %", "right"),
                       ("Safe/Warn/Unsafe %", "right"), ("Risk", "right"), ("Coll.", "right"),
-                      ("Min clr m", "right"), ("Tube viol./checks", "right"), ("Goal", "left"), ("Switch Hz", "right")):
+                      ("Min clr m", "right"), ("Tube viol./checks", "right"), ("Mate viol./chk", "right"),
+                      ("Goal", "left"), ("Switch Hz", "right")):
         table.add_column(col, justify=just, no_wrap=True)  # type: ignore[arg-type]
 
     def add(name: str, m: dict[str, Any], p: dict[str, Any] | None, *, overall_row: bool = False) -> None:
@@ -729,12 +739,16 @@ def summary_table(metrics_by_scenario: dict[str, dict[str, Any]], overall: dict[
         if not overall_row and goals:
             goal = " ".join(f"{r}{'✓' if ok else '✗'}" for r, ok in goals.items())
         hs = m.get("horizon_soundness") or {}
+        cs = m.get("committed_soundness") or {}
+        mates = f"{cs.get('violations', 0)}/{cs.get('checks', 0)}"
+        if cs.get("mates_not_given"):
+            mates += f" ({cs['mates_not_given']} not given)"
         sw = _f(m.get("switching_rate_hz"), "{:.2f}")
         if overall_row:
             sw += f" ({paper['switching_rate_hz']:.3f})"
         table.add_row(name, _f(m.get("cycles"), "{:d}"), both("approved_pct"), both("withheld_pct"), states, risk,
                       str(m.get("collisions", "–")), _f(m.get("min_clearance_m"), "{:.2f}"),
-                      f"{hs.get('violations', 0)}/{hs.get('checks', 0)}", goal, sw)
+                      f"{hs.get('violations', 0)}/{hs.get('checks', 0)}", mates, goal, sw)
 
     for name, m in metrics_by_scenario.items():
         add(name, m, paper["scenarios"].get(name))

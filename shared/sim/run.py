@@ -43,6 +43,9 @@ class Run:
     #: Full-horizon soundness (shared.sim.soundness.summarise) and its per-command rows.
     horizon: dict[str, Any] = field(default_factory=dict)
     horizon_rows: list[dict[str, Any]] = field(default_factory=list)
+    #: Team-mate tube soundness (shared.sim.committed.summarise_committed) and its rows.
+    committed: dict[str, Any] = field(default_factory=dict)
+    committed_rows: list[dict[str, Any]] = field(default_factory=list)
     #: Stall (deadlock / livelock) detection threshold of the report, s.
     stall_after_s: float = 5.0
     #: Ground truth of the people per recorded cycle: (t, [(name, x, y, present)]), for

@@ -45,6 +45,7 @@ from contracts import (
 from contracts import topics as T
 from services.agent.decide import CommandGuard, Outcome
 from services.agent.service import RobotAgent, agent_will
+from services.reach.service import ReachService
 from services.scene.settings import SceneSettings
 from services.settings import PublishRates, RobotConfig, Settings, in_flight_needed, longest_tube_s
 from shared.bus import Message
@@ -54,6 +55,12 @@ from shared.geometry.convert import GeometrySettings, MapPrior
 from shared.geometry.polygons import polygon_contract
 from shared.logs import configure_logging
 from shared.runtime import ServiceContext, offline_will, start_service, stop_service
+from shared.sim.committed import (
+    CommittedTubeLog,
+    committed_soundness,
+    shrink_mates,
+    summarise_committed,
+)
 from shared.sim.dynamics import resolve_params
 from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
@@ -225,6 +232,8 @@ class Recorder:
         self._next_frame = 0
         #: SAFE commands with the true state at their issue time, rolled out after the run.
         self.pending: list[PendingRollout] = []
+        #: (robot, seq) → decision cycle of every command packet seen.
+        self.cmd_cycle: dict[tuple[str, int], int] = {}
 
     async def attach(self, bus: Any) -> None:
         await bus.start()
@@ -245,6 +254,7 @@ class Recorder:
     async def _command(self, msg: Message) -> None:
         c = CommandPacket.from_bytes(msg.payload)
         self.new_commands[c.robot_id].append(c)
+        self.cmd_cycle[(c.robot_id, c.seq)] = c.cycle_id
 
     async def _scene(self, msg: Message) -> None:
         self.scene = GeometricScene.from_bytes(msg.payload)
@@ -358,25 +368,38 @@ async def run_scenario(
     keep_frames: int = 12,
     progress: Callable[[int, int], None] | None = None,
     shrink_tubes: float = 0.0,
+    shrink_mates_by: float = 0.0,
 ) -> Run:
     """Run one scenario to completion in simulated time and return what was recorded.
 
     `shrink_tubes` (fault injection, in [0, 1)) shrinks every recorded step set about its
     centre by that fraction before the full-horizon soundness check; the gate is untouched.
+    `shrink_mates_by` (fault injection, into the gate, in [0, 1)) makes the reach gate
+    verify every robot against its mates' committed tubes shrunk by that fraction
+    (shared.sim.committed.shrink_mates); the team-mate tube check should see it.
     """
     if not (0.0 <= shrink_tubes < 1.0):
         raise ValueError(f"shrink_tubes: expected a fraction in [0, 1), got {shrink_tubes!r}")
+    if not (0.0 <= shrink_mates_by < 1.0):
+        raise ValueError(f"shrink_mates: expected a fraction in [0, 1), got {shrink_mates_by!r}")
     settings = settings or sim_settings(scenario)
     n_cycles = cycles if cycles is not None else scenario.cycles
     clock = SimClock(0.0)
     broker = MemoryBroker(max_payload=settings.max_payload)
     world = World(scenario)
+    world.trace_paths()
     robots = make_robots(world)
     run = Run(scenario=scenario, settings=settings, goal_reached={r: None for r in robots})
     ctxs: list[ServiceContext] = []
+    mates = CommittedTubeLog(radius={rid: world.footprint_radius(rid) for rid in world.robot_ids})
     for name in SERVICES:
-        ctxs.append(await start_service(build_service(name, settings),
-                                        bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
+        service = build_service(name, settings)
+        if isinstance(service, ReachService):
+            # The evidence seam: the gate reports the tubes it verifies against (no change).
+            service.gate.observer = mates
+            if shrink_mates_by > 0.0:
+                shrink_mates(service.gate, shrink_mates_by)
+        ctxs.append(await start_service(service, bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
     agents: dict[str, RobotAgent] = {}
     receipts: dict[tuple[str, int], float] = {}
     robot_clocks: dict[str, OffsetClock] = {}
@@ -415,6 +438,16 @@ async def run_scenario(
     full_horizon_soundness(run, world, recorder.pending, receipts,
                            watchdog_hz={rid: a.watchdog_hz for rid, a in agents.items()}, shrink=shrink_tubes,
                            robot_clocks=robot_clocks)
+    by_robot: dict[str, list[tuple[int, float]]] = defaultdict(list)
+    for (rid, seq), t in receipts.items():
+        cyc = recorder.cmd_cycle.get((rid, seq))
+        if cyc is not None:
+            by_robot[rid].append((cyc, t))
+    assert world.path_t is not None
+    rows = [r.to_dict() for r in committed_soundness(mates, world.path_t, world.path_xy, by_robot, dt=world.dt)]
+    run.committed_rows = rows
+    run.committed = summarise_committed(rows, verifications=mates.verifications, mates_given=mates.mates_given,
+                                        mates_not_given=mates.mates_not_given, shrink_mates=shrink_mates_by)
     return run
 
 
@@ -474,6 +507,11 @@ def _parser() -> argparse.ArgumentParser:
                    help="FAULT INJECTION, for validating the soundness check only: shrink every recorded "
                         "tube step set by the fraction F in [0, 1) about its centre before the full-horizon "
                         "check (the gate is unchanged); the report then shows violations")
+    p.add_argument("--shrink-mates", type=float, default=0.0, metavar="F",
+                   help="FAULT INJECTION, for validating the team-mate tube check only: the reach gate "
+                        "verifies every robot against its mates' committed tubes shrunk by the fraction F "
+                        "in [0, 1) (this run's gate only); the report then shows committed_soundness "
+                        "violations")
     p.add_argument("--odom-noise", type=float, default=None, metavar="SIGMA",
                    help="set every robot's odometry position noise σ_xy to SIGMA metres (the scenario's "
                         "`noise: odom_sigma_xy`; the σ the robots report changes with it)")
@@ -508,6 +546,8 @@ def sim_main(argv: list[str]) -> int:
         p.error(f"--stall-after: expected a positive number of seconds, got {args.stall_after}")
     if not (0.0 <= args.shrink_tubes < 1.0):
         p.error(f"--shrink-tubes: expected a fraction in [0, 1), got {args.shrink_tubes}")
+    if not (0.0 <= args.shrink_mates < 1.0):
+        p.error(f"--shrink-mates: expected a fraction in [0, 1), got {args.shrink_mates}")
     if args.odom_noise is not None and not (math.isfinite(args.odom_noise) and args.odom_noise >= 0.0):
         p.error(f"--odom-noise: expected a finite σ >= 0 in metres, got {args.odom_noise}")
     import structlog
@@ -538,7 +578,7 @@ def sim_main(argv: list[str]) -> int:
                                     reasoner=args.reasoner)
             with structlog.contextvars.bound_contextvars(scenario=scenario.name):
                 run = _run_with_progress(scenario, settings, cycles, quiet=args.quiet or args.verbose,
-                                         shrink_tubes=args.shrink_tubes)
+                                         shrink_tubes=args.shrink_tubes, shrink_mates_by=args.shrink_mates)
             run.stall_after_s = args.stall_after
             runs.append(run)
         write_outputs(runs, out, figures=not args.no_figures, list_files=False)
@@ -553,17 +593,19 @@ def sim_main(argv: list[str]) -> int:
 
 
 def _run_with_progress(scenario: Scenario, settings: Settings, cycles: int | None, *, quiet: bool,
-                       shrink_tubes: float = 0.0) -> Run:
+                       shrink_tubes: float = 0.0, shrink_mates_by: float = 0.0) -> Run:
     total = cycles if cycles is not None else scenario.cycles
     if quiet or not sys.stderr.isatty():
         print(f"reachgate sim: {scenario.name} ({total} cycles) …", file=sys.stderr, flush=True)
-        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes))
+        return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes,
+                                        shrink_mates_by=shrink_mates_by))
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     with Progress(TextColumn(f"{scenario.name}"), BarColumn(), MofNCompleteColumn(), TextColumn("cycles"),
                   TimeElapsedColumn(), transient=False) as bar:
         task = bar.add_task(scenario.name, total=total)
         return asyncio.run(run_scenario(scenario, settings=settings, cycles=cycles, shrink_tubes=shrink_tubes,
+                                        shrink_mates_by=shrink_mates_by,
                                         progress=lambda k, n: bar.update(task, completed=k)))
 
 

@@ -215,6 +215,9 @@ class World:
         self._touching: set[tuple[str, str]] = set()
         #: (robot, hazard) pairs whose body overlap episode has been recorded.
         self._over_hazard: set[tuple[str, str]] = set()
+        #: True paths at the physics rate (`trace_paths`): times and per robot (x, y).
+        self.path_t: list[float] | None = None
+        self.path_xy: dict[str, list[tuple[float, float]]] = {}
 
     # -- time -----------------------------------------------------------------------
 
@@ -230,6 +233,12 @@ class World:
             raise ValueError(f"step_to: time runs forward only (now={self.now:.4f}, asked {t:.4f})")
         while self._tick < target:
             self._step()
+
+    def trace_paths(self) -> None:
+        """Record every robot's true position after every physics step from now on
+        (`path_t`, `path_xy`): the ground truth that checks claims over time windows."""
+        self.path_t = [self.now]
+        self.path_xy = {rid: [(s.x, s.y)] for rid, s in self._state.items()}
 
     # -- commands and truth ---------------------------------------------------------
 
@@ -365,6 +374,10 @@ class World:
                 self._frozen.add(rid)
                 self.events.append(SimEvent(t_next, rid, "fell", hz, new.x, new.y))
         self._tick += 1
+        if self.path_t is not None:
+            self.path_t.append(t_next)
+            for rid, st in self._state.items():
+                self.path_xy[rid].append((st.x, st.y))
 
     def _note_hazard_contact(self, rid: str, old: PlatformState, new: PlatformState, t: float) -> None:
         """Record a `hazard_contact` when the body starts to overlap a hazard (one per

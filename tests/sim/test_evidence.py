@@ -26,10 +26,10 @@ from shared.sim.soundness import body_margins
 pytestmark = pytest.mark.sim_clock
 
 
-def _run(name: str, seconds: float, *, reasoner: str = "rules", shrink: float = 0.0):
+def _run(name: str, seconds: float, *, reasoner: str = "rules", shrink: float = 0.0, shrink_mates: float = 0.0):
     sc = load_scenario(name)
     run = asyncio.run(run_scenario(sc, settings=sim_settings(sc, reasoner=reasoner), cycles=int(seconds * sc.rate_hz),
-                                   keep_frames=0, shrink_tubes=shrink))
+                                   keep_frames=0, shrink_tubes=shrink, shrink_mates_by=shrink_mates))
     return run, scenario_metrics(run)
 
 
@@ -65,6 +65,34 @@ def test_every_tube_step_is_checked_and_shrunk_tubes_are_caught():
     assert hb["worst_commands"]
 
 
+@pytest.mark.slow
+def test_team_mate_tubes_are_checked_against_truth_and_a_gate_given_shrunk_ones_is_caught(monkeypatch):
+    """The tubes OTHER robots are verified against (η_int's committed tubes): red-team
+    finding, no figure saw them. On S3 (the SVEA and the Go2 in one corridor) every
+    committed tube η_int was given is tested against its robot's true path."""
+    _, m = _run("S3", 4.0)
+    cs = m["committed_soundness"]
+    assert cs["tubes_checked"] > 100 and cs["checks"] > 1000, cs
+    assert cs["violations"] == 0 and cs["worst_margin_m"] >= 0.0
+    assert cs["mates_not_given"] == 0 and cs["mates_given"] == cs["verifications"]
+
+    # The gate verifies against its mates' tubes shrunk by half: the full-horizon check (each
+    # robot against its own tube) stays clean, the team-mate check does not.
+    _, bad = _run("S3", 4.0, shrink_mates=0.5)
+    cb = bad["committed_soundness"]
+    assert cb["shrink_mates"] == 0.5
+    assert cb["violations"] > 0 and cb["worst_margin_m"] < 0.0 and cb["worst_tubes"], cb
+    assert bad["horizon_soundness"]["violations"] == 0
+
+    # No η_int at all (the reviewer's patch): the tubes the gate had are never given.
+    import services.reach.decide as decide
+
+    monkeypatch.setattr(decide, "others_of", lambda rid, committed: [])
+    _, blind = _run("S3", 4.0)
+    assert blind["committed_soundness"]["mates_not_given"] > 100
+    assert blind["committed_soundness"]["tubes"] == 0
+
+
 def test_shrink_tubes_outside_zero_one_is_refused_naming_the_knob(tmp_path, capsys):
     with pytest.raises(ValueError, match="shrink_tubes"):
         _run("S1", 0.2, shrink=1.0)
@@ -72,6 +100,11 @@ def test_shrink_tubes_outside_zero_one_is_refused_naming_the_knob(tmp_path, caps
         with pytest.raises(SystemExit) as exc:
             sim_main(["--scenario", "S1", "--out", str(tmp_path), "--shrink-tubes", bad])
         assert exc.value.code == 2 and "--shrink-tubes" in capsys.readouterr().err
+        with pytest.raises(SystemExit) as exc:
+            sim_main(["--scenario", "S1", "--out", str(tmp_path), "--shrink-mates", bad])
+        assert exc.value.code == 2 and "--shrink-mates" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="shrink_mates"):
+        _run("S1", 0.2, shrink_mates=1.0)
 
 
 # -- metrics on hand-built records ---------------------------------------------------------
@@ -185,3 +218,23 @@ def test_records_without_ground_truth_give_no_progress_figures_rather_than_inven
     recs = [{"robot_id": "go2", "cycle": k, "t": k / 30, "true_pose": None, "truth": {}, "decision": None}
             for k in range(10)]
     assert progress(_fake_run(recs)) == {} and stalls(_fake_run(recs)) == {}
+
+
+def test_a_committed_tube_is_checked_until_its_robot_receives_a_later_command():
+    """Scripted: one committed tube of a robot standing at the origin (one 0.1 s step, then
+    its last set held for ever). The robot moves off at t = 0.5 s: a violation while the
+    tube still speaks for it, none once a command approved after it has been received."""
+    from shared.sim.committed import CommittedTubeLog, MateTube, committed_soundness
+
+    log = CommittedTubeLog(radius={"a": 0.3})
+    box = np.array([[[0.05, 0.0], [0.0, 0.05]]] * 2)  # (N, 2, m): ±5 cm squares
+    log.tubes.append(MateTube(robot_id="a", used_by="b", cycle_id=1, now=0.0, approvals_seen=1,
+                              t0=np.array([0.0, 0.1]), t1=np.array([0.1, np.inf]), centers=np.zeros((2, 2)),
+                              generators=box, radius=0.0, exec_steps=1))
+    log.approvals["a"] = [1, 2]  # approval 2 came after the tube was used
+    ts = [0.005 * k for k in range(201)]
+    path = {"a": [(0.0 if t < 0.5 else t - 0.5, 0.0) for t in ts]}
+    late = committed_soundness(log, ts, path, {"a": [(1, 0.0), (2, 0.8)]}, dt=0.005)[0]
+    assert late.checks == 161 and late.violations > 0 and late.worst_margin_m == pytest.approx(0.05 - 0.3)
+    early = committed_soundness(log, ts, path, {"a": [(1, 0.0), (2, 0.45)]}, dt=0.005)[0]
+    assert early.checks == 91 and early.violations == 0 and early.worst_margin_m == pytest.approx(0.05)
