@@ -16,7 +16,9 @@ the recorded runs (nothing flows back into a service) and give, per scenario and
   (missing / stale / invalid scene or proposal, gate errors) and no decision at all;
 - `horizon_soundness`: the pooled full-horizon rollout summary (shared.sim.soundness);
 - `committed_soundness`: the team mates' committed tubes, as η_int was given them, against
-  the mates' true paths (shared.sim.committed).
+  the mates' true paths (shared.sim.committed);
+- `people_bands`: the people's true bodies against the band sets the reach gate verified
+  each robot against (shared.sim.people_bands), next to `people_prediction`.
 
 Units: metres, seconds, minutes where named; shares are percentages (0-100).
 """
@@ -30,6 +32,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from shared.sim.committed import summarise_committed
+from shared.sim.people_bands import pool_people_bands
 from shared.sim.people_check import people_prediction
 from shared.sim.run import APPROVED_LABELS, Run
 from shared.sim.soundness import RolloutResult, summarise
@@ -224,6 +227,7 @@ def evidence_metrics(runs: Sequence[Run], records: Sequence[dict[str, Any]], *, 
         "horizon_soundness": horizon_soundness(runs),
         "committed_soundness": committed_soundness(runs),
         "people_prediction": _people(runs),
+        "people_bands": pool_people_bands(run.people_bands for run in runs),
     }
 
 

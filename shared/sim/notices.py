@@ -45,6 +45,13 @@ def run_notices(runs: Sequence[Run], metrics: dict[str, dict[str, Any]]) -> list
         if cs.get("mates_not_given"):
             out.append(f"{name}: η_int was not given {cs['mates_not_given']} committed tube(s) of other robots "
                        f"that the gate had ({cs.get('verifications', 0)} verifications).")
+        pb = m.get("people_bands") or {}
+        if pb.get("violations"):
+            worst = pb.get("worst_margin_m")
+            by = f", worst {-worst:.3f} m outside" if isinstance(worst, float) else ""
+            out.append(f"{name}: PEOPLE BAND-SET VIOLATION - a person's true body (grown by the robot's footprint) "
+                       f"left the band set the reach gate verified a robot against {pb['violations']} time(s) of "
+                       f"{pb.get('checks', 0)} checks{by}.")
         for ev in m.get("collision_events") or []:
             what = {"fell": "fell into", "hazard_contact": "had its body over"}.get(str(ev.get("kind")),
                                                                                   "collided with")

@@ -10,6 +10,8 @@ A margin is the distance by which the true centre stays inside (< 0: a violation
 τ = 0 tests the perception claim itself (|p − c| ≤ e). Nothing here flows back into the
 services. Fault injection: a person whose acceleration exceeds the gate's bound
 (scenario `accel`) makes the tracked check fail (tests/sim/test_people_tracking.py).
+Each position is tested at its own age, so this cannot see how the gate USES the
+predictions (one set per band of tube steps): shared.sim.people_bands checks that.
 """
 
 from __future__ import annotations

@@ -565,6 +565,14 @@ NOTES: dict[str, str] = {
                          "and each recorded true position over the scene's validity tested against the gate's "
                          "claim, untracked (e + v_ped·τ around the detection) and tracked (also e + δ·τ + a·τ²/2 "
                          "around c + v̂·τ): checks, violations (must be 0), worst margin m (shared/sim/people_check.py).",
+    "people_bands": "ground truth against what the reach gate used: at every verification the compiled band "
+                    "sets of each dynamic detection (cycle.sets[robot].obstacles, a StepwiseObstacles, captured "
+                    "through TeamGate.observer); after the run each detection is matched to the nearest true "
+                    "person at its frame time and that person's true body grown by the robot's footprint (the "
+                    "sets are in centre-point space) is tested at every physics step of each band's window "
+                    "[now + start·dt, now + stop·dt] against the band's set: checks, violations (must be 0), "
+                    "worst margin m (< 0 outside), split tracked/untracked, worst (where) "
+                    "(shared/sim/people_bands.py).",
     "contacts_moving": "contacts that began while the robot was moving (realised speed, yaw rate or slip "
                        "above 1e-3, or a nonzero command): the gate's guarantee is zero of these.",
     "contacts_standstill": "contacts with a robot already at standstill (a person walking into it): passive "

@@ -51,3 +51,6 @@ class Run:
     #: Ground truth of the people per recorded cycle: (t, [(name, x, y, present)]), for
     #: the people-prediction check (shared.sim.people_check).
     people: list[tuple[float, list[tuple[str, float, float, bool]]]] = field(default_factory=list)
+    #: The people against the band sets the reach gate verified against
+    #: (shared.sim.people_bands.people_band_soundness).
+    people_bands: dict[str, Any] = field(default_factory=dict)

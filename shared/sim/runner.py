@@ -45,6 +45,7 @@ from contracts import (
 from contracts import topics as T
 from services.agent.decide import CommandGuard, Outcome
 from services.agent.service import RobotAgent, agent_will
+from services.reach.decide import reach_config
 from services.reach.service import ReachService
 from services.scene.settings import SceneSettings
 from services.settings import PublishRates, RobotConfig, Settings, in_flight_needed, longest_tube_s
@@ -65,6 +66,7 @@ from shared.sim.dynamics import resolve_params
 from shared.sim.linkbus import LinkBus
 from shared.sim.network import Link
 from shared.sim.notices import print_notices, run_notices
+from shared.sim.people_bands import GateObservers, PeopleBandLog, people_band_soundness
 from shared.sim.report import scenario_metrics, summary_table, write_outputs
 from shared.sim.robots import SimulatedRobot, make_robots
 from shared.sim.run import Run
@@ -392,11 +394,14 @@ async def run_scenario(
     run = Run(scenario=scenario, settings=settings, goal_reached={r: None for r in robots})
     ctxs: list[ServiceContext] = []
     mates = CommittedTubeLog(radius={rid: world.footprint_radius(rid) for rid in world.robot_ids})
+    bands = PeopleBandLog(dt=settings.reach.dt, radius={rid: world.footprint_radius(rid) for rid in world.robot_ids},
+                          centre_space=reach_config(settings.reach).sets_in_centre_space)
     for name in SERVICES:
         service = build_service(name, settings)
         if isinstance(service, ReachService):
-            # The evidence seam: the gate reports the tubes it verifies against (no change).
-            service.gate.observer = mates
+            # The evidence seam: the gate reports the tubes and sets it verifies against
+            # (no change to what it decides).
+            service.gate.observer = GateObservers((mates, bands))
             if shrink_mates_by > 0.0:
                 shrink_mates(service.gate, shrink_mates_by)
         ctxs.append(await start_service(service, bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
@@ -448,6 +453,8 @@ async def run_scenario(
     run.committed_rows = rows
     run.committed = summarise_committed(rows, verifications=mates.verifications, mates_given=mates.mates_given,
                                         mates_not_given=mates.mates_not_given, shrink_mates=shrink_mates_by)
+    run.people_bands = people_band_soundness(bands, world.path_t, world.path_people,
+                                             {p.name: p.radius for p in scenario.pedestrians})
     return run
 
 

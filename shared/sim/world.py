@@ -218,6 +218,8 @@ class World:
         #: True paths at the physics rate (`trace_paths`): times and per robot (x, y).
         self.path_t: list[float] | None = None
         self.path_xy: dict[str, list[tuple[float, float]]] = {}
+        #: Per person, (x, y, present) at each of `path_t` (`trace_paths`).
+        self.path_people: dict[str, list[tuple[float, float, bool]]] = {}
 
     # -- time -----------------------------------------------------------------------
 
@@ -235,10 +237,12 @@ class World:
             self._step()
 
     def trace_paths(self) -> None:
-        """Record every robot's true position after every physics step from now on
-        (`path_t`, `path_xy`): the ground truth that checks claims over time windows."""
+        """Record every robot's and person's true position after every physics step from
+        now on (`path_t`, `path_xy`, `path_people`): the ground truth that checks claims
+        over time windows."""
         self.path_t = [self.now]
         self.path_xy = {rid: [(s.x, s.y)] for rid, s in self._state.items()}
+        self.path_people = {p.name: [(p.x, p.y, p.present)] for p in self.pedestrians()}
 
     # -- commands and truth ---------------------------------------------------------
 
@@ -378,6 +382,8 @@ class World:
             self.path_t.append(t_next)
             for rid, st in self._state.items():
                 self.path_xy[rid].append((st.x, st.y))
+            for p in self.pedestrians():
+                self.path_people[p.name].append((p.x, p.y, p.present))
 
     def _note_hazard_contact(self, rid: str, old: PlatformState, new: PlatformState, t: float) -> None:
         """Record a `hazard_contact` when the body starts to overlap a hazard (one per
