@@ -354,9 +354,13 @@ def convert_with_report(
         layers = world.layers(now, people_until=now + settings.world_model.people_lookahead_s)
         current = {f"{prefix}/{po.index}" for po in perceived} if frame is not None else set()
         # A remembered detection of furniture the map knows is that furniture: the map's
-        # footprint (exact) stands for it once it is out of view.
+        # footprint (exact) stands for it once it is out of view. Not an entry merged from
+        # several sightings (its footprint is their hull, no detection's: it may meet the
+        # mapped piece where none of them did, and it stands for the objects it covers;
+        # red-team finding, an unmapped cabinet dropped with it).
         remembered = [o for o in layers.obstacles if o.key not in current
-                      and not any(lab == o.label and g.intersects(o.footprint) for lab, g in map_obs)]
+                      and (o.region_override is not None
+                           or not any(lab == o.label and g.intersects(o.footprint) for lab, g in map_obs))]
         # A detection of this frame that a remembered object stands for (a sighting of it
         # with a smaller uncertainty, or a set that holds this one: shared/geometry/
         # fusion.py) is that object's entry in the scene, not an obstacle of its own.
@@ -651,6 +655,9 @@ def _observe(
     # Mapped furniture hides the floor behind it whether or not the VLM reported it (a
     # detection of it is not a team robot: a person may stand behind it, issue 8).
     occluders = [po.footprint for po in perceived] + [g.convex_hull for g in mapped if g.intersects(frustum)]
+    # The map's walls hide the floor behind them too (a pillar inside a labelled floor
+    # polygon: the floor behind it was never seen, red-team finding), one by one.
+    occluders += [w.convex_hull for w in world.wall_pieces if w.intersects(frustum)]
     skip = {id(po) for po in mates} | {id(po) for po in perceived}
     occluders += [po.footprint for po in proj.obstacles if id(po) not in skip]  # known furniture
     eye_xy = (float(eye[0]), float(eye[1]))
@@ -669,9 +676,13 @@ def _observe(
             behind = shapely.unary_union([g for g in polygons_of(behind.difference(world.walls))
                                           if any(g.distance(shapely.Point(p.x, p.y)) < 1e-6 or g.contains(shapely.Point(p.x, p.y))
                                                  for rid, p in poses.items() if rid != frame.robot_id)])
+    # The blind zone is assumed, not observed, like the team shadow: never evidence that a
+    # remembered obstacle is gone (red-team finding: a crate just in front of the Go2 was).
+    if blind is not None:
+        behind = blind if behind is None or behind.is_empty else shapely.union(behind, blind)
     free, assumed = observed_and_assumed_free(
         floor_seen if floor_seen is not None else shapely.Polygon(), frustum, eye=eye_xy, occluders=occluders,
-        hazards=scene_hazards, extra_free=blind, reach_m=reach + 1.0, team=shade, assumed=behind)
+        hazards=scene_hazards, reach_m=reach + 1.0, team=shade, assumed=behind)
     # What this frame could see, for the fusion of static sightings (shared/geometry/
     # fusion.py): every detection (team robots' and known furniture's too) and the team
     # robots' bodies occlude; each has its placement uncertainty u = r_loc + r_perc.
@@ -682,7 +693,10 @@ def _observe(
     det_range = wm.detection_range_m if wm.detection_range_m is not None else model.calibration.max_range_m + 3.0
     view = FrameView(
         t=frame.stamp, eye=eye_xy, wedge=detection_wedge(model, cam_pose, det_range),
-        blind=blind if blind is not None else EMPTY, walls=world.walls,
+        # V's blind part is where the camera robot stands (no object can), not the hull
+        # in front of it, where one could stand unseen.
+        blind=disc(cam_pose.x, cam_pose.y, robots[frame.robot_id].footprint_radius, inf.quad_segs)
+        if blind is not None else EMPTY, walls=world.wall_pieces,
         footprints=tuple([po.footprint for po in dets] + bodies), uncertainty=tuple(u + [0.0] * len(bodies)),
         free=free, reach_m=det_range + 1.0, quad_segs=inf.quad_segs,
         eye_error_m=inf.k_sigma * (cam_pose.sigma_xy + cam_pose.sigma_theta * mount),

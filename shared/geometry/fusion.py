@@ -127,18 +127,25 @@ class FrameView:
     #: How far the true view may be from the estimated one (k_σ·(σ_xy + σ_θ·reach)): V is
     #: eroded by it.
     view_error_m: float = 0.0
-    #: The site map's walls: nothing behind one (as seen from the eye) is in view.
-    walls: BaseGeometry = EMPTY
+    #: The site map's walls: nothing behind one (as seen from the eye) is in view. One
+    #: polygon per wall as the map lists them (convex pieces: the hull of a room's walls
+    #: joined into one ring would be the whole room), or their union.
+    walls: BaseGeometry | tuple[BaseGeometry, ...] = EMPTY
     quad_segs: int = QUAD_SEGS
 
     @cached_property
     def view(self) -> BaseGeometry:
         """V: the wedge less what walls hide, plus the blind zone, less the view error."""
         v = self.wedge
-        if not self.walls.is_empty and v.intersects(self.walls):
+        pieces = list(self.walls) if isinstance(self.walls, tuple) else polygons_of(self.walls)
+        hulls = [p.convex_hull for p in pieces if not p.is_empty and v.intersects(p)]
+        if hulls:
             # A wall part's hull hides at least what the part hides (convex footprints
-            # for the shadow sweep).
-            hulls = [p.convex_hull for p in polygons_of(self.walls)]
+            # for the shadow sweep), grown by the eye error like the detections' sets: the
+            # true eye's shadow reaches past the estimated one's far behind a near corner
+            # (red-team finding: two objects, the one the wall hid taken for the other).
+            if self.eye_error_m > 0.0:
+                hulls = inflate_polygons(hulls, [self.eye_error_m] * len(hulls), self.quad_segs)
             v = v.difference(shapely.union_all(occlusion_shadows(hulls, self.eye, self.reach_m)))
         if not self.blind.is_empty:
             v = shapely.union(v, self.blind)

@@ -313,7 +313,8 @@ class WorldModel:
     quad_segs: int = QUAD_SEGS
 
     def __post_init__(self) -> None:
-        self._walls = shapely.unary_union([to_shapely(p) for p in self.site.walls]) if self.site.walls else EMPTY
+        self._wall_pieces = tuple(to_shapely(p) for p in self.site.walls)
+        self._walls = shapely.unary_union(list(self._wall_pieces)) if self._wall_pieces else EMPTY
         self._known = shapely.unary_union([to_shapely(p) for p in self.site.known_free]) if self.site.known_free else EMPTY
         if not self._known.is_empty and not self._walls.is_empty:
             self._known = self._known.difference(self._walls)
@@ -358,6 +359,12 @@ class WorldModel:
     @property
     def walls(self) -> BaseGeometry:
         return self._walls
+
+    @property
+    def wall_pieces(self) -> tuple[BaseGeometry, ...]:
+        """The map's walls one by one (each convex enough for a shadow sweep of its hull;
+        their union may be a ring whose hull is the whole room)."""
+        return self._wall_pieces
 
     @property
     def known_free(self) -> BaseGeometry:
@@ -426,10 +433,17 @@ class WorldModel:
             self._seq_marks[robot_id] = (seq, self._next_epoch(robot_id, seq))
         t = obs.t
         # `seen`: what this frame observed free, the only evidence of absence; `free`: the
-        # floor layer's new part, the assumed floor included (never over something kept).
-        seen = self._close_to_walls(obs.free) if not obs.free.is_empty else EMPTY
-        assumed = self._assumed_part(obs.assumed)
-        free = seen if assumed.is_empty else self._close_to_walls(shapely.union(obs.free, assumed))
+        # floor layer's new part, the assumed floor included (never over something kept or
+        # detected). Assumed: the team shadow, the camera robot's blind zone, and the gaps
+        # between observed floor and a wall (red-team finding: the gaps and the blind zone
+        # counted as observed, so a crate against a wall or just in front of the Go2 was
+        # forgotten as "re-observed absent").
+        seen = obs.free
+        base = obs.free if obs.assumed.is_empty else shapely.union(obs.free, obs.assumed)
+        gaps = self._wall_gaps(base) if not base.is_empty else EMPTY
+        raw = obs.assumed if gaps.is_empty else (gaps if obs.assumed.is_empty else shapely.union(obs.assumed, gaps))
+        assumed = self._assumed_part(raw, obs)
+        free = seen if assumed.is_empty else (assumed if seen.is_empty else shapely.union(seen, assumed))
         if self._free_t is None:
             self._free, self._free_t = free, t
         elif t >= self._free_t:
@@ -446,30 +460,33 @@ class WorldModel:
         self._remember_hazards(obs, seen)
         self._forget(t)
 
-    def _assumed_part(self, assumed: BaseGeometry) -> BaseGeometry:
-        """Assumed floor less every remembered obstacle's footprint and hazard: an
-        assumption about people (nobody hides behind a team robot) says nothing about a
-        static object or a drop-off the camera saw there before."""
+    def _assumed_part(self, assumed: BaseGeometry, obs: Observation | None = None) -> BaseGeometry:
+        """Assumed floor less every remembered obstacle's footprint and hazard, and this
+        frame's static detections and hazards: an assumption about people (nobody hides
+        behind a team robot, in a gap too narrow for a person) says nothing about a static
+        object or a drop-off a camera saw there."""
         if assumed.is_empty:
             return EMPTY
         kept = [o.footprint for o in self._obstacles] + [h.region for h in self._hazards]
+        if obs is not None:
+            kept += [o.footprint for o in obs.obstacles] + list(obs.hazards)
         kept = [g for g in kept if g.intersects(assumed)]
         if kept:
             assumed = assumed.difference(kept[0] if len(kept) == 1 else shapely.union_all(kept))
         return assumed if not assumed.is_empty else EMPTY
 
-    def _close_to_walls(self, free: BaseGeometry) -> BaseGeometry:
-        """Fill gaps narrower than 2·`wall_gap_m` between observed floor and a wall (left
-        by the pose-transfer erosion and the floor labels' edges): no person fits there,
-        so the wall, not the gap, bounds where people come from. Added: points within
-        `wall_gap_m` of both the floor and a wall."""
+    def _wall_gaps(self, free: BaseGeometry) -> BaseGeometry:
+        """The gaps narrower than 2·`wall_gap_m` between floor and a wall (left by the
+        pose-transfer erosion and the floor labels' edges): no person fits there, so the
+        wall, not the gap, bounds where people come from. Points within `wall_gap_m` of
+        both the floor and a wall; assumed floor, not observed (`observe`)."""
         g = self.settings.wall_gap_m
         if g <= 0.0 or self._walls.is_empty or not free.intersects(self._wall_band):
-            return free
+            return EMPTY
         strip = shapely.buffer(free, g, quad_segs=1).intersection(self._wall_band).difference(self._walls)
         # Only this side of a wall: pieces beyond it do not touch the observed floor.
         near = [p for p in shapely.get_parts(strip) if p.intersects(free)] if not strip.is_empty else []
-        return shapely.union_all([free, *near]) if near else free
+        return shapely.union_all(near).difference(free) if near else EMPTY
 
     def _forget(self, now: float) -> None:
         horizon = self.settings.memory_horizon_s
@@ -649,12 +666,11 @@ def observed_free(
     eye: tuple[float, float],
     occluders: list[BaseGeometry],
     hazards: list[BaseGeometry],
-    extra_free: BaseGeometry | None = None,
     reach_m: float,
 ) -> BaseGeometry:
-    """F = (floor labelled traversable ∩ frustum) − shadows − occluders − hazards (∪ extra)."""
+    """F = (floor labelled traversable ∩ frustum) − shadows − occluders − hazards."""
     return observed_and_assumed_free(floor_seen, frustum, eye=eye, occluders=occluders, hazards=hazards,
-                                     extra_free=extra_free, reach_m=reach_m)[0]
+                                     reach_m=reach_m)[0]
 
 
 def observed_and_assumed_free(
@@ -664,14 +680,15 @@ def observed_and_assumed_free(
     eye: tuple[float, float],
     occluders: list[BaseGeometry],
     hazards: list[BaseGeometry],
-    extra_free: BaseGeometry | None = None,
     reach_m: float,
     team: list[BaseGeometry] = (),  # type: ignore[assignment]
     assumed: BaseGeometry | None = None,
 ) -> tuple[BaseGeometry, BaseGeometry]:
     """(F, A): F as `observed_free`, where the `team` footprints (team robots' bodies and
     detections) occlude as well, so no floor behind a team robot is observed, at any
-    range; A = `assumed` (the team shadow) − the other occluders' shadows − hazards."""
+    range; A = `assumed` (the team shadow, the camera robot's blind zone) − the other
+    occluders' shadows − hazards. Only F is observed (evidence that a remembered obstacle
+    is gone); the blind zone joined F before (red-team finding)."""
     if floor_seen.is_empty or frustum.is_empty:
         f: BaseGeometry = EMPTY
     elif frustum.contains(floor_seen):
@@ -680,12 +697,9 @@ def observed_and_assumed_free(
         f = floor_seen.intersection(frustum)
     cut = occlusion_shadows(occluders, eye, reach_m) + [h for h in hazards if not h.is_empty]
     if team and not f.is_empty:
-        # Only the labelled floor: `extra_free` (the camera robot's blind zone) is assumed
-        # on other grounds, and the team shadow comes back as A.
+        # Only the labelled floor: the team shadow comes back as A.
         team_cut = occlusion_shadows(list(team), eye, reach_m)
         f = f.difference(team_cut[0] if len(team_cut) == 1 else shapely.disjoint_subset_union_all(team_cut))
-    if extra_free is not None and not extra_free.is_empty:
-        f = shapely.union(f, extra_free) if not f.is_empty else extra_free
     a = assumed if assumed is not None and not assumed.is_empty else EMPTY
     if cut and not (f.is_empty and a.is_empty):
         # (Shadows overlap each other, hazards mostly do not: the disjoint-subset union

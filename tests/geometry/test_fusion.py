@@ -197,3 +197,26 @@ def test_the_proof_needs_both_frames_within_the_memory_horizon():
     for dt, fused in ((29.0, True), (31.0, False)):
         b = Sighting("b", _view((1.0, 0.0), [obj], [0.2], t=dt), 0)
         assert same_object(Evidence(a), b, window_s=30.0) is fused
+
+
+def test_a_wall_hides_from_the_true_eye_too_and_two_objects_are_not_fused():
+    """Red-team finding: the map's walls shadowed V from the estimated eye only; far
+    behind a near wall corner the true eye (within the eye error) sees a wider shadow, so
+    (c1) admitted an object the wall hid and two objects were proven one."""
+    from shared.geometry.occlusion import occlusion_shadows
+
+    err, reach = 0.15, 12.0  # k·σ_xy = 3 × 0.05
+    wall = shapely.box(1.0, 0.0, 1.1, 3.0)
+    y_obj, x_obj = shapely.box(5.9, -1.3, 6.1, -1.0), shapely.box(5.8, -0.55, 6.2, -0.35)
+    true_eye_a, eye_b = (0.0, err), (6.0, 4.0)
+    assert x_obj.difference(shapely.union_all(occlusion_shadows([wall], true_eye_a, reach))).area == 0.0
+    wedge_a, wedge_b = shapely.box(0.2, -6, 9, 6), shapely.Polygon([(6, 4), (1, -4), (11, -4)])
+    free_a = wedge_a.difference(shapely.union_all(occlusion_shadows([wall, y_obj], true_eye_a, reach) + [wall, y_obj]))
+    free_b = wedge_b.difference(shapely.union_all(occlusion_shadows([x_obj], eye_b, reach) + [x_obj, wall]))
+    va = FrameView(t=0.0, eye=(0.0, 0.0), wedge=wedge_a, blind=shapely.Polygon(), footprints=(y_obj,),
+                   uncertainty=(0.5,), free=free_a, reach_m=reach, eye_error_m=err, view_error_m=err, walls=(wall,))
+    vb = FrameView(t=5.0, eye=eye_b, wedge=wedge_b, blind=shapely.Polygon(), footprints=(x_obj,),
+                   uncertainty=(0.1,), free=free_b, reach_m=reach, eye_error_m=err, view_error_m=err, walls=(wall,))
+    a, b = Sighting("go2/1/0", va, 0), Sighting("go2/2/0", vb, 0)
+    assert not va.view.covers(vb.sets[0])
+    assert not same_object(Evidence(a).less_free(vb), b, 30.0)

@@ -353,3 +353,95 @@ def test_assumed_floor_over_a_remembered_hazard_keeps_it_and_stays_out_of_the_fl
 
 
 EMPTY_FLOOR = shapely.Polygon()
+
+
+def test_the_floor_behind_a_mapped_wall_is_not_observed():
+    """Red-team finding: walls cast no occlusion shadow, so the floor a VLM's coarse floor
+    polygon labels behind a pillar counted as observed free (no boundary with unobserved
+    space, so no erosion ever removed it) and lay in the corridor."""
+    from shared.geometry.convert import convert_with_report
+    from tests.geometry._scenes import map_prior
+
+    pillar = Polygon(exterior=[(2.0, -0.3), (2.4, -0.3), (2.4, 0.3), (2.0, 0.3)])
+    mp = map_prior(walls=[pillar])
+    settings = GeometrySettings()
+    res = convert_with_report(interp_with([]), calibration=CAL, robots=ROBOTS, poses=poses(), map_prior=mp,
+                              settings=settings, now=NOW, cycle_id=3, world=new_world_model(mp, settings))
+    free = res.world.layers(NOW).observed_free
+    assert free.covers(shapely.Point(3.5, 1.5))  # beside the pillar: seen
+    assert not free.intersects(shapely.Point(3.5, 0.0))  # behind it: never seen
+
+
+def test_an_entry_merged_from_two_sightings_is_not_taken_for_the_mapped_furniture_its_hull_meets():
+    """Red-team finding: the merge rule keeps the hull of two sightings; the hull met a
+    mapped cabinet that neither sighting met, the entry was taken for that cabinet and
+    dropped, and the unmapped cabinet it stood for lay outside every O⁺."""
+    from shared.geometry.polygons import to_shapely
+    from shared.geometry.world_model import RememberedObstacle
+    from tests.geometry._scenes import map_prior
+
+    mapped, unmapped = _box(6.05, 1.2, 7.05, 1.55), _box(5.9, 3.0, 6.3, 3.4)
+    settings = GeometrySettings()
+    mp = map_prior(obstacles=[("cabinet", Polygon(exterior=list(mapped.exterior.coords)[:-1]))])
+    world = new_world_model(mp, settings)
+    cam = Pose(x=0.0, y=0.0, theta=0.0, sigma_xy=0.02, sigma_theta=0.01)
+    for seq, fp in ((1, _box(5, 1, 6, 2)), (2, _box(5.6, 1.6, 6.6, 2.6))):  # far sightings, u = 1 m
+        t = NOW - 3.0 + seq
+        world.observe(Observation(t=t, free=shapely.Polygon(), hazards=[], source=("go2", seq), obstacles=[
+            RememberedObstacle(key=f"go2/{seq}/0", label="cabinet", footprint=fp, confidence=0.2,
+                               reprojection_error_m=0.3, range_m=7.0, lever_arm_m=7.0, camera_pose=cam,
+                               observed_at=t, seen_at=t, u_m=1.0)]))
+    (entry,) = world.layers(NOW - 1.0).obstacles
+    assert entry.region_override is not None and entry.footprint.intersects(mapped) and entry.region.covers(unmapped)
+    away = Pose(x=0.0, y=0.0, theta=3.14159, sigma_xy=0.02, sigma_theta=0.01)
+    frame = interp_with([], camera_pose=away, stamp=NOW - 0.2, floor=[])
+    frame = frame.model_copy(update={"frame": frame.frame.model_copy(update={"seq": 3})})
+    scene = convert_with_report(frame, calibration=CAL, robots=ROBOTS, poses=poses(go2=away), map_prior=mp,
+                                settings=settings, now=NOW, cycle_id=3, world=world).scene
+    for rc in scene.robots.values():
+        assert shapely.union_all([to_shapely(p) for p in rc.inflated.values()]).covers(unmapped)
+
+
+def _wall(x0: float, y0: float, x1: float, y1: float) -> Polygon:
+    return Polygon(exterior=[(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+
+
+def test_a_crate_against_a_wall_is_not_forgotten_by_the_gap_the_wall_rule_fills():
+    """Red-team finding: the gap (≤ 0.18 m) between observed floor and a wall was added to
+    the observed floor, and counted as evidence: a crate 0.15 m deep against the wall,
+    seen before, was forgotten when a later frame saw the lane only from y = 0.16 on."""
+    wm = _model(walls=[_wall(-0.2, -0.2, 6.2, 0.0), _wall(-0.2, 1.4, 6.2, 1.6)], known_free_clears_people=False)
+    crate = _box(2.0, 0.0, 3.0, 0.15)
+    rec = RememberedObstacle(key="go2/1/0", label="box", footprint=crate, confidence=0.9, reprojection_error_m=0.02,
+                             range_m=2.0, lever_arm_m=2.0, camera_pose=POSE, observed_at=0.0, seen_at=0.0)
+    wm.observe(_obs(0.0, _box(0.0, 0.0, 6.0, 1.4).difference(crate), [rec]))
+    wm.observe(_obs(0.5, _box(0.0, 0.16, 6.0, 1.4)))
+    layers = wm.layers(0.5)
+    assert [o.key for o in layers.obstacles] == ["go2/1/0"]
+    assert layers.observed_free.intersection(crate).area < 1e-9
+    assert layers.observed_free.covers(shapely.Point(4.0, 0.05))  # the gap itself is still floor (people)
+
+
+def test_the_camera_robots_blind_zone_is_not_evidence_that_a_crate_is_gone():
+    """Red-team finding: the blind zone in front of the Go2 (the hull of its body and the
+    view's near edge) joined the observed floor: a crate seen ahead, then under the view's
+    near edge once the Go2 drove up to it, was forgotten as "re-observed absent"."""
+    from shared.geometry.polygons import to_shapely
+    from tests.geometry._scenes import box_on_floor, map_prior
+
+    settings, mp = GeometrySettings(), map_prior()
+    world = new_world_model(mp, settings)
+    crate_at = 2.0
+    first = interp_with([box_on_floor(crate_at, 0.0, width=0.3, label="box")], stamp=NOW - 1.2)
+    world = convert_with_report(first, calibration=CAL, robots=ROBOTS, poses=poses(), map_prior=mp, settings=settings,
+                                now=NOW - 1.0, cycle_id=1, world=world).world
+    assert [o.label for o in world.layers(NOW - 1.0).obstacles] == ["box"]
+    near = Pose(x=crate_at - 0.45, y=0.0, theta=0.0)  # the crate now under the view's near edge
+    second = interp_with([], camera_pose=near, stamp=NOW - 0.2)
+    second = second.model_copy(update={"frame": second.frame.model_copy(update={"seq": 8})})
+    res = convert_with_report(second, calibration=CAL, robots=ROBOTS, poses=poses(go2=near), map_prior=mp,
+                              settings=settings, now=NOW, cycle_id=2, world=world)
+    assert [o.label for o in res.world.layers(NOW).obstacles] == ["box"]
+    crate = shapely.box(crate_at - 0.05, -0.15, crate_at + 0.25, 0.15)
+    plus = shapely.union_all([to_shapely(p) for p in res.scene.robots["svea"].inflated.values()])
+    assert plus.intersects(crate)
