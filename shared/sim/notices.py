@@ -37,21 +37,15 @@ def run_notices(runs: Sequence[Run], metrics: dict[str, dict[str, Any]]) -> list
                        f"checks{by}. The gate's model does not contain the simulated robot.")
         cs = m.get("committed_soundness") or {}
         if cs.get("violations"):
-            worst = cs.get("worst_margin_m")
-            by = f", worst {-worst:.3f} m outside" if isinstance(worst, float) else ""
             out.append(f"{name}: TEAM-MATE TUBE VIOLATION - a robot's true position left the committed tube "
-                       f"another robot was verified against {cs['violations']} time(s) of {cs.get('checks', 0)} "
-                       f"checks{by} (shrink_mates {cs.get('shrink_mates', 0.0)}).")
+                       f"another robot was verified against {_times(cs)} (shrink_mates {cs.get('shrink_mates', 0.0)}).")
         if cs.get("mates_not_given"):
             out.append(f"{name}: η_int was not given {cs['mates_not_given']} committed tube(s) of other robots "
                        f"that the gate had ({cs.get('verifications', 0)} verifications).")
         pb = m.get("people_bands") or {}
         if pb.get("violations"):
-            worst = pb.get("worst_margin_m")
-            by = f", worst {-worst:.3f} m outside" if isinstance(worst, float) else ""
             out.append(f"{name}: PEOPLE BAND-SET VIOLATION - a person's true body (grown by the robot's footprint) "
-                       f"left the band set the reach gate verified a robot against {pb['violations']} time(s) of "
-                       f"{pb.get('checks', 0)} checks{by}.")
+                       f"left the band set the reach gate verified a robot against {_times(pb)}.")
         for ev in m.get("collision_events") or []:
             what = {"fell": "fell into", "hazard_contact": "had its body over"}.get(str(ev.get("kind")),
                                                                                   "collided with")
@@ -70,3 +64,10 @@ def print_notices(notices: Sequence[str]) -> None:
 
 
 __all__ = ["print_notices", "run_notices"]
+
+
+def _times(metric: dict[str, Any]) -> str:
+    """"N time(s) of M checks, worst X m outside" of a soundness metric (margin < 0: out)."""
+    worst = metric.get("worst_margin_m")
+    by = f", worst {-worst:.3f} m outside" if isinstance(worst, float) else ""
+    return f"{metric['violations']} time(s) of {metric.get('checks', 0)} checks{by}"

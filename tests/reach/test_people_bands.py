@@ -11,61 +11,34 @@ braking person at t = now passed η_obs for its whole tube (0.09 m outside the s
 from __future__ import annotations
 
 import numpy as np
-from shapely.geometry import Point, box
+from shapely.geometry import Point
 
-from contracts import InflationTerms, Obstacle, RobotConstraints
 from services.reach.stepwise import StepwiseInflation
-from shared.geometry.polygons import polygon_contract
-from shared.geometry.tracking import (
-    Detection,
-    TrackerState,
-    TrackingSettings,
-    predicted,
-    predicted_over,
-    update_tracks,
-)
+from shared.geometry.tracking import predicted, predicted_over
 from shared.reach import eta_obs, reach_tube
-
-ACCEL, V_PED, E = 1.0, 1.5, 0.2  # person: |a| <= 1 m/s², |v| <= 1.5 m/s; detections within 0.2 m
-R_BODY, R_ROBOT = 0.25, 0.35
-T_I, T_N = 10.0, 10.35  # two sightings, one scene interval apart
-DT, BAND_STEPS = 0.1, 3  # the reach gate's default: 15 steps in 5 bands
-
-
-def _braking_person(t: float) -> tuple[float, float]:
-    """Walking +x at the speed bound at the first sighting, braking at the bound since."""
-    s = t - T_I
-    return (1.5 * s - 0.5 * ACCEL * s * s, 0.0)
-
-
-def _tracked():
-    """The gate's own tracker on two sightings placed E behind, then E ahead (within the
-    detection error it assumes): v̂ 2.47 m/s, δ 1.32 m/s against a true 1.15 m/s."""
-    view = box(-50, -50, 50, 50)
-    state = TrackerState()
-    state, _ = update_tracks(state, [Detection("o1", (_braking_person(T_I)[0] - E, 0.0), E)], t=T_I, frustum=view,
-                             shadows=[], v_ped=V_PED, settings=TrackingSettings())
-    state, est = update_tracks(state, [Detection("o2", (_braking_person(T_N)[0] + E, 0.0), E)], t=T_N,
-                               frustum=view, shadows=[], v_ped=V_PED, settings=TrackingSettings())
-    return est["o2"]
+from tests.fakes.braking_person import (
+    ACCEL,
+    BAND_STEPS,
+    DT,
+    R_BODY,
+    R_ROBOT,
+    T_N,
+    V_PED,
+    braking_person,
+    tracked,
+    tracked_obstacle,
+)
 
 
 def test_a_robot_in_contact_with_a_braking_tracked_person_is_refused_at_the_first_step() -> None:
-    track = _tracked()
-    assert track.velocity is not None and track.velocity[0] > 2.0  # the estimate overshoots
-    footprint = Point(_braking_person(T_N)[0] + E, 0.0).buffer(R_BODY, quad_segs=16)
-    terms = InflationTerms(r_robot=R_ROBOT, r_loc=0.1, r_perc=0.1, r_delay=0.0, r_margin=0.05, r_motion=0.0)
-    person = Obstacle(obstacle_id="o2", label="person", source="perception", footprint=polygon_contract(footprint),
-                      dynamic=True, observed_at=T_N, velocity=track.velocity, velocity_error_mps=track.error_mps,
-                      track_id=track.track_id)
-    rc = RobotConstraints(robot_id="go2", inflated={"o2": polygon_contract(footprint.buffer(1.0))},
-                          terms={"o2": terms}, corridor=None)
+    person, rc = tracked_obstacle()
+    assert person.velocity is not None and person.velocity[0] > 2.0  # the estimate overshoots
     now = T_N + 0.3  # the scene is 0.3 s old at the decision
     for shift_low in (0.0, -0.05):  # the camera clock's offset known exactly, or within 50 ms
         bands = StepwiseInflation([person], rc, pedestrian_speed=V_PED, dt=DT, band_steps=BAND_STEPS,
                                   accel=ACCEL).at(now, 8, 0.0, shift_low)
         # A robot standing with its body touching the person's trailing edge at t = now.
-        x = _braking_person(now)[0] - R_BODY - R_ROBOT + 1e-3
+        x = braking_person(now)[0] - R_BODY - R_ROBOT + 1e-3
         tube = reach_tube([x, 0.0, 0.0], [[0.0, 0.0]], x_radius=[1e-4] * 3, du=[0.0, 0.0],
                           disturbance=[0.0] * 3, dt=DT, steps=8)
         result = eta_obs(tube, bands)
@@ -73,7 +46,7 @@ def test_a_robot_in_contact_with_a_braking_tracked_person_is_refused_at_the_firs
 
 
 def test_a_band_set_holds_the_tracked_prediction_at_every_age_of_the_band() -> None:
-    track = _tracked()
+    track = tracked()
     footprint = Point(0.0, 0.0).buffer(R_BODY, quad_segs=16)
     for lo, hi in ((0.3, 0.6), (0.25, 0.6), (0.0, 1.5), (0.9, 1.2)):
         band = predicted_over(footprint, 0.3, lo, hi, v_ped=V_PED, velocity=track.velocity,

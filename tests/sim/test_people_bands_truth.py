@@ -17,18 +17,12 @@ from typing import Any
 import numpy as np
 import pytest
 import shapely
-from shapely.geometry import Point, box
+from shapely.geometry import Point
 
 import services.reach.stepwise as stepwise
-from contracts import InflationTerms, Obstacle, RobotConstraints
 from services.reach.stepwise import StepwiseInflation
-from shared.geometry.polygons import polygon_contract
 from shared.geometry.tracking import (
-    Detection,
-    TrackerState,
-    TrackingSettings,
     predicted,
-    update_tracks,
 )
 from shared.sim.people_bands import (
     PeopleBandLog,
@@ -36,11 +30,19 @@ from shared.sim.people_bands import (
     pool_people_bands,
     signed_distance,
 )
+from tests.fakes.braking_person import (
+    ACCEL,
+    BAND_STEPS,
+    DT,
+    R_BODY,
+    R_ROBOT,
+    T_N,
+    V_PED,
+    braking_person,
+    tracked_obstacle,
+)
 
-ACCEL, V_PED, E = 1.0, 1.5, 0.2
-R_BODY, R_ROBOT = 0.25, 0.35
-T_I, T_N = 10.0, 10.35
-DT, BAND_STEPS, PHYSICS_DT = 0.1, 3, 1.0 / 200.0
+PHYSICS_DT = 1.0 / 200.0
 
 
 def band_end(footprint, base_m, age_lo_s, age_hi_s, **kw):  # type: ignore[no-untyped-def]
@@ -48,33 +50,11 @@ def band_end(footprint, base_m, age_lo_s, age_hi_s, **kw):  # type: ignore[no-un
     return predicted(footprint, base_m, age_hi_s, **kw)
 
 
-def _braking_person(t: float) -> tuple[float, float]:
-    s = t - T_I
-    return (1.5 * s - 0.5 * ACCEL * s * s, 0.0)
-
-
-def _tracked_obstacle() -> tuple[Obstacle, RobotConstraints]:
-    view = box(-50, -50, 50, 50)
-    state, _ = update_tracks(TrackerState(), [Detection("o1", (_braking_person(T_I)[0] - E, 0.0), E)], t=T_I,
-                             frustum=view, shadows=[], v_ped=V_PED, settings=TrackingSettings())
-    _, est = update_tracks(state, [Detection("o2", (_braking_person(T_N)[0] + E, 0.0), E)], t=T_N, frustum=view,
-                           shadows=[], v_ped=V_PED, settings=TrackingSettings())
-    track = est["o2"]
-    footprint = Point(_braking_person(T_N)[0] + E, 0.0).buffer(R_BODY, quad_segs=16)
-    terms = InflationTerms(r_robot=R_ROBOT, r_loc=0.1, r_perc=0.1, r_delay=0.0, r_margin=0.05, r_motion=0.0)
-    person = Obstacle(obstacle_id="o2", label="person", source="perception", footprint=polygon_contract(footprint),
-                      dynamic=True, observed_at=T_N, velocity=track.velocity, velocity_error_mps=track.error_mps,
-                      track_id=track.track_id)
-    rc = RobotConstraints(robot_id="go2", inflated={"o2": polygon_contract(footprint.buffer(1.0))},
-                          terms={"o2": terms}, corridor=None)
-    return person, rc
-
-
 def _scripted(steps: int = 12) -> dict[str, Any]:
     """One robot verified each of three cycles against the gate's own band sets of a
     braking tracked person (as `TeamGate.verify` hands them to its observer), then checked
     against the person's true path at the physics rate."""
-    person, rc = _tracked_obstacle()
+    person, rc = tracked_obstacle()
     inc = StepwiseInflation([person], rc, pedestrian_speed=V_PED, dt=DT, band_steps=BAND_STEPS, accel=ACCEL)
     scene = SimpleNamespace(cycle_id=3, obstacles=[person])
     log = PeopleBandLog(dt=DT, radius={"go2": R_ROBOT})
@@ -84,7 +64,7 @@ def _scripted(steps: int = 12) -> dict[str, Any]:
                                 inputs={"go2": SimpleNamespace(scene=scene, cycle_id=100 + k, clock=None)})
         log.verifying(cycle, "go2", [], {})  # type: ignore[arg-type]
     ts = np.arange(int(T_N / PHYSICS_DT) - 10, int((T_N + 2.0) / PHYSICS_DT)) * PHYSICS_DT
-    path = [(*_braking_person(float(t)), True) for t in ts]
+    path = [(*braking_person(float(t)), True) for t in ts]
     return people_band_soundness(log, ts.tolist(), {"walker": path}, {"walker": R_BODY})
 
 
@@ -118,7 +98,7 @@ def test_band_sets_hold_the_true_person_and_the_band_end_defect_is_caught(monkey
 
 def test_a_body_that_only_fits_without_the_robot_footprint_is_a_violation() -> None:
     """The sets are in centre-point space: the body is grown by the robot's footprint."""
-    person, rc = _tracked_obstacle()
+    person, rc = tracked_obstacle()
     inc = StepwiseInflation([person], rc, pedestrian_speed=V_PED, dt=DT, band_steps=BAND_STEPS, accel=ACCEL)
     good = _scripted()
     now = T_N + 0.3
@@ -129,7 +109,7 @@ def test_a_body_that_only_fits_without_the_robot_footprint_is_a_violation() -> N
     log.verifying(SimpleNamespace(now=now, sets={"go2": sets},  # type: ignore[arg-type]
                                   inputs={"go2": SimpleNamespace(scene=scene, cycle_id=1, clock=None)}), "go2", [], {})
     ts = np.arange(int(T_N / PHYSICS_DT), int((T_N + 2.0) / PHYSICS_DT)) * PHYSICS_DT
-    wide = people_band_soundness(log, ts.tolist(), {"walker": [(*_braking_person(float(t)), True) for t in ts]},
+    wide = people_band_soundness(log, ts.tolist(), {"walker": [(*braking_person(float(t)), True) for t in ts]},
                                  {"walker": R_BODY})
     assert wide["violations"] > 0
     assert wide["worst_margin_m"] < good["worst_margin_m"] - 0.4
