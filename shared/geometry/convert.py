@@ -164,10 +164,11 @@ class GeometrySettings(BaseModel):
     #: Grid of the candidate-path search, m, and its largest cell count.
     path_resolution_m: float = Field(default=0.15, gt=0.0)
     path_max_cells: int = Field(default=12_000, ge=100)
-    #: Without a map workspace the camera cannot see the floor under and just ahead of
-    #: itself. True: that blind zone (hull of the camera robot's footprint disc, at frame
-    #: time and now, and the near edge of the visible floor) counts as traversable —
-    #: the robot stands there and drove through it. False: only labelled floor counts.
+    #: The camera cannot see the floor under and just ahead of itself. True: that blind
+    #: zone (hull of the camera robot's footprint disc, at frame time and now, and the near
+    #: edge of the visible floor) is assumed floor (the robot stands there and drove
+    #: through it): in the corridor, less what is remembered or detected there, and never
+    #: evidence that a remembered obstacle is gone. False: only labelled floor counts.
     assume_blind_zone_free: bool = True
     #: With a map workspace: also remove floor the camera sees but did not label as floor
     #: (occlusion shadows behind objects, unlabelled patches). Off by default: the map says

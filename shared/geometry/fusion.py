@@ -13,8 +13,8 @@ u_o = r_loc + r_perc (camera pose at frame time, confidence, reprojection error:
 of O⁺ that do not depend on the robot being verified); its set S_o = F_o ⊕ u_o holds the
 object (the inflation's claim). A frame's `FrameView` holds the camera's eye, its view V
 (the camera's field of view on the floor up to the detection range, less what the map's
-walls hide, plus the camera robot's blind zone: it stands there, so no object can; eroded
-by the camera pose's error), every detection's set and each set's shadow from the eye
+walls hide (their shadows grown by the eye's position error), plus the camera robot's own
+disc: it stands there, so no object can; eroded by the camera pose's error), every detection's set and each set's shadow from the eye
 (grown by the eye's position error).
 
 Assumptions (those the world model already makes; README, "World model"):
@@ -135,7 +135,7 @@ class FrameView:
 
     @cached_property
     def view(self) -> BaseGeometry:
-        """V: the wedge less what walls hide, plus the blind zone, less the view error."""
+        """V: the wedge less what walls hide, plus the robot's disc (`blind`), less the view error."""
         v = self.wedge
         pieces = list(self.walls) if isinstance(self.walls, tuple) else polygons_of(self.walls)
         hulls = [p.convex_hull for p in pieces if not p.is_empty and v.intersects(p)]
