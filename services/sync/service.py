@@ -140,17 +140,20 @@ class SyncService(Service):
             self.ctx.count("dropped.superseded.camera")
 
     async def run(self, ctx: ServiceContext) -> None:
+        # Scheduled on the monotonic clock (a server clock stepped back must not stall the
+        # cycle for the size of the step, red-team note); every stamp comparison in the
+        # tick is on the wall clock, as the stamps are.
         period = 1.0 / self.cfg.rate_hz
-        next_tick = ctx.clock.now()
+        next_tick = ctx.clock.monotonic()
         while True:
-            await ctx.clock.sleep_until(next_tick)
+            await ctx.clock.sleep_until_monotonic(next_tick)
             next_tick += period
-            now = ctx.clock.now()
-            if next_tick < now:  # fell behind: skip missed ticks rather than burst
+            mono = ctx.clock.monotonic()
+            if next_tick < mono:  # fell behind: skip missed ticks rather than burst
                 ctx.count("cycle_overrun")
-                next_tick = now + period
+                next_tick = mono + period
             self.cycle_id += 1
-            await self.tick(ctx, now)
+            await self.tick(ctx, ctx.clock.now())
 
     async def tick(self, ctx: ServiceContext, now: float) -> None:
         result = admit_robots(self.buffers, list(self.settings.robots), STATE_STREAMS, now)

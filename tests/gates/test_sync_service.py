@@ -169,3 +169,46 @@ def test_frames_faster_than_the_state_stream_still_reach_the_scene_gate():
     stamps = [f.frame.stamp for f in frames]
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
     assert counters.get("dropped.superseded.camera", 0) + len(frames) <= 60
+
+
+def test_the_sync_cycle_keeps_its_rate_when_the_server_clock_steps_back() -> None:
+    # The loop slept until a wall-clock time: stepped back 30 s, the cycle stalled for 30 s
+    # (robots held by staleness meanwhile; red-team note). It now keeps time on the
+    # monotonic clock.
+    class SteppedClock(SimClock):
+        def __init__(self, start: float) -> None:
+            super().__init__(start)
+            self.wall_offset = 0.0
+
+        def now(self) -> float:
+            return super().now() + self.wall_offset
+
+        async def sleep_until(self, t: float) -> None:  # until the WALL clock reads t
+            await super().sleep_until(t - self.wall_offset)
+
+        async def sleep_until_monotonic(self, t: float) -> None:  # simulated time: never steps
+            await SimClock.sleep_until(self, t)
+
+    async def main() -> list[int]:
+        clock = SteppedClock(100.0)
+        service = SyncService(lab_settings())
+        bus = MemoryBroker().client("sync")
+        await bus.start()
+        service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
+        task = asyncio.ensure_future(service.run(ctx))
+        counts = []
+        try:
+            for k in range(1, 31):
+                if k == 10:
+                    clock.wall_offset = -30.0
+                clock.advance_to(100.0 + k / RATE)
+                for _ in range(5):
+                    await asyncio.sleep(0)
+                counts.append(service.cycle_id)
+        finally:
+            task.cancel()
+            await bus.close()
+        return counts
+
+    counts = asyncio.run(main())
+    assert 19 <= counts[-1] - counts[9] <= 21  # one cycle per period after the step too
