@@ -140,7 +140,8 @@ class CommandLedger:
 
     def approve(self, robot_id: str, u: tuple[float, float], until: float, cycle_id: int = -1) -> None:
         # Entries that ended LEDGER_MEMORY_S before this one's end can move no robot whose
-        # state the gate accepts (`clock_reason` holds an older state): forgotten.
+        # state the gate verifies against them (`TeamGate.prepare_cycle` treats an older
+        # state as held): forgotten.
         kept = [e for e in self.entries.get(robot_id, []) if e.until > until - LEDGER_MEMORY_S]
         self.entries[robot_id] = [*kept, LedgerEntry(u, until, cycle_id)]
 
@@ -1373,10 +1374,7 @@ class TeamGate:
         decision = cycle.early.get(rid)
         if decision is not None:
             return decision, None
-        try:
-            others = others_of(rid, committed)
-        except Exception as exc:
-            return gate_error(cycle, rid, cycle.inputs[rid], exc), None
+        others = others_of(rid, committed)
         if self.observer is not None:
             self.observer.verifying(cycle, rid, others, committed)
         try:

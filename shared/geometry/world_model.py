@@ -282,9 +282,10 @@ class Observation:
     #: The frame's camera robot and seq (None: no frame): moves its sighting prefix on.
     source: tuple[str, int] | None = None
     #: Floor assumed free, not observed: the team shadow (a team robot's body and up to
-    #: `team_shadow_m` behind it, README "what is assumed"). It joins the observed-free
-    #: layer, less every remembered obstacle and hazard, and is never evidence that one
-    #: is absent (red-team F4: a box the SVEA hid was forgotten as "re-observed absent").
+    #: `team_shadow_m` behind it, README "what is assumed") and the camera robot's blind
+    #: zone; `WorldModel.observe` adds the gaps next to walls. It joins the observed-free
+    #: layer, less every remembered or detected obstacle and hazard, and is never evidence
+    #: that one is absent (red-team: a box the SVEA hid was forgotten as "re-observed absent").
     assumed: BaseGeometry = EMPTY
 
 
@@ -460,7 +461,7 @@ class WorldModel:
         self._remember_hazards(obs, seen)
         self._forget(t)
 
-    def _assumed_part(self, assumed: BaseGeometry, obs: Observation | None = None) -> BaseGeometry:
+    def _assumed_part(self, assumed: BaseGeometry, obs: Observation) -> BaseGeometry:
         """Assumed floor less every remembered obstacle's footprint and hazard, and this
         frame's static detections and hazards: an assumption about people (nobody hides
         behind a team robot, in a gap too narrow for a person) says nothing about a static
@@ -468,8 +469,7 @@ class WorldModel:
         if assumed.is_empty:
             return EMPTY
         kept = [o.footprint for o in self._obstacles] + [h.region for h in self._hazards]
-        if obs is not None:
-            kept += [o.footprint for o in obs.obstacles] + list(obs.hazards)
+        kept += [o.footprint for o in obs.obstacles] + list(obs.hazards)
         kept = [g for g in kept if g.intersects(assumed)]
         if kept:
             assumed = assumed.difference(kept[0] if len(kept) == 1 else shapely.union_all(kept))

@@ -393,8 +393,9 @@ async def run_scenario(
     robots = make_robots(world)
     run = Run(scenario=scenario, settings=settings, goal_reached={r: None for r in robots})
     ctxs: list[ServiceContext] = []
-    mates = CommittedTubeLog(radius={rid: world.footprint_radius(rid) for rid in world.robot_ids})
-    bands = PeopleBandLog(dt=settings.reach.dt, radius={rid: world.footprint_radius(rid) for rid in world.robot_ids},
+    radii = {rid: world.footprint_radius(rid) for rid in world.robot_ids}
+    mates = CommittedTubeLog(radius=radii)
+    bands = PeopleBandLog(dt=settings.reach.dt, radius=radii,
                           centre_space=reach_config(settings.reach).sets_in_centre_space)
     for name in SERVICES:
         service = build_service(name, settings)
