@@ -15,6 +15,10 @@ import pytest
 from shared.sim.runner import run_scenario, sim_settings
 from shared.sim.scenario import load_scenario
 
+# Simulations on the simulated clock only (no wall-clock bound): `make test` runs
+# these on every core.
+pytestmark = pytest.mark.sim_clock
+
 
 def _stale_share(name: str, seconds: float, *, force_in_flight: int | None = None) -> tuple[float, int]:
     sc = load_scenario(name)

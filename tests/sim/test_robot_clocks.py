@@ -16,6 +16,10 @@ import pytest
 from shared.sim.runner import run_scenario, sim_settings
 from shared.sim.scenario import load_scenario
 
+# Simulations on the simulated clock only (no wall-clock bound): `make test` runs
+# these on every core.
+pytestmark = pytest.mark.sim_clock
+
 
 def _run(offsets: dict[str, float], drift_ppm: dict[str, float], cycles: int):
     sc = load_scenario("S1")

@@ -28,6 +28,8 @@ def test_camera_less_robot_returns_no_frames_and_camera_robot_one_per_period() -
     assert frames == 10
 
 
+# 500 s of simulated time (no wall clock): `make test` runs it with the simulations.
+@pytest.mark.sim_clock
 def test_odometry_reports_its_configured_sigma_and_errors_match_it() -> None:
     sc = load_scenario("S1")
     world = World(sc)
