@@ -89,7 +89,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from .interval import Interval, sup_abs_cos_sin
+from .interval import _TRIG_PAD
 
 __all__ = ["FP_PAD", "UnicycleSets", "per_step_inputs", "unicycle_sets"]
 
@@ -132,13 +132,21 @@ def unicycle_sets(
     Shapes: x0 (3,) or (B, 3); u (B, 2) nominal (v̄, ω̄) held over the horizon or
     (B, N, 2) one input interval centre per step; du (B, 2) or (B, N, 2) half-widths
     (δv, δω) >= 0; x_radius (3,) or (B, 3); disturbance (3,) or (B, 3) rates W.
+
+    Arrays are small (B ≈ 10, N ≈ 10) and the gate calls this every cycle, so the cost
+    is numpy's per-call overhead: x- and y-quantities share one (B, N, 2) array,
+    concatenations are written into preallocated arrays and the interval bounds of
+    both ends are evaluated in one call. Every value is the same floating-point
+    expression, in the same order, as the formulas written out one by one
+    (tests/reach/test_kernel_equivalence.py holds them as the oracle).
     """
-    u, du = per_step_inputs(u, du, int(steps))
-    B = u.shape[0]
     N = int(steps)
-    x0 = np.broadcast_to(np.asarray(x0, np.float64), (B, 3))
-    xr = np.broadcast_to(np.asarray(x_radius, np.float64), (B, 3))
-    W = np.broadcast_to(np.asarray(disturbance, np.float64), (B, 3))
+    u, du = per_step_inputs(u, du, N)
+    B = u.shape[0]
+    # (B, 1)- or (1,)-shaped columns: they broadcast against the (B, N) step arrays.
+    x0 = np.asarray(x0, np.float64)
+    xr = np.asarray(x_radius, np.float64)
+    W = np.asarray(disturbance, np.float64)
 
     # Per-step inputs (B, N): step k's signals lie in [v̄_k ± δv_k] × [ω̄_k ± δω_k]. The
     # one-step derivation above is local to the step, so it holds with the step's own
@@ -146,26 +154,38 @@ def unicycle_sets(
     v = u[..., 0]
     w = u[..., 1]
     dv = du[..., 0]
-    eps = du[..., 1] + W[:, 2:3]
+    eps = du[..., 1] + W[..., 2:3]
     wdt = w * dt
-    zeros1 = np.zeros((B, 1))
-    th_all = x0[:, 2:3] + np.concatenate([zeros1, np.cumsum(wdt, axis=1)], axis=1)  # θ̂_0..θ̂_N
+    eps_dt = eps * dt
+    th_all = _prefix_sums(wdt, B, N)  # Σ_{j<k} ω̄_j Δt, k = 0..N
+    th_all += x0[..., 2:3]  # θ̂_0..θ̂_N
     th = th_all[:, :N]  # θ̂_k, (B, N)
     # ρ_k = Σ_{i<=k} τ_i: θ-radius of R_k including the floating-point pads
-    tau = np.concatenate([xr[:, 2:3], eps * dt + FP_PAD], axis=1)  # (B, N+1)
+    tau = np.empty((B, N + 1))
+    tau[:, :1] = xr[..., 2:3]
+    np.add(eps_dt, FP_PAD, out=tau[:, 1:])
     rho = np.cumsum(tau, axis=1)[:, :N]
-    lo = th - rho + np.minimum(wdt, 0.0) - eps * dt
-    hi = th + rho + np.maximum(wdt, 0.0) + eps * dt
-    Csup, Ssup = sup_abs_cos_sin(Interval(lo, hi))
-    # sup|e_i'| per axis (x: |sin|, y: |cos|) and sup|e_i| = sup|e_i''| (x: |cos|, y: |sin|)
-    Jsup = np.stack([Ssup, Csup], axis=-1)  # (B, N, 2)
-    Esup = np.stack([Csup, Ssup], axis=-1)
+    bounds = np.empty((2, B, N))  # Θ_k = [lo, hi]
+    lo, hi = bounds
+    np.subtract(th, rho, out=lo)
+    lo += np.minimum(wdt, 0.0)
+    lo -= eps_dt
+    np.add(th, rho, out=hi)
+    hi += np.maximum(wdt, 0.0)
+    hi += eps_dt
+    # sup|e_i| = sup|e_i''| per axis (x: |cos|, y: |sin|) and sup|e_i'| (x: |sin|, y: |cos|)
+    Esup = _sup_abs_cos_sin(bounds)  # (B, N, 2)
+    Jsup = Esup[..., ::-1]
 
     thm = th + 0.5 * wdt
-    em = np.stack([np.cos(thm), np.sin(thm)], axis=-1)  # e(θ_m), (B, N, 2)
-    chord = v * dt * np.sinc(wdt / (2.0 * np.pi))  # |a| / e(θ_m) scaling, (B, N)
+    em = np.empty((B, N, 2))  # e(θ_m)
+    np.cos(thm, out=em[..., 0])
+    np.sin(thm, out=em[..., 1])
+    chord = v * dt * _sinc(wdt / (2.0 * np.pi))  # |a| / e(θ_m) scaling, (B, N)
     a = chord[..., None] * em  # (B, N, 2)
-    b = np.stack([-a[..., 1], a[..., 0]], axis=-1)
+    b = np.empty((B, N, 2))
+    np.negative(a[..., 1], out=b[..., 0])
+    b[..., 1] = a[..., 0]
 
     absv = np.abs(v)[..., None]
     eps3 = eps[..., None]
@@ -180,17 +200,18 @@ def unicycle_sets(
         * (rho3 * rho3 * dt + rho3 * eps3 * dt * dt + eps3 * eps3 * dt**3 / 3.0)  # T4
         + dv3 * absw * (0.25 * dt * dt) * Jsup  # T6
         + dv3 * Jsup * (rho3 * dt + 0.5 * eps3 * dt * dt)  # T7
-        + W[:, None, :2] * dt  # T8
+        + W[..., None, :2] * dt  # T8
         + FP_PAD
     )  # β_k position radii, (B, N, 2)
     interp = (np.abs(v * w)[..., None] * (dt * dt / 8.0)) * (Jsup + rho3 * Esup)
     speed = (dv * dt)[..., None] * em  # (B, N, 2)
 
     # cumulative quantities at k = 0..N
-    zeros2 = np.zeros((B, 1, 2))
-    pos_c = x0[:, None, :2] + np.concatenate([zeros2, np.cumsum(a, axis=1)], axis=1)  # (B, N+1, 2)
-    S = np.concatenate([zeros2, np.cumsum(b, axis=1)], axis=1)  # S_k, (B, N+1, 2)
-    XY = xr[:, None, :2] + np.concatenate([zeros2, np.cumsum(rem, axis=1)], axis=1)  # (B, N+1, 2)
+    pos_c = _prefix_sums(a, B, N)
+    pos_c += x0[..., None, :2]  # (B, N+1, 2)
+    S = _prefix_sums(b, B, N)  # S_k, (B, N+1, 2)
+    XY = _prefix_sums(rem, B, N)
+    XY += xr[..., None, :2]  # (B, N+1, 2)
 
     ki = np.arange(N + 1)
     if point_sets:
@@ -199,20 +220,62 @@ def unicycle_sets(
         pc, pG = np.zeros((B, 0, 3)), np.zeros((B, 0, 3, 0))
 
     # ---- time-interval sets I_0..I_{N-1} -------------------------------------
-    g = np.concatenate([a, wdt[:, :, None]], axis=-1)  # (B, N, 3)
-    ic = np.concatenate([pos_c[:, :N], th_all[:, :N, None]], axis=-1) + 0.5 * g
+    # g = (a, ω̄Δt) per step; the centre is c_k + g/2.
+    ic = np.empty((B, N, 3))
+    np.add(pos_c[:, :N], 0.5 * a, out=ic[..., :2])
+    np.add(th, 0.5 * wdt, out=ic[..., 2])
     iG = np.zeros((B, N, 3, 2 * N + 5))
-    iG[:, :, 0, 0] = XY[:, :N, 0] + rem[..., 0] + interp[..., 0]
-    iG[:, :, 1, 1] = XY[:, :N, 1] + rem[..., 1] + interp[..., 1]
+    box = XY[:, :N] + rem + interp
+    iG[:, :, 0, 0] = box[..., 0]
+    iG[:, :, 1, 1] = box[..., 1]
     smask_i, sheared, present = _interval_masks(N)
-    iG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(speed[:, None, :, :] * smask_i[None, :, :, None], -1, -2)
-    Sk_half = S[:, :N, None, :] + 0.5 * b[:, :, None, :]  # (B, N, 1, 2)
-    ishear = (Sk_half - S[:, None, :, :]) * (tau[:, None, :] * sheared[None])[..., None]
-    iG[:, :, 0:2, 2 + N : 3 + 2 * N] = np.moveaxis(ishear, -1, -2)
+    # speed generators j <= k: (B, k, axis, j)
+    iG[:, :, 0:2, 2 : 2 + N] = speed.transpose(0, 2, 1)[:, None, :, :] * smask_i[None, :, None, :]
+    Sk_half = S[:, :N, :, None] + 0.5 * b[:, :, :, None]  # (B, k, axis, 1)
+    tau_i = tau[:, None, :] * sheared[None]  # (B, k, i)
+    iG[:, :, 0:2, 2 + N : 3 + 2 * N] = (Sk_half - S.transpose(0, 2, 1)[:, None, :, :]) * tau_i[:, :, None, :]
     iG[:, :, 2, 2 + N : 3 + 2 * N] = tau[:, None, :] * present[None]
-    iG[:, :, :, 3 + 2 * N] = -0.5 * g
+    iG[:, :, 0:2, 3 + 2 * N] = -0.5 * a
+    iG[:, :, 2, 3 + 2 * N] = -0.5 * wdt
     iG[:, :, 0:2, 4 + 2 * N] = 0.5 * rho3 * b
     return UnicycleSets(point_c=pc, point_G=pG, interval_c=ic, interval_G=iG)
+
+
+def _prefix_sums(x: FloatArray, B: int, N: int) -> FloatArray:
+    """(B, N+1, ...) sums Σ_{j<k} x_j along axis 1 for k = 0..N (0 first)."""
+    out = np.empty((B, N + 1) + x.shape[2:])
+    out[:, 0] = 0.0
+    np.cumsum(x, axis=1, out=out[:, 1:])
+    return out
+
+
+def _sinc(x: FloatArray) -> FloatArray:
+    """``np.sinc`` (the same operations, without its Python-level dispatch)."""
+    y = np.pi * x
+    y = np.where(y, y, _EPS)
+    return np.sin(y) / y
+
+
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def _sup_abs_cos_sin(bounds: FloatArray) -> FloatArray:
+    """:func:`.interval.sup_abs_cos_sin` of the intervals ``bounds`` = (lo, hi) (2, B, N),
+    as one (B, N, 2) array (sup|cos|, sup|sin|): the same operations on both ends at once."""
+    q = bounds / np.pi
+    qs = np.empty((2,) + q.shape)  # (cos|sin, lo|hi, B, N): multiples of π, of π/2 + kπ
+    qs[0] = q
+    np.subtract(q, 0.5, out=qs[1])
+    has = np.ceil(qs[:, 0]) <= np.floor(qs[:, 1])
+    trig = np.empty(qs.shape)
+    np.cos(bounds, out=trig[0])
+    np.sin(bounds, out=trig[1])
+    np.abs(trig, out=trig)
+    ends = np.maximum(trig[:, 0], trig[:, 1])
+    ends += _TRIG_PAD
+    out = np.where(has, 1.0, ends)
+    np.minimum(out, 1.0, out=out)
+    return out.transpose(1, 2, 0)
 
 
 def per_step_inputs(u: FloatArray, du: FloatArray, steps: int) -> tuple[FloatArray, FloatArray]:
@@ -226,7 +289,9 @@ def per_step_inputs(u: FloatArray, du: FloatArray, steps: int) -> tuple[FloatArr
         du = np.broadcast_to(du, (B, steps, 2))
     elif du.ndim == 2:
         du = np.broadcast_to(du[:, None, :], (B, steps, 2))
-    return u, np.broadcast_to(du, (B, steps, 2))
+    if du.shape != (B, steps, 2):
+        du = np.broadcast_to(du, (B, steps, 2))
+    return u, du
 
 
 @lru_cache(maxsize=16)

@@ -1,0 +1,47 @@
+"""The kernels' fast paths give bit-identical results to the formulas as first written
+(tests/reach/_oracles.py) on random inputs: cutting numpy's per-call overhead must not
+change a single set, so it cannot change a decision."""
+
+from __future__ import annotations
+
+import numpy as np
+from _oracles import reference_unicycle_sets
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from shared.reach.unicycle import unicycle_sets
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal shapes and bits (signs of zeros included)."""
+    return a.shape == b.shape and bool(np.array_equal(a, b)) and bool(
+        np.array_equal(np.signbit(a), np.signbit(b)))
+
+
+def _unicycle_args(seed: int) -> tuple[tuple, dict]:
+    """Random kernel arguments in every shape the kernel accepts: held or per-step inputs,
+    per-candidate or shared initial state, radius and disturbance."""
+    rng = np.random.default_rng(seed)
+    B, N = int(rng.integers(1, 7)), int(rng.integers(1, 14))
+    held = rng.random() < 0.4
+
+    def maybe_batched(n: int, scale: float, nonneg: bool) -> np.ndarray:
+        x = rng.normal(size=(n,) if rng.random() < 0.5 else (B, n)) * scale
+        return np.abs(x) if nonneg else x
+
+    u = rng.normal(size=(B, 2) if held else (B, N, 2)) * rng.choice([0.0, 0.3, 2.0])
+    if rng.random() < 0.2:
+        u[..., 1] = 0.0  # straight arcs: sinc at 0
+    du_shape = [(2,), (B, 2)] + ([] if held else [(B, N, 2)])
+    du = np.abs(rng.normal(size=du_shape[int(rng.integers(len(du_shape)))])) * rng.choice([0.0, 0.05, 1.0])
+    return ((maybe_batched(3, 5.0, False), u, du, maybe_batched(3, 0.3, True), maybe_batched(3, 0.1, True),
+             float(rng.uniform(0.01, 0.5)), N), {"point_sets": bool(rng.random() < 0.5)})
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_unicycle_sets_match_the_reference(seed: int) -> None:
+    args, kwargs = _unicycle_args(seed)
+    new, ref = unicycle_sets(*args, **kwargs), reference_unicycle_sets(*args, **kwargs)
+    for name in ("point_c", "point_G", "interval_c", "interval_G"):
+        assert _same(getattr(new, name), getattr(ref, name)), name
