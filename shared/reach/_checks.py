@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,51 @@ def as_float_array(
     if not np.all(np.isfinite(arr)):
         raise ReachInputError(argument, "finite values (no NaN or inf)", "non-finite entries")
     return arr
+
+
+def check_finite(
+    value: Any, argument: str, *, shape: tuple[int | None, ...] | None = None, min_ndim: int = 0,
+    nonneg: bool = False,
+) -> None:
+    """Raise unless ``value`` passes :func:`as_float_array` (and, with ``nonneg``,
+    :func:`nonnegative`). Plain Python numbers and flat or nested tuples of them (what a
+    spec holds, checked on every construction, several times a cycle) are checked
+    without numpy; anything else, and anything the plain check doubts, takes the numpy
+    path, which raises the error."""
+    if not _plain_reals_ok(value, shape, min_ndim, nonneg):
+        arr = as_float_array(value, argument, shape=shape, min_ndim=min_ndim)
+        if nonneg:
+            nonnegative(arr, argument)
+
+
+def _plain_reals_ok(value: Any, shape: tuple[int | None, ...] | None, min_ndim: int, nonneg: bool) -> bool:
+    """True only if `value` is a Python float/int, a tuple/list of them, or a non-empty
+    tuple/list of equally long such tuples, all finite (and >= 0 with `nonneg`), whose
+    shape has at least `min_ndim` axes and ends in `shape`."""
+    flat: Any
+    if type(value) in (float, int):
+        flat, dims = (value,), ()
+    elif type(value) not in (tuple, list):
+        return False
+    elif value and all(type(row) in (tuple, list) for row in value):
+        width = len(value[0])
+        if any(len(row) != width for row in value):
+            return False
+        flat, dims = [x for row in value for x in row], (len(value), width)
+    else:
+        flat, dims = value, (len(value),)
+    if len(dims) < min_ndim:
+        return False
+    if shape is not None:
+        if len(dims) < len(shape):
+            return False
+        trailing = dims[len(dims) - len(shape):]
+        if any(want is not None and want != have for want, have in zip(shape, trailing, strict=True)):
+            return False
+    try:
+        return all(type(x) in (float, int) and math.isfinite(x) and not (nonneg and x < 0) for x in flat)
+    except OverflowError:  # an int beyond the float range: the numpy path decides
+        return False
 
 
 def positive_float(value: Any, argument: str) -> float:

@@ -200,7 +200,8 @@ def select_best_unchecked(
         cost = np.hypot(d[:, 0], d[:, 1]) + HEADING_COST * off
     if penalty is not None:
         cost = cost + penalty
-    return min(safe, key=lambda i: (round(float(cost[i]), 9), round(abs(float(u[i, 1])), 9), i))
+    costs, omegas = cost.tolist(), u[:, 1].tolist()
+    return min(safe, key=lambda i: (round(costs[i], 9), round(abs(omegas[i]), 9), i))
 
 
 #: Metres of progress one radian of remaining heading error is worth in `select_best`.

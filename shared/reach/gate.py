@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._checks import as_float_array, nonnegative, positive_float, positive_int
+from ._checks import as_float_array, check_finite, positive_float, positive_int
 from ._errors import ReachInputError
 from .candidates import MODES, generate_candidates, select_best_unchecked
 from .decision import REPLAN, SAFE, STOP, Certificate, certify
@@ -34,7 +34,8 @@ from .predicates import (
     slice_result,
 )
 from .stop import StopManoeuvre, input_schedule, stop_steps
-from .tube import DEFAULT_DISTURBANCE, Tube, reach_tube_unchecked
+from .tube import DEFAULT_DISTURBANCE, Tube, TubeBatch, reach_tube_unchecked, reach_tubes_unchecked
+from .unicycle import per_step_inputs
 
 __all__ = [
     "GateResult",
@@ -99,17 +100,17 @@ class RobotReachSpec:
         positive_float(self.omega_max, "omega_max")
         positive_float(self.v_cruise, "v_cruise")
         for name in ("dv", "domega"):
-            nonnegative(as_float_array(getattr(self, name), name), name)
-        nonnegative(as_float_array(self.disturbance, "disturbance", shape=(3,)), "disturbance")
-        nonnegative(as_float_array(self.x_radius, "x_radius", shape=(3,)), "x_radius")
+            check_finite(getattr(self, name), name, nonneg=True)
+        check_finite(self.disturbance, "disturbance", shape=(3,), nonneg=True)
+        check_finite(self.x_radius, "x_radius", shape=(3,), nonneg=True)
         if self.max_curvature is not None:
             positive_float(self.max_curvature, "max_curvature")
         if self.current_input is not None:
-            as_float_array(self.current_input, "current_input", shape=(2,))
+            check_finite(self.current_input, "current_input", shape=(2,))
         if self.stop is not None and not isinstance(self.stop, StopManoeuvre):
             raise ReachInputError("stop", "a StopManoeuvre or None", type(self.stop).__name__)
         if self.executing:
-            as_float_array(self.executing, "executing", shape=(None, 2), min_ndim=2)
+            check_finite(self.executing, "executing", shape=(None, 2), min_ndim=2)
 
     def execution_hull(self, u: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Bounds (B, 2) of the inputs the robot may apply while candidate rows `u` are
@@ -479,6 +480,23 @@ def _committed_interval(spec: RobotReachSpec, cmd: FloatArray) -> tuple[FloatArr
 
 def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: float) -> Tube:
     """One tube batch for the concatenation of several argument sets."""
+    return _batch_tubes([parts], config, t_start)[0]
+
+
+def _batch_tubes(groups: Sequence[Sequence[dict[str, Any]]], config: ReachConfig, t_start: float) -> list[Tube]:
+    """One tube batch per group of argument sets (:func:`_batch_tube` of each group), with
+    one propagation for all groups (:func:`~.tube.reach_tubes_unchecked`)."""
+    batches, n_execs = [], []
+    for parts in groups:
+        batches.append(_tube_batch(parts, config))
+        n_execs.append([p["exec_steps"] for p in parts if "exec_steps" in p])
+    tubes = reach_tubes_unchecked(batches, float(config.dt), config.max_order, int(config.pos_generators), t_start)
+    return [tube.with_exec_steps(min(n_exec)) if n_exec else tube for tube, n_exec in zip(tubes, n_execs, strict=True)]
+
+
+def _tube_batch(parts: Sequence[dict[str, Any]], config: ReachConfig) -> TubeBatch:
+    """The tube arguments of the concatenation of several argument sets, as per-step
+    schedules (held inputs are repeated for every step)."""
 
     def cat(key: str) -> FloatArray:
         return np.concatenate([a for p in parts for a in p[key]])
@@ -493,22 +511,12 @@ def _batch_tube(parts: Sequence[dict[str, Any]], config: ReachConfig, t_start: f
         u_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in u_parts]
         du_parts = [a if a.ndim == 3 else np.broadcast_to(a[:, None, :], (a.shape[0], n, 2)) for a in du_parts]
         nominal = np.concatenate([a for p in parts for a in p.get("nominal", p["u"])])
-    tube = reach_tube_unchecked(
-        cat("x0"),
-        np.concatenate(u_parts),
-        cat("xr"),
-        np.concatenate(du_parts),
-        cat("W"),
-        float(config.dt),
-        int(config.steps),
-        groups,
-        config.max_order,
-        int(config.pos_generators),
-        t_start,
-        nominal,
-    )
-    n_exec = [p["exec_steps"] for p in parts if "exec_steps" in p]
-    return tube.with_exec_steps(min(n_exec)) if n_exec else tube
+    u = np.concatenate(u_parts)
+    du = np.concatenate(du_parts)
+    if u.ndim == 2:
+        # Held over the horizon: the same per-step schedule `unicycle_sets` makes of it.
+        u, du = per_step_inputs(u, du, int(config.steps))
+    return TubeBatch(x0=cat("x0"), u=u, x_radius=cat("xr"), du=du, W=cat("W"), footprint=groups, nominal=nominal)
 
 
 def _evaluate(
@@ -663,16 +671,13 @@ def committed_tubes(
     by_shape: dict[tuple[int, int | None], list[int]] = {}
     for i, row in enumerate(rows):
         by_shape.setdefault((row["u"].shape[0], row["n_exec"]), []).append(i)
-    for (n, n_exec), idx in by_shape.items():
-        t = reach_tube_unchecked(
-            np.stack([rows[i]["q"] for i in idx]),
-            np.ascontiguousarray(np.stack([rows[i]["u"] for i in idx])),
-            np.stack([rows[i]["xr"] for i in idx]),
-            np.ascontiguousarray(np.stack([rows[i]["du"] for i in idx])),
-            np.stack([rows[i]["W"] for i in idx]),
-            float(config.dt), n, [(1, rows[i]["footprint"]) for i in idx], config.max_order,
-            int(config.pos_generators), ts, np.stack([rows[i]["nominal"] for i in idx]),
-        )
+    batches = [TubeBatch(x0=np.stack([rows[i]["q"] for i in idx]), u=np.stack([rows[i]["u"] for i in idx]),
+                         x_radius=np.stack([rows[i]["xr"] for i in idx]), du=np.stack([rows[i]["du"] for i in idx]),
+                         W=np.stack([rows[i]["W"] for i in idx]), footprint=[(1, rows[i]["footprint"]) for i in idx],
+                         nominal=np.stack([rows[i]["nominal"] for i in idx]))
+               for idx in by_shape.values()]
+    tubes = reach_tubes_unchecked(batches, float(config.dt), config.max_order, int(config.pos_generators), ts)
+    for ((_, n_exec), idx), t in zip(by_shape.items(), tubes, strict=True):
         for k, i in enumerate(idx):
             one = t.candidates(slice(k, k + 1))
             out[i] = one if n_exec is None else one.with_exec_steps(n_exec).held_at_end()
@@ -748,8 +753,8 @@ def plan_candidates(
     for i, (_, args) in enumerate(parts):
         u0 = args["u"][0]
         by_shape.setdefault((u0.shape[1] if u0.ndim == 3 else 0, args.get("exec_steps")), []).append(i)
-    for idx in by_shape.values():
-        tubes = _batch_tube([parts[i][1] for i in idx], config, t0)
+    batched = _batch_tubes([[parts[i][1] for i in idx] for idx in by_shape.values()], config, t0)
+    for idx, tubes in zip(by_shape.values(), batched, strict=True):
         start = 0
         for i in idx:
             (q, spec, mode, g), u = reqs[i], parts[i][0][0]

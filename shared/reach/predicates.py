@@ -689,28 +689,31 @@ def eta_int_unchecked(
     B, N = tube.pos_centers.shape[:2]
     if not others:
         return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
-    sd_l, ot0_l, ot1_l, oown_l = [], [], [], []
     m_max = max(int(t.pos_generators.shape[-1]) for _, t in others)
     # Prefilter: a tube whose bounding box over all its steps misses this tube's box
     # cannot meet it (every set lies in its box), so it never enters the pair tests.
     # Only the work shrinks: `oown` keeps each entry's index in `others`.
     lo, hi = _tube_box(tube)
-    for j, (_, ot) in enumerate(others):
-        olo, ohi = _tube_box(ot)
-        if np.any(olo > hi + TOL) or np.any(ohi < lo - TOL):
-            continue
+    boxes = [_tube_box(ot) for _, ot in others]
+    olo = np.array([b[0] for b in boxes])
+    ohi = np.array([b[1] for b in boxes])
+    missed = ((olo > hi + TOL) | (ohi < lo - TOL)).any(axis=1)
+    near = [j for j, m in enumerate(missed.tolist()) if not m]
+    if not near:
+        return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
+    sd_l, ot0_l, ot1_l, sizes = [], [], [], []
+    for j in near:
+        ot = others[j][1]
         Bo, No = ot.pos_centers.shape[:2]
         # The other tube's set data is computed once per tube (cached on it): a team's
         # committed tubes are met by every robot of the cycle.
         sd_l.append(_padded(_tube_sets(ot), m_max))
-        ot0_l.append(np.tile(ot.t0, Bo))
-        ot1_l.append(np.tile(ot.t1, Bo))
-        oown_l.append(np.full(Bo * No, j, dtype=np.int64))
-    if not sd_l:
-        return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
+        ot0_l.append(ot.t0 if Bo == 1 else np.tile(ot.t0, Bo))
+        ot1_l.append(ot.t1 if Bo == 1 else np.tile(ot.t1, Bo))
+        sizes.append(Bo * No)
     ot0 = np.concatenate(ot0_l)
     ot1 = np.concatenate(ot1_l)
-    oown = np.concatenate(oown_l)
+    oown = np.repeat(np.array(near, dtype=np.int64), sizes)
     z_self = _tube_sets(tube)
     z_oth = _concat_sets(sd_l)
     oc = z_oth.c

@@ -65,6 +65,15 @@ class StopManoeuvre:
             return float(self.lag + abs(v_bound) / self.decel)
         return float(self.lag + max(abs(v_bound) / self.decel, abs(omega_bound) / self.omega_decel))
 
+    def durations(self, bounds: FloatArray, *, car_like: bool = False) -> FloatArray:
+        """:meth:`duration` of every row (|v|, |ω|) bound of `bounds` (B, 2), in one pass
+        (the same operations on float64, so the same values)."""
+        a = np.abs(bounds)
+        t = a[:, 0] / self.decel
+        if not car_like:
+            t = np.maximum(t, a[:, 1] / self.omega_decel)
+        return self.lag + t
+
 
 def _hull(lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
     return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
@@ -75,7 +84,7 @@ def stop_steps(lo: ArrayLike, hi: ArrayLike, stop: StopManoeuvre, dt: float, *,
     """Steps of Δt the stop phase needs for every candidate with execution hull [lo, hi] (B, 2)."""
     lo, hi = _hull(np.asarray(lo, np.float64), np.asarray(hi, np.float64))
     bound = np.maximum(-lo, hi)  # (B, 2)
-    longest = max(stop.duration(float(v), float(w), car_like=car_like) for v, w in bound)
+    longest = float(stop.durations(bound, car_like=car_like).max())
     # A hair under the exact quotient still needs the full step (rounding must not end
     # the tube before standstill).
     return int(math.ceil(longest / dt - 1e-9))

@@ -33,7 +33,7 @@ from .zonotope import reduce_girard_batched
 
 Derived = TypeVar("Derived")
 
-__all__ = ["DEFAULT_DISTURBANCE", "Tube", "reach_tube"]
+__all__ = ["DEFAULT_DISTURBANCE", "Tube", "TubeBatch", "reach_tube", "reach_tubes_unchecked"]
 
 FloatArray = NDArray[np.float64]
 
@@ -150,15 +150,14 @@ class Tube:
     def to_dict(self, index: int = 0) -> dict[str, Any]:
         """JSON-friendly dict of one candidate's 2-D position (+footprint) sets, in time order."""
         one = self.candidate(index)
+        # (tolist gives the same Python floats as float() of each element, in one call)
+        t0, t1 = self.t0.tolist(), self.t1.tolist()
+        centers = one.pos_centers[0].tolist()
+        generators = one.pos_generators[0].transpose(0, 2, 1).tolist()
         return {
-            "input": [float(x) for x in one.inputs[0]],
+            "input": one.inputs[0].tolist(),
             "steps": [
-                {
-                    "t0": float(self.t0[k]),
-                    "t1": float(self.t1[k]),
-                    "center": [float(x) for x in one.pos_centers[0, k]],
-                    "generators": [[float(x) for x in col] for col in one.pos_generators[0, k].T],
-                }
+                {"t0": t0[k], "t1": t1[k], "center": centers[k], "generators": generators[k]}
                 for k in range(self.n_steps)
             ],
         }
@@ -268,7 +267,90 @@ def reach_tube_unchecked(
     if u.ndim == 3:
         steps = int(u.shape[1])
     sets = unicycle_sets(x0, u, du, x_radius, W, dt, steps, point_sets=False)
-    ic, iG = sets.interval_c, sets.interval_G
+    return _tube_of_sets(sets.interval_c, sets.interval_G, u, x_radius, dt, steps, footprint, max_order,
+                         pos_generators, t_start, nominal)
+
+
+@dataclass(frozen=True)
+class TubeBatch:
+    """The arguments of one :func:`reach_tube_unchecked` call (see there), per-step
+    schedules: u and du (B, N, 2); x0, x_radius, W (B, 3)."""
+
+    x0: FloatArray
+    u: FloatArray
+    x_radius: FloatArray
+    du: FloatArray
+    W: FloatArray
+    footprint: Footprint | None | Sequence[tuple[int, Footprint | None]]
+    nominal: FloatArray | None = None
+
+
+def reach_tubes_unchecked(batches: Sequence[TubeBatch], dt: float, max_order: int | None, pos_generators: int,
+                          t_start: float) -> list[Tube]:
+    """:func:`reach_tube_unchecked` of each batch, whose schedules may differ in length,
+    with one propagation for all of them (numpy's per-call overhead, not the arrays'
+    size, is what a cycle's few small batches cost).
+
+    Each tube is exactly the one its own call gives. Shorter schedules are padded with
+    zero inputs to the longest N; the sets of step k depend only on the inputs of steps
+    <= k (prefix sums and elementwise terms, row by row), so the first N_i steps are the
+    same numbers, and the columns of an N_i-step generator matrix are a subset of the
+    longer one's: the others are the speed and θ generators of steps >= N_i, which are
+    zero at every step k < N_i (they enter at step j + 1). The padded steps are dropped
+    unseen (overflow there, or in any other batch, never reaches a tube)."""
+    if len(batches) == 1:
+        b = batches[0]
+        return [reach_tube_unchecked(b.x0, b.u, b.x_radius, b.du, b.W, dt, int(b.u.shape[1]), b.footprint,
+                                     max_order, pos_generators, t_start, b.nominal)]
+    n_max = max(int(b.u.shape[1]) for b in batches)
+
+    def padded(a: FloatArray) -> FloatArray:
+        if a.shape[1] == n_max:
+            return a
+        out = np.zeros((a.shape[0], n_max, 2))
+        out[:, : a.shape[1]] = a
+        return out
+
+    sets = unicycle_sets(np.concatenate([b.x0 for b in batches]), np.concatenate([padded(b.u) for b in batches]),
+                         np.concatenate([padded(b.du) for b in batches]),
+                         np.concatenate([b.x_radius for b in batches]), np.concatenate([b.W for b in batches]),
+                         dt, n_max, point_sets=False)
+    out = []
+    start = 0
+    for b in batches:
+        rows, n = slice(start, start + b.u.shape[0]), int(b.u.shape[1])
+        start = rows.stop
+        cols = _columns_of(n, n_max)
+        ic = sets.interval_c[rows, :n]
+        iG = sets.interval_G[rows, :n] if cols is None else sets.interval_G[rows, :n][..., cols]
+        out.append(_tube_of_sets(np.ascontiguousarray(ic), np.ascontiguousarray(iG), b.u, b.x_radius, dt, n,
+                                 b.footprint, max_order, pos_generators, t_start, b.nominal))
+    return out
+
+
+def _columns_of(n: int, n_max: int) -> NDArray[np.int64] | None:
+    """Columns of an `n_max`-step interval generator matrix (2 n_max + 5) that make the
+    `n`-step one (2 n + 5), in its order (:mod:`.unicycle`): the two box columns, the
+    speed generators j < n, the θ generators i <= n, then -g/2 and ρb/2. None: all."""
+    if n == n_max:
+        return None
+    return np.concatenate([np.arange(2 + n), np.arange(2 + n_max, 3 + n_max + n), [3 + 2 * n_max, 4 + 2 * n_max]])
+
+
+def _tube_of_sets(
+    ic: FloatArray,
+    iG: FloatArray,
+    u: FloatArray,
+    x_radius: FloatArray,
+    dt: float,
+    steps: int,
+    footprint: Footprint | None | Sequence[tuple[int, Footprint | None]],
+    max_order: int | None,
+    pos_generators: int,
+    t_start: float,
+    nominal: FloatArray | None,
+) -> Tube:
+    """The tube of the unreduced interval sets (ic, iG) (:func:`reach_tube_unchecked`)."""
     if max_order is None:
         c3, G3 = ic, iG
     else:

@@ -9,6 +9,8 @@ from _oracles import reference_unicycle_sets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from shared.reach.footprint import Disc, Rectangle
+from shared.reach.tube import Tube, TubeBatch, reach_tube_unchecked, reach_tubes_unchecked
 from shared.reach.unicycle import unicycle_sets
 
 
@@ -45,3 +47,33 @@ def test_unicycle_sets_match_the_reference(seed: int) -> None:
     new, ref = unicycle_sets(*args, **kwargs), reference_unicycle_sets(*args, **kwargs)
     for name in ("point_c", "point_G", "interval_c", "interval_G"):
         assert _same(getattr(new, name), getattr(ref, name)), name
+
+
+def _tube_fields(t: Tube) -> dict[str, np.ndarray]:
+    return {name: getattr(t, name) for name in ("t0", "t1", "centers", "generators", "pos_centers",
+                                                "pos_generators", "inputs", "point_generators")}
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_fused_tube_batches_match_one_call_each(seed: int) -> None:
+    """Batches of different schedule lengths propagated together (padded to the longest)
+    give every tube exactly as its own call does, footprints and reduction included."""
+    rng = np.random.default_rng(seed)
+    footprints = [Disc(0.3), Disc(0.35), Rectangle(0.6, 0.4), None]
+    batches = []
+    for _ in range(int(rng.integers(1, 5))):
+        B, N = int(rng.integers(1, 5)), int(rng.integers(1, 12))
+        fps = [(1, footprints[int(rng.integers(len(footprints)))]) for _ in range(B)]
+        batches.append(TubeBatch(
+            x0=rng.normal(size=(B, 3)) * 3, u=rng.normal(size=(B, N, 2)), x_radius=np.abs(rng.normal(size=(B, 3))) * 0.1,
+            du=np.abs(rng.normal(size=(B, N, 2))) * 0.1, W=np.abs(rng.normal(size=(B, 3))) * 0.05, footprint=fps,
+            nominal=rng.normal(size=(B, 2)) if rng.random() < 0.5 else None))
+    max_order = None if rng.random() < 0.5 else int(rng.integers(3, 12))
+    pos_generators = int(rng.integers(2, 9))
+    fused = reach_tubes_unchecked(batches, 0.1, max_order, pos_generators, 2.5)
+    for b, tube in zip(batches, fused, strict=True):
+        alone = reach_tube_unchecked(b.x0, b.u, b.x_radius, b.du, b.W, 0.1, int(b.u.shape[1]), b.footprint,
+                                     max_order, pos_generators, 2.5, b.nominal)
+        for name, value in _tube_fields(alone).items():
+            assert _same(_tube_fields(tube)[name], value), name
