@@ -9,7 +9,10 @@ from _oracles import reference_unicycle_sets
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from shared.reach._checks import as_float_array, check_finite, nonnegative
+from shared.reach._errors import ReachInputError
 from shared.reach.footprint import Disc, Rectangle
+from shared.reach.stop import StopManoeuvre
 from shared.reach.tube import Tube, TubeBatch, reach_tube_unchecked, reach_tubes_unchecked
 from shared.reach.unicycle import unicycle_sets
 
@@ -77,3 +80,41 @@ def test_fused_tube_batches_match_one_call_each(seed: int) -> None:
                                      max_order, pos_generators, 2.5, b.nominal)
         for name, value in _tube_fields(alone).items():
             assert _same(_tube_fields(tube)[name], value), name
+
+
+_plain = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10), st.booleans(),
+                   st.just("x"), st.none())
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.one_of(_plain, st.lists(_plain, max_size=4).map(tuple), st.lists(_plain, max_size=4),
+                 st.lists(st.lists(_plain, min_size=1, max_size=3).map(tuple), min_size=1, max_size=3).map(tuple)),
+       st.sampled_from([None, (3,), (2,), (None, 2)]), st.sampled_from([0, 1, 2]), st.booleans())
+def test_plain_number_checks_accept_what_the_numpy_checks_accept(value, shape, min_ndim, nonneg) -> None:
+    """`check_finite` (Python numbers checked without numpy) accepts and refuses exactly
+    what `as_float_array` (+ `nonnegative`) does, with the same error."""
+    def numpy_path() -> None:
+        arr = as_float_array(value, "arg", shape=shape, min_ndim=min_ndim)
+        if nonneg:
+            nonnegative(arr, "arg")
+
+    def outcome(f) -> object:
+        try:
+            f()
+        except ReachInputError as exc:
+            return str(exc)
+        return None
+
+    assert outcome(lambda: check_finite(value, "arg", shape=shape, min_ndim=min_ndim, nonneg=nonneg)) == \
+        outcome(numpy_path)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_stop_durations_match_duration_row_by_row(seed: int, car_like: bool) -> None:
+    rng = np.random.default_rng(seed)
+    stop = StopManoeuvre(decel=float(rng.uniform(0.1, 3)), omega_decel=float(rng.uniform(0.1, 3)),
+                         lag=float(rng.uniform(0, 0.5)))
+    bounds = rng.normal(size=(int(rng.integers(1, 12)), 2)) * rng.choice([0.01, 1.0, 10.0])
+    rows = [stop.duration(float(v), float(w), car_like=car_like) for v, w in bounds]
+    assert stop.durations(bounds, car_like=car_like).tolist() == rows
