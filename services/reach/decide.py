@@ -788,13 +788,22 @@ def robot_bodies(robot_id: str, others: Sequence[tuple[str, Tube]], *,
     for rid, tube in others:
         if rid == robot_id:
             continue
-        if standing and float(np.hypot(*(tube.pos_centers[0, -1] - tube.pos_centers[0, 0]))) >= STANDING_M:
+        # (from the tube's sets alone, so derived once per tube: every robot of the cycle
+        # steers past the same committed tubes)
+        travel, pos, r = tube.memo("first_body", lambda tube=tube: _first_body(tube))
+        if standing and travel >= STANDING_M:
             continue
-        pos = (float(tube.pos_centers[0, 0, 0]), float(tube.pos_centers[0, 0, 1]))
-        r = float(np.abs(tube.pos_generators[0, 0]).sum(axis=-1).max())
         old = out.get(rid)
         out[rid] = (old[0] if old else pos, max(r, old[1] if old else 0.0))
     return out
+
+
+def _first_body(tube: Tube) -> tuple[float, tuple[float, float], float]:
+    """How far the tube's first candidate's centre moves, its first centre and the
+    half-extent of its first body set (`robot_bodies`)."""
+    travel = float(np.hypot(*(tube.pos_centers[0, -1] - tube.pos_centers[0, 0])))
+    pos = (float(tube.pos_centers[0, 0, 0]), float(tube.pos_centers[0, 0, 1]))
+    return travel, pos, float(np.abs(tube.pos_generators[0, 0]).sum(axis=-1).max())
 
 
 def detour_target(target: tuple[float, float], here: tuple[float, float],
