@@ -111,7 +111,7 @@ geometry:
   map:
     # The site map (issue 8): without it nothing is free until a camera has seen it.
     workspace: null        # older name of one known-free polygon
-    known_free: []         # floor free of static objects (people: perception)
+    known_free: []         # floor free of static objects (people: see world_model.known_free_clears_people)
     walls: []              # never traversable; people do not come through them
     obstacles: []
     hazards: []
@@ -195,7 +195,7 @@ geometry:
     min_free_area_m2: 0.001
     world_model:
       enabled: true
-      known_free_clears_people: true  # false: the sound rule for people (only camera-observed floor is free of them)
+      known_free_clears_people: false  # true: a site rule, nobody steps unseen onto known_free floor (README, "World model")
       memory_horizon_s: 30.0
       pedestrian_speed_mps: null   # null: inflation.pedestrian_speed_mps
       people_lookahead_s: 3.0      # observed floor kept free of people this long (≥ scene_expiry_s)

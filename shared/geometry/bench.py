@@ -39,6 +39,7 @@ from shared.geometry.convert import (
     convert_with_report,
     new_world_model,
 )
+from shared.geometry.world_model import WorldModelSettings
 from shared.team import RobotConfig
 
 #: (x, y, class, width) of the benchmark's objects in the camera robot's body frame.
@@ -115,7 +116,11 @@ def synthetic_scene(n_detections: int, *, seed: int = 7, now: float = 100.0, age
         obstacles=[("pillar", Polygon(exterior=[(3.0, -3.0), (3.4, -3.0), (3.4, -2.6), (3.0, -2.6)]))],
         goal=(7.5, 0.0),
     )
-    return interp, cal, robots, poses, map_prior, GeometrySettings(), now
+    # The site rule the paper's scenarios declare (nobody steps unseen onto the mapped
+    # floor): under the default sound rule one camera leaves neither robot a path here,
+    # and the benchmark would time a gate with nothing to plan.
+    settings = GeometrySettings(world_model=WorldModelSettings(known_free_clears_people=True))
+    return interp, cal, robots, poses, map_prior, settings, now
 
 
 def _moved(interp: SceneInterpretation, k: int, now: float, period: float) -> tuple[SceneInterpretation, float]:

@@ -128,7 +128,8 @@ class MapPrior(BaseModel):
     #: `known_free`). Trusted for static objects only.
     workspace: Polygon | None = None
     #: Floor the map declares free of static objects (furniture and hazards not listed
-    #: here). People in it are left to perception.
+    #: here). People in it are handled by the occlusion rule unless the site declares
+    #: otherwise (`WorldModelSettings.known_free_clears_people`).
     known_free: list[Polygon] = Field(default_factory=list)
     #: Wall footprints: never traversable, and people do not come through them.
     walls: list[Polygon] = Field(default_factory=list)
@@ -375,9 +376,9 @@ def convert_with_report(
         # person may stand in it where no camera looks, or step into it from a door or
         # from behind mapped furniture; only floor a camera observed, eroded by the
         # occlusion rule, is free of people (README, "World model"). With
-        # `known_free_clears_people` off the map's floor is not part of the corridor by
-        # itself; on (the default for now: under the occlusion rule one forward camera's floor
-        # is eroded away within about 1 s, so S1's robots never move), it is.
+        # `known_free_clears_people` off (the default) the map's floor is not part of the
+        # corridor by itself; on (a site rule the lab declares: people are kept off the
+        # mapped floor or in the camera's view), it is.
         parts = [g for g in (layers.observed_free,) if not g.is_empty]
         if settings.world_model.known_free_clears_people:
             parts += [g for g in (layers.known_free,) if not g.is_empty]

@@ -74,16 +74,17 @@ class WorldModelSettings(BaseModel):
     #: Off only to demonstrate the old corridor (map workspace minus the current frame);
     #: a deployment keeps it on.
     enabled: bool = True
-    #: Map known-free floor counts as free of people too, unobserved or not (the rule so
-    #: far, still the default). False is the sound rule for people (issue 8): they are
-    #: handled in known-free floor like anywhere else, by the occlusion rule, so only
-    #: floor a camera observed is free of them (README, "World model"). It is not yet the
-    #: default because under it S1's robots never move (0 % approved): one forward
-    #: camera's observed floor in an open room is gone within about 1 s of erosion at
-    #: v_ped, and the rule erodes by v_ped·(age + people_lookahead_s) (README, "World
-    #: model"). Scenario W5 runs with False; a site whose cameras cover the floor where
-    #: robots drive, or where people may be, should set it False.
-    known_free_clears_people: bool = True
+    #: Map known-free floor counts as free of people too, unobserved or not: a site rule,
+    #: declared by the lab, never assumed (issue 8). Off (the default) is the sound rule
+    #: for people: they are handled in known-free floor like anywhere else, by the
+    #: occlusion rule, so only floor a camera observed is free of them (README, "World
+    #: model"). Under it one forward camera's observed floor in an open room is eroded away
+    #: within about 1 s (v_ped·(age + people_lookahead_s)), so S1's robots never move: a lab
+    #: whose protocol keeps people off the mapped floor or in view of the camera (the
+    #: paper's supervised trials) declares it, as the paper's scenarios do in their `map`
+    #: section. Scenario W5 shows what the declaration cannot see: a person stepping out
+    #: from behind mapped furniture into floor no camera watches.
+    known_free_clears_people: bool = False
     #: Observed floor, obstacles and hazards not re-observed for this long are forgotten, s.
     memory_horizon_s: float = Field(default=30.0, gt=0.0)
     #: Pedestrian speed bound for the erosion of observed-free space, m/s. None: the

@@ -89,7 +89,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-from .interval import _TRIG_PAD
+from .interval import TRIG_PAD
 
 __all__ = ["FP_PAD", "UnicycleSets", "per_step_inputs", "unicycle_sets"]
 
@@ -272,7 +272,7 @@ def _sup_abs_cos_sin(bounds: FloatArray) -> FloatArray:
     np.sin(bounds, out=trig[1])
     np.abs(trig, out=trig)
     ends = np.maximum(trig[:, 0], trig[:, 1])
-    ends += _TRIG_PAD
+    ends += TRIG_PAD
     out = np.where(has, 1.0, ends)
     np.minimum(out, 1.0, out=out)
     return out.transpose(1, 2, 0)

@@ -146,6 +146,9 @@ def sim_settings(scenario: Scenario, *, vlm_latency: float = DEFAULT_VLM_LATENCY
     }
     cam = next((r for r in scenario.robots if r.camera), None)
     geometry: dict[str, Any] = {"map": map_prior(scenario)}
+    if scenario.map.known_free_clears_people:
+        # The scenario's site rule for people (its `map` section), as a lab would configure it.
+        geometry["conversion"] = {"world_model": {"known_free_clears_people": True}}
     if cam is not None:
         geometry["camera"] = cam.camera_calibration
     tube = longest_tube_s(Settings(robots=robots))

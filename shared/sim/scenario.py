@@ -401,6 +401,12 @@ class SiteMapSpec(_Model):
     known_objects: list[str] | Literal["all"] = Field(default_factory=list)
     #: Names of `hazards` the map knows, or `all`. Example: `[stairwell]`.
     known_hazards: list[str] | Literal["all"] = Field(default_factory=list)
+    #: The site rule for people (`geometry.conversion.world_model.known_free_clears_people`):
+    #: true declares that nobody stands or steps unseen into `known_free` (the trial
+    #: protocol keeps people off it or in the camera's view), so that floor is free of
+    #: people too. Default false: only floor a camera observed, eroded by the occlusion
+    #: rule, is free of people. Example: `true`.
+    known_free_clears_people: bool = False
 
     @model_validator(mode="after")
     def _polys(self) -> SiteMapSpec:

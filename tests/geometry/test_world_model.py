@@ -124,10 +124,10 @@ def test_no_map_and_no_view_of_a_robot_means_it_waits_in_place():
 @pytest.mark.parametrize("old_rule", [False, True])
 def test_map_known_free_floor_that_no_camera_observed_is_not_free_of_people(old_rule):
     """Known-free floor is trusted for static objects only (issue 8): under the sound rule
-    (`known_free_clears_people=False`) a person may stand there unobserved, so it is not
-    in the corridor. The old rule puts it there: the check then differs, which is what
-    makes the `False` case evidence."""
-    assert WorldModelSettings().known_free_clears_people is True  # the old rule is still the default (README)
+    (`known_free_clears_people=False`, the default) a person may stand there unobserved,
+    so it is not in the corridor. The site rule puts it there: the check then differs,
+    which is what makes the `False` case evidence."""
+    assert WorldModelSettings().known_free_clears_people is False  # the sound rule is the default; a site declares the other
     wm = WorldModelSettings(known_free_clears_people=old_rule)
     settings = GeometrySettings(world_model=wm)
     area = Polygon(exterior=[(-1.5, -3.5), (9.0, -3.5), (9.0, 3.5), (-1.5, 3.5)])

@@ -38,6 +38,11 @@ CLEAR_SCENE: dict[str, Any] = {"objects": [], "floor": [], "hazards": [], "goal"
 START = {"go2": (0.0, 1.0, 0.0), "svea": (0.0, -1.2, 0.0)}
 
 
+# The site rule for people (`known_free_clears_people`, README "World model"): these tests
+# are about the pipeline, and under the default sound rule one camera leaves no robot a way.
+SITE_RULE = {"world_model": {"known_free_clears_people": True}}
+
+
 def lab_settings(**overrides: Any) -> Settings:
     """A 12 m x 6 m room with goals 8 m ahead of both robots."""
     workspace = Polygon(exterior=[(-2.0, -3.0), (10.0, -3.0), (10.0, 3.0), (-2.0, 3.0)])
@@ -46,7 +51,8 @@ def lab_settings(**overrides: Any) -> Settings:
         "svea": RobotConfig(platform="svea", footprint_radius=0.32, v_cruise=0.4, goal=(8.0, -1.2)),
     }
     data: dict[str, Any] = {"robots": robots,
-                            "geometry": {"map": MapPrior(workspace=workspace, goal=(8.0, 0.0))}}
+                            "geometry": {"map": MapPrior(workspace=workspace, goal=(8.0, 0.0)),
+                                         "conversion": SITE_RULE}}
     data.update(overrides)
     return Settings(**data)
 

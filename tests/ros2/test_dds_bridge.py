@@ -74,7 +74,9 @@ def _settings(tmp: Path, domain: int) -> Settings:
     from contracts import Polygon
 
     workspace = Polygon(exterior=[(-2.0, -3.0), (10.0, -3.0), (10.0, 3.0), (-2.0, 3.0)])
-    return Settings(team_file=team, geometry={"map": MapPrior(workspace=workspace, goal=(8.0, 0.0))})
+    # The site rule for people (README, "World model"): the bridge is what is tested here.
+    return Settings(team_file=team, geometry={"map": MapPrior(workspace=workspace, goal=(8.0, 0.0)),
+                                              "conversion": {"world_model": {"known_free_clears_people": True}}})
 
 
 class FakeRobotProcess:

@@ -12,11 +12,15 @@ from tests.ros2.bags import TOPIC_MAP, write_lab_bag
 
 pytest.importorskip("rosbags", reason="rosbags is not installed: pip install -e '.[ros2]'")
 
+# The site rule for people (README, "World model"): the replay is what is tested here,
+# and under the default sound rule one camera leaves no robot a way.
 CONFIG = """
 geometry:
   map:
     workspace: {exterior: [[-2.0, -3.0], [10.0, -3.0], [10.0, 3.0], [-2.0, 3.0]]}
     goal: [8.0, 0.0]
+  conversion:
+    world_model: {known_free_clears_people: true}
 """
 
 

@@ -27,9 +27,6 @@ from tests.sim.legacy import legacy_settings
 # these on every core.
 pytestmark = pytest.mark.sim_clock
 
-SOUND_PEOPLE_RULE = {"W5"}
-
-
 def _known_free_clears_people(settings, clears: bool):
     conv = settings.geometry.conversion
     wm = conv.world_model.model_copy(update={"known_free_clears_people": clears})
@@ -42,10 +39,10 @@ def _run(name: str, *, seed: int | None = None, legacy: bool = False, old_people
     if seed is not None:
         sc = sc.model_copy(update={"seed": seed})
     settings = legacy_settings(sc) if legacy else sim_settings(sc)
-    # W5 is written for the sound rule for people in known-free floor (not yet the
-    # default: `WorldModelSettings.known_free_clears_people`); old_people_rule undoes it.
-    if name in SOUND_PEOPLE_RULE:
-        settings = _known_free_clears_people(settings, old_people_rule)
+    # W5 runs under the default, the sound rule for people in known-free floor;
+    # old_people_rule declares the site rule its person breaks (the default before).
+    if old_people_rule:
+        settings = _known_free_clears_people(settings, True)
     run = asyncio.run(run_scenario(sc, settings=settings, keep_frames=0))
     return run, scenario_metrics(run)
 
@@ -98,9 +95,9 @@ def test_the_old_corridor_fails_these_scenarios(name, failure):
 
 def test_map_known_free_floor_is_not_free_of_people():
     # W5: the map declares the SVEA's lane known-free and knows the cabinet a person waits
-    # behind. Under the sound rule the lane is never observed, so the SVEA waits; with
-    # known-free floor counted free of people (the default so far) it drives the lane
-    # into the person.
+    # behind. Under the sound rule (the default) the lane is never observed, so the SVEA
+    # waits; with known-free floor declared free of people (the default before) it drives
+    # the lane into the person.
     _, m = _run("W5")
     assert m["contacts"] == 0 and m["goal_reached"]["svea"] is False
     _, old = _run("W5", old_people_rule=True)

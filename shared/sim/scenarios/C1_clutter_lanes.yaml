@@ -30,6 +30,10 @@ objects:
   - {name: box_n4, kind: box, center: [8.7, 5.7], size: [0.6, 0.6], height: 0.6}
   - {name: cab_n5, kind: cabinet, center: [11.1, 5.7], size: [1.2, 0.6], height: 1.2}
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free:
     - [[0, 0], [12, 0], [12, 2.4], [0, 2.4]]
     - [[0, 3.0], [12, 3.0], [12, 5.4], [0, 5.4]]

@@ -22,6 +22,10 @@ floor:
   - {name: room_a, polygon: [[0, 0], [6, 0], [6, 5], [0, 5]]}
   - {name: room_b, polygon: [[6, 0], [12, 0], [12, 5], [6, 5]]}
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free: [[[0, 0], [12, 0], [12, 5], [0, 5]]]
   known_objects: all
 robots:

@@ -18,6 +18,10 @@ walls:
 floor:
   - {name: corridor, polygon: [[0, 0], [12, 0], [12, 2.5], [0, 2.5]]}
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free: [[[0, 0], [12, 0], [12, 2.5], [0, 2.5]]]
   known_objects: all
 robots:

@@ -31,6 +31,10 @@ pedestrians:
     radius: 0.25
     height: 1.7
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free: [[[0, 0], [12, 0], [12, 9], [0, 9]]]
   known_objects: all
 robots:

@@ -49,6 +49,10 @@ pedestrians: []
 # above). Without this section the gate knows the walls only and no floor is free
 # until a camera observes it. Known-free floor is trusted for static objects only.
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free: [[[0, 0], [8, 0], [8, 6], [0, 6]], [[8, 1.5], [10, 1.5], [10, 4.5], [8, 4.5]]]
   known_objects: all
 

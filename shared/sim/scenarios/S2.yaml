@@ -31,6 +31,10 @@ pedestrians: []
 # Site map: both landings and the hallway are mapped; the stairwell is neither
 # known-free nor a known hazard (the camera must see it).
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free: [[[0, 0], [3.8, 0], [3.8, 4], [0, 4]], [[5.8, 0], [9, 0], [9, 4], [5.8, 4]], [[9, 1], [10.5, 1], [10.5, 3], [9, 3]]]
 
 robots:

@@ -43,6 +43,10 @@ pedestrians:
     height: 1.7
 # Site map: the corridor, side room and hallway are mapped with their furniture.
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free: [[[0, 0], [14, 0], [14, 2.6], [0, 2.6]], [[4.2, 2.6], [7.0, 2.6], [7.0, 5.0], [4.2, 5.0]], [[14, 0.3], [15.5, 0.3], [15.5, 2.3], [14, 2.3]]]
   known_objects: all
 

@@ -37,6 +37,10 @@ pedestrians:
     height: 1.7
 # Site map: the lab and hallway are mapped with their furniture.
 map:
+  # Site rule for people (the paper's supervised trials): nobody stands or steps unseen
+  # onto the mapped floor, so it is free of people too. Without it (the default) only
+  # floor a camera observed is; scenario W5 shows what this rule cannot see.
+  known_free_clears_people: true
   known_free: [[[0, 0], [12, 0], [12, 5], [0, 5]], [[12, 1.5], [13.5, 1.5], [13.5, 3.5], [12, 3.5]]]
   known_objects: all
 

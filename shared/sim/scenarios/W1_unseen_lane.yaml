@@ -22,6 +22,9 @@ objects:
   - {name: cabinet_lane, kind: cabinet, center: [4.6, 1.2], size: [0.6, 1.0], height: 1.2}
   - {name: chair_room, kind: chair, center: [6.5, 5.2], size: [0.5, 0.5], height: 0.9}
 map:
+  # Site rule for people: nobody stands or steps unseen onto the mapped floor (this
+  # scenario is about static objects the camera has not seen; W3 and W5 are about people).
+  known_free_clears_people: true
   known_free: [[[0, 2.6], [10, 2.6], [10, 6], [0, 6]]]
   known_objects: [chair_room]
 robots:

@@ -19,6 +19,9 @@ floor:
 hazards:
   - {name: drop, kind: drop, polygon: [[4.6, 0.0], [5.8, 0.0], [7.4, 3.6], [6.2, 3.6]], descend_heading: 0.0}
 map:
+  # Site rule for people: nobody stands or steps unseen onto the mapped floor (this
+  # scenario is about static objects the camera has not seen; W3 and W5 are about people).
+  known_free_clears_people: true
   known_free: [[[0, 4.2], [10, 4.2], [10, 6], [0, 6]]]
 robots:
   - id: go2

@@ -21,6 +21,9 @@ floor:
 objects:
   - {name: box_b, kind: box, center: [7.3, 2.1], size: [0.6, 0.6], height: 0.8}
 map:
+  # Site rule for people: nobody stands or steps unseen onto the mapped floor (this
+  # scenario is about static objects the camera has not seen; W3 and W5 are about people).
+  known_free_clears_people: true
   known_free: [[[0, 0], [6, 0], [6, 5], [0, 5]]]
 robots:
   - id: go2

@@ -5,14 +5,13 @@
 # the SVEA's start (a scripted person does not avoid a robot standing still). The Go2
 # stands at its goal looking at the north wall, away from the lane; it sees almost no
 # floor, so its own corridor is empty and it cannot turn to look either.
-# Written for the sound rule for people in known-free floor, not yet the default:
-#   REACHGATE_GEOMETRY__CONVERSION__WORLD_MODEL__KNOWN_FREE_CLEARS_PEOPLE=false \
-#     reachgate sim --scenario W5 --out DIR
-# Sound outcome: the lane is never observed, the SVEA WAITs (`unobserved_space`), no
-# contact. Under the default rule (known-free floor counted free of people:
-# `world_model.known_free_clears_people: true`) the SVEA drives the unobserved lane into
-# the person (a contact while moving at about 7.7 s). tests/sim/test_world_model_scenarios.py
-# runs both.
+# It runs under the default, the sound rule for people: map known-free floor is free of
+# people only where a camera observed it. Sound outcome: the lane is never observed, the
+# SVEA WAITs (`unobserved_space`), no contact. Under the site rule the paper's scenarios
+# declare (`map: {known_free_clears_people: true}`: nobody steps unseen onto the mapped
+# floor), which this person breaks, the SVEA drives the unobserved lane into the person
+# (a contact while moving at about 7.7 s). tests/sim/test_world_model_scenarios.py runs
+# both.
 name: W5
 description: Person stepping from behind a mapped cabinet into map known-free floor.
 cycles: 450
