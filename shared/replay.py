@@ -40,7 +40,7 @@ from shared.runtime import ServiceContext, offline_will, start_service, stop_ser
 from shared.sim.report import NOTES, scenario_metrics, summary_table, to_json_safe
 from shared.sim.run import Run
 from shared.sim.scenario import Scenario
-from shared.stack import SERVICES, build_service
+from shared.stack import AGENTS_START_WITH_SERVICES, SERVICES, build_service
 
 #: Report metrics that need ground truth; null in a replay.
 GROUND_TRUTH_METRICS = ("collisions", "collision_events", "min_clearance_m", "min_inter_robot_m",
@@ -147,7 +147,7 @@ async def replay_bag(bag: str | Path, topic_map: TopicMap, settings: Settings, *
     broker = MemoryBroker(max_payload=settings.max_payload)
     ctxs: list[ServiceContext] = []
     for name in SERVICES:
-        ctxs.append(await start_service(build_service(name, settings),
+        ctxs.append(await start_service(build_service(name, settings, **AGENTS_START_WITH_SERVICES.get(name, {})),
                                         bus=broker.client(name, will=offline_will(name, "0")), clock=clock))
     robots = {rid: BagRobot(rec, clock, platform=settings.robots[rid].platform) for rid, rec in recordings.items()}
     agents: dict[str, RobotAgent] = {}

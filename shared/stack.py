@@ -23,6 +23,12 @@ from shared.runtime import Service
 SERVICES: tuple[str, ...] = ("sync", "scene", "geometry", "reasoner", "reach", "command")
 
 
+#: Overrides for a run whose robot agents start in it, with its services (the simulated
+#: lab, a replay): every command there is one this reach gate approved, so it needs no
+#: start-up hold for an earlier instance's commands (`ReachService`, `earlier_commands_s`).
+AGENTS_START_WITH_SERVICES: dict[str, dict[str, Any]] = {"reach": {"earlier_commands_s": 0.0}}
+
+
 def _factories() -> dict[str, Callable[..., Service]]:
 
     return {"sync": SyncService, "scene": SceneService, "geometry": GeometryService,

@@ -180,7 +180,8 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
                         detections: int | None) -> dict[str, Any]:
     scene, poses, t_scene = bench_scene(robots, dynamic, detections=detections)
     settings = _settings(scene)
-    service = ReachService(settings)
+    # The bench's ledger is its own (`_age_ledger`): no earlier instance's commands.
+    service = ReachService(settings, earlier_commands_s=0.0)
     now = t_scene + 0.05  # a fresh scene (observed 0.3 s before `t_scene`)
     clock = ReplayClock(now)
     bus = MemoryBroker(max_payload=settings.max_payload).client("reach-bench")

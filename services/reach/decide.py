@@ -122,6 +122,10 @@ class LedgerEntry:
     u: tuple[float, float]
     until: float
     cycle_id: int = -1
+    #: Not an approval of this gate: an input the robot may be executing under a command
+    #: an earlier instance of the gate approved before this one started
+    #: (`CommandLedger.inherit`). Only its expiry retires it.
+    inherited: bool = False
 
 
 @dataclass
@@ -145,6 +149,14 @@ class CommandLedger:
         kept = [e for e in self.entries.get(robot_id, []) if e.until > until - LEDGER_MEMORY_S]
         self.entries[robot_id] = [*kept, LedgerEntry(u, until, cycle_id)]
 
+    def inherit(self, robot_id: str, inputs: Sequence[tuple[float, float]], until: float) -> None:
+        """The robot may execute, until `until` (server clock), a command this ledger
+        never saw: one an earlier instance of the gate approved before this one started
+        (a restart; a new ledger starts empty). Its input is unknown, so `inputs` are
+        every input the platform may be commanded (their hull)."""
+        self.entries[robot_id] = [*(LedgerEntry(u, until, inherited=True) for u in inputs),
+                                  *self.entries.get(robot_id, [])]
+
     def applied(self, robot_id: str, cycle_id: int) -> bool:
         """The robot reports it applied the command of `cycle_id`: it will never apply a
         command approved before that one again, so those entries go (only the robot's own
@@ -153,12 +165,17 @@ class CommandLedger:
         By approval order, not by comparing cycle ids: ids start again when the sync gate
         restarts, and a robot still reporting the last cycle of the old run (5000) must not
         retire the new run's approval of cycle 3 that it is about to execute. A cycle the
-        ledger does not hold (expired, or never approved here) retires nothing (False)."""
+        ledger does not hold (expired, or never approved here) retires nothing (False).
+
+        Inherited entries (`inherit`) stay: the report orders this gate's approvals, and
+        an earlier instance's last decisions reached the command service over another
+        connection, so nothing orders them before this gate's first."""
         entries = self.entries.get(robot_id, [])
-        at = next((i for i in range(len(entries) - 1, -1, -1) if entries[i].cycle_id == cycle_id), None)
+        at = next((i for i in range(len(entries) - 1, -1, -1)
+                   if entries[i].cycle_id == cycle_id and not entries[i].inherited), None)
         if at is None:
             return False
-        self.entries[robot_id] = entries[at:]
+        self.entries[robot_id] = [e for e in entries[:at] if e.inherited] + entries[at:]
         return True
 
     def executing(self, robot_id: str, since: float) -> list[LedgerEntry]:
@@ -577,7 +594,7 @@ class EarlyHold:
 
 
 def early_hold(rid: str, state: SyncedRobotState | None, *, missing: Sequence[str],
-               unplaced: Sequence[str]) -> EarlyHold | None:
+               unplaced: Sequence[str], inherited_until: float | None = None) -> EarlyHold | None:
     """The team-level holds of one cycle (fail closed), in this order; None: verify it.
 
     - the packet does not hold the robot: it could be anywhere (`robot_unplaced:<id>`);
@@ -586,7 +603,11 @@ def early_hold(rid: str, state: SyncedRobotState | None, *, missing: Sequence[st
     - the packet lacks another robot (`missing`): nobody moves;
     - another robot's clock cannot be placed (`unplaced`): its position in time is
       unknown, so nobody moves near it. (A robot whose own clock cannot be placed is
-      held by `fail_closed_reason`, with its own reason.)"""
+      held by `fail_closed_reason`, with its own reason.)
+    - the robot may still be executing a command an earlier instance of the gate
+      approved (`inherited_until`: until when, server clock; `CommandLedger.inherit`):
+      `startup_hold`. Its input is unknown until then; the others see it as a set that
+      any input of its platform may move until that time, then its stop."""
     if state is None:
         return EarlyHold(f"robot_unplaced:{rid}", ("rejected.robot_missing_from_packet", "held.robot_unplaced"))
     if state.held is not None:
@@ -595,6 +616,10 @@ def early_hold(rid: str, state: SyncedRobotState | None, *, missing: Sequence[st
         return EarlyHold(f"robot_unplaced:{','.join(missing)}", ("held.robot_unplaced",))
     if unplaced and rid not in unplaced:
         return EarlyHold(f"clock_offset: clock of {', '.join(unplaced)} cannot be placed", ("rejected.clock_offset",))
+    if inherited_until is not None and rid not in unplaced:
+        return EarlyHold(f"startup_hold: a command approved before this gate started may move the robot until "
+                         f"{inherited_until:.3f} (server clock); the gate's ledger does not hold it",
+                         ("held.startup_hold",))
     return None
 
 
@@ -1105,7 +1130,17 @@ class TeamGate:
     :meth:`settle`."""
 
     def __init__(self, robots: Mapping[str, RobotConfig], cfg: ReachSettings, *, pedestrian_speed: float,
-                 pedestrian_accel: float | None, camera_robot: str | None) -> None:
+                 pedestrian_accel: float | None, camera_robot: str | None, earlier_commands_s: float) -> None:
+        """`earlier_commands_s`: how long after this gate's first cycle a command approved
+        before it may still move a robot (robot-clock seconds): an earlier instance of the
+        gate (a restart) approved commands this ledger never saw. The longest validity a
+        robot accepts (the agents' `t_valid_max`) wherever an earlier instance may have run;
+        0 only where none can have (the robots' agents start with this gate)."""
+        if not at_least(earlier_commands_s, 0.0):
+            raise ValueError(f"earlier_commands_s: expected a finite value ≥ 0, got {earlier_commands_s!r}")
+        self.earlier_commands_s = earlier_commands_s
+        #: Server time of the first cycle (None: none yet); `prepare_cycle` sets it.
+        self.first_cycle_at: float | None = None
         self.cfg = cfg
         self.pedestrian_speed = pedestrian_speed
         self.pedestrian_accel = pedestrian_accel
@@ -1288,6 +1323,9 @@ class TeamGate:
         published later only finds its robot further along a tube that already covers the
         inputs it may apply meanwhile). Robots that cannot be verified get their Decision
         here (`early`); the others a request to the engine."""
+        if self.first_cycle_at is None:
+            self.first_cycle_at = now
+            self._inherit_earlier_commands(now)
         states = {rid: st for rid, st in packet.robots.items() if rid in self.robots}
         views = {rid: self.clock_view(rid, st, now) for rid, st in states.items()}
         # Largest age of each robot's state on the server clock (for the initial-set growth
@@ -1308,7 +1346,8 @@ class TeamGate:
         trace = packet.trace.merge(self.scene_trace()).mark("reach_in", now)
         for rid, model in self.robots.items():
             state = states.get(rid)
-            hold = early_hold(rid, state, missing=missing, unplaced=unplaced)
+            inherited = max((e.until for e in cycle.executing[rid] if e.inherited), default=None)
+            hold = early_hold(rid, state, missing=missing, unplaced=unplaced, inherited_until=inherited)
             if state is None:
                 assert hold is not None  # (a robot the packet lacks is always held)
                 cycle.counters.extend(hold.counters)
@@ -1343,6 +1382,20 @@ class TeamGate:
                 assert sets is not None
                 cycle.requests[rid], cycle.sets[rid] = prepared, sets
         return cycle
+
+    def _inherit_earlier_commands(self, now: float) -> None:
+        """At the first cycle (`now`): every robot may still execute a command an earlier
+        instance approved, any input of its platform, until the longest validity a robot
+        accepts has passed since this gate started. That command was computed from a
+        state the robot measured before now, and the robot runs it at most
+        `earlier_commands_s` of its own clock past that state's stamp: on the server's
+        clock, drifting by at most ρ, until now + earlier_commands_s / (1 − ρ), whatever
+        the offset."""
+        if self.earlier_commands_s <= 0.0:
+            return
+        until = now + self.earlier_commands_s / (1.0 - self.cfg.clock_drift_bound)
+        for rid, model in self.robots.items():
+            self.ledger.inherit(rid, held_inputs(model), until)
 
     def plan_tubes(self, cycle: TeamCycle) -> tuple[dict[str, list[Tube]], dict[str, PlannedCandidates]]:
         """The cycle's tubes, computed once (issue 16): every robot's committed tube and

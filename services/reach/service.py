@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 from contracts import FailureEvent, GeometricScene, Proposal, RobotState, SyncedPacket
 from contracts import topics as T
+from services.agent.settings import AgentSettings
 from services.reach.decide import TeamCycle, TeamGate
 from shared.bus import Message
 from shared.runtime import Service, ServiceContext
@@ -24,15 +25,27 @@ if TYPE_CHECKING:
 class ReachService(Service):
     name = "reach"
 
-    def __init__(self, settings: Settings) -> None:
+    def __init__(self, settings: Settings, *, earlier_commands_s: float | None = None) -> None:
+        """`earlier_commands_s` (`TeamGate`): how long a command approved before this
+        instance started may still move a robot. Default: the longest validity a robot
+        agent accepts (`AgentSettings.t_valid_max`), since this may be a restart and the
+        new ledger does not hold what the last instance approved. 0 only where no command
+        can exist that this instance did not approve (the simulated lab's agents start
+        with it)."""
         self.settings = settings
         self.cfg = settings.reach
         conv = settings.geometry.conversion
         self.gate = TeamGate(settings.robots, settings.reach, pedestrian_speed=conv.inflation.pedestrian_speed_mps,
                              pedestrian_accel=conv.tracking.accel_mps2 if conv.tracking.enabled else None,
-                             camera_robot=settings.camera_robot)
+                             camera_robot=settings.camera_robot,
+                             earlier_commands_s=(AgentSettings().t_valid_max if earlier_commands_s is None
+                                                 else earlier_commands_s))
 
     async def setup(self, ctx: ServiceContext) -> None:
+        if self.gate.earlier_commands_s > 0.0:
+            ctx.log.info("startup_hold", earlier_commands_s=self.gate.earlier_commands_s,
+                         why="a command an earlier instance approved may still run: every robot is held "
+                             "(held.startup_hold) until its state was measured after those expired")
         await ctx.subscribe(T.GEOMETRY, self.on_scene, model=GeometricScene)
         await ctx.subscribe(T.PROPOSAL, self.on_proposal, model=Proposal)
         await ctx.subscribe(T.ALL_EVENTS, self.on_event, model=FailureEvent)

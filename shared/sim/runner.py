@@ -73,7 +73,7 @@ from shared.sim.run import Run
 from shared.sim.scenario import RobotSpec, Scenario, ScenarioError, load_scenario
 from shared.sim.soundness import PendingRollout, rollout, summarise
 from shared.sim.world import World, box_footprint, wall_footprint
-from shared.stack import SERVICES, build_service
+from shared.stack import AGENTS_START_WITH_SERVICES, SERVICES, build_service
 
 #: Model latencies of the simulated lab (s): the low ends of the paper's ranges
 #: (Table 9: VLM 350-1200 ms, LLM 120-600 ms). The embedded backends are instant; the
@@ -398,7 +398,7 @@ async def run_scenario(
     bands = PeopleBandLog(dt=settings.reach.dt, radius=radii,
                           centre_space=reach_config(settings.reach).sets_in_centre_space)
     for name in SERVICES:
-        service = build_service(name, settings)
+        service = build_service(name, settings, **AGENTS_START_WITH_SERVICES.get(name, {}))
         if isinstance(service, ReachService):
             # The evidence seam: the gate reports the tubes and sets it verifies against
             # (no change to what it decides).

@@ -171,7 +171,7 @@ def test_the_ledger_holds_every_unexpired_approval_until_the_robot_reports_a_new
 
 def _broken_sets(settings: Any) -> ReachService:
     """Fault injection at the gate's seam: compiling the sets raises."""
-    svc = ReachService(settings)
+    svc = ReachService(settings, earlier_commands_s=0.0)
 
     def broken(robot_id: str, now: float, **kw: Any) -> None:
         raise ZeroDivisionError("injected")
@@ -202,7 +202,8 @@ def _age_state(lab: dict[str, Any], rid: str, age: float, *, held: str | None = 
 async def _run_packet(lab: dict[str, Any], packet: SyncedPacket, svc: ReachService | None = None,
                       clock: Any = None) -> tuple[list[Decision], dict[str, int]]:
     broker = MemoryBroker()
-    svc = svc if svc is not None else ReachService(lab["settings"])
+    # (A first start: no earlier instance of the gate approved anything.)
+    svc = svc if svc is not None else ReachService(lab["settings"], earlier_commands_s=0.0)
     bus = broker.client("reach")
     await bus.start()
     svc.ctx = ServiceContext(name="reach", instance="t", bus=bus, clock=clock or SimClock(lab["now"]))

@@ -27,7 +27,8 @@ from services.reach.decide import TeamGate
 
 def _gate(lab: dict[str, Any]) -> TeamGate:
     s = lab["settings"]
-    gate = TeamGate(s.robots, s.reach, pedestrian_speed=1.5, pedestrian_accel=None, camera_robot=s.camera_robot)
+    gate = TeamGate(s.robots, s.reach, pedestrian_speed=1.5, pedestrian_accel=None, camera_robot=s.camera_robot,
+                    earlier_commands_s=0.0)  # a first start: no earlier instance approved anything
     now = lab["now"]
     for rid in s.robots:  # clocks the gate can place: stamps and command echoes of each robot
         assert gate.robot_state_arrived(RobotState(robot_id=rid, seq=1, stamp=now - 0.05, last_cmd_t_k=now - 0.06,

@@ -11,7 +11,10 @@ Found by red-team passes and kept here:
   stop after the expiry was outside every tube the others were verified against;
 - a held mate whose newest stamp is -1e200 (its age 1e200 s), or a mate reporting
   σ_θ = 1e155, overflowed its tube to NaN; NaN meets nothing, so the next robot was
-  approved straight at it.
+  approved straight at it;
+- a restarted reach service started with an empty ledger while a mate still executed
+  the previous instance's last command: the next robot was approved into its way, 0.1 s
+  and 0.3 s after the restart, where the previous instance refused it.
 """
 
 from __future__ import annotations
@@ -32,29 +35,44 @@ from contracts import (
     SyncedPacket,
     SyncedRobotState,
 )
+from services.agent.settings import AgentSettings
 from services.reach.decide import LEDGER_MEMORY_S, CommandLedger, TeamGate
+from services.reach.service import ReachService
 from services.reach.settings import ReachSettings
+from services.settings import Settings
 from shared.team import RobotConfig
 
 ROOM = Polygon(exterior=[(-6.0, -6.0), (6.0, -6.0), (6.0, 6.0), (-6.0, 6.0)])
 T0 = 100.0
 
 
-def _gate(cfg: ReachSettings | None = None) -> TeamGate:
-    """Two Go2-like robots `a` and `b` in an open room, clocks placed at T0."""
+def _gate(cfg: ReachSettings | None = None, *, restarted: bool = False) -> TeamGate:
+    """Two Go2-like robots `a` and `b` in an open room, clocks placed at T0. A first start
+    (no earlier instance of the gate approved anything), or with `restarted` the gate of
+    a reach service as deployed, which may follow an earlier instance."""
     goals = {"a": (4.0, 0.0), "b": (-4.0, 0.0)}
     robots = {rid: RobotConfig(platform="go2", camera=(rid == "a"), footprint_radius=0.3, v_max=0.6, omega_max=1.0,
                                v_cruise=0.5, goal=g) for rid, g in goals.items()}
-    gate = TeamGate(robots, cfg or ReachSettings(), pedestrian_speed=1.5, pedestrian_accel=None, camera_robot="a")
+    if restarted:  # as a deployment builds it: it may be a restart
+        gate = ReachService(Settings(robots=robots, reach=cfg or ReachSettings())).gate
+    else:
+        gate = TeamGate(robots, cfg or ReachSettings(), pedestrian_speed=1.5, pedestrian_accel=None,
+                        camera_robot="a", earlier_commands_s=0.0)
     for rid in robots:
         _clock_sample(gate, rid, T0)
-    rc = {rid: RobotConstraints(robot_id=rid, inflated={}, terms={}, corridor=ROOM) for rid in robots}
-    frame = FrameRef(robot_id="a", camera_id="front", seq=1, stamp=T0 - 0.2, width=640, height=480,
-                     camera_pose=Pose(x=0.0, y=0.0, theta=0.0))
-    assert gate.scene_arrived(GeometricScene(cycle_id=1, observed_at=T0 - 0.2, expires_at=T0 + 2.8, frame=frame,
-                                             obstacles=[], free_space=ROOM, robots=rc), T0) is None
-    assert gate.proposal_arrived(Proposal(cycle_id=1, stamp=T0 - 0.1, action=Action.PROCEED, backend="test"), T0) is None
+    _see(gate, T0)
     return gate
+
+
+def _see(gate: TeamGate, now: float, cycle_id: int = 1) -> None:
+    """A scene of the open room observed 0.2 s before `now`, and a PROCEED proposal."""
+    rc = {rid: RobotConstraints(robot_id=rid, inflated={}, terms={}, corridor=ROOM) for rid in gate.robots}
+    frame = FrameRef(robot_id="a", camera_id="front", seq=cycle_id, stamp=now - 0.2, width=640, height=480,
+                     camera_pose=Pose(x=0.0, y=0.0, theta=0.0))
+    assert gate.scene_arrived(GeometricScene(cycle_id=cycle_id, observed_at=now - 0.2, expires_at=now + 2.8,
+                                             frame=frame, obstacles=[], free_space=ROOM, robots=rc), now) is None
+    assert gate.proposal_arrived(Proposal(cycle_id=cycle_id, stamp=now - 0.1, action=Action.PROCEED, backend="test"),
+                                 now) is None
 
 
 def _clock_sample(gate: TeamGate, rid: str, now: float, **report: int) -> None:
@@ -185,3 +203,60 @@ def test_a_new_clock_epoch_starts_the_offset_estimate_again() -> None:
                                                last_cmd_received=now + 0.015, clock_epoch=7), "a", now)
     bounds = gate.offsets["a"].bounds(now)
     assert bounds is not None and bounds.low - 1e-9 <= 0.03 <= bounds.high
+
+
+def test_a_restarted_gate_holds_until_every_command_the_earlier_instance_approved_has_expired() -> None:
+    cfg = ReachSettings(reapproval_dwell_s=0.0)
+    old = _gate(cfg)
+    first = _cycle(old, _packet(1, T0, 1.2, T0 - 0.02), T0)
+    assert first["a"].label.moves and first["b"].reason == "robot_intersection"
+    # The service dies and is started again at once; a still executes the old instance's
+    # command (until first["a"].verified_until), of which the new ledger knows nothing.
+    now = T0 + 0.1
+    new = _gate(cfg, restarted=True)
+    for rid in ("a", "b"):
+        _clock_sample(new, rid, now, last_applied_cycle=1)  # a cycle the new ledger never approved
+    _hold_a(new, now)
+    cycle = new.prepare_cycle(_packet(2, now, 1.2, now - 0.02), now)
+    assert {rid: d.reason.split(":")[0] for rid, d in cycle.early.items()} == {"a": "startup_hold", "b": "startup_hold"}
+    assert cycle.drain() == (["held.startup_hold", "held.startup_hold"], [])
+    # Until: the longest validity a robot accepts, on the robot's clock, past a state it
+    # measured before the restart; on the server's clock with the drift bound.
+    until = now + AgentSettings().t_valid_max / (1.0 - cfg.clock_drift_bound)
+    assert all(e.inherited and e.until == until for rid in ("a", "b") for e in new.ledger.executing(rid, now))
+    # Each robot is released once its state was measured after that (and the allowance).
+    later = until + 0.1
+    _see(new, later, cycle_id=2)
+    for rid in ("a", "b"):
+        _clock_sample(new, rid, later)
+    released = _cycle(new, _packet(3, later, 1.2, later - 0.02), later)
+    assert released["a"].label.moves, released["a"].reason  # (b then waits for a's new command)
+    assert not any(d.reason.startswith("startup_hold") for d in released.values())
+    # A mate whose state predates that time (0.1 s old, where a's is 0.02 s) may still
+    # have been executing the old command since: it is a set any input of its platform
+    # may have moved over its state's age, and a is kept out of it.
+    mate_state = later - 0.1
+    decided = {}
+    for restarted in (False, True):
+        gate = _gate(cfg, restarted=restarted)
+        _cycle(gate, _packet(1, now, 1.2, now - 0.02), now)
+        _see(gate, later, cycle_id=2)
+        for rid in ("a", "b"):
+            _clock_sample(gate, rid, later)
+        decided[restarted] = _cycle(gate, _packet(2, later, 1.2, later - 0.02, b_stamp=mate_state), later)
+    assert decided[False]["a"].label.moves  # control: a first start, b measured standing
+    assert decided[True]["b"].reason.startswith("startup_hold")
+    assert not decided[True]["a"].label.moves and decided[True]["a"].reason == "robot_intersection"
+
+
+def test_inherited_entries_end_only_at_their_expiry() -> None:
+    ledger = CommandLedger({})
+    ledger.approve("a", (0.3, 0.0), T0 + 0.4, cycle_id=7)
+    ledger.inherit("a", [(0.6, 1.0), (-0.6, -1.0)], T0 + 2.0)
+    # The robot applied this gate's cycle 7: that retires this gate's older approvals, not
+    # the earlier instance's commands (nothing orders those before this gate's first).
+    assert ledger.applied("a", 7)
+    assert [(e.u, e.inherited) for e in ledger.executing("a", T0)] == [
+        ((0.6, 1.0), True), ((-0.6, -1.0), True), ((0.3, 0.0), False)]
+    assert [e.cycle_id for e in ledger.executing("a", T0 + 1.0)] == [-1, -1]
+    assert ledger.executing("a", T0 + 2.0) == []
