@@ -62,6 +62,29 @@ class StreamBuffers:
     _streams: dict[StreamKey, deque[Sample]] = field(default_factory=dict)
     #: Ahead-of-clock samples evicted so far (see `ingest`), for the caller's counter.
     evicted: int = 0
+    #: Per robot, the clock epoch its state stream reports (`clock_epoch`), and the
+    #: samples forgotten so far at a change of it, for the caller's counter.
+    _epochs: dict[str, int] = field(default_factory=dict)
+    forgotten: int = 0
+
+    def clock_epoch(self, robot_id: str, epoch: int) -> bool:
+        """Note the clock epoch a robot's state reports (`RobotState.clock_epoch`: a new
+        one when its agent restarted or saw its wall clock step). Samples are combined
+        only when stamped on one clock: when the epoch changes, every buffered sample of
+        the robot is forgotten. After a step back the old samples outrank the new ones (a
+        newer stamp, from the old clock), so its packets went on carrying a state from
+        before the step while the reach gate placed that stamp with the new clock's
+        offset: as younger than it was, by the step. The robot's streams then start
+        again (`missing_stream` until each has delivered). Any change counts, a late
+        state of an earlier epoch too: it costs a restart of the streams, never a
+        lock-out of the current clock's. True: the epoch changed."""
+        last = self._epochs.setdefault(robot_id, epoch)
+        if epoch == last:
+            return False
+        self._epochs[robot_id] = epoch
+        for key in [k for k in self._streams if k[0] == robot_id]:
+            self.forgotten += len(self._streams.pop(key))
+        return True
 
     def ingest(self, key: StreamKey, seq: int, stamp: float, value: Any, now: float) -> Refusal | None:
         """Store a sample; a refusal says why it was not stored.

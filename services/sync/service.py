@@ -104,6 +104,14 @@ class SyncService(Service):
             ctx.count("rejected.robot_id_mismatch")
             ctx.log.warning("robot_id_mismatch", topic=topic, robot_id=key[0])
             return False
+        if isinstance(value, RobotState):
+            forgotten = self.buffers.forgotten
+            if self.buffers.clock_epoch(key[0], value.clock_epoch):
+                ctx.count("clock_epoch_changed")
+                ctx.log.warning("clock_epoch_changed", robot_id=key[0], epoch=value.clock_epoch,
+                                forgotten=self.buffers.forgotten - forgotten,
+                                detail="samples stamped on the robot's clock before it changed are not combined "
+                                       "with later ones")
         before = self.buffers.evicted
         refusal = self.buffers.ingest(key, seq, stamp, Arrival(value, ctx.clock.now()), self.robot_now(key[0]))
         if self.buffers.evicted > before:

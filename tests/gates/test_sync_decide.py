@@ -167,3 +167,19 @@ def test_a_frames_camera_pose_covers_the_motion_between_the_frame_and_its_odomet
         gap = abs(t_frame - odom.stamp)
         assert 3.0 * pose.sigma_theta >= 3.0 * 0.01 + robot.omega_max * gap  # the heading it may have turned
         assert 3.0 * pose.sigma_xy >= 3.0 * 0.02 + robot.v_max * gap  # the way it may have driven
+
+
+def test_a_new_clock_epoch_forgets_the_robots_samples_and_only_its_own() -> None:
+    buffers = StreamBuffers(SyncSettings())
+    for rid in ("go2", "svea"):
+        for k, stream in enumerate(("odom", "imu", "state")):
+            assert buffers.ingest((rid, stream), k, 10.0, None, 10.1) is None
+    assert not buffers.clock_epoch("svea", 5)  # the first epoch heard: nothing to forget
+    assert not buffers.clock_epoch("svea", 5)
+    assert buffers.clock_epoch("svea", 6) and buffers.forgotten == 3
+    assert all(buffers.latest(("svea", s)) is None for s in ("odom", "imu", "state"))
+    assert buffers.latest(("go2", "odom")) is not None
+    # Samples on the new clock, even stamped earlier than the forgotten ones, are taken.
+    assert buffers.ingest(("svea", "odom"), 0, 9.9, None, 10.1) is None
+    # A late state of the earlier epoch changes it again: a restart of the streams.
+    assert buffers.clock_epoch("svea", 5) and buffers.latest(("svea", "odom")) is None

@@ -212,3 +212,57 @@ def test_the_sync_cycle_keeps_its_rate_when_the_server_clock_steps_back() -> Non
 
     counts = asyncio.run(main())
     assert 19 <= counts[-1] - counts[9] <= 21  # one cycle per period after the step too
+
+
+def test_after_a_clock_step_back_no_packet_carries_a_sample_from_before_the_step() -> None:
+    """svea's wall clock steps back 0.15 s after cycle 10; its agent reports clock epoch 1
+    from cycle 12 on, and the reach gate then places svea's stamps with the new clock's
+    offset (~ -0.15 s). Samples stamped after the step look older than the last one before
+    it, so the old gate refused them (out of order) and for 0.15 s went on publishing the
+    pre-step sample: the reach gate took it for 0.15 s younger than it was (red-team
+    finding: its age bound 0.00-0.02 s against a true 0.14-0.16 s). A new epoch now
+    forgets the robot's samples: none from the old clock meets the new clock's bounds."""
+    step, at, told = 0.15, 10, 12
+
+    async def run() -> tuple[list[tuple[int, SyncedPacket]], dict[str, int]]:
+        broker = MemoryBroker()
+        clock = SimClock(100.0)
+        service = SyncService(lab_settings())
+        bus = broker.client("sync")
+        await bus.start()
+        service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
+        packets: list[tuple[int, SyncedPacket]] = []
+        probe = broker.client("probe")
+        await probe.start()
+
+        async def on_packet(msg: Message) -> None:
+            packets.append((service.cycle_id, SyncedPacket.from_bytes(msg.payload)))
+
+        await probe.subscribe(T.SYNCED, on_packet)
+        for k in range(30):
+            t = 100.0 + k / RATE
+            clock.advance_to(t)
+            for rid in service.settings.robots:
+                stamp = t - step if rid == "svea" and k > at else t
+                epoch = 1 if rid == "svea" and k >= told else 0
+                service._ingest((rid, "odom"), k, stamp, Odometry(robot_id=rid, seq=k, stamp=stamp, x=0.0, y=0.0,
+                                                                  theta=0.0, v=0.0, omega=0.0), T.odom(rid))
+                service._ingest((rid, "imu"), k, stamp, Imu(robot_id=rid, seq=k, stamp=stamp, yaw_rate=0.0),
+                                T.imu(rid))
+                service._ingest((rid, "state"), k, stamp, RobotState(robot_id=rid, seq=k, stamp=stamp,
+                                                                     clock_epoch=epoch), T.state(rid))
+            service.cycle_id += 1
+            await service.tick(ctx, t)
+            await broker.settle()
+        return packets, dict(ctx.counters)
+
+    packets, counters = asyncio.run(run())
+    before_step = 100.0 + at / RATE
+    after = [(c, p) for c, p in packets if c > told and "svea" in p.robots]
+    assert after
+    for c, p in after:
+        odom = next(s.stamp for s in p.robots["svea"].streams if s.stream == "odom")
+        assert odom != before_step, f"cycle {c}: svea's state from before the step"
+    assert counters["clock_epoch_changed"] == 1
+    # go2 is unaffected; svea is back once its new samples arrive.
+    assert any(p.robots["svea"].held is None for _, p in after)
