@@ -1047,6 +1047,10 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
 #: Failure stages whose events are about the scene: they invalidate older scenes.
 SCENE_STAGES = ("sync", "scene", "geometry")
 
+#: Reasons of the decisions that hold a robot because the reasoner asked for it
+#: (`prepare_robot`): the gate was not asked (`TeamGate._released_to_last`).
+PROPOSAL_HOLDS = frozenset({"proposal_hold", "proposal_stop", "proposal_replan"})
+
 
 @dataclass
 class TeamCycle:
@@ -1065,6 +1069,8 @@ class TeamCycle:
     early: dict[str, Decision] = field(default_factory=dict)
     requests: dict[str, RobotRequest] = field(default_factory=dict)
     sets: dict[str, RobotSets] = field(default_factory=dict)
+    #: The verified robots' planned candidates (:meth:`TeamGate.plan_tubes`).
+    planned: dict[str, PlannedCandidates] = field(default_factory=dict)
     #: Counter names, and (robot, exception) of every gate error, not yet reported.
     counters: list[str] = field(default_factory=list)
     errors: list[tuple[str, int, Exception]] = field(default_factory=list)
@@ -1124,6 +1130,9 @@ class TeamGate:
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
         self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
+        #: Per robot, when it was last withheld by anything but a reasoner's hold
+        #: (`PROPOSAL_HOLDS`): the gate's own verdicts and fail-closed inputs.
+        self.withheld_not_proposed: dict[str, float] = {}
         # Per robot: when its last engine approval was made, and when one was last cut
         # short (withheld by the gate within `commit_s` of it): `creep_after_cut_s`.
         self.approved_at: dict[str, float] = {}
@@ -1365,7 +1374,8 @@ class TeamGate:
             for rid in cycle.requests:
                 cycle.early[rid] = gate_error(cycle, rid, cycle.inputs[rid], exc)
             return {}, {}
-        return committed, dict(zip(cycle.requests, planned, strict=True))
+        cycle.planned = dict(zip(cycle.requests, planned, strict=True))
+        return committed, cycle.planned
 
     def verify(self, cycle: TeamCycle, rid: str, committed: Mapping[str, Sequence[Tube]],
                planned: Mapping[str, PlannedCandidates]) -> tuple[Decision, GateResult | None]:
@@ -1395,8 +1405,11 @@ class TeamGate:
             cycle.counters.append("held.clock_offset")
         if not decision.label.moves:
             self.withheld[rid] = (decision.stamp, decision.label)  # the gate's verdict, before the dwell
+            if decision.reason not in PROPOSAL_HOLDS:
+                self.withheld_not_proposed[rid] = decision.stamp
         self._note_cut_short(rid, decision, result)
-        decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
+        if not self._released_to_last(cycle, rid, decision, result, committed):
+            decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
         if decision.sigma is Sigma.SAFE and decision.verified_until is not None and result is not None:
             # In the ledger before it is published: the next robot's η_int sees it,
             # and so does every later cycle until it expires, echo or no echo.
@@ -1408,6 +1421,44 @@ class TeamGate:
                 result, self.ledger.executing(rid, cycle.since[rid]), self.robots[rid], cycle.states[rid], now=cycle.now,
                 latency=cycle.latency[rid], cfg=self.cfg)
         return decision
+
+    def _released_to_last(self, cycle: TeamCycle, rid: str, decision: Decision, result: GateResult | None,
+                          committed: Mapping[str, Sequence[Tube]]) -> bool:
+        """An approval that needs no re-approval dwell: the robot was withheld only by the
+        reasoner's hold (REPLAN, HOLD, STOP proposals) for at least the dwell, and the
+        approval will last it out, as far as the scene can tell: the chosen candidate is
+        still SAFE against the dynamic obstacles' sets aged by the dwell (the same tube
+        from the same state, every person `reapproval_dwell_s` older).
+
+        The dwell stops approve/withhold chatter of the gate's own verdicts (a detection
+        flickering between frames, a person's set outgrowing a creep as the scene ages).
+        Once the reasoner releases a robot it held, the gate has not been asked for a while;
+        the dwell then only delayed a start the gate can prove for the whole dwell (issue
+        12: the SVEA waiting behind the Go2 lost 0.3 s at every release), while near a
+        person the aged check fails and the dwell stays (the Go2 released beside the
+        person it waited for would be approved for four cycles, then withdrawn). Skipping
+        it approves only what the gate verified this cycle (η_obs, η_cor, η_int as always)."""
+        if (result is None or decision.sigma is not Sigma.SAFE or not decision.label.moves
+                or result.chosen_index is None or self.cfg.reapproval_dwell_s <= 0.0):
+            return False
+        withheld = self.withheld.get(rid)
+        if withheld is None or withheld[1].moves:
+            return False
+        dwell = self.cfg.reapproval_dwell_s
+        if not at_least(decision.stamp - self.withheld_not_proposed.get(rid, -math.inf), dwell):
+            return False  # the gate itself (or an input) withheld it within the dwell
+        planned = cycle.planned.get(rid)
+        if planned is None or not np.array_equal(planned.inputs, result.inputs):
+            return False  # a refined fan (CREEP, YIELD): left to the dwell
+        view = cycle.inputs[rid].clock
+        sets = self.robot_sets(rid, cycle.now + dwell, steps=self.robots[rid].max_tube_steps(cycle.states[rid], self.cfg),
+                               scene_shift=(view.scene_shift or 0.0) if view is not None else 0.0,
+                               scene_shift_low=view.scene_shift_low if view is not None else None)
+        if sets is None:
+            return False
+        aged = evaluate_candidates(planned, sets.obstacles, sets.corridor, others_of(rid, committed),
+                                   reach_config(self.cfg))
+        return aged.verdicts[result.chosen_index] == "SAFE"
 
     def _note_cut_short(self, rid: str, decision: Decision, result: GateResult | None) -> None:
         """Track approvals the gate itself withdraws at once (`creep_after_cut_s`): an

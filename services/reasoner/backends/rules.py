@@ -35,15 +35,21 @@ from collections.abc import Mapping
 from typing import Any
 
 from shapely.geometry import LineString, Point
+from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 
 from contracts import Action
 from services.reasoner.backends.base import ReasonerContext
-from services.reasoner.precedence import PrecedenceBook, PrecedenceSettings, RobotWay
+from services.reasoner.precedence import SAME_WAY_COS, PrecedenceBook, PrecedenceSettings, RobotWay
 from shared.geometry.polygons import to_shapely
 from shared.geometry.ways import way_ahead
 
 RESTRICTIVENESS = [Action.PROCEED, Action.AVOID_AND_PROCEED, Action.YIELD, Action.REPLAN, Action.HOLD, Action.STOP]
+#: Actions under which a robot stays where it is (`_wait_behind_held`).
+HELD_ACTIONS = (Action.REPLAN, Action.HOLD, Action.STOP)
+#: A robot measured no faster than this (m/s, rad/s) stands (`_wait_behind_held`).
+STANDING_MPS = 0.05
+STANDING_RADPS = 0.1
 
 #: Footprint radius (m) assumed for a robot the reasoner was not told about: large, so
 #: such a robot is in conflict sooner, never later.
@@ -63,6 +69,11 @@ class RuleReasoner:
         self.book = PrecedenceBook(precedence or PrecedenceSettings())
         self.conflict_lookahead_m = conflict_lookahead_m
         self.turns_in_place = dict(turns_in_place or {})
+        #: Robots proposed STOP since their way was last clear (`_keep_stopped`).
+        self._stopped: set[str] = set()
+        #: Robots held by the rules short of their goal that have not moved since
+        #: (`_wait_behind_held`).
+        self._held_standing: set[str] = set()
 
     async def propose(self, context: ReasonerContext) -> dict[str, Any]:
         per_robot: dict[str, Action] = {}
@@ -71,6 +82,8 @@ class RuleReasoner:
             action, reason = self._robot_action(context, rid, state.pose.x, state.pose.y)
             per_robot[rid] = action
             why.append(f"{rid}: {reason}")
+        self._keep_stopped(per_robot, why)
+        self._wait_behind_held(context, per_robot, why)
         self._precedence(context, per_robot, why)
         views = self._view_requests(context, per_robot, why)
         team = max(per_robot.values(), key=RESTRICTIVENESS.index) if per_robot else Action.HOLD
@@ -79,6 +92,74 @@ class RuleReasoner:
         if views:
             out["view_targets"] = {k: list(v) for k, v in views.items()}
         return out
+
+    def _keep_stopped(self, per_robot: dict[str, Action], why: list[str]) -> None:
+        """Rule 1 latches over rule 4: a robot stopped inside an O⁺ stays STOP while the
+        rules would only swap it to REPLAN (its way still blocked, no path), and is
+        released when its way is clear (PROCEED, AVOID_AND_PROCEED) or it holds for
+        another reason (HOLD). Both STOP and REPLAN hold it where it is; flipping between
+        them as a person's O⁺ grows over and shrinks off the robot only flipped the
+        issued label (CAUTION/WAIT, issue 12). Never less restrictive than the rules."""
+        for rid, action in per_robot.items():
+            if action is Action.STOP:
+                self._stopped.add(rid)
+            elif rid in self._stopped and action is Action.REPLAN:
+                per_robot[rid] = Action.STOP
+                why.append(f"{rid}: stays stopped (its way is still blocked)")
+            else:
+                self._stopped.discard(rid)
+
+    def _wait_behind_held(self, ctx: ReasonerContext, per_robot: dict[str, Action], why: list[str]) -> None:
+        """A robot whose way ahead runs into a team mate that the rules hold short of its
+        goal (REPLAN, HOLD, STOP: it will not move off that way soon), with no room to pass
+        it, waits behind it (REPLAN) until that mate is released.
+
+        No room: across the mate's position, perpendicular to this robot's way, its
+        eroded corridor has no point r_i + r_j + `margin_m` (the conflict margin, also the
+        gate's pass margin) from the mate's centre. Without this rule the robot was
+        proposed PROCEED, the gate's detour steered it beside the mate as far as the tubes
+        allowed, and there it stopped: it gained a few decimetres, then stood in the
+        mate's way when the mate was released (S3: the SVEA behind the Go2 that waits for
+        the pedestrian: approve/withhold four times, then a robot_intersection for the
+        Go2). Only the rules' own holds count (not a wait this rule gave), so no two
+        robots wait for each other. Only ever more restrictive (REPLAN for PROCEED or
+        AVOID_AND_PROCEED)."""
+        ways = robot_ways(ctx, self.radii, lookahead_m=self.conflict_lookahead_m,
+                          goal_tolerance_m=self.goal_tolerance_m)
+        # Mates short of their goal that stay where they are: held by the rules, or
+        # released by them but still standing (the gate withholds them, e.g. near a
+        # person): they have not moved since the rules held them.
+        staying = []
+        for w in ways:
+            st = ctx.robots[w.robot_id]
+            standing = abs(st.v) <= STANDING_MPS and abs(st.omega) <= STANDING_RADPS
+            if len(w.way) < 2 or not (per_robot.get(w.robot_id) in HELD_ACTIONS or standing):
+                self._held_standing.discard(w.robot_id)
+                continue
+            if per_robot.get(w.robot_id) in HELD_ACTIONS:
+                self._held_standing.add(w.robot_id)
+            if w.robot_id in self._held_standing:
+                staying.append(w)
+        if not staying:
+            return
+        margin = self.book.cfg.margin_m
+        for me in ways:
+            if per_robot.get(me.robot_id) not in (Action.PROCEED, Action.AVOID_AND_PROCEED) or len(me.way) < 2:
+                continue
+            line = LineString(me.way)
+            for other in staying:
+                if other.robot_id == me.robot_id:
+                    continue
+                reach = me.radius + other.radius + margin
+                if not (line.distance(Point(other.position)) < reach and _in_front(me, other)):
+                    continue
+                if per_robot.get(other.robot_id) not in HELD_ACTIONS and not _same_way(me, other):
+                    continue  # a standing robot met head-on: precedence decides (YIELD)
+                if me.corridor is not None and _room_beside(me.corridor, line, other.position, reach):
+                    continue
+                per_robot[me.robot_id] = Action.REPLAN
+                why.append(f"{me.robot_id}: waits behind {other.robot_id} (held, no room to pass)")
+                break
 
     def _precedence(self, ctx: ReasonerContext, per_robot: dict[str, Action], why: list[str]) -> None:
         """YIELD for the robot that gives way, AVOID_AND_PROCEED for the one that passes."""
@@ -208,3 +289,43 @@ def robot_ways(ctx: ReasonerContext, radii: Mapping[str, float], *, lookahead_m:
         out.append(RobotWay(robot_id=rid, position=here, radius=float(radii.get(rid, UNKNOWN_RADIUS_M)),
                             way=way, corridor=corridor, turns_in_place=bool((turns_in_place or {}).get(rid))))
     return out
+
+
+def _in_front(me: RobotWay, other: RobotWay) -> bool:
+    """Is `other` in front of `me`, along the direction `me`'s way sets off in (0.5 m)?"""
+    line = LineString(me.way)
+    p = line.interpolate(min(0.5, line.length))
+    dx, dy = p.x - me.position[0], p.y - me.position[1]
+    return dx * (other.position[0] - me.position[0]) + dy * (other.position[1] - me.position[1]) > 0.0
+
+
+def _same_way(me: RobotWay, other: RobotWay) -> bool:
+    """Do the two ways set off in directions less than 60° apart (following, not
+    meeting: `precedence.SAME_WAY_COS`)?"""
+    def heading(w: RobotWay) -> tuple[float, float]:
+        line = LineString(w.way)
+        p = line.interpolate(min(0.5, line.length))
+        dx, dy = p.x - w.position[0], p.y - w.position[1]
+        n = math.hypot(dx, dy)
+        return (dx / n, dy / n) if n > 1e-12 else (0.0, 0.0)
+
+    a, b = heading(me), heading(other)
+    return a[0] * b[0] + a[1] * b[1] >= SAME_WAY_COS
+
+
+def _room_beside(corridor: BaseGeometry, way: LineString, at: tuple[float, float], clear: float) -> bool:
+    """Does the corridor (centre space of the robot driving `way`) hold a point `clear`
+    or more from `at`, on the cross-section through `at` perpendicular to the way where
+    it passes `at`?"""
+    s = way.project(Point(at))
+    a = way.interpolate(max(0.0, s - 0.05))
+    b = way.interpolate(min(way.length, s + 0.05))
+    dx, dy = b.x - a.x, b.y - a.y
+    n = math.hypot(dx, dy)
+    if n < 1e-12:
+        return True  # no direction to measure across: do not hold on it
+    nx, ny = -dy / n, dx / n
+    span = 4.0 * clear
+    cut = LineString([(at[0] - span * nx, at[1] - span * ny), (at[0] + span * nx, at[1] + span * ny)])
+    free = corridor.intersection(cut).difference(Point(at).buffer(clear, quad_segs=16))
+    return not free.is_empty and free.length > 0.05
