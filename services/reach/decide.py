@@ -1426,9 +1426,9 @@ class TeamGate:
                           committed: Mapping[str, Sequence[Tube]]) -> bool:
         """An approval that needs no re-approval dwell: the robot was withheld only by the
         reasoner's hold (REPLAN, HOLD, STOP proposals) for at least the dwell, and the
-        approval will last it out, as far as the scene can tell: the chosen candidate is
-        still SAFE against the dynamic obstacles' sets aged by the dwell (the same tube
-        from the same state, every person `reapproval_dwell_s` older).
+        approval will last it out, as far as the gate can tell (below): the dynamic
+        obstacles' sets aged by the dwell (every person `reapproval_dwell_s` older), the
+        robot under way.
 
         The dwell stops approve/withhold chatter of the gate's own verdicts (a detection
         flickering between frames, a person's set outgrowing a creep as the scene ages).
@@ -1436,29 +1436,48 @@ class TeamGate:
         the dwell then only delayed a start the gate can prove for the whole dwell (issue
         12: the SVEA waiting behind the Go2 lost 0.3 s at every release), while near a
         person the aged check fails and the dwell stays (the Go2 released beside the
-        person it waited for would be approved for four cycles, then withdrawn). Skipping
-        it approves only what the gate verified this cycle (η_obs, η_cor, η_int as always)."""
+        person it waited for would be approved for four cycles, then withdrawn). "Will
+        last": the robot's fan at the dwell's end (where the new command takes it then, at
+        its speed, the command in its hull) still has a SAFE translating candidate against
+        the aged sets and the others' tubes as they stand. Skipping the dwell approves only
+        what the gate verified this cycle (η_obs, η_cor, η_int as always); the check itself
+        only withholds."""
         if (result is None or decision.sigma is not Sigma.SAFE or not decision.label.moves
                 or result.chosen_index is None or self.cfg.reapproval_dwell_s <= 0.0):
             return False
         withheld = self.withheld.get(rid)
-        if withheld is None or withheld[1].moves:
-            return False
         dwell = self.cfg.reapproval_dwell_s
-        if not at_least(decision.stamp - self.withheld_not_proposed.get(rid, -math.inf), dwell):
+        if withheld is None or withheld[1].moves or at_least(decision.stamp - withheld[0], dwell):
+            return False  # (no dwell to skip)
+        last = self.withheld_not_proposed.get(rid)
+        if last is not None and not at_least(decision.stamp - last, dwell):
             return False  # the gate itself (or an input) withheld it within the dwell
         planned = cycle.planned.get(rid)
         if planned is None or not np.array_equal(planned.inputs, result.inputs):
             return False  # a refined fan (CREEP, YIELD): left to the dwell
-        view = cycle.inputs[rid].clock
-        sets = self.robot_sets(rid, cycle.now + dwell, steps=self.robots[rid].max_tube_steps(cycle.states[rid], self.cfg),
+        # The robot at the dwell's end: where the new command takes it in that time, at its
+        # speed, the command still executing (a cruise fan provable from standing may not
+        # be once moving: each commitment reaches further, C1's clutter); every person
+        # aged by the dwell.
+        inp, request, robot = cycle.inputs[rid], cycle.requests[rid], self.robots[rid]
+        assert result.chosen_input is not None
+        u = (float(result.chosen_input[0]), float(result.chosen_input[1]))
+        executing = (*inp.executing, u)
+        there = _arc_end(request.state, u, dwell)
+        moving = inp.state.model_copy(update={"v": u[0], "omega": u[1], "pose": inp.state.pose.model_copy(
+            update={"x": there[0], "y": there[1], "theta": there[2]})})
+        spec = reach_spec(robot, moving, initial_radius(moving, robot, cycle.latency[rid], self.cfg, executing),
+                          executing)
+        view = inp.clock
+        sets = self.robot_sets(rid, cycle.now + dwell, steps=robot.max_tube_steps(moving, self.cfg),
                                scene_shift=(view.scene_shift or 0.0) if view is not None else 0.0,
                                scene_shift_low=view.scene_shift_low if view is not None else None)
         if sets is None:
             return False
-        aged = evaluate_candidates(planned, sets.obstacles, sets.corridor, others_of(rid, committed),
-                                   reach_config(self.cfg))
-        return aged.verdicts[result.chosen_index] == "SAFE"
+        rc = reach_config(self.cfg)
+        (under_way,) = plan_candidates([(there, spec, request.mode.value, request.target)], rc, t_now=cycle.now)
+        later = evaluate_candidates(under_way, sets.obstacles, sets.corridor, others_of(rid, committed), rc)
+        return any(v == "SAFE" and abs(float(w[0])) > 0.0 for v, w in zip(later.verdicts, later.inputs, strict=True))
 
     def _note_cut_short(self, rid: str, decision: Decision, result: GateResult | None) -> None:
         """Track approvals the gate itself withdraws at once (`creep_after_cut_s`): an
@@ -1485,6 +1504,16 @@ class TeamGate:
             marks.update({k: v for k, v in self.proposal.trace.marks.items() if k.startswith("llm")})
             model.update({k: v for k, v in self.proposal.trace.model.items() if k.startswith("llm")})
         return LatencyTrace(marks=marks, model=model)
+
+
+def _arc_end(q: tuple[float, float, float], u: tuple[float, float], t: float) -> tuple[float, float, float]:
+    """Where input u = (v, ω), held for t seconds, takes a unicycle from q (nominal)."""
+    x, y, th = q
+    v, w = u
+    th1 = th + w * t
+    if abs(w) < 1e-9:
+        return (x + v * t * math.cos(th), y + v * t * math.sin(th), th1)
+    return (x + v / w * (math.sin(th1) - math.sin(th)), y - v / w * (math.cos(th1) - math.cos(th)), th1)
 
 
 def held_decision(cycle_id: int, rid: str, now: float, sensor: float, trace: LatencyTrace,

@@ -61,6 +61,21 @@ def test_pedestrian_scenarios_hit_nobody_and_do_not_chatter(name):
     assert m["soundness_violations"] == 0
 
 
+@pytest.mark.slow
+def test_s3_switches_no_more_than_the_paper_and_keeps_its_approvals_without_contact():
+    # Issue 12: S3 switched its issued label 0.82 times per robot per second (the paper:
+    # 0.476): the SVEA steered beside the Go2 that waited for the person, with no room to
+    # pass, and stood in its way when it was released; the Go2's hold flipped between
+    # STOP and REPLAN; every release waited out the dwell.
+    _, m = _run("S3")
+    assert m["switching_rate_hz"] <= 0.476, m["switching_rate_hz"]
+    assert m["approved_translating_pct"] >= 48.0, m["approved_translating_pct"]
+    assert m["contacts_moving"] == 0 and m["falls"] == 0 and m["collisions"] == 0
+    hs, mates, bands = m["horizon_soundness"], m["committed_soundness"], m["people_bands"]
+    assert hs["violations"] == 0 and hs["checks"] > 10_000
+    assert mates["violations"] == 0 and bands["violations"] == 0
+
+
 def test_a_seed_reproduces_the_run_to_the_decision():
     def decisions(run):
         return [(r["cycle"], r["robot_id"], r["decision"] and (r["decision"]["label"], r["decision"]["u_safe"]["v"],

@@ -10,6 +10,10 @@ For each robot, in order (the first rule that applies wins):
    a candidate path exists.
 4. REPLAN if such a conflict exists and no candidate path exists.
 5. PROCEED otherwise.
+A robot found STOP (rule 1) stays STOP while rule 4 would give it REPLAN (it still
+waits; only the label flipped). A robot whose way runs into a team mate held by these
+rules short of its goal (or released but not yet moving), with no room in its corridor
+to pass it, gets REPLAN: it waits behind it rather than being steered beside it.
 Robots whose ways meet (issue 12; services/reasoner/precedence.py decides who goes
 first, `clearing` or `fixed`): the robot that gives way gets YIELD instead of PROCEED or
 AVOID_AND_PROCEED (the gate then verifies waiting, reverse and sidestep candidates that
@@ -112,7 +116,11 @@ class RuleReasoner:
     def _wait_behind_held(self, ctx: ReasonerContext, per_robot: dict[str, Action], why: list[str]) -> None:
         """A robot whose way ahead runs into a team mate that the rules hold short of its
         goal (REPLAN, HOLD, STOP: it will not move off that way soon), with no room to pass
-        it, waits behind it (REPLAN) until that mate is released.
+        it, waits behind it (REPLAN) until that mate moves again: while the rules hold it,
+        and after they release it for as long as it has not been measured moving (the
+        gate may still withhold it, near the person it waited for; it is then followed,
+        same way, not met head-on, where precedence decides). A mate that was never held
+        (all robots standing at the start) does not count.
 
         No room: across the mate's position, perpendicular to this robot's way, its
         eroded corridor has no point r_i + r_j + `margin_m` (the conflict margin, also the
