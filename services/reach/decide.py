@@ -1408,7 +1408,12 @@ class TeamGate:
             if decision.reason not in PROPOSAL_HOLDS:
                 self.withheld_not_proposed[rid] = decision.stamp
         self._note_cut_short(rid, decision, result)
-        if not self._released_to_last(cycle, rid, decision, result, committed):
+        try:
+            released = self._released_to_last(cycle, rid, decision, result, committed)
+        except Exception as exc:  # counted and logged as a gate error; the dwell stays
+            cycle.errors.append((rid, decision.cycle_id, exc))
+            released = False
+        if not released:
             decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
         if decision.sigma is Sigma.SAFE and decision.verified_until is not None and result is not None:
             # In the ledger before it is published: the next robot's η_int sees it,

@@ -11,7 +11,16 @@ Driven on TeamGate with explicit times, on the reach benchmark's scenes.
 
 from __future__ import annotations
 
-from contracts import Action, Decision, Proposal, RobotState, Sigma, StreamStamp, SyncedPacket, SyncedRobotState
+from contracts import (
+    Action,
+    Decision,
+    Proposal,
+    RobotState,
+    Sigma,
+    StreamStamp,
+    SyncedPacket,
+    SyncedRobotState,
+)
 from services.reach.bench import _settings, bench_scene
 from services.reach.decide import TeamGate
 
@@ -84,3 +93,30 @@ def test_near_a_person_whose_set_would_outgrow_the_approval_within_the_dwell_the
     released = _held_then_released(gate, poses, now, Action.REPLAN)
     assert released["go2"].reason.startswith("reapproval_dwell"), released["go2"].reason  # verified SAFE, dwelling
     assert released["svea"].sigma is Sigma.SAFE and released["svea"].label.moves, released["svea"].reason
+
+
+def test_a_failing_release_check_keeps_the_dwell_and_is_reported(monkeypatch):
+    import services.reach.decide as decide
+
+    gate, poses, now = _lab(dynamic=False)
+    assert gate.proposal_arrived(Proposal(cycle_id=1, stamp=now - 0.05, action=Action.REPLAN, backend="test"), now) is None
+    for k in range(12):
+        _cycle(gate, poses, k + 1, now + k * DT)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("engine bug")
+
+    t = now + 12 * DT
+    assert gate.proposal_arrived(Proposal(cycle_id=2, stamp=t - 0.01, action=Action.PROCEED, backend="test"), t) is None
+    robots = {rid: SyncedRobotState(robot_id=rid, pose=poses[rid], v=0.0, omega=0.0, yaw_rate=0.0, mode="active",
+                                    streams=[StreamStamp(stream="odom", seq=13, stamp=t - 0.02)])
+              for rid in ("go2", "svea")}
+    cycle = gate.prepare_cycle(SyncedPacket(cycle_id=13, stamp=t - 0.02, robots=robots, skew=0.0), t)
+    committed, planned = gate.plan_tubes(cycle)
+    monkeypatch.setattr(decide, "plan_candidates", broken)  # the release check's own planning fails
+    for rid in gate.robots:
+        decision, result = gate.verify(cycle, rid, committed, planned)
+        assert decision.sigma is Sigma.SAFE
+        assert gate.settle(cycle, rid, decision, result, committed).reason.startswith("reapproval_dwell")
+    _, errors = cycle.drain()
+    assert [(rid, type(exc)) for rid, _, exc in errors] == [("go2", RuntimeError), ("svea", RuntimeError)]
