@@ -1399,7 +1399,8 @@ class TeamGate:
     def settle(self, cycle: TeamCycle, rid: str, decision: Decision, result: GateResult | None,
                committed: dict[str, list[Tube]]) -> Decision:
         """What the gate keeps of one robot's verdict, and the Decision it publishes: the
-        re-approval dwell applied; an approval in the ledger (and its verified tube in
+        re-approval dwell applied (unless the robot is released from a reasoner's hold to
+        an approval that lasts, `_released_to_last`); an approval in the ledger (and its verified tube in
         place of the committed one) before the next robot is evaluated."""
         if decision.reason.startswith("clock_offset") and not decision.label.moves:
             cycle.counters.append("held.clock_offset")

@@ -40,7 +40,9 @@ class ReachSettings(BaseModel):
     #: A proposal older than this (s) is not used: the robot waits (fail closed).
     proposal_max_age_s: float = Field(3.0, gt=0)
     #: After a withheld decision a robot waits this long (s) before motion is approved
-    #: again (anti-chatter; only ever withholds). 0 disables it.
+    #: again (anti-chatter; only ever withholds). 0 disables it. Not after a hold the
+    #: reasoner asked for, when the gate finds the release will last the dwell
+    #: (`TeamGate._released_to_last`: still verified at the dwell's end, people aged by it).
     reapproval_dwell_s: float = Field(0.3, ge=0)
     #: Approvals creeping no faster than this (m/s, |v| > 0) skip the dwell (issue 12).
     dwell_exempt_speed_mps: float = Field(0.1, ge=0)
