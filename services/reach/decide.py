@@ -1081,6 +1081,10 @@ def apply_reapproval_dwell(decision: Decision, withheld: tuple[float, DecisionLa
 #: Failure stages whose events are about the scene: they invalidate older scenes.
 SCENE_STAGES = ("sync", "scene", "geometry")
 
+#: Reasons of the decisions that hold a robot because the reasoner asked for it
+#: (`prepare_robot`): the gate was not asked (`TeamGate._released_to_last`).
+PROPOSAL_HOLDS = frozenset({"proposal_hold", "proposal_stop", "proposal_replan"})
+
 
 @dataclass
 class TeamCycle:
@@ -1099,6 +1103,8 @@ class TeamCycle:
     early: dict[str, Decision] = field(default_factory=dict)
     requests: dict[str, RobotRequest] = field(default_factory=dict)
     sets: dict[str, RobotSets] = field(default_factory=dict)
+    #: The verified robots' planned candidates (:meth:`TeamGate.plan_tubes`).
+    planned: dict[str, PlannedCandidates] = field(default_factory=dict)
     #: Counter names, and (robot, exception) of every gate error, not yet reported.
     counters: list[str] = field(default_factory=list)
     errors: list[tuple[str, int, Exception]] = field(default_factory=list)
@@ -1168,6 +1174,9 @@ class TeamGate:
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
         self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
+        #: Per robot, when it was last withheld by anything but a reasoner's hold
+        #: (`PROPOSAL_HOLDS`): the gate's own verdicts and fail-closed inputs.
+        self.withheld_not_proposed: dict[str, float] = {}
         # Per robot: when its last engine approval was made, and when one was last cut
         # short (withheld by the gate within `commit_s` of it): `creep_after_cut_s`.
         self.approved_at: dict[str, float] = {}
@@ -1427,7 +1436,8 @@ class TeamGate:
             for rid in cycle.requests:
                 cycle.early[rid] = gate_error(cycle, rid, cycle.inputs[rid], exc)
             return {}, {}
-        return committed, dict(zip(cycle.requests, planned, strict=True))
+        cycle.planned = dict(zip(cycle.requests, planned, strict=True))
+        return committed, cycle.planned
 
     def verify(self, cycle: TeamCycle, rid: str, committed: Mapping[str, Sequence[Tube]],
                planned: Mapping[str, PlannedCandidates]) -> tuple[Decision, GateResult | None]:
@@ -1451,14 +1461,23 @@ class TeamGate:
     def settle(self, cycle: TeamCycle, rid: str, decision: Decision, result: GateResult | None,
                committed: dict[str, list[Tube]]) -> Decision:
         """What the gate keeps of one robot's verdict, and the Decision it publishes: the
-        re-approval dwell applied; an approval in the ledger (and its verified tube in
+        re-approval dwell applied (unless the robot is released from a reasoner's hold to
+        an approval that lasts, `_released_to_last`); an approval in the ledger (and its verified tube in
         place of the committed one) before the next robot is evaluated."""
         if decision.reason.startswith("clock_offset") and not decision.label.moves:
             cycle.counters.append("held.clock_offset")
         if not decision.label.moves:
             self.withheld[rid] = (decision.stamp, decision.label)  # the gate's verdict, before the dwell
+            if decision.reason not in PROPOSAL_HOLDS:
+                self.withheld_not_proposed[rid] = decision.stamp
         self._note_cut_short(rid, decision, result)
-        decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
+        try:
+            released = self._released_to_last(cycle, rid, decision, result, committed)
+        except Exception as exc:  # counted and logged as a gate error; the dwell stays
+            cycle.errors.append((rid, decision.cycle_id, exc))
+            released = False
+        if not released:
+            decision = apply_reapproval_dwell(decision, self.withheld.get(rid), self.cfg)
         if decision.sigma is Sigma.SAFE and decision.verified_until is not None and result is not None:
             # In the ledger before it is published: the next robot's η_int sees it,
             # and so does every later cycle until it expires, echo or no echo.
@@ -1470,6 +1489,63 @@ class TeamGate:
                 result, self.ledger.executing(rid, cycle.since[rid]), self.robots[rid], cycle.states[rid], now=cycle.now,
                 latency=cycle.latency[rid], cfg=self.cfg)
         return decision
+
+    def _released_to_last(self, cycle: TeamCycle, rid: str, decision: Decision, result: GateResult | None,
+                          committed: Mapping[str, Sequence[Tube]]) -> bool:
+        """An approval that needs no re-approval dwell: the robot was withheld only by the
+        reasoner's hold (REPLAN, HOLD, STOP proposals) for at least the dwell, and the
+        approval will last it out, as far as the gate can tell (below): the dynamic
+        obstacles' sets aged by the dwell (every person `reapproval_dwell_s` older), the
+        robot under way.
+
+        The dwell stops approve/withhold chatter of the gate's own verdicts (a detection
+        flickering between frames, a person's set outgrowing a creep as the scene ages).
+        Once the reasoner releases a robot it held, the gate has not been asked for a while;
+        the dwell then only delayed a start the gate can prove for the whole dwell (issue
+        12: the SVEA waiting behind the Go2 lost 0.3 s at every release), while near a
+        person the aged check fails and the dwell stays (the Go2 released beside the
+        person it waited for would be approved for four cycles, then withdrawn). "Will
+        last": the robot's fan at the dwell's end (where the new command takes it then, at
+        its speed, the command in its hull) still has a SAFE translating candidate against
+        the aged sets and the others' tubes as they stand. Skipping the dwell approves only
+        what the gate verified this cycle (η_obs, η_cor, η_int as always); the check itself
+        only withholds."""
+        if (result is None or decision.sigma is not Sigma.SAFE or not decision.label.moves
+                or result.chosen_index is None or self.cfg.reapproval_dwell_s <= 0.0):
+            return False
+        withheld = self.withheld.get(rid)
+        dwell = self.cfg.reapproval_dwell_s
+        if withheld is None or withheld[1].moves or at_least(decision.stamp - withheld[0], dwell):
+            return False  # (no dwell to skip)
+        last = self.withheld_not_proposed.get(rid)
+        if last is not None and not at_least(decision.stamp - last, dwell):
+            return False  # the gate itself (or an input) withheld it within the dwell
+        planned = cycle.planned.get(rid)
+        if planned is None or not np.array_equal(planned.inputs, result.inputs):
+            return False  # a refined fan (CREEP, YIELD): left to the dwell
+        # The robot at the dwell's end: where the new command takes it in that time, at its
+        # speed, the command still executing (a cruise fan provable from standing may not
+        # be once moving: each commitment reaches further, C1's clutter); every person
+        # aged by the dwell.
+        inp, request, robot = cycle.inputs[rid], cycle.requests[rid], self.robots[rid]
+        assert result.chosen_input is not None
+        u = (float(result.chosen_input[0]), float(result.chosen_input[1]))
+        executing = (*inp.executing, u)
+        there = _arc_end(request.state, u, dwell)
+        moving = inp.state.model_copy(update={"v": u[0], "omega": u[1], "pose": inp.state.pose.model_copy(
+            update={"x": there[0], "y": there[1], "theta": there[2]})})
+        spec = reach_spec(robot, moving, initial_radius(moving, robot, cycle.latency[rid], self.cfg, executing),
+                          executing)
+        view = inp.clock
+        sets = self.robot_sets(rid, cycle.now + dwell, steps=robot.max_tube_steps(moving, self.cfg),
+                               scene_shift=(view.scene_shift or 0.0) if view is not None else 0.0,
+                               scene_shift_low=view.scene_shift_low if view is not None else None)
+        if sets is None:
+            return False
+        rc = reach_config(self.cfg)
+        (under_way,) = plan_candidates([(there, spec, request.mode.value, request.target)], rc, t_now=cycle.now)
+        later = evaluate_candidates(under_way, sets.obstacles, sets.corridor, others_of(rid, committed), rc)
+        return any(v == "SAFE" and abs(float(w[0])) > 0.0 for v, w in zip(later.verdicts, later.inputs, strict=True))
 
     def _note_cut_short(self, rid: str, decision: Decision, result: GateResult | None) -> None:
         """Track approvals the gate itself withdraws at once (`creep_after_cut_s`): an
@@ -1496,6 +1572,16 @@ class TeamGate:
             marks.update({k: v for k, v in self.proposal.trace.marks.items() if k.startswith("llm")})
             model.update({k: v for k, v in self.proposal.trace.model.items() if k.startswith("llm")})
         return LatencyTrace(marks=marks, model=model)
+
+
+def _arc_end(q: tuple[float, float, float], u: tuple[float, float], t: float) -> tuple[float, float, float]:
+    """Where input u = (v, ω), held for t seconds, takes a unicycle from q (nominal)."""
+    x, y, th = q
+    v, w = u
+    th1 = th + w * t
+    if abs(w) < 1e-9:
+        return (x + v * t * math.cos(th), y + v * t * math.sin(th), th1)
+    return (x + v / w * (math.sin(th1) - math.sin(th)), y - v / w * (math.cos(th1) - math.cos(th)), th1)
 
 
 def held_decision(cycle_id: int, rid: str, now: float, sensor: float, trace: LatencyTrace,
