@@ -33,16 +33,22 @@ from tests.pipeline.harness import lab_settings
 RATE = 30.0
 
 
-async def _run(cycles: int, *, odom_until: dict[str, int], first: dict[str, int] | None = None,
-               settings: Any = None) -> dict[str, Any]:
-    """`cycles` sync cycles; robot r publishes odometry up to cycle odom_until[r] (imu and
-    state throughout) from cycle first[r] on; go2 sends a camera frame every 3rd cycle."""
+async def _sync_on_memory_bus(settings: Any = None) -> tuple[MemoryBroker, SimClock, SyncService, ServiceContext]:
+    """A sync service on an in-memory bus at simulated time 100 s (not yet running)."""
     broker = MemoryBroker()
     clock = SimClock(100.0)
     service = SyncService(settings or lab_settings())
     bus = broker.client("sync")
     await bus.start()
     service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
+    return broker, clock, service, ctx
+
+
+async def _run(cycles: int, *, odom_until: dict[str, int], first: dict[str, int] | None = None,
+               settings: Any = None) -> dict[str, Any]:
+    """`cycles` sync cycles; robot r publishes odometry up to cycle odom_until[r] (imu and
+    state throughout) from cycle first[r] on; go2 sends a camera frame every 3rd cycle."""
+    broker, clock, service, ctx = await _sync_on_memory_bus(settings)
     got: dict[str, list[Any]] = {"packets": [], "events": [], "frames": []}
     probe = broker.client("probe")
     await probe.start()
@@ -128,12 +134,7 @@ def test_frames_faster_than_the_state_stream_still_reach_the_scene_gate():
     (a three-robot stack then waited 35 s for its first scene)."""
 
     async def run() -> tuple[list[Any], dict[str, int]]:
-        broker = MemoryBroker()
-        clock = SimClock(100.0)
-        service = SyncService(lab_settings())
-        bus = broker.client("sync")
-        await bus.start()
-        service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
+        broker, clock, service, ctx = await _sync_on_memory_bus()
         frames: list[Any] = []
         probe = broker.client("probe")
         await probe.start()
@@ -225,12 +226,7 @@ def test_after_a_clock_step_back_no_packet_carries_a_sample_from_before_the_step
     step, at, told = 0.15, 10, 12
 
     async def run() -> tuple[list[tuple[int, SyncedPacket]], dict[str, int]]:
-        broker = MemoryBroker()
-        clock = SimClock(100.0)
-        service = SyncService(lab_settings())
-        bus = broker.client("sync")
-        await bus.start()
-        service.ctx = ctx = ServiceContext(name="sync", instance="t", bus=bus, clock=clock)
+        broker, clock, service, ctx = await _sync_on_memory_bus()
         packets: list[tuple[int, SyncedPacket]] = []
         probe = broker.client("probe")
         await probe.start()

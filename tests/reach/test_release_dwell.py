@@ -23,6 +23,7 @@ from contracts import (
 )
 from services.reach.bench import _settings, bench_scene
 from services.reach.decide import TeamGate
+from tests.reach._team import team_cycle
 
 DT = 1.0 / 30.0
 
@@ -31,7 +32,7 @@ def _lab(dynamic: bool, pedestrian_speed: float = 1.5):
     scene, poses, t_scene = bench_scene(2, dynamic=dynamic)
     s = _settings(scene)
     gate = TeamGate(s.robots, s.reach, pedestrian_speed=pedestrian_speed, pedestrian_accel=None,
-                    camera_robot=s.camera_robot)
+                    camera_robot=s.camera_robot, earlier_commands_s=0.0)  # a first start
     now = t_scene + 0.05
     for rid in s.robots:
         assert gate.robot_state_arrived(RobotState(robot_id=rid, seq=1, stamp=now - 0.05, last_cmd_t_k=now - 0.06,
@@ -44,13 +45,7 @@ def _cycle(gate: TeamGate, poses, k: int, now: float) -> dict[str, Decision]:
     robots = {rid: SyncedRobotState(robot_id=rid, pose=poses[rid], v=0.0, omega=0.0, yaw_rate=0.0, mode="active",
                                     streams=[StreamStamp(stream="odom", seq=k, stamp=now - 0.02)])
               for rid in ("go2", "svea")}
-    cycle = gate.prepare_cycle(SyncedPacket(cycle_id=k, stamp=now - 0.02, robots=robots, skew=0.0), now)
-    committed, planned = gate.plan_tubes(cycle)
-    out = {}
-    for rid in gate.robots:
-        decision, result = gate.verify(cycle, rid, committed, planned)
-        out[rid] = gate.settle(cycle, rid, decision, result, committed)
-    return out
+    return team_cycle(gate, SyncedPacket(cycle_id=k, stamp=now - 0.02, robots=robots, skew=0.0), now)[1]
 
 
 def _held_then_released(gate: TeamGate, poses, now: float, first: Action | None, cycles: int = 12) -> dict[str, Decision]:

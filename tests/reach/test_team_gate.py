@@ -23,6 +23,7 @@ from contracts import (
     SyncedRobotState,
 )
 from services.reach.decide import TeamGate
+from tests.reach._team import team_cycle
 
 
 def _gate(lab: dict[str, Any]) -> TeamGate:
@@ -47,12 +48,7 @@ def _packet(lab: dict[str, Any], cycle_id: int, now: float) -> SyncedPacket:
 def _cycle(gate: TeamGate, packet: SyncedPacket, now: float, counted: tuple[str, ...] = ()) -> dict[str, Decision]:
     """One cycle; `counted`: the refusals it must count (and the service log), nothing
     else (a clean cycle counts nothing)."""
-    cycle = gate.prepare_cycle(packet, now)
-    committed, planned = gate.plan_tubes(cycle)
-    out = {}
-    for rid in gate.robots:
-        decision, result = gate.verify(cycle, rid, committed, planned)
-        out[rid] = gate.settle(cycle, rid, decision, result, committed)
+    cycle, out = team_cycle(gate, packet, now)
     assert cycle.drain() == (list(counted), [])
     return out
 

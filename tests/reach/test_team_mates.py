@@ -41,6 +41,7 @@ from services.reach.service import ReachService
 from services.reach.settings import ReachSettings
 from services.settings import Settings
 from shared.team import RobotConfig
+from tests.reach._team import team_cycle
 
 ROOM = Polygon(exterior=[(-6.0, -6.0), (6.0, -6.0), (6.0, 6.0), (-6.0, 6.0)])
 T0 = 100.0
@@ -96,13 +97,7 @@ def _packet(cycle_id: int, now: float, b_ahead: float, state_stamp: float, *, b_
 
 
 def _cycle(gate: TeamGate, packet: SyncedPacket, now: float) -> dict[str, Decision]:
-    cycle = gate.prepare_cycle(packet, now)
-    committed, planned = gate.plan_tubes(cycle)
-    out = {}
-    for rid in gate.robots:
-        decision, result = gate.verify(cycle, rid, committed, planned)
-        out[rid] = gate.settle(cycle, rid, decision, result, committed)
-    return out
+    return team_cycle(gate, packet, now)[1]
 
 
 def _hold_a(gate: TeamGate, now: float) -> None:
