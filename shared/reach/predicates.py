@@ -24,8 +24,9 @@ Method (exact for convex 2-D zonotopes Z and arbitrary polygons P with holes):
 * Z₁ ∩ Z₂ ≠ ∅ iff c₂ − c₁ ∈ ⟨0, [G₁, G₂]⟩ (Althoff 2010 thesis, Sec. 2.2).
 
 Axis-aligned bounding boxes are used as an exact prefilter (the box test is
-the axis-direction part of the point test); the exact test runs on the
-surviving (set, segment) pairs only, vectorised over pairs.
+the axis-direction part of the point test); the exact tests run on the
+surviving (set, segment) and (set, set) pairs only, as compiled loops
+(:mod:`shared.reach._kernels`) that stop at the first result that decides.
 """
 
 from __future__ import annotations
@@ -40,7 +41,11 @@ from numpy.typing import NDArray
 from shapely.geometry import MultiPolygon, Polygon
 
 from ._errors import ReachInputError
+from ._lazy import lazy_module
 from .tube import Tube
+
+# The compiled loops (numba), imported when a predicate first runs.
+_kernels = lazy_module(f"{__package__}._kernels")
 
 __all__ = [
     "TOL",
@@ -257,16 +262,14 @@ def compile_corridor(geom: Any) -> CompiledCorridor:
 # --------------------------------------------------------------------------
 
 
-def _unit_perp(G: FloatArray) -> FloatArray:
-    """(..., 2, m) generators -> (..., m, 2) unit normals (zero for zero generators)."""
-    n = np.stack([-G[..., 1, :], G[..., 0, :]], axis=-1)
-    ln = np.sqrt((n * n).sum(axis=-1, keepdims=True))
-    return np.where(ln > 0, n / np.where(ln > 0, ln, 1.0), 0.0)
-
-
 _DIRS = np.stack(
     [np.cos(np.arange(8) * np.pi / 8), np.sin(np.arange(8) * np.pi / 8)], axis=-1
 )  # (8, 2)
+
+
+def _f64(a: Any) -> FloatArray:
+    """`a` as the C-contiguous float64 array the compiled kernels take (no copy if it is one)."""
+    return np.ascontiguousarray(a, dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -281,31 +284,19 @@ class _SetData:
     s: FloatArray  # (P, 8) support of ⟨0, G⟩ along _DIRS (includes the axes)
     rin: FloatArray  # (P,) radius of a disc around c inside the set (0 if degenerate)
 
-    def rows(self, idx: IntArray) -> _SetData:
-        """Subset of the sets."""
-        return _SetData(
-            c=self.c[idx],
-            G=self.G[idx],
-            N=self.N[idx],
-            h=self.h[idx],
-            r=self.r[idx],
-            s=self.s[idx],
-            rin=self.rin[idx],
-        )
+    def rows(self, start: int, stop: int) -> _SetData:
+        """Sets start..stop-1 (views: every field is per set)."""
+        sl = slice(start, stop)
+        return _SetData(c=self.c[sl], G=self.G[sl], N=self.N[sl], h=self.h[sl], r=self.r[sl],
+                        s=self.s[sl], rin=self.rin[sl])
 
 
 def _set_data(c: FloatArray, G: FloatArray) -> _SetData:
-    N = _unit_perp(G)
-    h = np.abs(N @ G).sum(axis=-1)
-    nz = np.any(N != 0.0, axis=-1)
-    # For a full-dimensional 2-D zonotope the facet supports h_i bound the
-    # largest disc centred at c; zero normals (zero generators) do not count.
-    rin = np.where(nz, h, np.inf).min(axis=-1)
-    rin = np.where(np.isfinite(rin), rin, 0.0) * (1.0 - 1e-9)
-    absG = np.abs(G)
-    return _SetData(
-        c=c, G=G, N=N, h=h, r=absG.sum(axis=-1), s=np.abs(_DIRS @ G).sum(axis=-1), rin=rin
-    )
+    """Set data of the 2-D sets ⟨c, G⟩ (c (P, 2), G (P, 2, m)), computed by the compiled
+    kernel (:func:`shared.reach._kernels.set_data`)."""
+    G = _f64(G)
+    N, h, r, s, rin = _kernels.set_data(G, _DIRS)
+    return _SetData(c=_f64(c), G=G, N=N, h=h, r=r, s=s, rin=rin)
 
 
 def _padded(sd: _SetData, m: int) -> _SetData:
@@ -335,62 +326,17 @@ def _tube_box(tube: Tube) -> tuple[FloatArray, FloatArray]:
     return tube.memo("box", build)
 
 
+def _build_tube_sets(tube: Tube) -> _SetData:
+    B, N = tube.pos_centers.shape[:2]
+    return _set_data(tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1))
+
+
 def _tube_sets(tube: Tube) -> _SetData:
-    """Set data of all (B·N) position sets of a tube, computed once per tube."""
-    def build() -> _SetData:
-        B, N = tube.pos_centers.shape[:2]
-        return _set_data(tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1))
-
-    return tube.memo("sets", build)
-
-
-def _segment_hits(sd: _SetData, seg: _Segments) -> tuple[BoolArray, IntArray, IntArray]:
-    """Exact (set, segment) intersection for all pairs; returns (hit, pair_set, pair_seg)."""
-    P, S = sd.c.shape[0], seg.mid.shape[0]
-    if P == 0 or S == 0:
-        e = np.zeros(0, dtype=np.int64)
-        return np.zeros(0, dtype=np.bool_), e, e
-    # bounding-box prefilter (exact necessary condition = the axis-direction tests)
-    slo, shi = sd.c - sd.r - TOL, sd.c + sd.r + TOL
-    ov = (
-        (slo[:, None, 0] <= seg.hi[None, :, 0])
-        & (seg.lo[None, :, 0] <= shi[:, None, 0])
-        & (slo[:, None, 1] <= seg.hi[None, :, 1])
-        & (seg.lo[None, :, 1] <= shi[:, None, 1])
-    )
-    pi, si = np.nonzero(ov)
-    if pi.size == 0:
-        return np.zeros(0, dtype=np.bool_), pi, si
-    d = seg.mid[si] - sd.c[pi]  # (Q, 2)
-    hv = seg.half[si]  # (Q, 2)
-    Np = sd.N[pi]  # (Q, m, 2)
-    dn = np.einsum("qmk,qk->qm", Np, d)
-    hn = np.abs(np.einsum("qmk,qk->qm", Np, hv))
-    ok1 = np.all(np.abs(dn) <= sd.h[pi] + hn + TOL, axis=-1)
-    ns = seg.normal[si]  # (Q, 2)
-    ds = np.abs((ns * d).sum(axis=-1))
-    hs = np.abs(np.einsum("qk,qkm->qm", ns, sd.G[pi])).sum(axis=-1)
-    ok2 = ds <= hs + TOL
-    return ok1 & ok2, pi, si
-
-
-def _segment_subset(seg: _Segments, keep: BoolArray) -> _Segments:
-    """The segments where `keep` is True (owner indices unchanged)."""
-    if keep.all():
-        return seg
-    return _Segments(mid=seg.mid[keep], half=seg.half[keep], normal=seg.normal[keep], lo=seg.lo[keep],
-                     hi=seg.hi[keep], a=seg.a[keep], b=seg.b[keep], owner=seg.owner[keep])
-
-
-def _points_in_rings(p: FloatArray, seg: _Segments) -> BoolArray:
-    """Even-odd rule: (P, S) crossing flags of a horizontal ray from p to +x."""
-    ay, by = seg.a[None, :, 1], seg.b[None, :, 1]
-    ax, bx = seg.a[None, :, 0], seg.b[None, :, 0]
-    py, px = p[:, None, 1], p[:, None, 0]
-    straddle = (ay > py) != (by > py)
-    dy = np.where(straddle, by - ay, 1.0)
-    xint = ax + (py - ay) * (bx - ax) / dy
-    return straddle & (px < xint)
+    """Set data of all (B·N) position sets of a tube, candidate-major, computed once per
+    tube batch: a tube cut from a batch (one robot's candidates, a committed tube) takes
+    its rows of the batch's (the data is per set, so they are the same numbers)."""
+    N = tube.n_steps
+    return tube.memo_rows("sets", _build_tube_sets, lambda sd, sl: sd.rows(sl.start * N, sl.stop * N))
 
 
 @dataclass(frozen=True, eq=False)
@@ -419,18 +365,12 @@ class PredicateResult:
 
 def _result(tube: Tube, viol_idx: IntArray, ids: Sequence[str] | None = None) -> PredicateResult:
     """From (B, N) array of the smallest violated index per step (-1 = none)."""
-    violated = viol_idx >= 0
-    ok = np.asarray(~violated.any(axis=1), dtype=np.bool_)
-    step = np.where(ok, -1, np.argmax(violated, axis=1)).astype(np.int64)
-    B = violated.shape[0]
-    idx = np.where(ok, -1, viol_idx[np.arange(B), np.maximum(step, 0)]).astype(np.int64)
-    t0 = np.where(ok, np.nan, tube.t0[np.maximum(step, 0)])
-    t1 = np.where(ok, np.nan, tube.t1[np.maximum(step, 0)])
+    ok, step, idx, t0, t1 = _kernels.first_violations(viol_idx, _f64(tube.t0), _f64(tube.t1))
     rid: tuple[str | None, ...] = (
-        tuple(None if i < 0 else ids[int(i)] for i in idx) if ids is not None else (None,) * B
+        tuple(None if i < 0 else ids[i] for i in idx.tolist()) if ids is not None else (None,) * ok.shape[0]
     )
     return PredicateResult(
-        ok=ok, violated=violated, step=step, index=idx, t0=t0, t1=t1, robot_id=rid
+        ok=ok, violated=viol_idx >= 0, step=step, index=idx, t0=t0, t1=t1, robot_id=rid
     )
 
 
@@ -493,76 +433,36 @@ class StepwiseObstacles:
         return self.bands[-1][1]
 
 
-def _eta_obs_stepwise(tube: Tube, obstacles: StepwiseObstacles) -> PredicateResult:
-    if obstacles.steps < tube.n_steps:
-        raise ReachInputError(
-            "obstacles", f"bands covering the tube's {tube.n_steps} steps", obstacles.steps
-        )
-    # Bands may cover more steps than the tube (its stop phase length varies per cycle):
-    # the bands past the tube's end are simply not needed.
-    n = tube.n_steps
-    parts = [
-        (start, eta_obs(tube.steps(slice(start, min(stop, n))), obs))
-        for start, stop, obs in obstacles.bands
-        if start < n
-    ]
-    B = tube.n_candidates
-    step = np.full(B, -1, dtype=np.int64)
-    index = np.full(B, -1, dtype=np.int64)
-    t0 = np.full(B, np.nan)
-    t1 = np.full(B, np.nan)
-    for start, r in reversed(parts):  # the earliest band with a violation wins
-        hit = ~r.ok
-        step[hit] = start + r.step[hit]
-        index[hit] = r.index[hit]
-        t0[hit] = r.t0[hit]
-        t1[hit] = r.t1[hit]
-    violated = np.concatenate([r.violated for _, r in parts], axis=1)
-    return PredicateResult(
-        ok=np.asarray(~violated.any(axis=1), dtype=np.bool_),
-        violated=violated,
-        step=step,
-        index=index,
-        t0=t0,
-        t1=t1,
-        robot_id=(None,) * B,
-    )
-
-
 def eta_obs(tube: Tube, obstacles: CompiledObstacles | StepwiseObstacles) -> PredicateResult:
     """η_obs: every step set (with footprint) misses every obstacle (paper eq. 12, first line).
 
     With `StepwiseObstacles`, step k is tested against the band that contains it."""
     tube = _require_tube(tube)
+    n = tube.n_steps
     if isinstance(obstacles, StepwiseObstacles):
-        return _eta_obs_stepwise(tube, obstacles)
-    if not isinstance(obstacles, CompiledObstacles):
+        if obstacles.steps < n:
+            raise ReachInputError(
+                "obstacles", f"bands covering the tube's {n} steps", obstacles.steps
+            )
+        # Bands may cover more steps than the tube (its stop phase length varies per
+        # cycle): the bands past the tube's end are simply not needed.
+        bands = [(start, min(stop, n), obs) for start, stop, obs in obstacles.bands if start < n]
+    elif isinstance(obstacles, CompiledObstacles):
+        bands = [(0, n, obstacles)]
+    else:
         raise ReachInputError(
             "obstacles", "CompiledObstacles (from compile_obstacles)", type(obstacles).__name__
         )
-    B, N = tube.pos_centers.shape[:2]
-    P = B * N
-    K = obstacles.count
-    first = np.full(P, K, dtype=np.int64)
+    B = tube.n_candidates
+    K = bands[0][2].count  # every band lists the same obstacles
+    first = np.full(B * n, K, dtype=np.int64)
     if K > 0:
-        full = _tube_sets(tube)
-        c, r = full.c, full.r
-        slo = c[:, None, :] - r[:, None, :] - TOL
-        shi = c[:, None, :] + r[:, None, :] + TOL
-        ov = np.all((slo <= obstacles.hi[None]) & (obstacles.lo[None] <= shi), axis=-1)  # (P, K)
-        sets = np.nonzero(ov.any(axis=1))[0]
-        if sets.size:
-            sd = full.rows(sets)
-            hit, pi, si = _segment_hits(sd, obstacles.seg)
-            hit_obs = np.zeros((sets.size, K), dtype=np.bool_)
-            hit_obs[pi[hit], obstacles.seg.owner[si[hit]]] = True
-            cross = _points_in_rings(sd.c, obstacles.seg)  # (P', S)
-            counts = np.add.reduceat(cross.astype(np.int64), obstacles.seg_start[:-1], axis=1)
-            inside = (counts % 2 == 1) & ov[sets]
-            bad = hit_obs | inside
-            first_sub = np.where(bad.any(axis=1), np.argmax(bad, axis=1), K)
-            first[sets] = first_sub
-    viol = np.where(first < K, first, -1).reshape(B, N)
+        sd = _tube_sets(tube)
+        for start, stop, obs in bands:
+            seg = obs.seg
+            _kernels.obstacle_hits(sd.c, sd.r, sd.N, sd.h, sd.G, n, start, stop, obs.lo, obs.hi, obs.seg_start,
+                                   seg.mid, seg.half, seg.normal, seg.lo, seg.hi, seg.a, seg.b, TOL, first)
+    viol = np.where(first < K, first, -1).reshape(B, n)
     return _result(tube, viol)
 
 
@@ -574,59 +474,12 @@ def eta_cor(tube: Tube, corridor: CompiledCorridor) -> PredicateResult:
             "corridor", "CompiledCorridor (from compile_corridor)", type(corridor).__name__
         )
     B, N = tube.pos_centers.shape[:2]
-    P = B * N
     sd = _tube_sets(tube)
-    c = sd.c
     seg = corridor.seg
-    # Only boundary segments near the tube can matter (both filters keep a superset of
-    # the segments the exact tests below could count, so the result is unchanged): the
-    # set tests need a segment meeting the tubes' box, the even-odd ray from a centre
-    # only crosses segments spanning its height.
-    lo_all, hi_all = (c - sd.r).min(axis=0) - TOL, (c + sd.r).max(axis=0) + TOL
-    near = np.all((seg.hi >= lo_all) & (seg.lo <= hi_all), axis=-1)
-    level = (seg.hi[:, 1] >= c[:, 1].min()) & (seg.lo[:, 1] <= c[:, 1].max())
-    hit, pi, _ = _segment_hits(sd, _segment_subset(seg, near))
-    touches = np.zeros(P, dtype=np.bool_)
-    touches[pi[hit]] = True
-    inside = _points_in_rings(c, _segment_subset(seg, level)).sum(axis=1) % 2 == 1
-    outside_box = np.any((c - sd.r < corridor.lo) | (c + sd.r > corridor.hi), axis=-1)
-    bad = touches | ~inside | outside_box
+    bad = _kernels.corridor_exits(sd.c, sd.r, sd.N, sd.h, sd.G, corridor.lo, corridor.hi, seg.mid, seg.half,
+                                  seg.normal, seg.lo, seg.hi, seg.a, seg.b, TOL)
     viol = np.where(bad, 0, -1).reshape(B, N)
     return _result(tube, viol)
-
-
-def _abs_dot_sum(N: FloatArray, G: FloatArray) -> FloatArray:
-    """Σ_j |n_i · g_j| for batches N (Q, m1, 2), G (Q, 2, m2) -> (Q, m1)."""
-    return np.abs(N[:, :, 0, None] * G[:, None, 0, :] + N[:, :, 1, None] * G[:, None, 1, :]).sum(
-        axis=-1
-    )
-
-
-def _pairs_intersect(z1: _SetData, z2: _SetData, p: IntArray, q: IntArray) -> BoolArray:
-    """Exact Z1[p] ∩ Z2[q] ≠ ∅ for index pairs, conservative by TOL.
-
-    c2 − c1 ∈ ⟨0, [G1, G2]⟩ is tested along the 8 fixed directions first (a
-    cheap necessary condition that includes the axes), then along the unit
-    facet normals of G1 and of G2: h_{[G1,G2]}(n) = h_{G1}(n) + h_{G2}(n).
-    """
-    out = np.zeros(p.shape[0], dtype=np.bool_)
-    if p.size == 0:
-        return out
-    d = z2.c[q] - z1.c[p]
-    pre = np.all(np.abs(d @ _DIRS.T) <= z1.s[p] + z2.s[q] + TOL, axis=-1)
-    idx = np.nonzero(pre)[0]
-    if idx.size == 0:
-        return out
-    pp, qq, dd = p[idx], q[idx], d[idx]
-    N1, G1, N2, G2 = z1.N[pp], z1.G[pp], z2.N[qq], z2.G[qq]
-    ok1 = np.all(
-        np.abs(np.einsum("qmk,qk->qm", N1, dd)) <= z1.h[pp] + _abs_dot_sum(N1, G2) + TOL, axis=-1
-    )
-    ok2 = np.all(
-        np.abs(np.einsum("qmk,qk->qm", N2, dd)) <= z2.h[qq] + _abs_dot_sum(N2, G1) + TOL, axis=-1
-    )
-    out[idx] = ok1 & ok2
-    return out
 
 
 def sets_intersect_sets(
@@ -648,8 +501,8 @@ def sets_intersect_sets(
         raise ReachInputError(
             "G1", "shapes (Q, 2, m1) and (Q, 2, m2) matching the centers", (G1a.shape, G2a.shape)
         )
-    ar = np.arange(c1a.shape[0])
-    return _pairs_intersect(_set_data(c1a, G1a), _set_data(c2a, G2a), ar, ar)
+    z1, z2 = _set_data(c1a, G1a), _set_data(c2a, G2a)
+    return _kernels.pairs_meet(z1.c, z1.N, z1.G, z1.h, z1.s, z2.c, z2.N, z2.G, z2.h, z2.s, _DIRS, TOL)
 
 
 def eta_int(
@@ -684,7 +537,13 @@ def eta_int_unchecked(
     time_agnostic: bool = False,
     time_tol: float = 1e-9,
 ) -> PredicateResult:
-    """Kernel of :func:`eta_int` (arguments validated by the caller)."""
+    """Kernel of :func:`eta_int` (arguments validated by the caller).
+
+    Per set, the smallest index in ``others`` of a tube it meets (ascending scan, stops at
+    the first hit): first the definite hits (the inscribed discs around both centres
+    overlap) of every step, then the exact test only where it can still change the
+    result: the steps up to each candidate's first definite hit, the others before a
+    set's definite hit. Steps after that are not tested exactly (see `PredicateResult`)."""
     ids = [str(rid) for rid, _ in others]
     B, N = tube.pos_centers.shape[:2]
     if not others:
@@ -714,34 +573,10 @@ def eta_int_unchecked(
     ot0 = np.concatenate(ot0_l)
     ot1 = np.concatenate(ot1_l)
     oown = np.repeat(np.array(near, dtype=np.int64), sizes)
-    z_self = _tube_sets(tube)
-    z_oth = _concat_sets(sd_l)
-    oc = z_oth.c
-    # time structure first (N × O, small), then expand to the B candidates
-    if time_agnostic:
-        tmask = np.ones((N, oc.shape[0]), dtype=np.bool_)
-    else:
-        tmask = (tube.t0[:, None] <= ot1[None, :] + time_tol) & (
-            ot0[None, :] <= tube.t1[:, None] + time_tol
-        )
-    kk, ll = np.nonzero(tmask)
-    p = (np.arange(B)[:, None] * N + kk[None, :]).reshape(-1)
-    q = np.broadcast_to(ll, (B, ll.size)).reshape(-1)
-    K = len(others)
-    first = np.full(B * N, K, dtype=np.int64)
-    if p.size:
-        # 1) definite hits: the inscribed discs around the centers overlap
-        d = z_oth.c[q] - z_self.c[p]
-        sure = np.sqrt((d * d).sum(axis=-1)) <= z_self.rin[p] + z_oth.rin[q]
-        np.minimum.at(first, p[sure], oown[q[sure]])
-        # 2) exact tests only where they can still change the result: steps up
-        #    to the candidate's first sure hit, robots before the sure hit's index
-        fstep = np.where(
-            (first < K).reshape(B, N).any(axis=1), np.argmax((first < K).reshape(B, N), axis=1), N
-        )
-        rest = ~sure & (p % N <= fstep[p // N]) & (oown[q] < first[p])
-        pr, qr = p[rest], q[rest]
-        hit = _pairs_intersect(z_self, z_oth, pr, qr)
-        np.minimum.at(first, pr[hit], oown[qr[hit]])
+    z1 = _tube_sets(tube)
+    z2 = _concat_sets(sd_l)
+    first = _kernels.robot_hits(z1.c, z1.N, z1.G, z1.h, z1.s, z1.rin, _f64(tube.t0), _f64(tube.t1),
+                                z2.c, z2.N, z2.G, z2.h, z2.s, z2.rin, _f64(ot0), _f64(ot1), oown, len(others),
+                                bool(time_agnostic), float(time_tol), _DIRS, TOL)
     viol = np.where(first < len(others), first, -1).reshape(B, N)
     return _result(tube, viol, ids)

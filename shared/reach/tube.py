@@ -68,10 +68,28 @@ class Tube:
         """
         if self.point_generators is None:
             raise ReachInputError("tube", "a tube built with point sets", "no point_generators")
-        return Tube(t0=self.t0, t1=self.t1, centers=self.centers, generators=self.generators,
+        view = Tube(t0=self.t0, t1=self.t1, centers=self.centers, generators=self.generators,
                     pos_centers=self.pos_centers, pos_generators=self.point_generators,
                     inputs=self.inputs, point_generators=self.point_generators, exec_steps=self.exec_steps)
+        if self._source is not None:
+            # cut from the batch's own centre view, so both share what is derived from them
+            batch, sl = self._source
+            object.__setattr__(view, "_source", (batch._batch_centre_view(), sl))
+        return view
+
+    def _batch_centre_view(self) -> Tube:
+        """:meth:`centre_view`, made once per tube (for the tubes cut from this one)."""
+        if self._centre is None:
+            object.__setattr__(self, "_centre", self.centre_view())
+        assert self._centre is not None
+        return self._centre
+
     _cache: dict[str, object] = field(default_factory=dict, init=False, repr=False, compare=False)
+    #: The batch tube this one's candidates were cut from, and which (candidate slice):
+    #: what is derived per set is derived once per batch (:meth:`memo_rows`).
+    _source: tuple[Tube, slice] | None = field(default=None, init=False, repr=False, compare=False)
+    #: This tube's centre view, once made (not shared with tubes of other times).
+    _centre: Tube | None = field(default=None, init=False, repr=False, compare=False)
 
     def memo(self, key: str, build: Callable[[], Derived]) -> Derived:
         """What `build` derives from this tube's sets, computed once per tube (the
@@ -80,6 +98,20 @@ class Tube:
         if key not in self._cache:
             self._cache[key] = build()
         return self._cache[key]  # type: ignore[return-value]
+
+    def memo_rows(self, key: str, build: Callable[[Tube], Derived],
+                  rows: Callable[[Derived, slice], Derived]) -> Derived:
+        """:meth:`memo` of `build(tube)` for what is derived candidate by candidate: a tube
+        cut from a batch (:meth:`candidates`) takes `rows(value of the batch, its slice)`,
+        so a cycle's candidate and committed tube batches are each derived once, not once
+        per robot."""
+        def derive() -> Derived:
+            if self._source is None:
+                return build(self)
+            batch, sl = self._source
+            return rows(batch.memo_rows(key, build, rows), sl)
+
+        return self.memo(key, derive)
 
     @property
     def n_candidates(self) -> int:
@@ -99,7 +131,8 @@ class Tube:
 
     def candidates(self, sl: slice) -> Tube:
         """The tubes of candidates `sl` (all steps)."""
-        return Tube(
+        start, stop, step = sl.indices(self.n_candidates)
+        cut = Tube(
             t0=self.t0,
             t1=self.t1,
             centers=self.centers[sl],
@@ -110,6 +143,9 @@ class Tube:
             point_generators=None if self.point_generators is None else self.point_generators[sl],
             exec_steps=self.exec_steps,
         )
+        if step == 1:
+            object.__setattr__(cut, "_source", (self, slice(start, max(start, stop))))
+        return cut
 
     def steps(self, sl: slice) -> Tube:
         """Steps `sl` of every candidate (absolute times kept)."""
@@ -138,6 +174,7 @@ class Tube:
         """`other` has this tube's sets (only times or labels differ): it shares what the
         predicates cached about them."""
         other._cache.update(self._cache)
+        object.__setattr__(other, "_source", self._source)
         return other
 
     def with_exec_steps(self, n: int) -> Tube:
