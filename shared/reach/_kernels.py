@@ -412,3 +412,179 @@ def pairs_meet(c1, N1, G1, h1, s1, c2, N2, G2, h2, s2, dirs, tol):
     for i in range(Q):
         out[i] = _sets_meet(i, i, c1, N1, G1, h1, s1, c2, N2, G2, h2, s2, dirs, tol, buf1, buf2)
     return out
+
+
+# --------------------------------------------------------------------------
+# unicycle sets (shared/reach/unicycle.py)
+# --------------------------------------------------------------------------
+
+
+_EPS = float(np.finfo(np.float64).eps)  # np.sinc's stand-in for sin(0)/0
+
+
+@njit(cache=True)
+def _minimum(a, b):
+    """``np.minimum``: NaN if either is NaN (an overflow must stay visible to the tube's
+    finiteness check), else the smaller, `b` when they compare equal (signed zeros)."""
+    if a != a or b != b:
+        return a + b
+    return a if a < b else b
+
+
+@njit(cache=True)
+def _maximum(a, b):
+    """``np.maximum`` (as :func:`_minimum`)."""
+    if a != a or b != b:
+        return a + b
+    return a if a > b else b
+
+
+@njit(cache=True)
+def _sup_abs_trig(lo, hi, trig_pad):
+    """(sup |cos|, sup |sin|) over [lo, hi] (interval.sup_abs_cos_sin, same operations)."""
+    qlo, qhi = lo / math.pi, hi / math.pi
+    if math.ceil(qlo) <= math.floor(qhi):
+        cos_sup = 1.0
+    else:
+        cos_sup = _maximum(abs(math.cos(lo)), abs(math.cos(hi))) + trig_pad
+    if math.ceil(qlo - 0.5) <= math.floor(qhi - 0.5):
+        sin_sup = 1.0
+    else:
+        sin_sup = _maximum(abs(math.sin(lo)), abs(math.sin(hi))) + trig_pad
+    return _minimum(cos_sup, 1.0), _minimum(sin_sup, 1.0)
+
+
+@njit(cache=True)
+def unicycle_sets(x0, u, du, xr, W, dt, dt3, fp_pad, trig_pad, point_sets):
+    """The closed-form sets of shared/reach/unicycle.py (see its docstring for the
+    derivation), row by row: x0, xr, W (B, 3); u, du (B, N, 2) per-step input centres and
+    half-widths; dt3 = dt**3 (Python's, as the formulas use it). Returns the point sets'
+    centres (B, N+1, 3) and generators (B, N+1, 3, 2N+3) (empty unless `point_sets`)
+    and the interval sets' (B, N, 3), (B, N, 3, 2N+5).
+
+    Each value is the expression of the formulas written out term by term
+    (tests/reach/_oracles.py: reference_unicycle_sets), in their order; prefix sums are
+    sequential like ``np.cumsum``, and masked generator entries are multiplied by 0.0 as
+    there (a negative value times 0.0 is -0.0)."""
+    B, N = u.shape[0], u.shape[1]
+    npc = N + 1 if point_sets else 0
+    pc = np.zeros((B, npc, 3))
+    pG = np.zeros((B, npc, 3, 2 * N + 3 if point_sets else 0))
+    ic = np.zeros((B, N, 3))
+    iG = np.zeros((B, N, 3, 2 * N + 5))
+    c_t3 = 0.5 * dt * dt  # the scalar factors, as the formulas group them
+    c_t6 = 0.25 * dt * dt
+    c_interp = dt * dt / 8.0
+    two_pi = 2.0 * math.pi
+    # per step (index k): quantities of R_k / I_k
+    th = np.empty(N + 1)  # θ̂_0..θ̂_N
+    tau = np.empty(N + 1)  # θ generator lengths τ_0..τ_N
+    rho = np.empty(N)
+    eps = np.empty(N)
+    wdt = np.empty(N)
+    a = np.empty((N, 2))
+    b = np.empty((N, 2))
+    rem = np.empty((N, 2))
+    interp = np.empty((N, 2))
+    speed = np.empty((N, 2))
+    pos = np.empty((N + 1, 2))  # c_k (position)
+    S = np.empty((N + 1, 2))  # S_k = Σ_{j<k} b_j
+    XY = np.empty((N + 1, 2))  # X_k, Y_k
+    for r in range(B):
+        for k in range(N):
+            eps[k] = du[r, k, 1] + W[r, 2]
+            wdt[k] = u[r, k, 1] * dt
+        # prefix sums start from the first term (np.cumsum), then add the initial value
+        acc = 0.0
+        for k in range(N + 1):
+            if k == 1:
+                acc = wdt[0]
+            elif k > 1:
+                acc = acc + wdt[k - 1]
+            th[k] = x0[r, 2] + acc
+        tau[0] = xr[r, 2]
+        for k in range(N):
+            tau[k + 1] = eps[k] * dt + fp_pad
+        acc = tau[0]
+        for k in range(N):
+            if k > 0:
+                acc = acc + tau[k]
+            rho[k] = acc
+        for k in range(N):
+            v, w, dv = u[r, k, 0], u[r, k, 1], du[r, k, 0]
+            e = eps[k]
+            eps_dt = e * dt
+            lo = th[k] - rho[k] + _minimum(wdt[k], 0.0) - eps_dt
+            hi = th[k] + rho[k] + _maximum(wdt[k], 0.0) + eps_dt
+            cos_sup, sin_sup = _sup_abs_trig(lo, hi, trig_pad)
+            thm = th[k] + 0.5 * wdt[k]
+            em_x, em_y = math.cos(thm), math.sin(thm)
+            y = math.pi * (wdt[k] / two_pi)  # np.sinc
+            if y == 0.0:
+                y = _EPS
+            chord = v * dt * (math.sin(y) / y)
+            a[k, 0], a[k, 1] = chord * em_x, chord * em_y
+            b[k, 0], b[k, 1] = -a[k, 1], a[k, 0]
+            absv, absw, rk = abs(v), abs(w), rho[k]
+            t4 = rk * rk * dt + rk * e * dt * dt + e * e * dt3 / 3.0
+            t7 = rk * dt + 0.5 * e * dt * dt
+            abs_vw = abs(v * w) * c_interp
+            for axis in range(2):
+                # sup|e_i| = sup|e_i''| (x: |cos|, y: |sin|), sup|e_i'| (x: |sin|, y: |cos|)
+                E = cos_sup if axis == 0 else sin_sup
+                J = sin_sup if axis == 0 else cos_sup
+                rem[k, axis] = (absv * e * c_t3 * J  # T3
+                                + absv * E * 0.5 * t4  # T4
+                                + dv * absw * c_t6 * J  # T6
+                                + dv * J * t7  # T7
+                                + W[r, axis] * dt  # T8
+                                + fp_pad)
+                interp[k, axis] = abs_vw * (J + rk * E)
+            speed[k, 0], speed[k, 1] = dv * dt * em_x, dv * dt * em_y
+        for axis in range(2):
+            acc_p = acc_s = acc_r = 0.0
+            for k in range(N + 1):
+                if k == 1:
+                    acc_p, acc_s, acc_r = a[0, axis], b[0, axis], rem[0, axis]
+                elif k > 1:
+                    acc_p = acc_p + a[k - 1, axis]
+                    acc_s = acc_s + b[k - 1, axis]
+                    acc_r = acc_r + rem[k - 1, axis]
+                pos[k, axis] = x0[r, axis] + acc_p
+                S[k, axis] = acc_s
+                XY[k, axis] = xr[r, axis] + acc_r
+        if point_sets:
+            for k in range(N + 1):
+                pc[r, k, 0], pc[r, k, 1], pc[r, k, 2] = pos[k, 0], pos[k, 1], th[k]
+                pG[r, k, 0, 0] = XY[k, 0]
+                pG[r, k, 1, 1] = XY[k, 1]
+                for j in range(N):  # speed generators j < k
+                    mask = 1.0 if j < k else 0.0
+                    for axis in range(2):
+                        pG[r, k, axis, 2 + j] = speed[j, axis] * mask
+                for i in range(N + 1):  # θ generators i <= k, sheared by S_k − S_i
+                    tm = tau[i] * (1.0 if i <= k else 0.0)
+                    for axis in range(2):
+                        pG[r, k, axis, 2 + N + i] = (S[k, axis] - S[i, axis]) * tm
+                    pG[r, k, 2, 2 + N + i] = tm
+        for k in range(N):
+            ic[r, k, 0] = pos[k, 0] + 0.5 * a[k, 0]
+            ic[r, k, 1] = pos[k, 1] + 0.5 * a[k, 1]
+            ic[r, k, 2] = th[k] + 0.5 * wdt[k]
+            iG[r, k, 0, 0] = XY[k, 0] + rem[k, 0] + interp[k, 0]
+            iG[r, k, 1, 1] = XY[k, 1] + rem[k, 1] + interp[k, 1]
+            for j in range(N):  # speed generators j <= k
+                mask = 1.0 if j <= k else 0.0
+                for axis in range(2):
+                    iG[r, k, axis, 2 + j] = speed[j, axis] * mask
+            for i in range(N + 1):  # θ generators, sheared by S_k + b_k/2 − S_i
+                sheared = tau[i] * (1.0 if i <= k else 0.0)
+                for axis in range(2):
+                    iG[r, k, axis, 2 + N + i] = (S[k, axis] + 0.5 * b[k, axis] - S[i, axis]) * sheared
+                iG[r, k, 2, 2 + N + i] = tau[i] * (1.0 if i <= k + 1 else 0.0)
+            iG[r, k, 0, 3 + 2 * N] = -0.5 * a[k, 0]
+            iG[r, k, 1, 3 + 2 * N] = -0.5 * a[k, 1]
+            iG[r, k, 2, 3 + 2 * N] = -0.5 * wdt[k]
+            iG[r, k, 0, 4 + 2 * N] = 0.5 * rho[k] * b[k, 0]
+            iG[r, k, 1, 4 + 2 * N] = 0.5 * rho[k] * b[k, 1]
+    return pc, pG, ic, iG

@@ -84,11 +84,11 @@ A floating-point pad of ``FP_PAD`` is added to every box radius.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ._lazy import lazy_module
 from .interval import _TRIG_PAD
 
 __all__ = ["FP_PAD", "UnicycleSets", "per_step_inputs", "unicycle_sets"]
@@ -97,6 +97,9 @@ FloatArray = NDArray[np.float64]
 
 FP_PAD = 1e-9
 """Absolute pad (m, rad) added to every box radius against rounding."""
+
+# The compiled loops (numba), imported when a tube is first computed.
+_kernels = lazy_module(f"{__package__}._kernels")
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,149 +136,24 @@ def unicycle_sets(
     (B, N, 2) one input interval centre per step; du (B, 2) or (B, N, 2) half-widths
     (δv, δω) >= 0; x_radius (3,) or (B, 3); disturbance (3,) or (B, 3) rates W.
 
-    Arrays are small (B ≈ 10, N ≈ 10) and the gate calls this every cycle, so the cost
-    is numpy's per-call overhead: x- and y-quantities share one (B, N, 2) array,
-    concatenations are written into preallocated arrays and the interval bounds of
-    both ends are evaluated in one call. Every value is the same floating-point
+    The gate calls this every cycle on small arrays (B ≈ 10-300, N ≈ 10-40), so it is
+    a compiled loop (:func:`shared.reach._kernels.unicycle_sets`): numpy's per-call
+    overhead, not arithmetic, was its cost. Every value is the same floating-point
     expression, in the same order, as the formulas written out one by one
-    (tests/reach/test_kernel_equivalence.py holds them as the oracle).
+    (tests/reach/_oracles.py holds them as the oracle, compared bit for bit).
     """
     N = int(steps)
     u, du = per_step_inputs(u, du, N)
     B = u.shape[0]
-    # (B, 1)- or (1,)-shaped columns: they broadcast against the (B, N) step arrays.
-    x0 = np.asarray(x0, np.float64)
-    xr = np.asarray(x_radius, np.float64)
-    W = np.asarray(disturbance, np.float64)
 
-    # Per-step inputs (B, N): step k's signals lie in [v̄_k ± δv_k] × [ω̄_k ± δω_k]. The
-    # one-step derivation above is local to the step, so it holds with the step's own
-    # interval; only the centre heading and the θ-radius accumulate across steps.
-    v = u[..., 0]
-    w = u[..., 1]
-    dv = du[..., 0]
-    eps = du[..., 1] + W[..., 2:3]
-    wdt = w * dt
-    eps_dt = eps * dt
-    th_all = _prefix_sums(wdt, B, N)  # Σ_{j<k} ω̄_j Δt, k = 0..N
-    th_all += x0[..., 2:3]  # θ̂_0..θ̂_N
-    th = th_all[:, :N]  # θ̂_k, (B, N)
-    # ρ_k = Σ_{i<=k} τ_i: θ-radius of R_k including the floating-point pads
-    tau = np.empty((B, N + 1))
-    tau[:, :1] = xr[..., 2:3]
-    np.add(eps_dt, FP_PAD, out=tau[:, 1:])
-    rho = np.cumsum(tau, axis=1)[:, :N]
-    bounds = np.empty((2, B, N))  # Θ_k = [lo, hi]
-    lo, hi = bounds
-    np.subtract(th, rho, out=lo)
-    lo += np.minimum(wdt, 0.0)
-    lo -= eps_dt
-    np.add(th, rho, out=hi)
-    hi += np.maximum(wdt, 0.0)
-    hi += eps_dt
-    # sup|e_i| = sup|e_i''| per axis (x: |cos|, y: |sin|) and sup|e_i'| (x: |sin|, y: |cos|)
-    Esup = _sup_abs_cos_sin(bounds)  # (B, N, 2)
-    Jsup = Esup[..., ::-1]
+    def rows(x: FloatArray) -> FloatArray:  # (3,) or (B, 3) -> (B, 3)
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, np.float64), (B, 3)))
 
-    thm = th + 0.5 * wdt
-    em = np.empty((B, N, 2))  # e(θ_m)
-    np.cos(thm, out=em[..., 0])
-    np.sin(thm, out=em[..., 1])
-    chord = v * dt * _sinc(wdt / (2.0 * np.pi))  # |a| / e(θ_m) scaling, (B, N)
-    a = chord[..., None] * em  # (B, N, 2)
-    b = np.empty((B, N, 2))
-    np.negative(a[..., 1], out=b[..., 0])
-    b[..., 1] = a[..., 0]
-
-    absv = np.abs(v)[..., None]
-    eps3 = eps[..., None]
-    dv3 = dv[..., None]
-    rho3 = rho[..., None]
-    absw = np.abs(w)[..., None]
-    rem = (
-        absv * eps3 * (0.5 * dt * dt) * Jsup  # T3
-        + absv
-        * Esup
-        * 0.5
-        * (rho3 * rho3 * dt + rho3 * eps3 * dt * dt + eps3 * eps3 * dt**3 / 3.0)  # T4
-        + dv3 * absw * (0.25 * dt * dt) * Jsup  # T6
-        + dv3 * Jsup * (rho3 * dt + 0.5 * eps3 * dt * dt)  # T7
-        + W[..., None, :2] * dt  # T8
-        + FP_PAD
-    )  # β_k position radii, (B, N, 2)
-    interp = (np.abs(v * w)[..., None] * (dt * dt / 8.0)) * (Jsup + rho3 * Esup)
-    speed = (dv * dt)[..., None] * em  # (B, N, 2)
-
-    # cumulative quantities at k = 0..N
-    pos_c = _prefix_sums(a, B, N)
-    pos_c += x0[..., None, :2]  # (B, N+1, 2)
-    S = _prefix_sums(b, B, N)  # S_k, (B, N+1, 2)
-    XY = _prefix_sums(rem, B, N)
-    XY += xr[..., None, :2]  # (B, N+1, 2)
-
-    ki = np.arange(N + 1)
-    if point_sets:
-        pc, pG = _point_sets(B, N, XY, speed, S, tau, pos_c, th_all, ki)
-    else:
-        pc, pG = np.zeros((B, 0, 3)), np.zeros((B, 0, 3, 0))
-
-    # ---- time-interval sets I_0..I_{N-1} -------------------------------------
-    # g = (a, ω̄Δt) per step; the centre is c_k + g/2.
-    ic = np.empty((B, N, 3))
-    np.add(pos_c[:, :N], 0.5 * a, out=ic[..., :2])
-    np.add(th, 0.5 * wdt, out=ic[..., 2])
-    iG = np.zeros((B, N, 3, 2 * N + 5))
-    box = XY[:, :N] + rem + interp
-    iG[:, :, 0, 0] = box[..., 0]
-    iG[:, :, 1, 1] = box[..., 1]
-    smask_i, sheared, present = _interval_masks(N)
-    # speed generators j <= k: (B, k, axis, j)
-    iG[:, :, 0:2, 2 : 2 + N] = speed.transpose(0, 2, 1)[:, None, :, :] * smask_i[None, :, None, :]
-    Sk_half = S[:, :N, :, None] + 0.5 * b[:, :, :, None]  # (B, k, axis, 1)
-    tau_i = tau[:, None, :] * sheared[None]  # (B, k, i)
-    iG[:, :, 0:2, 2 + N : 3 + 2 * N] = (Sk_half - S.transpose(0, 2, 1)[:, None, :, :]) * tau_i[:, :, None, :]
-    iG[:, :, 2, 2 + N : 3 + 2 * N] = tau[:, None, :] * present[None]
-    iG[:, :, 0:2, 3 + 2 * N] = -0.5 * a
-    iG[:, :, 2, 3 + 2 * N] = -0.5 * wdt
-    iG[:, :, 0:2, 4 + 2 * N] = 0.5 * rho3 * b
+    dt = float(dt)
+    pc, pG, ic, iG = _kernels.unicycle_sets(
+        rows(x0), np.ascontiguousarray(u), np.ascontiguousarray(du), rows(x_radius), rows(disturbance),
+        dt, dt**3, FP_PAD, _TRIG_PAD, bool(point_sets))
     return UnicycleSets(point_c=pc, point_G=pG, interval_c=ic, interval_G=iG)
-
-
-def _prefix_sums(x: FloatArray, B: int, N: int) -> FloatArray:
-    """(B, N+1, ...) sums Σ_{j<k} x_j along axis 1 for k = 0..N (0 first)."""
-    out = np.empty((B, N + 1) + x.shape[2:])
-    out[:, 0] = 0.0
-    np.cumsum(x, axis=1, out=out[:, 1:])
-    return out
-
-
-def _sinc(x: FloatArray) -> FloatArray:
-    """``np.sinc`` (the same operations, without its Python-level dispatch)."""
-    y = np.pi * x
-    y = np.where(y, y, _EPS)
-    return np.sin(y) / y
-
-
-_EPS = float(np.finfo(np.float64).eps)
-
-
-def _sup_abs_cos_sin(bounds: FloatArray) -> FloatArray:
-    """:func:`.interval.sup_abs_cos_sin` of the intervals ``bounds`` = (lo, hi) (2, B, N),
-    as one (B, N, 2) array (sup|cos|, sup|sin|): the same operations on both ends at once."""
-    q = bounds / np.pi
-    qs = np.empty((2,) + q.shape)  # (cos|sin, lo|hi, B, N): multiples of π, of π/2 + kπ
-    qs[0] = q
-    np.subtract(q, 0.5, out=qs[1])
-    has = np.ceil(qs[:, 0]) <= np.floor(qs[:, 1])
-    trig = np.empty(qs.shape)
-    np.cos(bounds, out=trig[0])
-    np.sin(bounds, out=trig[1])
-    np.abs(trig, out=trig)
-    ends = np.maximum(trig[:, 0], trig[:, 1])
-    ends += _TRIG_PAD
-    out = np.where(has, 1.0, ends)
-    np.minimum(out, 1.0, out=out)
-    return out.transpose(1, 2, 0)
 
 
 def per_step_inputs(u: FloatArray, du: FloatArray, steps: int) -> tuple[FloatArray, FloatArray]:
@@ -292,47 +170,3 @@ def per_step_inputs(u: FloatArray, du: FloatArray, steps: int) -> tuple[FloatArr
     if du.shape != (B, steps, 2):
         du = np.broadcast_to(du, (B, steps, 2))
     return u, du
-
-
-@lru_cache(maxsize=16)
-def _interval_masks(N: int) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Masks (j <= k) (N, N), (i <= k) (N, N+1), (i <= k+1) (N, N+1) of the interval sets."""
-    kN = np.arange(N)[:, None]
-    ki = np.arange(N + 1)[None, :]
-    masks = (
-        (np.arange(N)[None, :] <= kN).astype(np.float64),
-        (ki <= kN).astype(np.float64),
-        (ki <= kN + 1).astype(np.float64),
-    )
-    for m in masks:
-        m.setflags(write=False)
-    return masks
-
-
-def _point_sets(
-    B: int,
-    N: int,
-    XY: FloatArray,
-    speed: FloatArray,
-    S: FloatArray,
-    tau: FloatArray,
-    pos_c: FloatArray,
-    th_all: FloatArray,
-    ki: NDArray[np.int64],
-) -> tuple[FloatArray, FloatArray]:
-    """Point sets R_0..R_N in closed form (module docstring)."""
-    speed_mask = (np.arange(N)[None, :] < ki[:, None]).astype(np.float64)  # (N+1, N): j < k
-    theta_mask = (ki[None, :] <= ki[:, None]).astype(np.float64)  # (N+1, N+1): i <= k
-    pG = np.zeros((B, N + 1, 3, 2 * N + 3))
-    pG[:, :, 0, 0] = XY[..., 0]
-    pG[:, :, 1, 1] = XY[..., 1]
-    pG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(
-        speed[:, None, :, :] * speed_mask[None, :, :, None], -1, -2
-    )
-    tm = tau[:, None, :] * theta_mask[None]  # (B, N+1, N+1)
-    shear = (S[:, :, None, :] - S[:, None, :, :]) * tm[..., None]  # (B, k, i, 2)
-    pG[:, :, 0:2, 2 + N :] = np.moveaxis(shear, -1, -2)
-    pG[:, :, 2, 2 + N :] = tm
-    pc = np.concatenate([pos_c, th_all[..., None]], axis=-1)
-
-    return pc, pG

@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from shared.reach import unicycle as U
 from shared.reach.interval import Interval, sup_abs_cos_sin
 from shared.reach.unicycle import FP_PAD, UnicycleSets, per_step_inputs
 
@@ -92,7 +91,7 @@ def reference_unicycle_sets(
 
     ki = np.arange(N + 1)
     if point_sets:
-        pc, pG = U._point_sets(B, N, XY, speed, S, tau, pos_c, th_all, ki)
+        pc, pG = _point_sets(B, N, XY, speed, S, tau, pos_c, th_all, ki)
     else:
         pc, pG = np.zeros((B, 0, 3)), np.zeros((B, 0, 3, 0))
 
@@ -102,7 +101,7 @@ def reference_unicycle_sets(
     iG = np.zeros((B, N, 3, 2 * N + 5))
     iG[:, :, 0, 0] = XY[:, :N, 0] + rem[..., 0] + interp[..., 0]
     iG[:, :, 1, 1] = XY[:, :N, 1] + rem[..., 1] + interp[..., 1]
-    smask_i, sheared, present = U._interval_masks(N)
+    smask_i, sheared, present = _interval_masks(N)
     iG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(speed[:, None, :, :] * smask_i[None, :, :, None], -1, -2)
     Sk_half = S[:, :N, None, :] + 0.5 * b[:, :, None, :]  # (B, N, 1, 2)
     ishear = (Sk_half - S[:, None, :, :]) * (tau[:, None, :] * sheared[None])[..., None]
@@ -111,3 +110,42 @@ def reference_unicycle_sets(
     iG[:, :, :, 3 + 2 * N] = -0.5 * g
     iG[:, :, 0:2, 4 + 2 * N] = 0.5 * rho3 * b
     return UnicycleSets(point_c=pc, point_G=pG, interval_c=ic, interval_G=iG)
+
+
+def _interval_masks(N: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Masks (j <= k) (N, N), (i <= k) (N, N+1), (i <= k+1) (N, N+1) of the interval sets."""
+    kN = np.arange(N)[:, None]
+    ki = np.arange(N + 1)[None, :]
+    return (
+        (np.arange(N)[None, :] <= kN).astype(np.float64),
+        (ki <= kN).astype(np.float64),
+        (ki <= kN + 1).astype(np.float64),
+    )
+
+
+def _point_sets(
+    B: int,
+    N: int,
+    XY: FloatArray,
+    speed: FloatArray,
+    S: FloatArray,
+    tau: FloatArray,
+    pos_c: FloatArray,
+    th_all: FloatArray,
+    ki: NDArray[np.int64],
+) -> tuple[FloatArray, FloatArray]:
+    """Point sets R_0..R_N in closed form (shared/reach/unicycle.py docstring)."""
+    speed_mask = (np.arange(N)[None, :] < ki[:, None]).astype(np.float64)  # (N+1, N): j < k
+    theta_mask = (ki[None, :] <= ki[:, None]).astype(np.float64)  # (N+1, N+1): i <= k
+    pG = np.zeros((B, N + 1, 3, 2 * N + 3))
+    pG[:, :, 0, 0] = XY[..., 0]
+    pG[:, :, 1, 1] = XY[..., 1]
+    pG[:, :, 0:2, 2 : 2 + N] = np.moveaxis(
+        speed[:, None, :, :] * speed_mask[None, :, :, None], -1, -2
+    )
+    tm = tau[:, None, :] * theta_mask[None]  # (B, N+1, N+1)
+    shear = (S[:, :, None, :] - S[:, None, :, :]) * tm[..., None]  # (B, k, i, 2)
+    pG[:, :, 0:2, 2 + N :] = np.moveaxis(shear, -1, -2)
+    pG[:, :, 2, 2 + N :] = tm
+    pc = np.concatenate([pos_c, th_all[..., None]], axis=-1)
+    return pc, pG
