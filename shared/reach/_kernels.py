@@ -588,3 +588,54 @@ def unicycle_sets(x0, u, du, xr, W, dt, dt3, fp_pad, trig_pad, point_sets):
             iG[r, k, 0, 4 + 2 * N] = 0.5 * rho[k] * b[k, 0]
             iG[r, k, 1, 4 + 2 * N] = 0.5 * rho[k] * b[k, 1]
     return pc, pG, ic, iG
+
+
+# --------------------------------------------------------------------------
+# Girard reduction (zonotope.reduce_girard_batched)
+# --------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def girard_rank_keys(G):
+    """−(‖g‖₁ − ‖g‖∞) per generator of the sets G (P, n, m), as (P, m): numpy's
+    argpartition of these picks the generators Girard's reduction keeps (the largest
+    ‖g‖₁ − ‖g‖∞, i.e. min(|g_x|, |g_y|) in 2-D)."""
+    P, n, m = G.shape
+    out = np.empty((P, m))
+    for p in range(P):
+        for j in range(m):
+            if n == 2:
+                score = _minimum(abs(G[p, 0, j]), abs(G[p, 1, j]))
+            else:
+                total = abs(G[p, 0, j])
+                largest = abs(G[p, 0, j])
+                for i in range(1, n):
+                    total = total + abs(G[p, i, j])
+                    largest = _maximum(largest, abs(G[p, i, j]))
+                score = total - largest
+            out[p, j] = -score
+    return out
+
+
+@njit(cache=True)
+def girard_reduced(G, kept):
+    """The reduced generators (P, n, keep + n) of the sets G (P, n, m): the columns
+    `kept` (P, keep), in that order, then the box of the others as n axis generators,
+    radius max(Σ|G| − Σ|G_kept|, 0) + 1e-12 Σ|G| (the interval hull of the removed
+    generators, never smaller: see zonotope.reduce_girard_batched)."""
+    P, n, m = G.shape
+    keep = kept.shape[1]
+    out = np.empty((P, n, keep + n))
+    buf = np.empty(max(m, 1))
+    for p in range(P):
+        for i in range(n):
+            for j in range(m):
+                buf[j] = abs(G[p, i, j])
+            total = pairwise_sum(buf, m)
+            for j in range(keep):
+                out[p, i, j] = G[p, i, kept[p, j]]
+                buf[j] = abs(out[p, i, j])
+            rest = _maximum(total - pairwise_sum(buf, keep), 0.0) + 1e-12 * total
+            for k in range(n):
+                out[p, i, keep + k] = rest * (1.0 if k == i else 0.0)
+    return out

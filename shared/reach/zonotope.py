@@ -35,6 +35,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, nonnegative, positive_int
 from ._errors import ReachInputError
+from ._lazy import lazy_module
+
+# The compiled loops (numba), imported when a reduction first runs.
+_kernels = lazy_module(f"{__package__}._kernels")
 
 __all__ = [
     "Zonotope",
@@ -137,18 +141,14 @@ def reduce_girard_batched(
     if m <= max_generators:
         return c, G
     keep = max_generators - n
-    absG = np.abs(G)
-    total = absG.sum(axis=-1)  # (..., n)
     if keep <= 0:
-        return c, _k_diag(total)
-    if n == 2:
-        score = np.minimum(absG[..., 0, :], absG[..., 1, :])  # ‖g‖₁ − ‖g‖∞ in 2-D
-    else:
-        score = absG.sum(axis=-2) - absG.max(axis=-2)
-    idx = np.argpartition(-score, keep - 1, axis=-1)[..., :keep]
-    kept = np.take_along_axis(G, idx[..., None, :], axis=-1)
-    rest = np.maximum(total - np.abs(kept).sum(axis=-1), 0.0) + 1e-12 * total
-    return c, np.concatenate([kept, _k_diag(rest)], axis=-1)
+        return c, _k_diag(np.abs(G).sum(axis=-1))
+    flat = np.ascontiguousarray(G, dtype=np.float64).reshape(-1, n, m)
+    # The generators kept are numpy's argpartition of the scores, as ever (its choice
+    # among equal scores and the order it returns them in are its own); the compiled
+    # loops compute the scores and assemble that choice with the box of the others.
+    kept = np.argpartition(_kernels.girard_rank_keys(flat), keep - 1, axis=-1)[:, :keep]
+    return c, _kernels.girard_reduced(flat, kept).reshape(G.shape[:-1] + (keep + n,))
 
 
 def _k_support(c: FloatArray, G: FloatArray, d: FloatArray) -> FloatArray:

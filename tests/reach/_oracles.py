@@ -149,3 +149,23 @@ def _point_sets(
     pG[:, :, 2, 2 + N :] = tm
     pc = np.concatenate([pos_c, th_all[..., None]], axis=-1)
     return pc, pG
+
+
+def reference_reduce_girard(c: FloatArray, G: FloatArray, max_generators: int) -> tuple[FloatArray, FloatArray]:
+    """zonotope.reduce_girard_batched in numpy, as it was before the compiled loops."""
+    n, m = G.shape[-2], G.shape[-1]
+    if m <= max_generators:
+        return c, G
+    keep = max_generators - n
+    absG = np.abs(G)
+    total = absG.sum(axis=-1)  # (..., n)
+    if keep <= 0:
+        return c, total[..., :, None] * np.eye(n)
+    if n == 2:
+        score = np.minimum(absG[..., 0, :], absG[..., 1, :])  # ‖g‖₁ − ‖g‖∞ in 2-D
+    else:
+        score = absG.sum(axis=-2) - absG.max(axis=-2)
+    idx = np.argpartition(-score, keep - 1, axis=-1)[..., :keep]
+    kept = np.take_along_axis(G, idx[..., None, :], axis=-1)
+    rest = np.maximum(total - np.abs(kept).sum(axis=-1), 0.0) + 1e-12 * total
+    return c, np.concatenate([kept, rest[..., :, None] * np.eye(n)], axis=-1)
