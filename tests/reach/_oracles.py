@@ -169,3 +169,241 @@ def reference_reduce_girard(c: FloatArray, G: FloatArray, max_generators: int) -
     kept = np.take_along_axis(G, idx[..., None, :], axis=-1)
     rest = np.maximum(total - np.abs(kept).sum(axis=-1), 0.0) + 1e-12 * total
     return c, np.concatenate([kept, rest[..., :, None] * np.eye(n)], axis=-1)
+
+
+# --------------------------------------------------------------------------
+# predicates (shared/reach/predicates.py before its compiled loops)
+# --------------------------------------------------------------------------
+#
+# The numpy versions, verbatim but for one change: numpy's `@` (N @ G, _DIRS @ G,
+# d @ _DIRS.T) handed 2-term dot products to OpenBLAS, which fuses multiply-adds on FMA
+# CPUs, so its bits depended on the machine. Here, as in the compiled loops, they are
+# the plain n_x g_x + n_y g_y (elementwise products, as einsum computed the others): the
+# difference is one rounding of a product, ~1e-16 m, far inside TOL = 1e-9.
+
+from shared.reach.predicates import _DIRS, TOL, PredicateResult, StepwiseObstacles, _Segments  # noqa: E402
+from shared.reach.tube import Tube  # noqa: E402
+
+
+def _dot2(N: FloatArray, G: FloatArray) -> FloatArray:
+    """N (..., k, 2) times G (..., 2, m) -> (..., k, m), as n_x g_x + n_y g_y."""
+    return N[..., :, 0, None] * G[..., None, 0, :] + N[..., :, 1, None] * G[..., None, 1, :]
+
+
+def reference_set_data(c: FloatArray, G: FloatArray) -> dict[str, FloatArray]:
+    n = np.stack([-G[..., 1, :], G[..., 0, :]], axis=-1)
+    ln = np.sqrt((n * n).sum(axis=-1, keepdims=True))
+    N = np.where(ln > 0, n / np.where(ln > 0, ln, 1.0), 0.0)
+    h = np.abs(_dot2(N, G)).sum(axis=-1)
+    nz = np.any(N != 0.0, axis=-1)
+    rin = np.where(nz, h, np.inf).min(axis=-1, initial=np.inf)
+    rin = np.where(np.isfinite(rin), rin, 0.0) * (1.0 - 1e-9)
+    absG = np.abs(G)
+    return {"c": c, "G": G, "N": N, "h": h, "r": absG.sum(axis=-1),
+            "s": np.abs(_dot2(np.broadcast_to(_DIRS, G.shape[:-2] + _DIRS.shape), G)).sum(axis=-1), "rin": rin}
+
+
+def _rows(sd: dict[str, FloatArray], idx: NDArray[np.int64]) -> dict[str, FloatArray]:
+    return {k: v[idx] for k, v in sd.items()}
+
+
+def reference_segment_hits(sd: dict[str, FloatArray], seg: _Segments) -> tuple[NDArray[np.bool_], NDArray[np.int64],
+                                                                               NDArray[np.int64]]:
+    P, S = sd["c"].shape[0], seg.mid.shape[0]
+    if P == 0 or S == 0:
+        e = np.zeros(0, dtype=np.int64)
+        return np.zeros(0, dtype=np.bool_), e, e
+    slo, shi = sd["c"] - sd["r"] - TOL, sd["c"] + sd["r"] + TOL
+    ov = ((slo[:, None, 0] <= seg.hi[None, :, 0]) & (seg.lo[None, :, 0] <= shi[:, None, 0])
+          & (slo[:, None, 1] <= seg.hi[None, :, 1]) & (seg.lo[None, :, 1] <= shi[:, None, 1]))
+    pi, si = np.nonzero(ov)
+    if pi.size == 0:
+        return np.zeros(0, dtype=np.bool_), pi, si
+    d = seg.mid[si] - sd["c"][pi]
+    hv = seg.half[si]
+    Np = sd["N"][pi]
+    dn = np.einsum("qmk,qk->qm", Np, d)
+    hn = np.abs(np.einsum("qmk,qk->qm", Np, hv))
+    ok1 = np.all(np.abs(dn) <= sd["h"][pi] + hn + TOL, axis=-1)
+    ns = seg.normal[si]
+    ds = np.abs((ns * d).sum(axis=-1))
+    hs = np.abs(np.einsum("qk,qkm->qm", ns, sd["G"][pi])).sum(axis=-1)
+    ok2 = ds <= hs + TOL
+    return ok1 & ok2, pi, si
+
+
+def reference_points_in_rings(p: FloatArray, seg: _Segments) -> NDArray[np.bool_]:
+    ay, by = seg.a[None, :, 1], seg.b[None, :, 1]
+    ax, bx = seg.a[None, :, 0], seg.b[None, :, 0]
+    py, px = p[:, None, 1], p[:, None, 0]
+    straddle = (ay > py) != (by > py)
+    dy = np.where(straddle, by - ay, 1.0)
+    xint = ax + (py - ay) * (bx - ax) / dy
+    return straddle & (px < xint)
+
+
+def _segment_subset(seg: _Segments, keep: NDArray[np.bool_]) -> _Segments:
+    return _Segments(mid=seg.mid[keep], half=seg.half[keep], normal=seg.normal[keep], lo=seg.lo[keep],
+                     hi=seg.hi[keep], a=seg.a[keep], b=seg.b[keep], owner=seg.owner[keep])
+
+
+def _tube_set_data(tube: Tube) -> dict[str, FloatArray]:
+    B, N = tube.pos_centers.shape[:2]
+    return reference_set_data(tube.pos_centers.reshape(B * N, 2), tube.pos_generators.reshape(B * N, 2, -1))
+
+
+def reference_result(tube: Tube, viol_idx: NDArray[np.int64], ids: list[str] | None = None) -> PredicateResult:
+    violated = viol_idx >= 0
+    ok = np.asarray(~violated.any(axis=1), dtype=np.bool_)
+    step = np.where(ok, -1, np.argmax(violated, axis=1)).astype(np.int64)
+    B = violated.shape[0]
+    idx = np.where(ok, -1, viol_idx[np.arange(B), np.maximum(step, 0)]).astype(np.int64)
+    t0 = np.where(ok, np.nan, tube.t0[np.maximum(step, 0)]) if tube.n_steps else np.full(B, np.nan)
+    t1 = np.where(ok, np.nan, tube.t1[np.maximum(step, 0)]) if tube.n_steps else np.full(B, np.nan)
+    rid = tuple(None if i < 0 else ids[int(i)] for i in idx) if ids is not None else (None,) * B
+    return PredicateResult(ok=ok, violated=violated, step=step, index=idx, t0=t0, t1=t1, robot_id=rid)
+
+
+def reference_eta_obs(tube: Tube, obstacles) -> PredicateResult:  # type: ignore[no-untyped-def]
+    if isinstance(obstacles, StepwiseObstacles):
+        n = tube.n_steps
+        parts = [(start, reference_eta_obs(tube.steps(slice(start, min(stop, n))), obs))
+                 for start, stop, obs in obstacles.bands if start < n]
+        B = tube.n_candidates
+        step = np.full(B, -1, dtype=np.int64)
+        index = np.full(B, -1, dtype=np.int64)
+        t0 = np.full(B, np.nan)
+        t1 = np.full(B, np.nan)
+        for start, r in reversed(parts):
+            hit = ~r.ok
+            step[hit] = start + r.step[hit]
+            index[hit] = r.index[hit]
+            t0[hit] = r.t0[hit]
+            t1[hit] = r.t1[hit]
+        violated = np.concatenate([r.violated for _, r in parts], axis=1)
+        return PredicateResult(ok=np.asarray(~violated.any(axis=1), dtype=np.bool_), violated=violated, step=step,
+                               index=index, t0=t0, t1=t1, robot_id=(None,) * B)
+    B, N = tube.pos_centers.shape[:2]
+    P = B * N
+    K = obstacles.count
+    first = np.full(P, K, dtype=np.int64)
+    if K > 0:
+        full = _tube_set_data(tube)
+        c, r = full["c"], full["r"]
+        slo = c[:, None, :] - r[:, None, :] - TOL
+        shi = c[:, None, :] + r[:, None, :] + TOL
+        ov = np.all((slo <= obstacles.hi[None]) & (obstacles.lo[None] <= shi), axis=-1)
+        sets = np.nonzero(ov.any(axis=1))[0]
+        if sets.size:
+            sd = _rows(full, sets)
+            hit, pi, si = reference_segment_hits(sd, obstacles.seg)
+            hit_obs = np.zeros((sets.size, K), dtype=np.bool_)
+            hit_obs[pi[hit], obstacles.seg.owner[si[hit]]] = True
+            cross = reference_points_in_rings(sd["c"], obstacles.seg)
+            counts = np.add.reduceat(cross.astype(np.int64), obstacles.seg_start[:-1], axis=1)
+            inside = (counts % 2 == 1) & ov[sets]
+            bad = hit_obs | inside
+            first[sets] = np.where(bad.any(axis=1), np.argmax(bad, axis=1), K)
+    return reference_result(tube, np.where(first < K, first, -1).reshape(B, N))
+
+
+def reference_eta_cor(tube: Tube, corridor) -> PredicateResult:  # type: ignore[no-untyped-def]
+    B, N = tube.pos_centers.shape[:2]
+    P = B * N
+    sd = _tube_set_data(tube)
+    c = sd["c"]
+    seg = corridor.seg
+    lo_all, hi_all = (c - sd["r"]).min(axis=0) - TOL, (c + sd["r"]).max(axis=0) + TOL
+    near = np.all((seg.hi >= lo_all) & (seg.lo <= hi_all), axis=-1)
+    level = (seg.hi[:, 1] >= c[:, 1].min()) & (seg.lo[:, 1] <= c[:, 1].max())
+    hit, pi, _ = reference_segment_hits(sd, _segment_subset(seg, near))
+    touches = np.zeros(P, dtype=np.bool_)
+    touches[pi[hit]] = True
+    inside = reference_points_in_rings(c, _segment_subset(seg, level)).sum(axis=1) % 2 == 1
+    outside_box = np.any((c - sd["r"] < corridor.lo) | (c + sd["r"] > corridor.hi), axis=-1)
+    bad = touches | ~inside | outside_box
+    return reference_result(tube, np.where(bad, 0, -1).reshape(B, N))
+
+
+def reference_pairs_intersect(z1: dict[str, FloatArray], z2: dict[str, FloatArray], p: NDArray[np.int64],
+                              q: NDArray[np.int64]) -> NDArray[np.bool_]:
+    out = np.zeros(p.shape[0], dtype=np.bool_)
+    if p.size == 0:
+        return out
+    d = z2["c"][q] - z1["c"][p]
+    pre = np.all(np.abs(d[:, None, 0] * _DIRS[None, :, 0] + d[:, None, 1] * _DIRS[None, :, 1])
+                 <= z1["s"][p] + z2["s"][q] + TOL, axis=-1)
+    idx = np.nonzero(pre)[0]
+    if idx.size == 0:
+        return out
+    pp, qq, dd = p[idx], q[idx], d[idx]
+    N1, G1, N2, G2 = z1["N"][pp], z1["G"][pp], z2["N"][qq], z2["G"][qq]
+    ok1 = np.all(np.abs(np.einsum("qmk,qk->qm", N1, dd)) <= z1["h"][pp] + np.abs(_dot2(N1, G2)).sum(axis=-1) + TOL,
+                 axis=-1)
+    ok2 = np.all(np.abs(np.einsum("qmk,qk->qm", N2, dd)) <= z2["h"][qq] + np.abs(_dot2(N2, G1)).sum(axis=-1) + TOL,
+                 axis=-1)
+    out[idx] = ok1 & ok2
+    return out
+
+
+def _padded(sd: dict[str, FloatArray], m: int) -> dict[str, FloatArray]:
+    extra = m - sd["G"].shape[-1]
+    if extra <= 0:
+        return sd
+    P = sd["c"].shape[0]
+    return sd | {"G": np.concatenate([sd["G"], np.zeros((P, 2, extra))], axis=-1),
+                 "N": np.concatenate([sd["N"], np.zeros((P, extra, 2))], axis=1),
+                 "h": np.concatenate([sd["h"], np.zeros((P, extra))], axis=-1)}
+
+
+def reference_eta_int(tube: Tube, others: list[tuple[str, Tube]], *, time_agnostic: bool = False,
+                      time_tol: float = 1e-9) -> PredicateResult:
+    ids = [str(rid) for rid, _ in others]
+    B, N = tube.pos_centers.shape[:2]
+    if not others:
+        return reference_result(tube, np.full((B, N), -1, dtype=np.int64), ids)
+    m_max = max(int(t.pos_generators.shape[-1]) for _, t in others)
+
+    def box(t: Tube) -> tuple[FloatArray, FloatArray]:
+        r = np.abs(t.pos_generators).sum(axis=-1)
+        return (t.pos_centers - r).reshape(-1, 2).min(axis=0), (t.pos_centers + r).reshape(-1, 2).max(axis=0)
+
+    lo, hi = box(tube)
+    boxes = [box(ot) for _, ot in others]
+    olo = np.array([b[0] for b in boxes])
+    ohi = np.array([b[1] for b in boxes])
+    missed = ((olo > hi + TOL) | (ohi < lo - TOL)).any(axis=1)
+    near = [j for j, m in enumerate(missed.tolist()) if not m]
+    if not near:
+        return reference_result(tube, np.full((B, N), -1, dtype=np.int64), ids)
+    sd_l, ot0_l, ot1_l, sizes = [], [], [], []
+    for j in near:
+        ot = others[j][1]
+        Bo, No = ot.pos_centers.shape[:2]
+        sd_l.append(_padded(_tube_set_data(ot), m_max))
+        ot0_l.append(ot.t0 if Bo == 1 else np.tile(ot.t0, Bo))
+        ot1_l.append(ot.t1 if Bo == 1 else np.tile(ot.t1, Bo))
+        sizes.append(Bo * No)
+    ot0, ot1 = np.concatenate(ot0_l), np.concatenate(ot1_l)
+    oown = np.repeat(np.array(near, dtype=np.int64), sizes)
+    z_self = _tube_set_data(tube)
+    z_oth = {k: np.concatenate([sd[k] for sd in sd_l]) for k in sd_l[0]}
+    if time_agnostic:
+        tmask = np.ones((N, z_oth["c"].shape[0]), dtype=np.bool_)
+    else:
+        tmask = (tube.t0[:, None] <= ot1[None, :] + time_tol) & (ot0[None, :] <= tube.t1[:, None] + time_tol)
+    kk, ll = np.nonzero(tmask)
+    p = (np.arange(B)[:, None] * N + kk[None, :]).reshape(-1)
+    q = np.broadcast_to(ll, (B, ll.size)).reshape(-1)
+    K = len(others)
+    first = np.full(B * N, K, dtype=np.int64)
+    if p.size:
+        d = z_oth["c"][q] - z_self["c"][p]
+        sure = np.sqrt((d * d).sum(axis=-1)) <= z_self["rin"][p] + z_oth["rin"][q]
+        np.minimum.at(first, p[sure], oown[q[sure]])
+        fstep = np.where((first < K).reshape(B, N).any(axis=1), np.argmax((first < K).reshape(B, N), axis=1), N)
+        rest = ~sure & (p % N <= fstep[p // N]) & (oown[q] < first[p])
+        pr, qr = p[rest], q[rest]
+        hit = reference_pairs_intersect(z_self, z_oth, pr, qr)
+        np.minimum.at(first, pr[hit], oown[qr[hit]])
+    return reference_result(tube, np.where(first < K, first, -1).reshape(B, N), ids)
