@@ -19,18 +19,42 @@ the machine); here n·g is the plain ``n_x g_x + n_y g_y``. The two differ by at
 rounding of a product (≈ 1e-16 m on metre-sized sets), seven orders below ``TOL``.
 
 One thread (no ``parallel``): the gate runs beside the other services on few cores.
-``cache=True`` keeps the machine code next to this module (or in ``NUMBA_CACHE_DIR``,
-deploy/Dockerfile), so a process compiles each kernel once per machine, not per start.
-This module is imported on first use (:func:`shared.reach._lazy.lazy_module`): numba's
-import is paid only by processes that evaluate tubes.
+Compiling every kernel takes about 10 s, so the machine code is cached on disk (next to
+this module, or in ``NUMBA_CACHE_DIR``: deploy/Dockerfile compiles it at image build,
+``python -m services.reach.warm``); a process with a warm cache loads it in ~0.1 s.
+Where no cache location is writable (a read-only install without ``NUMBA_CACHE_DIR``)
+each process compiles its own and says so once (:func:`njit`). This module is imported
+on first use (:func:`shared.reach._lazy.lazy_module`): numba's import (~0.5 s) is paid
+only by processes that evaluate tubes.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
+import numba
 import numpy as np
-from numba import njit
+
+
+def njit(fn):
+    """``numba.njit(cache=True)`` (nopython, no fastmath, no parallel), or uncached where
+    numba finds no writable cache location (it refuses ``cache=True`` there): the
+    kernels then compile in every process instead of failing the gate."""
+    try:
+        return numba.njit(cache=True)(fn)
+    except RuntimeError as exc:
+        if "cannot cache" not in str(exc):
+            raise
+        global _UNCACHED_WARNED
+        if not _UNCACHED_WARNED:
+            _UNCACHED_WARNED = True
+            warnings.warn(f"reach kernels compile in this process (~10 s, not cached): {exc}; "
+                          "set NUMBA_CACHE_DIR to a writable directory", RuntimeWarning, stacklevel=2)
+        return numba.njit(cache=False)(fn)
+
+
+_UNCACHED_WARNED = False
 
 # --------------------------------------------------------------------------
 # numpy's summation order
@@ -39,7 +63,7 @@ from numba import njit
 _PW_BLOCKSIZE = 128
 
 
-@njit(cache=True)
+@njit
 def pairwise_sum(a, n):
     """``a[:n].sum()`` in numpy's order for a contiguous float64 reduction (pairwise
     summation, numpy/_core/src/umath/loops_utils.h.src): blocks of up to 128 elements
@@ -75,7 +99,7 @@ def pairwise_sum(a, n):
     return sums[0]
 
 
-@njit(cache=True)
+@njit
 def _block_sum(a, start, n):
     """numpy's pairwise sum of a[start:start + n] for n <= 128: sequential below 8
     elements, else eight interleaved partial sums combined as a tree, then the rest."""
@@ -110,7 +134,7 @@ def _block_sum(a, start, n):
 # --------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def set_data(G, dirs):
     """Facet normals N (P, m, 2), facet supports h (P, m), interval-hull radii r (P, 2),
     supports along `dirs` s (P, D) and inscribed-disc radii rin (P,) of the 2-D sets with
@@ -155,14 +179,14 @@ def set_data(G, dirs):
 # --------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def _box_meets_segment(lox, loy, hix, hiy, s, seg_lo, seg_hi):
     """The set's padded box [lo, hi] meets segment s's box (a necessary condition: the
     axis-direction part of the exact test)."""
     return lox <= seg_hi[s, 0] and seg_lo[s, 0] <= hix and loy <= seg_hi[s, 1] and seg_lo[s, 1] <= hiy
 
 
-@njit(cache=True)
+@njit
 def _meets_segment(p, s, c, N, h, G, mid, half, normal, tol, buf):
     """Set p meets segment s, exactly up to `tol` on the conservative side: the segment's
     midpoint lies in ⟨c, G⟩ ⊕ ⟨0, half⟩, tested along the set's facet normals and the
@@ -182,7 +206,7 @@ def _meets_segment(p, s, c, N, h, G, mid, half, normal, tol, buf):
     return ds <= pairwise_sum(buf, m) + tol
 
 
-@njit(cache=True)
+@njit
 def _ray_crosses(px, py, s, a, b):
     """The ray from (px, py) towards +x crosses segment s (even-odd rule; a segment's
     upper end point does not count, so a vertex on the ray counts once)."""
@@ -192,7 +216,7 @@ def _ray_crosses(px, py, s, a, b):
     return px < a[s, 0] + (py - ay) * (b[s, 0] - a[s, 0]) / (by - ay)
 
 
-@njit(cache=True)
+@njit
 def obstacle_hits(c, r, N, h, G, n_steps, k0, k1, obs_lo, obs_hi, seg_start, mid, half, normal,
                   seg_lo, seg_hi, a, b, tol, first):
     """η_obs: for the sets p = b·n_steps + k with k0 <= k < k1, first[p] = the smallest
@@ -229,7 +253,7 @@ def obstacle_hits(c, r, N, h, G, n_steps, k0, k1, obs_lo, obs_hi, seg_start, mid
                     break
 
 
-@njit(cache=True)
+@njit
 def corridor_exits(c, r, N, h, G, cor_lo, cor_hi, mid, half, normal, seg_lo, seg_hi, a, b, tol):
     """η_cor: per set, True where it is not inside the corridor: its box leaves the
     corridor's box, a boundary segment meets it, or its centre lies outside (the set is
@@ -291,7 +315,7 @@ def corridor_exits(c, r, N, h, G, cor_lo, cor_hi, mid, half, normal, seg_lo, seg
 # --------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def _sets_meet(p, q, c1, N1, G1, h1, s1, c2, N2, G2, h2, s2, dirs, tol, buf1, buf2):
     """Z1[p] ∩ Z2[q] ≠ ∅ exactly up to `tol` (conservative): c2 − c1 ∈ ⟨0, [G1, G2]⟩,
     tested along the fixed directions (the axes among them: exact for degenerate sets),
@@ -316,7 +340,7 @@ def _sets_meet(p, q, c1, N1, G1, h1, s1, c2, N2, G2, h2, s2, dirs, tol, buf1, bu
     return True
 
 
-@njit(cache=True)
+@njit
 def robot_hits(c1, N1, G1, h1, s1, rin1, t0, t1, c2, N2, G2, h2, s2, rin2, ot0, ot1, owner, n_owners,
                time_agnostic, time_tol, dirs, tol):
     """η_int: first[p] for this tube's sets p = b·N + k (N = len(t0)): the smallest owner
@@ -380,7 +404,7 @@ def robot_hits(c1, N1, G1, h1, s1, rin1, t0, t1, c2, N2, G2, h2, s2, rin2, ot0, 
 # --------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def first_violations(viol, t0, t1):
     """Per candidate of the (B, N) smallest violated index per step (-1: none): ok, the
     first violating step and its index (-1 if none), and that step's times (NaN)."""
@@ -402,7 +426,7 @@ def first_violations(viol, t0, t1):
     return ok, step, index, s0, s1
 
 
-@njit(cache=True)
+@njit
 def pairs_meet(c1, N1, G1, h1, s1, c2, N2, G2, h2, s2, dirs, tol):
     """Z1[i] ∩ Z2[i] ≠ ∅ for aligned batches (predicates.sets_intersect_sets)."""
     Q = c1.shape[0]
@@ -422,7 +446,7 @@ def pairs_meet(c1, N1, G1, h1, s1, c2, N2, G2, h2, s2, dirs, tol):
 _EPS = float(np.finfo(np.float64).eps)  # np.sinc's stand-in for sin(0)/0
 
 
-@njit(cache=True)
+@njit
 def _minimum(a, b):
     """``np.minimum``: NaN if either is NaN (an overflow must stay visible to the tube's
     finiteness check), else the smaller, `b` when they compare equal (signed zeros)."""
@@ -431,7 +455,7 @@ def _minimum(a, b):
     return a if a < b else b
 
 
-@njit(cache=True)
+@njit
 def _maximum(a, b):
     """``np.maximum`` (as :func:`_minimum`)."""
     if a != a or b != b:
@@ -439,7 +463,7 @@ def _maximum(a, b):
     return a if a > b else b
 
 
-@njit(cache=True)
+@njit
 def _sup_abs_trig(lo, hi, trig_pad):
     """(sup |cos|, sup |sin|) over [lo, hi] (interval.sup_abs_cos_sin, same operations)."""
     qlo, qhi = lo / math.pi, hi / math.pi
@@ -454,7 +478,7 @@ def _sup_abs_trig(lo, hi, trig_pad):
     return _minimum(cos_sup, 1.0), _minimum(sin_sup, 1.0)
 
 
-@njit(cache=True)
+@njit
 def unicycle_sets(x0, u, du, xr, W, dt, dt3, fp_pad, trig_pad, point_sets):
     """The closed-form sets of shared/reach/unicycle.py (see its docstring for the
     derivation), row by row: x0, xr, W (B, 3); u, du (B, N, 2) per-step input centres and
@@ -595,7 +619,7 @@ def unicycle_sets(x0, u, du, xr, W, dt, dt3, fp_pad, trig_pad, point_sets):
 # --------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def girard_rank_keys(G):
     """−(‖g‖₁ − ‖g‖∞) per generator of the sets G (P, n, m), as (P, m): numpy's
     argpartition of these picks the generators Girard's reduction keeps (the largest
@@ -617,7 +641,7 @@ def girard_rank_keys(G):
     return out
 
 
-@njit(cache=True)
+@njit
 def girard_reduced(G, kept):
     """The reduced generators (P, n, keep + n) of the sets G (P, n, m): the columns
     `kept` (P, keep), in that order, then the box of the others as n axis generators,

@@ -6,7 +6,7 @@ caller uses (radians for the trigonometric functions).  All operations are
 elementwise over the batch axes and return *outward* bounds: the true range of
 the operation over the input box is contained in the returned interval.
 
-Outward rounding: results of ``cos``/``sin`` are padded by ``_TRIG_PAD`` (a few
+Outward rounding: results of ``cos``/``sin`` are padded by ``TRIG_PAD`` (a few
 hundred ulps of 1.0) and clipped to [-1, 1]; ``add``/``mul`` are padded by one
 ulp with :func:`numpy.nextafter`.  This is the interval arithmetic used by
 CORA's ``interval`` class for the Lagrange remainder of the conservative
@@ -26,6 +26,7 @@ from ._checks import as_float_array
 from ._errors import ReachInputError
 
 __all__ = [
+    "TRIG_PAD",
     "Interval",
     "interval",
     "interval_abs_max",
@@ -38,7 +39,8 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-_TRIG_PAD = 1e-13
+#: Outward pad of every cos/sin result (libm is within an ulp; see the module docstring).
+TRIG_PAD = 1e-13
 _TWO_PI = 2.0 * np.pi
 
 
@@ -91,13 +93,13 @@ def interval_cos(x: Interval) -> Interval:
     c_hi = np.cos(hi)
     # Multiples are detected on slightly widened intervals: if rounding in the
     # division hides a multiple right at an endpoint, the endpoint value is
-    # within _TRIG_PAD of the extremum anyway, so the padded result is sound.
+    # within TRIG_PAD of the extremum anyway, so the padded result is sound.
     has_max = np.ceil(lo / _TWO_PI) <= np.floor(hi / _TWO_PI)
     has_min = np.ceil((lo - np.pi) / _TWO_PI) <= np.floor((hi - np.pi) / _TWO_PI)
     wide = (hi - lo) >= _TWO_PI
     out_hi = np.where(has_max | wide, 1.0, np.maximum(c_lo, c_hi))
     out_lo = np.where(has_min | wide, -1.0, np.minimum(c_lo, c_hi))
-    return Interval(np.maximum(out_lo - _TRIG_PAD, -1.0), np.minimum(out_hi + _TRIG_PAD, 1.0))
+    return Interval(np.maximum(out_lo - TRIG_PAD, -1.0), np.minimum(out_hi + TRIG_PAD, 1.0))
 
 
 def interval_sin(x: Interval) -> Interval:
@@ -117,7 +119,7 @@ def interval_abs_max(x: Interval) -> FloatArray:
 
 
 def sup_abs_cos_sin(x: Interval) -> tuple[FloatArray, FloatArray]:
-    """``(max |cos t|, max |sin t|)`` over ``t ∈ [lo, hi]``, outward by ``_TRIG_PAD``.
+    """``(max |cos t|, max |sin t|)`` over ``t ∈ [lo, hi]``, outward by ``TRIG_PAD``.
 
     |cos| peaks (= 1) at multiples of π, |sin| at odd multiples of π/2;
     otherwise both are monotone between those points and peak at an endpoint.
@@ -127,6 +129,6 @@ def sup_abs_cos_sin(x: Interval) -> tuple[FloatArray, FloatArray]:
     hi = np.asarray(x.hi, np.float64)
     has_c = np.ceil(lo / np.pi) <= np.floor(hi / np.pi)
     has_s = np.ceil(lo / np.pi - 0.5) <= np.floor(hi / np.pi - 0.5)
-    c = np.where(has_c, 1.0, np.maximum(np.abs(np.cos(lo)), np.abs(np.cos(hi))) + _TRIG_PAD)
-    s = np.where(has_s, 1.0, np.maximum(np.abs(np.sin(lo)), np.abs(np.sin(hi))) + _TRIG_PAD)
+    c = np.where(has_c, 1.0, np.maximum(np.abs(np.cos(lo)), np.abs(np.cos(hi))) + TRIG_PAD)
+    s = np.where(has_s, 1.0, np.maximum(np.abs(np.sin(lo)), np.abs(np.sin(hi))) + TRIG_PAD)
     return np.minimum(c, 1.0), np.minimum(s, 1.0)

@@ -89,7 +89,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._lazy import lazy_module
-from .interval import _TRIG_PAD
+from .interval import TRIG_PAD
 
 __all__ = ["FP_PAD", "UnicycleSets", "per_step_inputs", "unicycle_sets"]
 
@@ -152,7 +152,7 @@ def unicycle_sets(
     dt = float(dt)
     pc, pG, ic, iG = _kernels.unicycle_sets(
         rows(x0), np.ascontiguousarray(u), np.ascontiguousarray(du), rows(x_radius), rows(disturbance),
-        dt, dt**3, FP_PAD, _TRIG_PAD, bool(point_sets))
+        dt, dt**3, FP_PAD, TRIG_PAD, bool(point_sets))
     return UnicycleSets(point_c=pc, point_G=pG, interval_c=ic, interval_G=iG)
 
 
