@@ -17,7 +17,7 @@ TEST_WORKERS ?= 0
 SIM_WORKERS ?= auto
 PYTEST := $(BIN)/python -m pytest
 
-.PHONY: demo test test-fast lint bench schemas up clean mosquitto
+.PHONY: demo test test-fast lint bench schemas up clean mosquitto kernels
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "reachgate needs Python >= 3.11, found " + sys.version.split()[0]'
@@ -42,18 +42,24 @@ demo: $(SIM_ENV)
 # Two runs: the tests on real timers one at a time, then the simulations on every core.
 # pytest exits 5 when a selection holds no test (PYTEST_ARGS naming one file): fine for
 # one of the runs, an error for both.
-test: mosquitto $(TEST_ENV)
+test: mosquitto $(TEST_ENV) kernels
 	@rc=0; $(PYTEST) -n $(TEST_WORKERS) -m "not sim_clock" $(PYTEST_ARGS) || rc=$$?; \
 	if [ $$rc -ne 0 ] && [ $$rc -ne 5 ]; then exit $$rc; fi; \
 	rc2=0; $(PYTEST) -n $(SIM_WORKERS) -m sim_clock $(PYTEST_ARGS) || rc2=$$?; \
 	if [ $$rc -eq 5 ] && [ $$rc2 -eq 5 ]; then echo "make test: no test selected" >&2; exit 5; fi; \
 	if [ $$rc2 -ne 0 ] && [ $$rc2 -ne 5 ]; then exit $$rc2; fi
 
-test-fast: mosquitto $(TEST_ENV)
+test-fast: mosquitto $(TEST_ENV) kernels
 	$(PYTEST) -n $(TEST_WORKERS) -m "not slow" $(PYTEST_ARGS)
 
 mosquitto:
 	@sh deploy/ensure-mosquitto.sh
+
+# The reach gate's compiled kernels, compiled once into their on-disk cache before the
+# tests (~10 s the first time, ~1 s when cached): a reach service started cold by a
+# real-timer test would otherwise spend its first cycle compiling.
+kernels: $(TEST_ENV)
+	$(BIN)/python -m services.reach.warm
 
 lint: $(TEST_ENV)
 	$(BIN)/ruff check .
