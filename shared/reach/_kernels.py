@@ -663,3 +663,68 @@ def girard_reduced(G, kept):
             for k in range(n):
                 out[p, i, keep + k] = rest * (1.0 if k == i else 0.0)
     return out
+
+
+# --------------------------------------------------------------------------
+# input schedules and nominal arcs (stop.input_schedule, candidates.nominal_endpoints)
+# --------------------------------------------------------------------------
+
+
+@njit
+def input_schedule(lo, hi, slack_v, slack_w, n_exec, n_total, dt, lag, decel, omega_decel, max_curvature):
+    """Per-step input centres and half-widths (B, n_total, 2) of stop.input_schedule (same
+    operations: the hull with 0, the execution intervals for n_exec steps, then the stop
+    envelope at each step's start). `max_curvature` NaN: none."""
+    B = lo.shape[0]
+    centre = np.empty((B, n_total, 2))
+    half = np.empty((B, n_total, 2))
+    d = (slack_v, slack_w)
+    rate = (decel, omega_decel)
+    lo_k = np.empty(2)
+    hi_k = np.empty(2)
+    up = np.empty(2)
+    down = np.empty(2)
+    for b in range(B):
+        lo0, lo1 = _minimum(lo[b, 0], 0.0), _minimum(lo[b, 1], 0.0)
+        hi0, hi1 = _maximum(hi[b, 0], 0.0), _maximum(hi[b, 1], 0.0)
+        for k in range(n_total):
+            if k < n_exec:
+                lo_k[0], lo_k[1] = lo0 - d[0], lo1 - d[1]
+                hi_k[0], hi_k[1] = hi0 + d[0], hi1 + d[1]
+            else:
+                # the envelope is non-increasing: its value at a step's start bounds the step
+                after_lag = _maximum(0.0, float(k - n_exec) * dt - lag)
+                up[0] = _maximum(0.0, hi0 - rate[0] * after_lag)
+                up[1] = _maximum(0.0, hi1 - rate[1] * after_lag)
+                down[0] = _maximum(0.0, -lo0 - rate[0] * after_lag)
+                down[1] = _maximum(0.0, -lo1 - rate[1] * after_lag)
+                if max_curvature == max_curvature:
+                    yaw = max_curvature * (_maximum(up[0], down[0]) + d[0])
+                    up[1] = yaw
+                    down[1] = yaw
+                for a in range(2):
+                    lo_k[a] = -down[a] - d[a]
+                    hi_k[a] = up[a] + d[a]
+            for a in range(2):
+                centre[b, k, a] = 0.5 * (lo_k[a] + hi_k[a])
+                half[b, k, a] = 0.5 * (hi_k[a] - lo_k[a])
+    return centre, half
+
+
+@njit
+def nominal_endpoints(state, inputs, horizon):
+    """End points (B, 2) of the nominal arcs after `horizon` (candidates.nominal_endpoints,
+    same operations; np.sinc as in :func:`unicycle_sets`)."""
+    B = inputs.shape[0]
+    out = np.empty((B, 2))
+    two_pi = 2.0 * math.pi
+    for b in range(B):
+        v, w = inputs[b, 0], inputs[b, 1]
+        thm = state[2] + 0.5 * w * horizon
+        y = math.pi * (w * horizon / two_pi)
+        if y == 0.0:
+            y = _EPS
+        chord = v * horizon * (math.sin(y) / y)
+        out[b, 0] = state[0] + chord * math.cos(thm)
+        out[b, 1] = state[1] + chord * math.sin(thm)
+    return out

@@ -42,7 +42,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, positive_float, positive_int
 from ._errors import ReachInputError
+from ._lazy import lazy_module
 from .decision import SAFE, Certificate
+
+# The compiled loops (numba), imported when a ranking first runs.
+_kernels = lazy_module(f"{__package__}._kernels")
 
 __all__ = ["MODES", "generate_candidates", "nominal_endpoints", "select_best", "select_yield"]
 
@@ -134,10 +138,10 @@ def _yield_candidates(vc: float, wmax: float, turn_in_place: bool) -> FloatArray
 
 def nominal_endpoints(state: FloatArray, inputs: FloatArray, horizon: float) -> FloatArray:
     """End points (B, 2) of the nominal arcs after ``horizon`` seconds (exact arc)."""
-    v, w = inputs[:, 0], inputs[:, 1]
-    thm = state[2] + 0.5 * w * horizon
-    chord = v * horizon * np.sinc(w * horizon / (2.0 * np.pi))
-    return np.asarray(state[:2] + np.stack([chord * np.cos(thm), chord * np.sin(thm)], axis=-1))
+    # One compiled loop (shared/reach/_kernels.py): the ranking calls this for every
+    # robot's candidates, several times a cycle.
+    return _kernels.nominal_endpoints(np.ascontiguousarray(state, np.float64).reshape(3),
+                                      np.ascontiguousarray(inputs, np.float64).reshape(-1, 2), float(horizon))
 
 
 def _ranking_args(

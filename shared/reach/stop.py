@@ -38,6 +38,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import nonnegative, positive_float
 from ._errors import ReachInputError
+from ._lazy import lazy_module
+
+# The compiled loops (numba), imported when a schedule is first built.
+_kernels = lazy_module(f"{__package__}._kernels")
 
 __all__ = ["StopManoeuvre", "input_schedule", "stop_steps"]
 
@@ -106,24 +110,9 @@ def input_schedule(
     ``lo``/``hi`` (B, 2) bound the inputs the robot may apply while executing (0 is
     added here); ``slack`` = (δv, δω) the tracking uncertainty added to every interval.
     """
-    lo, hi = _hull(np.asarray(lo, np.float64), np.asarray(hi, np.float64))
-    B = lo.shape[0]
-    d = np.asarray(slack, np.float64)
-    lo_k = np.empty((B, n_total, 2))
-    hi_k = np.empty((B, n_total, 2))
-    lo_k[:, :n_exec] = (lo - d)[:, None, :]
-    hi_k[:, :n_exec] = (hi + d)[:, None, :]
-    if n_total > n_exec:
-        # The envelope is non-increasing: its value at a step's start bounds the step.
-        s = (np.arange(n_total - n_exec, dtype=np.float64) * dt)[None, :]  # (1, S)
-        after_lag = np.maximum(0.0, s - stop.lag)
-        rate = np.array([stop.decel, stop.omega_decel])
-        up = np.maximum(0.0, hi[:, None, :] - rate * after_lag[..., None])  # (B, S, 2)
-        down = np.maximum(0.0, -lo[:, None, :] - rate * after_lag[..., None])
-        if max_curvature is not None:
-            yaw = max_curvature * (np.maximum(up[..., 0], down[..., 0]) + d[0])
-            up[..., 1] = yaw
-            down[..., 1] = yaw
-        lo_k[:, n_exec:] = -down - d
-        hi_k[:, n_exec:] = up + d
-    return 0.5 * (lo_k + hi_k), 0.5 * (hi_k - lo_k)
+    # One compiled loop (shared/reach/_kernels.py): a cycle builds a schedule per robot
+    # and committed command, each ~20 numpy calls on (B, n, 2) arrays otherwise.
+    return _kernels.input_schedule(
+        np.ascontiguousarray(lo, np.float64).reshape(-1, 2), np.ascontiguousarray(hi, np.float64).reshape(-1, 2),
+        float(slack[0]), float(slack[1]), int(n_exec), int(n_total), float(dt), float(stop.lag), float(stop.decel),
+        float(stop.omega_decel), math.nan if max_curvature is None else float(max_curvature))

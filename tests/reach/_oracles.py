@@ -407,3 +407,40 @@ def reference_eta_int(tube: Tube, others: list[tuple[str, Tube]], *, time_agnost
         hit = reference_pairs_intersect(z_self, z_oth, pr, qr)
         np.minimum.at(first, pr[hit], oown[qr[hit]])
     return reference_result(tube, np.where(first < K, first, -1).reshape(B, N), ids)
+
+
+# --------------------------------------------------------------------------
+# input schedules and nominal arcs (stop.py, candidates.py before their compiled loops)
+# --------------------------------------------------------------------------
+
+
+def reference_input_schedule(lo: FloatArray, hi: FloatArray, slack: tuple[float, float], n_exec: int, n_total: int,
+                             dt: float, stop, *, max_curvature: float | None = None  # type: ignore[no-untyped-def]
+                             ) -> tuple[FloatArray, FloatArray]:
+    lo, hi = np.minimum(np.asarray(lo, np.float64), 0.0), np.maximum(np.asarray(hi, np.float64), 0.0)
+    B = lo.shape[0]
+    d = np.asarray(slack, np.float64)
+    lo_k = np.empty((B, n_total, 2))
+    hi_k = np.empty((B, n_total, 2))
+    lo_k[:, :n_exec] = (lo - d)[:, None, :]
+    hi_k[:, :n_exec] = (hi + d)[:, None, :]
+    if n_total > n_exec:
+        s = (np.arange(n_total - n_exec, dtype=np.float64) * dt)[None, :]
+        after_lag = np.maximum(0.0, s - stop.lag)
+        rate = np.array([stop.decel, stop.omega_decel])
+        up = np.maximum(0.0, hi[:, None, :] - rate * after_lag[..., None])
+        down = np.maximum(0.0, -lo[:, None, :] - rate * after_lag[..., None])
+        if max_curvature is not None:
+            yaw = max_curvature * (np.maximum(up[..., 0], down[..., 0]) + d[0])
+            up[..., 1] = yaw
+            down[..., 1] = yaw
+        lo_k[:, n_exec:] = -down - d
+        hi_k[:, n_exec:] = up + d
+    return 0.5 * (lo_k + hi_k), 0.5 * (hi_k - lo_k)
+
+
+def reference_nominal_endpoints(state: FloatArray, inputs: FloatArray, horizon: float) -> FloatArray:
+    v, w = inputs[:, 0], inputs[:, 1]
+    thm = state[2] + 0.5 * w * horizon
+    chord = v * horizon * np.sinc(w * horizon / (2.0 * np.pi))
+    return np.asarray(state[:2] + np.stack([chord * np.cos(thm), chord * np.sin(thm)], axis=-1))

@@ -11,6 +11,8 @@ from _oracles import (
     reference_eta_cor,
     reference_eta_int,
     reference_eta_obs,
+    reference_input_schedule,
+    reference_nominal_endpoints,
     reference_pairs_intersect,
     reference_reduce_girard,
     reference_set_data,
@@ -21,6 +23,7 @@ from shapely.geometry import MultiPolygon, Polygon, box
 
 from shared.reach import ReachInputError, reach_tube
 from shared.reach import _kernels as K
+from shared.reach.candidates import nominal_endpoints
 from shared.reach.predicates import (
     _DIRS,
     PredicateResult,
@@ -33,6 +36,7 @@ from shared.reach.predicates import (
     eta_obs,
     sets_intersect_sets,
 )
+from shared.reach.stop import StopManoeuvre, input_schedule
 from shared.reach.tube import Tube
 from shared.reach.zonotope import reduce_girard_batched
 
@@ -239,3 +243,33 @@ def test_segment_like_sets_on_the_line_of_a_boundary_or_another_set_are_not_hits
     G = np.array([[[0.5], [0.0]]])
     assert not sets_intersect_sets(np.array([[0.0, 0.0]]), G, np.array([[2.0, 0.0]]), G)[0]
     assert sets_intersect_sets(np.array([[0.0, 0.0]]), G, np.array([[1.0, 0.0]]), G)[0]  # end to end: touching
+
+
+@settings(max_examples=200, deadline=None)
+@given(seeds, st.booleans())
+def test_input_schedules_match_the_reference(seed: int, car_like: bool) -> None:
+    rng = np.random.default_rng(seed)
+    B, n_total = int(rng.integers(1, 6)), int(rng.integers(1, 40))
+    n_exec = int(rng.integers(0, n_total + 3))
+    lo, hi = rng.normal(size=(B, 2)), rng.normal(size=(B, 2))
+    if rng.random() < 0.3:
+        lo[rng.random((B, 2)) < 0.5] = 0.0  # on the hull's edge (signed zeros too)
+        hi[rng.random((B, 2)) < 0.5] = -0.0
+    stop = StopManoeuvre(decel=float(rng.uniform(0.1, 3)), omega_decel=float(rng.uniform(0.1, 3)),
+                         lag=float(rng.choice([0.0, rng.uniform(0, 0.5)])))
+    slack = (float(abs(rng.normal()) * 0.1), float(abs(rng.normal()) * 0.1))
+    kappa = float(rng.uniform(0.5, 3)) if car_like else None
+    args = (lo, hi, slack, n_exec, n_total, 1 / 30, stop)
+    new, ref = input_schedule(*args, max_curvature=kappa), reference_input_schedule(*args, max_curvature=kappa)
+    assert _same(new[0], ref[0]) and _same(new[1], ref[1])
+
+
+@settings(max_examples=200, deadline=None)
+@given(seeds)
+def test_nominal_endpoints_match_the_reference(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(int(rng.integers(0, 12)), 2))
+    u[rng.random(u.shape[0]) < 0.3, 1] = 0.0  # straight arcs: sinc at 0
+    q = rng.normal(size=3) * 4
+    T = float(rng.uniform(0.1, 3))
+    assert _same(nominal_endpoints(q, u, T), reference_nominal_endpoints(q, u, T))
