@@ -671,10 +671,12 @@ def girard_reduced(G, kept):
 
 
 @njit
-def input_schedule(lo, hi, slack_v, slack_w, n_exec, n_total, dt, lag, decel, omega_decel, max_curvature):
+def input_schedule(lo, hi, slack_v, slack_w, n_exec, n_total, dt, lag, decel, omega_decel, curvature_limited,
+                   max_curvature):
     """Per-step input centres and half-widths (B, n_total, 2) of stop.input_schedule (same
     operations: the hull with 0, the execution intervals for n_exec steps, then the stop
-    envelope at each step's start). `max_curvature` NaN: none."""
+    envelope at each step's start; the yaw rate bound by `max_curvature` if
+    `curvature_limited`)."""
     B = lo.shape[0]
     centre = np.empty((B, n_total, 2))
     half = np.empty((B, n_total, 2))
@@ -698,7 +700,7 @@ def input_schedule(lo, hi, slack_v, slack_w, n_exec, n_total, dt, lag, decel, om
                 up[1] = _maximum(0.0, hi1 - rate[1] * after_lag)
                 down[0] = _maximum(0.0, -lo0 - rate[0] * after_lag)
                 down[1] = _maximum(0.0, -lo1 - rate[1] * after_lag)
-                if max_curvature == max_curvature:
+                if curvature_limited:
                     yaw = max_curvature * (_maximum(up[0], down[0]) + d[0])
                     up[1] = yaw
                     down[1] = yaw

@@ -115,4 +115,5 @@ def input_schedule(
     return _kernels.input_schedule(
         np.ascontiguousarray(lo, np.float64).reshape(-1, 2), np.ascontiguousarray(hi, np.float64).reshape(-1, 2),
         float(slack[0]), float(slack[1]), int(n_exec), int(n_total), float(dt), float(stop.lag), float(stop.decel),
-        float(stop.omega_decel), math.nan if max_curvature is None else float(max_curvature))
+        float(stop.omega_decel), max_curvature is not None,
+        0.0 if max_curvature is None else float(max_curvature))
