@@ -23,6 +23,7 @@ withholds: none can approve what η_obs, η_cor and η_int refused.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -815,7 +816,7 @@ def robot_bodies(robot_id: str, others: Sequence[tuple[str, Tube]], *,
             continue
         # (from the tube's sets alone, so derived once per tube: every robot of the cycle
         # steers past the same committed tubes)
-        travel, pos, r = tube.memo("first_body", lambda tube=tube: _first_body(tube))
+        travel, pos, r = tube.memo("first_body", functools.partial(_first_body, tube))
         if standing and travel >= STANDING_M:
             continue
         old = out.get(rid)

@@ -64,6 +64,7 @@ def _plain_reals_ok(value: Any, shape: tuple[int | None, ...] | None, min_ndim: 
     tuple/list of equally long such tuples, all finite (and >= 0 with `nonneg`), whose
     shape has at least `min_ndim` axes and ends in `shape`."""
     flat: Any
+    dims: tuple[int, ...]
     if type(value) in (float, int):
         flat, dims = (value,), ()
     elif type(value) not in (tuple, list):

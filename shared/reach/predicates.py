@@ -556,8 +556,8 @@ def eta_int_unchecked(
     boxes = [_tube_box(ot) for _, ot in others]
     olo = np.array([b[0] for b in boxes])
     ohi = np.array([b[1] for b in boxes])
-    missed = ((olo > hi + TOL) | (ohi < lo - TOL)).any(axis=1)
-    near = [j for j, m in enumerate(missed.tolist()) if not m]
+    missed: list[bool] = np.asarray(((olo > hi + TOL) | (ohi < lo - TOL)).any(axis=1)).tolist()
+    near = [j for j, m in enumerate(missed) if not m]
     if not near:
         return _result(tube, np.full((B, N), -1, dtype=np.int64), ids)
     sd_l, ot0_l, ot1_l, sizes = [], [], [], []
