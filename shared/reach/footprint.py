@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from ._errors import ReachInputError
 
-__all__ = ["Disc", "Footprint", "Rectangle", "footprint_generators"]
+__all__ = ["Disc", "Footprint", "Rectangle", "footprint_generators", "heading_free_generators"]
 
 FloatArray = NDArray[np.float64]
 
@@ -85,7 +85,21 @@ def _disc_generators(radius: float, k: int) -> FloatArray:
     length = radius / np.abs(np.sin(ang)).sum()
     # Pad the length by a few ulps so that rounding never makes it inscribed.
     length = float(np.nextafter(length * (1.0 + 4.0 * np.finfo(np.float64).eps), np.inf))
-    return np.stack([np.cos(ang), np.sin(ang)]) * length
+    g = np.stack([np.cos(ang), np.sin(ang)]) * length
+    g.flags.writeable = False
+    return g
+
+
+def heading_free_generators(fp: Footprint) -> FloatArray | None:
+    """(2, k) generators of a footprint whose set is the same at every heading (a Disc, a
+    Rectangle that is not heading-aware: its circumscribed disc), the columns
+    :func:`footprint_generators` gives each set of it; None for a heading-aware
+    Rectangle, whose set depends on the heading interval. Read-only (shared)."""
+    if isinstance(fp, Disc):
+        return _disc_generators(float(fp.radius), int(fp.n_generators))
+    if not fp.heading_aware:
+        return _circumscribed_disc(fp)
+    return None
 
 
 def footprint_generators(fp: Footprint, theta_c: FloatArray, theta_rad: FloatArray) -> FloatArray:
@@ -100,10 +114,8 @@ def footprint_generators(fp: Footprint, theta_c: FloatArray, theta_rad: FloatArr
         g = _disc_generators(float(fp.radius), int(fp.n_generators))
         return np.broadcast_to(g, shape + g.shape)
     d = fp.circumradius
-    kd = int(fp.n_generators)
-    width = max(4, kd)
-    disc = np.zeros((2, width))
-    disc[:, :kd] = _disc_generators(d, kd)
+    width = max(4, int(fp.n_generators))
+    disc = _circumscribed_disc(fp)
     if not fp.heading_aware:
         return np.broadcast_to(disc, shape + disc.shape)
     th = np.asarray(theta_c, np.float64)
@@ -120,6 +132,17 @@ def footprint_generators(fp: Footprint, theta_c: FloatArray, theta_rad: FloatArr
     rect[..., 1, 3] = slack
     use_rect = _area(rect) <= _area(np.broadcast_to(disc, rect.shape))
     return np.where(use_rect[..., None, None], rect, disc)
+
+
+@lru_cache(maxsize=64)
+def _circumscribed_disc(fp: Rectangle) -> FloatArray:
+    """(2, max(4, k)) generators of the disc circumscribing the rectangle, zero-padded to
+    the rectangle's column count (read-only: cached and shared)."""
+    kd = int(fp.n_generators)
+    disc = np.zeros((2, max(4, kd)))
+    disc[:, :kd] = _disc_generators(fp.circumradius, kd)
+    disc.flags.writeable = False
+    return disc
 
 
 def _area(G: FloatArray) -> FloatArray:

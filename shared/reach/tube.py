@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, nonnegative, positive_float, positive_int
 from ._errors import ReachInputError
-from .footprint import Disc, Footprint, Rectangle, footprint_generators
+from .footprint import Disc, Footprint, Rectangle, footprint_generators, heading_free_generators
 from .unicycle import unicycle_sets
 from .zonotope import reduce_girard_batched
 
@@ -374,6 +374,45 @@ def _columns_of(n: int, n_max: int) -> NDArray[np.int64] | None:
     return np.concatenate([np.arange(2 + n), np.arange(2 + n_max, 3 + n_max + n), [3 + 2 * n_max, 4 + 2 * n_max]])
 
 
+def _with_footprints(point_G: FloatArray, ic: FloatArray, iG: FloatArray, n_rows: int,
+                     footprint: Footprint | None | Sequence[tuple[int, Footprint | None]]) -> FloatArray:
+    """The body sets' generators: each row's reduced position generators `point_G`, then
+    its footprint's (zero columns where a row's footprint has fewer, or has none)."""
+    groups = [(n_rows, footprint)] if not isinstance(footprint, Sequence) else list(footprint)
+    spans: dict[Footprint, list[slice]] = {}  # the rows of each distinct footprint
+    start = 0
+    for count, fp in groups:
+        if fp is not None:
+            spans.setdefault(fp, []).append(slice(start, start + count))
+        start += count
+    if not spans:
+        return point_G
+    # A footprint whose set is the same at every heading (a Disc) has the same columns in
+    # every set of its rows; only a heading-aware one needs the sets' heading intervals.
+    fixed: list[tuple[slice, FloatArray]] = []
+    gathered: list[tuple[NDArray[np.int64], FloatArray]] = []
+    heading: tuple[FloatArray, FloatArray] | None = None
+    for fp, sls in spans.items():
+        same = heading_free_generators(fp)
+        if same is not None:
+            fixed.extend((sl, same) for sl in sls)
+            continue
+        if heading is None:  # centre and radius of every set's θ
+            heading = (ic[..., 2], np.abs(iG[..., 2, :]).sum(axis=-1))
+        # one footprint_generators call per distinct footprint (rows gathered, then scattered back)
+        idx = np.concatenate([np.arange(sl.start, sl.stop) for sl in sls])
+        gathered.append((idx, footprint_generators(fp, heading[0][idx], heading[1][idx])))
+    m = point_G.shape[-1]
+    width = max(g.shape[-1] for _, g in [*fixed, *gathered])
+    out = np.zeros(point_G.shape[:-1] + (m + width,))
+    out[..., :m] = point_G
+    for sl, g in fixed:
+        out[sl, ..., m : m + g.shape[-1]] = g
+    for idx, g in gathered:
+        out[idx, ..., m : m + g.shape[-1]] = g
+    return out
+
+
 def _tube_of_sets(
     ic: FloatArray,
     iG: FloatArray,
@@ -393,28 +432,8 @@ def _tube_of_sets(
     else:
         c3, G3 = reduce_girard_batched(ic, iG, max_order)
     pc = ic[..., :2]
-    _, pG = reduce_girard_batched(pc, iG[..., :2, :], pos_generators)
-    point_G = pG
-    groups = [(u.shape[0], footprint)] if not isinstance(footprint, Sequence) else list(footprint)
-    # one footprint_generators call per distinct footprint (rows gathered, then scattered back)
-    rows: dict[Footprint, list[NDArray[np.int64]]] = {}
-    start = 0
-    for count, fp in groups:
-        if fp is not None:
-            rows.setdefault(fp, []).append(np.arange(start, start + count))
-        start += count
-    if rows:
-        th_c = ic[..., 2]
-        th_rad = np.abs(iG[..., 2, :]).sum(axis=-1)
-        blocks = []
-        for fp, idx_list in rows.items():
-            idx = np.concatenate(idx_list)
-            blocks.append((idx, footprint_generators(fp, th_c[idx], th_rad[idx])))
-        width = max(b.shape[-1] for _, b in blocks)
-        fG = np.zeros(pG.shape[:-1] + (width,))
-        for idx, b in blocks:
-            fG[idx, ..., : b.shape[-1]] = b
-        pG = np.concatenate([pG, fG], axis=-1)
+    _, point_G = reduce_girard_batched(pc, iG[..., :2, :], pos_generators)
+    pG = _with_footprints(point_G, ic, iG, u.shape[0], footprint)
     if not (np.isfinite(pc).all() and np.isfinite(pG).all()):
         # An overflow (finite inputs can still overflow: an initial set grown over an age of
         # 1e200 s, σ_θ of 1e155 squared) would give NaN sets, and NaN meets nothing: a team
