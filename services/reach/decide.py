@@ -78,12 +78,12 @@ from shared.reach import (
     nominal_endpoints,
     other_robot_tube,
     plan_candidates,
-    select_best,
     select_yield,
     stop_steps,
     verify_inputs,
     verify_robot,
 )
+from shared.reach.candidates import select_best_unchecked
 from shared.team import RobotConfig
 
 
@@ -625,9 +625,10 @@ def early_hold(rid: str, state: SyncedRobotState | None, *, missing: Sequence[st
 
 
 def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, cfg: ReachSettings, *,
-                  latency: float) -> Decision | RobotRequest:
+                  latency: float, max_steps: int | None = None) -> Decision | RobotRequest:
     """The Decision this robot gets without asking the engine (missing, stale or invalid
-    inputs; a proposal to hold, stop or replan), or the request to verify."""
+    inputs; a proposal to hold, stop or replan), or the request to verify. `max_steps`:
+    `robot.max_tube_steps(inp.state, cfg)`, where the caller has it already."""
     rid = robot.robot_id
     clearance, margin = clearance_of(inp.state, robot, sets)
     risk = risk_score(clearance, margin, cfg)
@@ -635,7 +636,7 @@ def prepare_robot(inp: CycleInputs, robot: RobotModel, sets: RobotSets | None, c
     base = dict(cycle_id=inp.cycle_id, robot_id=rid, stamp=inp.now, sensor_stamp=inp.sensor_stamp,
                 scene_cycle_id=inp.scene.cycle_id if inp.scene else None, risk=risk, clearance_m=clearance,
                 dynamic_scene=dynamic, proposal=inp.proposal.action_for(rid) if inp.proposal else None)
-    horizon = robot.max_tube_steps(inp.state, cfg) * cfg.dt
+    horizon = (robot.max_tube_steps(inp.state, cfg) if max_steps is None else max_steps) * cfg.dt
     reason = fail_closed_reason(inp, cfg, horizon)
     if reason is not None or sets is None:
         return Decision(**base, label=DecisionLabel.HOLD, sigma=Sigma.UNSAFE, verdict=None,
@@ -956,12 +957,17 @@ def centred_choice(result: GateResult, q: tuple[float, float, float], target: tu
     if result.decision != "SAFE" or sets.corridor_shape is None or margin <= 0.0:
         return result
     horizon = cfg.dt * cfg.steps
-    ends = nominal_endpoints(np.asarray(q, np.float64), result.inputs, horizon)
+    state = np.asarray(q, np.float64)
+    ends = nominal_endpoints(state, result.inputs, horizon)
     shape = sets.corridor_shape
     pts = shapely.points(ends)
     margins = np.where(shapely.contains(shape, pts), shapely.distance(sets.corridor_boundary, pts), 0.0)
     penalty = np.maximum(0.0, margin - margins)
-    best = select_best(result.inputs, result.certificates, q, target, horizon=horizon, penalty=penalty)
+    # `select_best` without its argument checks: the inputs and certificates are the
+    # engine's own result, the state and target those the engine was asked about (checked
+    # there, `plan_candidates`), the penalty computed here from them.
+    goal = None if target is None else np.asarray(target, np.float64).reshape(2)
+    best = select_best_unchecked(result.inputs, result.certificates, state, goal, horizon, penalty)
     return result if best is None or best == result.chosen_index else _choose(result, best)
 
 
@@ -1349,9 +1355,9 @@ class TeamGate:
         views = {rid: self.clock_view(rid, st, now) for rid, st in states.items()}
         # Largest age of each robot's state on the server clock (for the initial-set growth
         # and the others' tubes); a robot whose clock cannot be placed is held below.
-        latency = {rid: (state_age_bound(v, now) if clock_reason(v, now, self.cfg) is None else 0.0)
-                   + self.cfg.delivery_allowance_s for rid, v in views.items()}
         unplaced = [rid for rid, v in views.items() if clock_reason(v, now, self.cfg) is not None]
+        latency = {rid: (state_age_bound(v, now) if rid not in unplaced else 0.0)
+                   + self.cfg.delivery_allowance_s for rid, v in views.items()}
         for rid, age in latency.items():
             if states[rid].held is None and not at_most(age, LEDGER_MEMORY_S):
                 states[rid] = states[rid].model_copy(update={"held": "state_older_than_ledger"})
@@ -1385,9 +1391,10 @@ class TeamGate:
                 cycle.early[rid] = held_decision(packet.cycle_id, rid, now, inp.sensor_stamp, trace, hold.reason)
                 continue
             try:
-                sets = self.robot_sets(rid, now, steps=model.max_tube_steps(state, self.cfg),
-                                       scene_shift=view.scene_shift or 0.0, scene_shift_low=view.scene_shift_low)
-                prepared = prepare_robot(inp, model, sets, self.cfg, latency=latency[rid])
+                steps = model.max_tube_steps(state, self.cfg)
+                sets = self.robot_sets(rid, now, steps=steps, scene_shift=view.scene_shift or 0.0,
+                                       scene_shift_low=view.scene_shift_low)
+                prepared = prepare_robot(inp, model, sets, self.cfg, latency=latency[rid], max_steps=steps)
             except Exception as exc:
                 cycle.early[rid] = gate_error(cycle, rid, inp, exc)
                 continue
