@@ -32,6 +32,7 @@ from typing import Protocol
 
 import numpy as np
 import shapely
+from pydantic import TypeAdapter
 from shapely.geometry import LineString, Point
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.geometry.base import BaseGeometry
@@ -559,9 +560,13 @@ APPROACH_M = 0.5
 
 
 def tube_steps(tube: Tube) -> list[StepSet]:
-    d = tube.to_dict(0)
-    return [StepSet(t0=s["t0"], t1=s["t1"], center=tuple(s["center"]),
-                    generators=[tuple(g) for g in s["generators"]]) for s in d["steps"]]
+    """The first candidate's step sets as the Decision carries them: every StepSet
+    validated as its constructor does, in one call for the whole tube."""
+    return _STEP_SETS.validate_python(tube.to_dict(0)["steps"])
+
+
+#: Validates a tube's steps (`tube_steps`): the StepSet model's own validation, in one call.
+_STEP_SETS = TypeAdapter(list[StepSet])
 
 
 @dataclass(frozen=True)
