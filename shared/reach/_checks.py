@@ -96,7 +96,7 @@ def positive_float(value: Any, argument: str) -> float:
         x = float(value)
     except (TypeError, ValueError) as exc:
         raise ReachInputError(argument, "a positive finite number", repr(value)) from exc
-    if not np.isfinite(x) or x <= 0.0:
+    if not math.isfinite(x) or x <= 0.0:  # (x is a Python float: math, not numpy, on a scalar)
         raise ReachInputError(argument, "a positive finite number", repr(value))
     return x
 

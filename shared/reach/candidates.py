@@ -35,6 +35,7 @@ goal: the longest forward chord), ties broken by smaller
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -91,15 +92,32 @@ def generate_candidates(
     vc = positive_float(v_cruise, "v_cruise")
     n = positive_int(n_candidates, "n_candidates")
     g = None if goal is None else as_float_array(goal, "goal", shape=(2,), min_ndim=1).reshape(2)
+    return generate_candidates_unchecked(q, mode, vmax, wmax, vc, g, n, turn_in_place)
+
+
+def generate_candidates_unchecked(
+    q: FloatArray,
+    mode: str,
+    vmax: float,
+    wmax: float,
+    vc: float,
+    g: FloatArray | None,
+    n: int,
+    turn_in_place: bool,
+) -> FloatArray:
+    """Kernel of :func:`generate_candidates` (validated inputs: state (3,), a mode of
+    MODES, positive finite floats, goal (2,) or None, n ≥ 1). For the gate's own requests,
+    whose state, goal and mode `gate._check_request` and whose limits the spec and the
+    config already checked."""
     vc = min(vc, vmax)
     if mode in ("HOLD", "STOP"):
         return np.zeros((1, 2))
     if mode == "REPLAN":
-        w = np.linspace(-0.5, 0.5, n) * wmax if n > 1 else np.zeros(1)
+        w = _fan(-0.5, 0.5, n, 0.0) * wmax
         return np.stack([np.zeros(n), w], axis=-1)
     if mode == "YIELD":
         return _yield_candidates(vc, wmax, turn_in_place)
-    fan = np.linspace(-1.0, 1.0, n) if n > 1 else np.zeros(1)
+    fan = _fan(-1.0, 1.0, n, 0.0)
     if mode == "PROCEED":
         v, spread, base = vc, 0.25, None
     elif mode == "AVOID_AND_PROCEED":
@@ -109,7 +127,7 @@ def generate_candidates(
     else:
         v = 0.5 * vc
         side = 1.0 if mode == "TURN_LEFT" else -1.0
-        base = side * (np.linspace(0.1, 1.0, n) if n > 1 else np.ones(1))
+        base = side * _fan(0.1, 1.0, n, 1.0)
         spread = 0.0
     kmax = wmax / v
     if base is None:
@@ -124,6 +142,16 @@ def generate_candidates(
         u[0] = (0.0, -0.5 * wmax)
         u[-1] = (0.0, 0.5 * wmax)
     return u
+
+
+@functools.lru_cache(maxsize=32)
+def _fan(lo: float, hi: float, n: int, single: float) -> FloatArray:
+    """linspace(lo, hi, n), or [single] for n = 1: the fan offsets of a mode, the same
+    few for every robot and cycle, so computed once each. Read-only (shared by every
+    caller; each result is a new array computed from it)."""
+    fan = np.linspace(lo, hi, n) if n > 1 else np.full(1, single)
+    fan.flags.writeable = False
+    return fan
 
 
 def _yield_candidates(vc: float, wmax: float, turn_in_place: bool) -> FloatArray:

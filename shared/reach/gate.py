@@ -12,6 +12,7 @@ Frames and units: world frame, metres, radians, seconds (absolute times).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,7 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._checks import as_float_array, check_finite, positive_float, positive_int
 from ._errors import ReachInputError
-from .candidates import MODES, generate_candidates, select_best_unchecked
+from .candidates import MODES, generate_candidates_unchecked, select_best_unchecked
 from .decision import REPLAN, SAFE, STOP, Certificate, certify
 from .footprint import Disc, Rectangle
 from .predicates import (
@@ -339,7 +340,7 @@ def _finite_time(t: Any, argument: str) -> float:
         x = float(t)
     except (TypeError, ValueError) as exc:
         raise ReachInputError(argument, "a finite time in seconds", repr(t)) from exc
-    if not np.isfinite(x):
+    if not math.isfinite(x):
         raise ReachInputError(argument, "a finite time in seconds", repr(t))
     return x
 
@@ -347,19 +348,15 @@ def _finite_time(t: Any, argument: str) -> float:
 def _candidate_batch(
     reqs: Sequence[tuple[FloatArray, RobotReachSpec, str, FloatArray | None]], config: ReachConfig
 ) -> tuple[list[FloatArray], dict[str, Any]]:
-    """Candidate inputs per robot and the stacked per-candidate tube arguments."""
+    """Candidate inputs per robot and the stacked per-candidate tube arguments.
+
+    `reqs` are checked requests (`_check_request`: state (3,), mode, goal), of specs and a
+    config that validated their limits and `n_candidates` when they were built, so the
+    candidates are generated without checking them again."""
     rows = []
     for q, spec, mode, g in reqs:
-        u = generate_candidates(
-            q,
-            mode,
-            v_max=spec.v_max,
-            omega_max=spec.omega_max,
-            v_cruise=spec.v_cruise,
-            goal=g,
-            n_candidates=config.n_candidates,
-            turn_in_place=spec.max_curvature is None,
-        )
+        u = generate_candidates_unchecked(q, mode, float(spec.v_max), float(spec.omega_max), float(spec.v_cruise),
+                                          g, int(config.n_candidates), spec.max_curvature is None)
         rows.append((np.broadcast_to(q, (u.shape[0], 3)), spec, u))
     return _input_batch(rows, config)
 
@@ -740,6 +737,8 @@ def plan_candidates(
     not depend on the other robots, which is what lets a team's cycle compute them all at
     once and then evaluate robots one after another against committed tubes that change
     as robots are approved."""
+    if not isinstance(config, ReachConfig):
+        raise ReachInputError("config", "a ReachConfig", type(config).__name__)
     reqs = []
     for i, item in enumerate(requests):
         if not (isinstance(item, tuple) and len(item) == 4):
