@@ -336,6 +336,7 @@ def committed_tubes_for(
     now: float,
     latency: Mapping[str, float],
     cfg: ReachSettings,
+    specs: Mapping[str, RobotReachSpec] | None = None,
 ) -> dict[str, list[Tube]]:
     """Every robot's committed tubes for this cycle, computed once and shared by all the
     robots verified against it (issue 16: not once per pair): the robot executes any
@@ -351,7 +352,12 @@ def committed_tubes_for(
     sound whatever the age, because after that expiry a robot without a fresh SAFE
     command performs its stop manoeuvre (DESIGN rule 6) and the gate approves nothing
     for a held robot. A robot whose state is not in `states` gets no tube: it cannot be
-    placed, and the caller holds every robot then (`robot_unplaced`)."""
+    placed, and the caller holds every robot then (`robot_unplaced`).
+
+    `specs`: robots' envelopes this cycle already built (`RobotRequest.spec`, by
+    `reach_spec` from the same state, latency and ledger entries), used instead of a new
+    one. The same tube: such a spec also holds the entries' commands in `executing`, and
+    those are among the commands whose hull the committed tube covers anyway."""
     rc = reach_config(cfg)
     out: dict[str, list[Tube]] = {}
     batch: list[tuple[str, tuple[tuple[float, float, float], RobotReachSpec, list[tuple[float, float]], float]]] = []
@@ -360,7 +366,9 @@ def committed_tubes_for(
         if state is None:
             continue
         entries = list(executing.get(rid) or [])
-        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg, [e.u for e in entries]))
+        spec = specs.get(rid) if specs is not None else None
+        if spec is None:
+            spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg, [e.u for e in entries]))
         q = (state.pose.x, state.pose.y, state.pose.theta)
         inputs = [e.u for e in entries] + (held_inputs(model) if state.held is not None else [])
         if model.stop is None:
@@ -1436,7 +1444,8 @@ class TeamGate:
             return {}, {}
         try:
             committed = committed_tubes_for(self.robots, cycle.states, cycle.executing, now=cycle.now,
-                                            latency=cycle.latency, cfg=self.cfg)
+                                            latency=cycle.latency, cfg=self.cfg,
+                                            specs={rid: r.spec for rid, r in cycle.requests.items()})
             for rid, request in cycle.requests.items():
                 request = steer_request(request, self.robots[rid], cycle.sets[rid], others_of(rid, committed),
                                         self.cfg)
