@@ -230,9 +230,9 @@ def test_a_robot_held_by_sync_holds_alone_and_stays_in_the_others_view_with_its_
     seen_states: list[Any] = []
     real = reach_decide.committed_tubes_for
 
-    def recording(robots, states, executing, *, now, latency, cfg):
+    def recording(robots, states, executing, *, now, latency, cfg, specs=None):
         seen_states.append((dict(states), dict(latency), now))
-        return real(robots, states, executing, now=now, latency=latency, cfg=cfg)
+        return real(robots, states, executing, now=now, latency=latency, cfg=cfg, specs=specs)
 
     monkeypatch.setattr(reach_decide, "committed_tubes_for", recording)
     held = "stale_input: newest svea/odom is 0.800s old > max_age 0.25s"
@@ -275,9 +275,9 @@ def test_every_robots_tubes_start_at_the_instant_its_latency_is_measured_at(lab,
     starts: list[float] = []
     real, real_plan = reach_decide.committed_tubes_for, reach_decide.plan_candidates
 
-    def recording(robots, states, executing, *, now, latency, cfg):
+    def recording(robots, states, executing, *, now, latency, cfg, specs=None):
         got.append((now, dict(latency)))
-        return real(robots, states, executing, now=now, latency=latency, cfg=cfg)
+        return real(robots, states, executing, now=now, latency=latency, cfg=cfg, specs=specs)
 
     def planning(requests, config, *, t_now):
         starts.append(t_now)
