@@ -534,11 +534,10 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
     point on the line: it enters a doorway lined up, not at an angle."""
     if len(path) < 2:
         return None
-    line = LineString(path)
+    line, corner_s = _path_line(np.asarray(path, np.float64).tobytes())
     s0 = line.project(Point(here))
     s = s0 + lookahead
-    for a, b, c in zip(path, path[1:], path[2:], strict=False):
-        sb = line.project(Point(b))
+    for a, b, c, sb in zip(path, path[1:], path[2:], corner_s, strict=False):
         if not s0 < sb < s or math.dist(here, b) <= CORNER_REACHED_M:
             continue
         h1 = math.atan2(b[1] - a[1], b[0] - a[0])
@@ -554,6 +553,17 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
             return (float(b[0]), float(b[1]))
     p = line.interpolate(min(s, line.length))
     return (float(p.x), float(p.y))
+
+
+@functools.lru_cache(maxsize=64)
+def _path_line(vertices: bytes) -> tuple[LineString, tuple[float, ...]]:
+    """A candidate path, its (K, 2) float64 vertices as bytes, as a line, and where along
+    it each inner vertex projects (for `path_target`): the same path for every cycle of a
+    scene, so built once per path. Keyed by the vertices' exact bits (not float equality,
+    which would merge −0.0 and 0.0); the line is immutable."""
+    path = np.frombuffer(vertices, np.float64).reshape(-1, 2)
+    line = LineString(path)
+    return line, tuple(line.project(Point(b)) for b in path[1:-1])
 
 
 #: The CREEP fallback is tried only by a robot measured no faster than this (m/s).
