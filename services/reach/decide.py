@@ -336,6 +336,7 @@ def committed_tubes_for(
     now: float,
     latency: Mapping[str, float],
     cfg: ReachSettings,
+    specs: Mapping[str, RobotReachSpec] | None = None,
 ) -> dict[str, list[Tube]]:
     """Every robot's committed tubes for this cycle, computed once and shared by all the
     robots verified against it (issue 16: not once per pair): the robot executes any
@@ -351,7 +352,12 @@ def committed_tubes_for(
     sound whatever the age, because after that expiry a robot without a fresh SAFE
     command performs its stop manoeuvre (DESIGN rule 6) and the gate approves nothing
     for a held robot. A robot whose state is not in `states` gets no tube: it cannot be
-    placed, and the caller holds every robot then (`robot_unplaced`)."""
+    placed, and the caller holds every robot then (`robot_unplaced`).
+
+    `specs`: robots' envelopes this cycle already built (`RobotRequest.spec`, by
+    `reach_spec` from the same state, latency and ledger entries), used instead of a new
+    one. The same tube: such a spec also holds the entries' commands in `executing`, and
+    those are among the commands whose hull the committed tube covers anyway."""
     rc = reach_config(cfg)
     out: dict[str, list[Tube]] = {}
     batch: list[tuple[str, tuple[tuple[float, float, float], RobotReachSpec, list[tuple[float, float]], float]]] = []
@@ -360,7 +366,9 @@ def committed_tubes_for(
         if state is None:
             continue
         entries = list(executing.get(rid) or [])
-        spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg, [e.u for e in entries]))
+        spec = specs.get(rid) if specs is not None else None
+        if spec is None:
+            spec = reach_spec(model, state, initial_radius(state, model, latency[rid], cfg, [e.u for e in entries]))
         q = (state.pose.x, state.pose.y, state.pose.theta)
         inputs = [e.u for e in entries] + (held_inputs(model) if state.held is not None else [])
         if model.stop is None:
@@ -526,11 +534,10 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
     point on the line: it enters a doorway lined up, not at an angle."""
     if len(path) < 2:
         return None
-    line = LineString(path)
+    line, corner_s = _path_line(np.asarray(path, np.float64).tobytes())
     s0 = line.project(Point(here))
     s = s0 + lookahead
-    for a, b, c in zip(path, path[1:], path[2:], strict=False):
-        sb = line.project(Point(b))
+    for a, b, c, sb in zip(path, path[1:], path[2:], corner_s, strict=False):
         if not s0 < sb < s or math.dist(here, b) <= CORNER_REACHED_M:
             continue
         h1 = math.atan2(b[1] - a[1], b[0] - a[0])
@@ -546,6 +553,17 @@ def path_target(path: Sequence[tuple[float, float]], here: tuple[float, float], 
             return (float(b[0]), float(b[1]))
     p = line.interpolate(min(s, line.length))
     return (float(p.x), float(p.y))
+
+
+@functools.lru_cache(maxsize=64)
+def _path_line(vertices: bytes) -> tuple[LineString, tuple[float, ...]]:
+    """A candidate path, its (K, 2) float64 vertices as bytes, as a line, and where along
+    it each inner vertex projects (for `path_target`): the same path for every cycle of a
+    scene, so built once per path. Keyed by the vertices' exact bits (not float equality,
+    which would merge −0.0 and 0.0); the line is immutable."""
+    path = np.frombuffer(vertices, np.float64).reshape(-1, 2)
+    line = LineString(path)
+    return line, tuple(line.project(Point(b)) for b in path[1:-1])
 
 
 #: The CREEP fallback is tried only by a robot measured no faster than this (m/s).
@@ -1436,7 +1454,8 @@ class TeamGate:
             return {}, {}
         try:
             committed = committed_tubes_for(self.robots, cycle.states, cycle.executing, now=cycle.now,
-                                            latency=cycle.latency, cfg=self.cfg)
+                                            latency=cycle.latency, cfg=self.cfg,
+                                            specs={rid: r.spec for rid, r in cycle.requests.items()})
             for rid, request in cycle.requests.items():
                 request = steer_request(request, self.robots[rid], cycle.sets[rid], others_of(rid, committed),
                                         self.cfg)
