@@ -324,18 +324,21 @@ def _sets_meet(p, q, c1, N1, G1, h1, s1, c2, N2, G2, h2, s2, dirs, tol, buf1, bu
     for i in range(dirs.shape[0]):
         if not abs(dx * dirs[i, 0] + dy * dirs[i, 1]) <= s1[p, i] + s2[q, i] + tol:
             return False
-    m1, m2 = G1.shape[2], G2.shape[2]
-    for i in range(m1):
-        nx, ny = N1[p, i, 0], N1[p, i, 1]
-        for j in range(m2):
-            buf2[j] = abs(nx * G2[q, 0, j] + ny * G2[q, 1, j])
-        if not abs(nx * dx + ny * dy) <= h1[p, i] + pairwise_sum(buf2, m2) + tol:
-            return False
-    for i in range(m2):
-        nx, ny = N2[q, i, 0], N2[q, i, 1]
-        for j in range(m1):
-            buf1[j] = abs(nx * G1[p, 0, j] + ny * G1[p, 1, j])
-        if not abs(nx * dx + ny * dy) <= h2[q, i] + pairwise_sum(buf1, m1) + tol:
+    return (_facets_hold(p, N1, h1, q, G2, dx, dy, tol, buf2)
+            and _facets_hold(q, N2, h2, p, G1, dx, dy, tol, buf1))
+
+
+@njit
+def _facets_hold(k, N, h, other, G, dx, dy, tol, buf):
+    """Along every facet normal n of set k (supports h): |n·d| ≤ h_k(n) + Σ_j |n·g_j| over
+    the generators of set `other` (its support along n), + tol. `buf` holds the terms, so
+    the sum runs in numpy's pairwise order."""
+    m = G.shape[2]
+    for i in range(N.shape[1]):
+        nx, ny = N[k, i, 0], N[k, i, 1]
+        for j in range(m):
+            buf[j] = abs(nx * G[other, 0, j] + ny * G[other, 1, j])
+        if not abs(nx * dx + ny * dy) <= h[k, i] + pairwise_sum(buf, m) + tol:
             return False
     return True
 
