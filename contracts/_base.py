@@ -15,7 +15,6 @@ never hold one.
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Annotated, Any, ClassVar, Self
 
@@ -37,14 +36,16 @@ def refuse_non_finite(value: Any, where: str = "") -> Any:
     """Walk a free-form JSON value (dicts, lists, numbers) and refuse NaN/±Inf anywhere.
 
     For the few contract fields that carry free-form data (a decision's certificate).
-    The C encoder checks the whole value first (a certificate has hundreds of numbers and
-    is built every cycle for every robot); only a refused value is walked, to name where."""
+    A compiled encoder checks the whole value first (a certificate has hundreds of numbers
+    and is built every cycle for every robot): orjson writes every non-finite float as
+    `null`, so output without `null` in it held none. Anything else (a `null` token or
+    the text "null", a type orjson does not take) is walked, which decides and names where."""
     if not where:
         try:
-            json.dumps(value, allow_nan=False)
-            return value
-        except (TypeError, ValueError):
-            pass  # not JSON as such (walked below: only non-finite floats are refused) or non-finite
+            if b"null" not in orjson.dumps(value):
+                return value
+        except TypeError:
+            pass  # not JSON as such: walked below (only non-finite floats are refused)
     return _walk_non_finite(value, where)
 
 
@@ -69,7 +70,9 @@ class Contract(BaseModel):
     schema_name: ClassVar[str] = ""
 
     def to_bytes(self) -> bytes:
-        return orjson.dumps(self.model_dump(mode="json"))
+        # pydantic's own JSON writer: the bytes `orjson.dumps(self.model_dump(mode="json"))`
+        # gave, without building the dict first (tests/contracts: same bytes).
+        return self.__pydantic_serializer__.to_json(self)
 
     @classmethod
     def from_bytes(cls, payload: bytes | str) -> Self:

@@ -80,7 +80,6 @@ from shared.reach import (
     other_robot_tube,
     plan_candidates,
     select_yield,
-    stop_steps,
     verify_inputs,
     verify_robot,
 )
@@ -109,7 +108,9 @@ class RobotModel:
         c = self.config
         v = max(c.v_max, abs(state.v))
         w = max(c.omega_max, abs(state.omega))
-        stop = stop_steps([[-v, -w]], [[v, w]], self.stop, cfg.dt, car_like=c.max_curvature is not None)
+        # `stop_steps` of the one hull [−(v, ω), (v, ω)], in scalars: the same operations.
+        longest = self.stop.duration(v, w, car_like=c.max_curvature is not None)
+        stop = int(math.ceil(longest / cfg.dt - 1e-9))
         commit = commit_steps(cfg)
         if commit is not None:
             return commit + stop
@@ -1359,6 +1360,9 @@ class TeamGate:
             corridor_shape = unary_union([to_shapely(p) for p in parts])
             if not corridor_shape.is_empty:
                 corridor = compile_corridor(corridor_shape)
+                # Asked every cycle whether points lie inside it, and how far from its
+                # edge (steering, centring, clearance): prepared once per scene.
+                shapely.prepare(corridor_shape)
         sets = RobotSets(obstacles=obstacles, obstacle_ids=ids, corridor=corridor,
                          raw_footprints=tuple(to_shapely(o.footprint) for o in scene.obstacles),
                          corridor_shape=corridor_shape if corridor is not None else None)

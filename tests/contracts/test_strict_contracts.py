@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
+import numpy as np
 import pytest
 from pydantic import ValidationError
 
@@ -122,3 +123,33 @@ def test_a_decision_certificate_carrying_nan_is_refused():
         Decision.model_validate({**base, "certificate": {"violations": [{"t1": float("inf")}]}})
     with pytest.raises(ValidationError):
         Decision.model_validate_json(json.dumps(base | {"certificate": {"a": [1.0]}}).replace("1.0]", "NaN]"))
+
+
+@pytest.mark.parametrize("cert", [
+    {"note": "null", "v": [float("nan")]},  # the text "null" beside a NaN: walked, refused
+    {"t1": None, "deep": {"x": [[0.1, float("-inf")]]}},  # a JSON null beside an -inf
+    {"v": [np.float64("nan")]},  # a numpy scalar
+])
+def test_every_certificate_the_fast_check_cannot_clear_is_walked_and_a_non_finite_refused(cert):
+    from contracts import Decision
+
+    base = {"cycle_id": 1, "robot_id": "go2", "stamp": 1.0, "label": "WAIT", "sigma": "UNSAFE",
+            "verdict": None, "reason": "x", "sensor_stamp": 1.0}
+    with pytest.raises(ValidationError):
+        Decision.model_validate({**base, "certificate": cert})
+    finite = json.loads(json.dumps(cert).replace("NaN", "1.5").replace("-Infinity", "2.5"))
+    assert Decision.model_validate({**base, "certificate": finite}).certificate == finite
+
+
+def test_contract_bytes_are_the_json_of_the_contract_dict():
+    """`to_bytes` writes with pydantic's serializer: the same bytes as orjson of the dict
+    (floats included: shortest round-trip form either way)."""
+    import orjson
+
+    rng = np.random.default_rng(3)
+    xs = [float(x) for x in np.concatenate([rng.uniform(-1e3, 1e3, 500), 10.0 ** rng.uniform(-30, 30, 500)])]
+    xs += [0.0, -0.0, 1e-7, 1e16, 5e-324, 1.7976931348623157e308, 0.1, 1 / 3, 1e21, 1e22]
+    odom = Odometry.model_validate({"robot_id": "go2", "seq": 1, "stamp": 1.0, "x": 0.1, "y": -2.5e-8,
+                                    "theta": 1 / 3, "v": 1e-7, "omega": -0.0})
+    for o in [odom, *(odom.model_copy(update={"stamp": x}) for x in xs)]:
+        assert o.to_bytes() == orjson.dumps(o.model_dump(mode="json"))
