@@ -15,6 +15,7 @@ never hold one.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Annotated, Any, ClassVar, Self
 
@@ -36,17 +37,25 @@ def refuse_non_finite(value: Any, where: str = "") -> Any:
     """Walk a free-form JSON value (dicts, lists, numbers) and refuse NaN/±Inf anywhere.
 
     For the few contract fields that carry free-form data (a decision's certificate).
-    A compiled encoder checks the whole value first (a certificate has hundreds of numbers
+    Compiled encoders check the whole value first (a certificate has hundreds of numbers
     and is built every cycle for every robot): orjson writes every non-finite float as
-    `null`, so output without `null` in it held none. Anything else (a `null` token or
-    the text "null", a type orjson does not take) is walked, which decides and names where."""
+    `null`, so its output without `null` held none (about 3 µs); output with a `null`
+    (a None, or the text) goes to the strict C encoder, which refuses a non-finite float
+    (about 30 µs). Only a value neither clears (or not JSON as such) is walked, which
+    decides and names where."""
     if not where:
         try:
             if b"null" not in orjson.dumps(value):
                 return value
-        except TypeError:
-            pass  # not JSON as such: walked below (only non-finite floats are refused)
+            _STRICT_JSON.encode(value)
+            return value
+        except (TypeError, ValueError):
+            pass  # non-finite, or not JSON as such: walked below (only non-finite floats are refused)
     return _walk_non_finite(value, where)
+
+
+#: `refuse_non_finite`'s strict encoder, built once (`json.dumps` builds one per call).
+_STRICT_JSON = json.JSONEncoder(allow_nan=False, check_circular=False, separators=(",", ":"))
 
 
 def _walk_non_finite(value: Any, where: str) -> Any:

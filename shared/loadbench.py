@@ -13,7 +13,14 @@ Measured (after a warm-up, over `--seconds`):
 - `in_time_pct`: the share of those command packets that arrived within their own
   T_valid of the state they were computed from (what a robot could still act on: a
   command older than that is refused as stale). A high decision rate on old packets
-  shows here, not in `decision_rate_hz`.
+  shows here, not in `decision_rate_hz`;
+- `translating_pct`, `withheld`: the share of decisions that approve driving (a moving
+  label with v ≠ 0), and the others by reason: a fast gate for a team that stands still
+  is not the load this bench is about, and this says which it measured.
+
+The monitor reads only the fields it measures from each payload (orjson, no contract
+validation): it shares the cores with what it measures, and the robots' agents validate
+every command they act on anyway.
 
 The robots live in one extra process (`python -m shared.loadbench robots ...`): on a real
 team every robot has its own computer, so their agents are kept off the server's process
@@ -37,9 +44,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import orjson
 import yaml
 
-from contracts import CommandPacket, Decision
+from contracts import DecisionLabel
 from contracts import topics as T
 from services.agent.service import RobotAgent, agent_will
 from services.agent.transport import PahoBus
@@ -82,6 +90,10 @@ def team_scenario(n: int) -> dict[str, Any]:
         "rate_hz": 30, "seed": 1,
         "walls": [{"segment": [hall[i], hall[(i + 1) % 4]]} for i in range(4)],
         "floor": [{"name": "hall", "polygon": hall}],
+        # The hall is the lab's mapped floor, with nobody in it (the site rule the paper's
+        # trials declare): without a map the SVEAs would only ever wait for the Go2 to look
+        # at their lanes (`unobserved_space`), and a team standing still is not the load.
+        "map": {"known_free": [hall], "known_objects": "all", "known_free_clears_people": True},
         "robots": robots,
     }
 
@@ -95,7 +107,10 @@ class Recorder:
         self.lock = threading.Lock()
         self.measuring = False
         self.seen: set[str] = set()
-        self.decisions: dict[tuple[str, int], Decision] = {}
+        #: (robot, cycle) of every measured decision → does it approve driving (v ≠ 0)?
+        self.decisions: dict[tuple[str, int], bool] = {}
+        #: Measured decisions that do not, by reason (the part before ':').
+        self.withheld: dict[str, int] = {}
         self.commands: dict[tuple[str, int], float] = {}
         self.e2e: list[float] = []
         self.in_time: list[bool] = []
@@ -111,27 +126,32 @@ class Recorder:
     def _on_message(self, client: Any, userdata: Any, msg: Any) -> None:
         now = time.time()
         if msg.topic.startswith("reachgate/pipeline/decision/"):
-            d = Decision.from_bytes(msg.payload)
-            self.seen.add(d.robot_id)
+            d = orjson.loads(msg.payload)
+            self.seen.add(d["robot_id"])
             if not self.measuring:
                 return
+            drives = DecisionLabel(d["label"]).moves and d["u_safe"]["v"] != 0.0
             with self.lock:
-                self.decisions[(d.robot_id, d.cycle_id)] = d
-                m = d.trace.marks
+                self.decisions[(d["robot_id"], d["cycle_id"])] = drives
+                if not drives:
+                    reason = d["reason"].split(":", 1)[0]
+                    self.withheld[reason] = self.withheld.get(reason, 0) + 1
+                m = d["trace"]["marks"]
                 if "reach_in" in m and "reach_out" in m:
                     self.gate.append((m["reach_out"] - m["reach_in"]) * 1e3)
         else:
-            p = CommandPacket.from_bytes(msg.payload)
-            if "reach_out" not in p.trace.marks:
+            p = orjson.loads(msg.payload)
+            m = p["trace"]["marks"]
+            if "reach_out" not in m:
                 return  # a HOLD for a failure event, not a decision
             with self.lock:
                 # Commands are kept after the window too: the last decisions' commands are
                 # still on their way when it closes.
-                self.commands[(p.robot_id, p.cycle_id)] = now
-                if self.measuring and "sensor" in p.trace.marks:
-                    age = now - p.trace.marks["sensor"]
+                self.commands[(p["robot_id"], p["cycle_id"])] = now
+                if self.measuring and "sensor" in m:
+                    age = now - m["sensor"]
                     self.e2e.append(age * 1e3)
-                    self.in_time.append(age <= p.T_valid)
+                    self.in_time.append(age <= p["T_valid"])
 
     def close(self) -> None:
         self._client.loop_stop()
@@ -227,6 +247,8 @@ def run_load(n: int, seconds: float, *, warmup: float = 90.0, settle: float = 3.
             "rss_growth_pct": round(max(growth, default=0.0), 2),
             "lost_commands": lost,
             "in_time_pct": round(100.0 * statistics.fmean(rec.in_time), 1) if rec.in_time else 0.0,
+            "translating_pct": round(100.0 * statistics.fmean(rec.decisions.values()), 1) if rec.decisions else 0.0,
+            "withheld": dict(sorted(rec.withheld.items(), key=lambda kv: -kv[1])),
             "decisions_per_robot": per_robot,
             "restarts": restarts,
             "logs": str(tmp),

@@ -26,6 +26,11 @@ def test_bench_load_prints_the_promised_keys_from_a_real_stack(tmp_path: Path):
     assert res["robots"] == 3
     assert res["decision_rate_hz"] > 0 and res["e2e_p50_ms"] > 0  # decisions flowed to every robot
     assert res["decision_rate_min_hz"] > 0
+    # The team drives: the load is the gate's work for moving robots, not for a team that
+    # waits (before the hall was the bench's site map, every SVEA waited on
+    # `unobserved_space` and this was 0).
+    assert res["translating_pct"] > 20.0, res["withheld"]
+    assert "unobserved_space" not in res["withheld"], res["withheld"]
     # The robots' agents and every service ran as separate processes with their own logs.
     for name in ("sync", "scene", "geometry", "reasoner", "reach", "command", "robots"):
         assert (tmp_path / f"{name}.log").exists(), name
