@@ -24,6 +24,10 @@ __all__ = ["at_least", "at_most", "finite", "in_range"]
 def finite(*values: object) -> bool:
     """True only when every value is a finite real number (not a bool, not None)."""
     for x in values:
+        if type(x) is float:  # nearly every call: decided without the ABC check below
+            if not math.isfinite(x):
+                return False
+            continue
         if isinstance(x, bool) or not isinstance(x, Real):
             return False
         if not math.isfinite(float(x)):

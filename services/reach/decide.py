@@ -58,7 +58,7 @@ from contracts import (
 from services.reach.settings import ReachSettings
 from services.reach.stepwise import StepwiseInflation
 from shared.clock_offset import ClockOffsetEstimator, OffsetBounds
-from shared.geometry.polygons import to_shapely
+from shared.geometry.polygons import to_shapely_many
 from shared.geometry.ways import way_ahead
 from shared.limits import at_least, at_most
 from shared.reach import (
@@ -1203,6 +1203,8 @@ class TeamGate:
         #: The reasoner's failure that withdrew the last proposal (None: none withdrawn).
         self.proposal_invalid: str | None = None
         self._static_sets: dict[tuple[int, str], RobotSets] = {}
+        #: (scene cycle id, its obstacles' footprints) (`_scene_footprints`).
+        self._footprints: tuple[int, tuple[ShapelyPolygon, ...]] | None = None
         self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
         #: Per robot, when it was last withheld by anything but a reasoner's hold
@@ -1235,6 +1237,13 @@ class TeamGate:
         """Drop the sets compiled for the scenes so far (a new scene replaces them)."""
         self._static_sets.clear()
         self._inflation.clear()
+        self._footprints = None
+
+    def _scene_footprints(self, scene: GeometricScene) -> tuple[ShapelyPolygon, ...]:
+        """Every obstacle's footprint in `scene`, the same for every robot: built once."""
+        if self._footprints is None or self._footprints[0] != scene.cycle_id:
+            self._footprints = (scene.cycle_id, tuple(to_shapely_many([o.footprint for o in scene.obstacles])))
+        return self._footprints[1]
 
     def proposal_arrived(self, proposal: Proposal, now: float) -> str | None:
         """Take the proposal, or say why not (`future_proposal`: stamped further ahead of
@@ -1352,19 +1361,19 @@ class TeamGate:
             obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(
                 now, steps or self.cfg.steps, scene_shift, scene_shift_low)
         else:
-            obstacles = compile_obstacles([to_shapely(rc.inflated[o.obstacle_id]) for o in members])
+            obstacles = compile_obstacles(to_shapely_many([rc.inflated[o.obstacle_id] for o in members]))
         corridor_shape = None
         corridor = None
         if rc.corridor is not None:
             parts = rc.corridor if isinstance(rc.corridor, list) else [rc.corridor]
-            corridor_shape = unary_union([to_shapely(p) for p in parts])
+            corridor_shape = unary_union(to_shapely_many(parts))
             if not corridor_shape.is_empty:
                 corridor = compile_corridor(corridor_shape)
                 # Asked every cycle whether points lie inside it, and how far from its
                 # edge (steering, centring, clearance): prepared once per scene.
                 shapely.prepare(corridor_shape)
         sets = RobotSets(obstacles=obstacles, obstacle_ids=ids, corridor=corridor,
-                         raw_footprints=tuple(to_shapely(o.footprint) for o in scene.obstacles),
+                         raw_footprints=self._scene_footprints(scene),
                          corridor_shape=corridor_shape if corridor is not None else None)
         self._static_sets[key] = sets
         return sets

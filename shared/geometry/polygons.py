@@ -9,7 +9,7 @@ from __future__ import annotations
 import functools
 import math
 import weakref
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Sequence
 from functools import lru_cache
 from typing import Any, TypeAlias
 
@@ -32,6 +32,23 @@ class DegeneratePolygon(ValueError):
 
 def to_shapely(poly: Polygon) -> shapely.Polygon:
     return shapely.Polygon(poly.exterior, poly.holes)
+
+
+def to_shapely_many(polys: Sequence[Polygon]) -> list[shapely.Polygon]:
+    """`to_shapely` of each, in order: polygons without holes in one vectorised call (the
+    same rings, closed as shapely closes them), the rest one by one. For the sets the
+    reach gate builds for every robot at every new scene."""
+    out: list[shapely.Polygon | None] = [None] * len(polys)
+    plain = [i for i, p in enumerate(polys) if not p.holes]
+    if plain:
+        coords = np.concatenate([np.asarray(polys[i].exterior, dtype=np.float64) for i in plain])
+        ring = np.repeat(np.arange(len(plain)), [len(polys[i].exterior) for i in plain])
+        for i, g in zip(plain, shapely.polygons(shapely.linearrings(coords, indices=ring)), strict=True):
+            out[i] = g
+    for i, p in enumerate(polys):
+        if p.holes:
+            out[i] = to_shapely(p)
+    return out  # type: ignore[return-value]
 
 
 def polygon_contract(poly: shapely.Polygon) -> Polygon:

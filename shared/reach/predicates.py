@@ -179,6 +179,42 @@ def _ring_segments(rings: Iterable[FloatArray]) -> tuple[FloatArray, FloatArray]
     return a[keep], b[keep]
 
 
+def _shapely_segments(geoms: Sequence[Any], argument: str) -> tuple[FloatArray, FloatArray, IntArray, FloatArray, FloatArray]:
+    """Boundary segments (a, b, owner) and bounding boxes (lo, hi) of shapely Polygons and
+    MultiPolygons, every ring of every one in a few vectorised calls: the same segments,
+    in the same order, as `_rings_of` + `_ring_segments` one polygon at a time (each
+    ring's coordinates as GEOS holds them, closed: a = all but the last, b = all but the
+    first, which is `np.roll(ring, -1)` of the ring without its closing vertex). A
+    geometry that `_rings_of` refuses is refused by it, with its error."""
+    arr = np.empty(len(geoms), dtype=object)
+    arr[:] = list(geoms)
+    bad = shapely.is_empty(arr) | ~shapely.is_valid(arr)
+    bad |= ~bad & ~(shapely.area(arr) > 0)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        _rings_of(geoms[i], argument.format(i=i))  # raises, naming the geometry and why
+        raise ReachInputError(argument.format(i=i), "a valid, non-empty polygon with positive area",
+                              shapely.is_valid_reason(geoms[i]))
+    parts, part_owner = shapely.get_parts(arr, return_index=True)
+    rings, ring_part = shapely.get_rings(parts, return_index=True)
+    xy, ring_of = shapely.get_coordinates(rings, return_index=True)
+    # A ring's last coordinate closes it (equal to its first): not a start point; its
+    # first is not an end point.
+    last = np.ones(len(ring_of), dtype=bool)
+    last[:-1] = ring_of[1:] != ring_of[:-1]
+    first = np.ones(len(ring_of), dtype=bool)
+    first[1:] = ring_of[1:] != ring_of[:-1]
+    a, b = xy[~last], xy[~first]
+    owner = part_owner[ring_part[ring_of[~last]]].astype(np.int64)
+    keep = np.any(a != b, axis=1)
+    point_owner = part_owner[ring_part[ring_of]]
+    lo = np.full((len(arr), 2), np.inf)
+    hi = np.full((len(arr), 2), -np.inf)
+    np.minimum.at(lo, point_owner, xy)
+    np.maximum.at(hi, point_owner, xy)
+    return a[keep], b[keep], owner[keep], lo, hi
+
+
 def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
     """Compile obstacles once per scene.
 
@@ -189,26 +225,32 @@ def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
     """
     if isinstance(polygons, (Polygon, MultiPolygon, np.ndarray)):
         raise ReachInputError("polygons", "a sequence of polygons", type(polygons).__name__)
-    a_all, b_all, owner = [], [], []
-    lo, hi = [], []
-    starts = [0]
-    for i, geom in enumerate(polygons):
-        rings = _rings_of(geom, f"polygons[{i}]")
-        a, b = _ring_segments(rings)
-        a_all.append(a)
-        b_all.append(b)
-        owner.append(np.full(a.shape[0], i, dtype=np.int64))
-        pts = np.concatenate(rings, axis=0)
-        lo.append(pts.min(axis=0))
-        hi.append(pts.max(axis=0))
-        starts.append(starts[-1] + a.shape[0])
-    K = len(lo)
+    K = len(polygons)
     if K == 0:
         empty = np.zeros((0, 2))
         seg = _make_segments(empty, empty, np.zeros(0, dtype=np.int64))
         return CompiledObstacles(0, seg, empty, empty, np.zeros(1, dtype=np.int64))
-    seg = _make_segments(np.concatenate(a_all), np.concatenate(b_all), np.concatenate(owner))
-    return CompiledObstacles(K, seg, np.array(lo), np.array(hi), np.array(starts, dtype=np.int64))
+    if all(isinstance(g, (Polygon, MultiPolygon)) for g in polygons):
+        # (what the gate compiles for every robot at every new scene: vectorised)
+        a, b, owner, lo, hi = _shapely_segments(polygons, "polygons[{i}]")
+        starts = np.zeros(K + 1, dtype=np.int64)
+        np.cumsum(np.bincount(owner, minlength=K), out=starts[1:])
+        return CompiledObstacles(K, _make_segments(a, b, owner), lo, hi, starts)
+    a_all, b_all, owners = [], [], []
+    los, his = [], []
+    start = [0]
+    for i, geom in enumerate(polygons):
+        rings = _rings_of(geom, f"polygons[{i}]")
+        ra, rb = _ring_segments(rings)
+        a_all.append(ra)
+        b_all.append(rb)
+        owners.append(np.full(ra.shape[0], i, dtype=np.int64))
+        pts = np.concatenate(rings, axis=0)
+        los.append(pts.min(axis=0))
+        his.append(pts.max(axis=0))
+        start.append(start[-1] + ra.shape[0])
+    seg = _make_segments(np.concatenate(a_all), np.concatenate(b_all), np.concatenate(owners))
+    return CompiledObstacles(K, seg, np.array(los), np.array(his), np.array(start, dtype=np.int64))
 
 
 def concat_obstacles(parts: Sequence[CompiledObstacles]) -> CompiledObstacles:
@@ -244,16 +286,16 @@ def compile_corridor(geom: Any) -> CompiledCorridor:
         raise ReachInputError(
             "geom", "a Polygon or MultiPolygon (use corridor=None in the gate for 'unknown')", None
         )
+    if isinstance(geom, (Polygon, MultiPolygon)):
+        a, b, _, lo, hi = _shapely_segments([geom], "geom")
+        return CompiledCorridor(_make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), lo[0], hi[0],
+                                float(geom.area))
     rings = _rings_of(geom, "geom")
     a, b = _ring_segments(rings)
     pts = np.concatenate(rings, axis=0)
-    area = (
-        float(geom.area)
-        if isinstance(geom, (Polygon, MultiPolygon))
-        else float(Polygon(rings[0]).area)
-    )
     return CompiledCorridor(
-        _make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), pts.min(0), pts.max(0), area
+        _make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), pts.min(0), pts.max(0),
+        float(Polygon(rings[0]).area)
     )
 
 

@@ -22,6 +22,8 @@ from shared.geometry.polygons import (
     disc,
     polygon_contract,
     polygon_contracts,
+    to_shapely,
+    to_shapely_many,
 )
 from shared.geometry.world_model import _Horizon
 
@@ -184,3 +186,23 @@ def test_the_sorted_detour_search_finds_the_shortest_valid_corner():
         assert G._one_waypoint(s, t, free) == want
         found += want is not None
     assert found > 20  # the comparison saw real detours
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_many_contract_polygons_become_the_shapely_polygons_one_by_one_gives(seed: int) -> None:
+    from contracts.pipeline import Polygon
+
+    rng = np.random.default_rng(seed)
+    polys = []
+    for k in range(20):
+        ext = [tuple(p) for p in (rng.uniform(-5, 5, 2) + rng.normal(0, 1, (int(rng.integers(3, 9)), 2))).tolist()]
+        holes = [[(0.1, 0.1), (0.2, 0.1), (0.2, 0.2)]] if k % 5 == 0 else []
+        polys.append(Polygon(exterior=ext, holes=holes))
+    polys.append(Polygon(exterior=[(0, 0), (1, 0), (1, 1), (0, 0)], holes=[]))  # given closed already
+    got = to_shapely_many(polys)
+    assert len(got) == len(polys)
+    for g, p in zip(got, polys, strict=True):
+        want = to_shapely(p)
+        assert g.geom_type == want.geom_type
+        np.testing.assert_array_equal(shapely.get_coordinates(g), shapely.get_coordinates(want))
+        assert shapely.get_num_interior_rings(g) == shapely.get_num_interior_rings(want)
