@@ -19,7 +19,8 @@ it. The LP reference (shared.reach.bench) runs on those candidate tubes' step se
 
 Two scenes: `static` (furniture only: compiled sets are cached per scene, as in the
 service) and `dynamic` (a person among the detections: re-inflated every packet).
-`new_scene` times the first packet after a scene arrives (cache empty). Wall-clock
+`new_scene` times what a new scene costs: compiling every robot's sets when it arrives
+(`scene_compile`, `ReachService.on_scene`) plus the first packet on them. Wall-clock
 via `time.perf_counter` (p50/p99) and this process's CPU time (`cpu_p50_ms`, steadier
 on a shared machine), one thread, after warm-up.
 """
@@ -200,7 +201,7 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
         for k in range(20):
             gate.offsets[rid].telemetry(now - 0.02 - 0.05 * k, now - 0.05 * k)
             gate.offsets[rid].echo(now - 0.06 - 0.05 * k, now - 0.04 - 0.05 * k, now - 0.05 * k)
-    warm, new_scene, cpu, kernel, kernel_cpu = [], [], [], [], []
+    warm, new_scene, scene_compile, cpu, kernel, kernel_cpu = [], [], [], [], [], []
     labels: dict[str, int] = {}
     rc = reach_config(service.cfg)
     tubes = []
@@ -226,12 +227,17 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
         await service.on_packet(packet, None)  # type: ignore[arg-type]
         warm.append(time.perf_counter() - t0)
         cpu.append(time.process_time() - c0)
-        gate.forget_scene_sets()  # as a new scene does
+        # A new scene, as the service takes it: its sets compiled on arrival
+        # (`ReachService.on_scene`), then the next cycle on them; both timed.
+        gate.forget_scene_sets()
         _age_ledger(service)
         clock.restart()
         t0 = time.perf_counter()
+        gate.compile_scene_sets()
+        t1 = time.perf_counter()
         await service.on_packet(packet, None)  # type: ignore[arg-type]
         new_scene.append(time.perf_counter() - t0)
+        scene_compile.append(t1 - t0)
         gate.withheld.clear()  # keep every cycle an approving one, not a dwell
     for key, count in service.ctx.counters.items():
         if key.startswith("decisions."):
@@ -246,7 +252,9 @@ async def _time_service(robots: int, dynamic: bool, repeats: int, warmup: int,
             "cpu_p50_ms": float(np.percentile(c, 50)),
             "kernel_p50_ms": float(np.percentile(kern, 50)), "kernel_p99_ms": float(np.percentile(kern, 99)),
             "kernel_cpu_p50_ms": float(np.percentile(kc, 50)),
-            "new_scene_p50_ms": float(np.percentile(n, 50)), "obstacles": len(scene.obstacles),
+            "new_scene_p50_ms": float(np.percentile(n, 50)),
+            "scene_compile_p50_ms": float(np.percentile(np.asarray(scene_compile[warmup:]) * 1e3, 50)),
+            "obstacles": len(scene.obstacles),
             "dynamic_obstacles": sum(o.dynamic for o in scene.obstacles), "decisions": labels,
             "tubes": tubes}
 
@@ -284,6 +292,7 @@ def bench_main(argv: list[str]) -> int:
     out = {"robots": args.robots, "scene": args.scene, "repeats": args.repeats,
            "p50_ms": round(svc["p50_ms"], 4), "p99_ms": round(svc["p99_ms"], 4),
            "cpu_p50_ms": round(svc["cpu_p50_ms"], 4), "new_scene_p50_ms": round(svc["new_scene_p50_ms"], 4),
+           "scene_compile_p50_ms": round(svc["scene_compile_p50_ms"], 4),
            "kernel_p50_ms": round(svc["kernel_p50_ms"], 4), "kernel_p99_ms": round(svc["kernel_p99_ms"], 4),
            "kernel_cpu_p50_ms": round(svc["kernel_cpu_p50_ms"], 4),
            "obstacles": svc["obstacles"], "dynamic_obstacles": svc["dynamic_obstacles"],
@@ -296,6 +305,7 @@ def bench_main(argv: list[str]) -> int:
             ("repeats", out["repeats"]), ("service p50 [ms]", f"{out['p50_ms']:.3f}"),
             ("service p99 [ms]", f"{out['p99_ms']:.3f}"), ("service CPU p50 [ms]", f"{out['cpu_p50_ms']:.3f}"),
             ("new scene p50 [ms]", f"{out['new_scene_p50_ms']:.3f}"),
+            ("  of which on arrival", f"{out['scene_compile_p50_ms']:.3f}"),
             ("kernel p50 [ms]", f"{out['kernel_p50_ms']:.3f}"), ("kernel p99 [ms]", f"{out['kernel_p99_ms']:.3f}"),
             ("kernel CPU p50 [ms]", f"{out['kernel_cpu_p50_ms']:.3f}"),
             ("LP test [us]", f"{out['lp_us_per_test']:.2f}"), ("engine test [us]", f"{out['engine_us_per_test']:.4f}"),

@@ -1343,23 +1343,46 @@ class TeamGate:
         if scene is None or robot_id not in scene.robots:
             return None
         key = (scene.cycle_id, robot_id)
-        cached = self._static_sets.get(key)
-        dynamic = any(o.dynamic for o in scene.obstacles)
-        if cached is not None:
-            if not dynamic:
-                return cached
-            # Only the dynamic obstacles' growth depends on `now` (rule 2).
-            return dataclasses.replace(
-                cached, obstacles=self._inflation[key].at(now, steps or self.cfg.steps, scene_shift, scene_shift_low))
+        sets = self._static_sets.get(key) or self._compile_sets(scene, robot_id)
+        inflation = self._inflation.get(key)
+        if inflation is None:
+            return sets
+        # Only the dynamic obstacles' growth depends on `now` (rule 2).
+        return dataclasses.replace(sets, obstacles=inflation.at(now, steps or self.cfg.steps, scene_shift,
+                                                                scene_shift_low))
+
+    def compile_scene_sets(self) -> None:
+        """Every robot's sets of the scene just taken, compiled now rather than inside the
+        next cycle: the same sets `robot_sets` compiles there (no decision changes), only
+        the work moves to the scene's arrival, between packets, so the first cycle after
+        a new scene is no longer the one that overruns the cycle period (`bench load`).
+        A robot whose sets fail to compile is left to that cycle, which compiles them
+        again and holds it with the error (counted and logged as `gate_error`)."""
+        scene = self.scene
+        if scene is None:
+            return
+        for rid in self.robots:
+            key = (scene.cycle_id, rid)
+            if rid in scene.robots and key not in self._static_sets:
+                try:
+                    self._compile_sets(scene, rid)
+                except Exception:  # noqa: BLE001 - reported by the cycle (above)
+                    self._static_sets.pop(key, None)
+                    self._inflation.pop(key, None)
+
+    def _compile_sets(self, scene: GeometricScene, robot_id: str) -> RobotSets:
+        """The robot's sets of `scene` that do not depend on time, kept for the scene; with
+        dynamic obstacles, also their stepwise inflation, which `robot_sets` takes at
+        each cycle's time (the obstacles kept here are then none: always replaced)."""
+        key = (scene.cycle_id, robot_id)
         rc = scene.robots[robot_id]
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
         ids = tuple(o.obstacle_id for o in members)
-        if dynamic:
+        if any(o.dynamic for o in scene.obstacles):
             self._inflation[key] = StepwiseInflation(
                 members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt,
                 band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands), accel=self.pedestrian_accel)
-            obstacles: CompiledObstacles | StepwiseObstacles = self._inflation[key].at(
-                now, steps or self.cfg.steps, scene_shift, scene_shift_low)
+            obstacles = compile_obstacles([])
         else:
             obstacles = compile_obstacles(to_shapely_many([rc.inflated[o.obstacle_id] for o in members]))
         corridor_shape = None

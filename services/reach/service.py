@@ -70,6 +70,8 @@ class ReachService(Service):
             self.ctx.count(f"rejected.{refused}")
             if refused == "future_scene":
                 self.ctx.log.warning("future_scene", observed_at=scene.observed_at, cycle_id=scene.cycle_id)
+            return
+        self.gate.compile_scene_sets()
 
     async def on_proposal(self, proposal: Proposal, raw: Message) -> None:
         refused = self.gate.proposal_arrived(proposal, self.ctx.clock.now())
