@@ -109,7 +109,7 @@ class Recorder:
         self.seen: set[str] = set()
         #: (robot, cycle) of every measured decision → does it approve driving (v ≠ 0)?
         self.decisions: dict[tuple[str, int], bool] = {}
-        #: Measured decisions that do not, by reason (the part before ':').
+        #: Measured decisions that do not, by reason (`_reason_key`).
         self.withheld: dict[str, int] = {}
         self.commands: dict[tuple[str, int], float] = {}
         self.e2e: list[float] = []
@@ -134,7 +134,7 @@ class Recorder:
             with self.lock:
                 self.decisions[(d["robot_id"], d["cycle_id"])] = drives
                 if not drives:
-                    reason = d["reason"].split(":", 1)[0]
+                    reason = _reason_key(d["reason"])
                     self.withheld[reason] = self.withheld.get(reason, 0) + 1
                 m = d["trace"]["marks"]
                 if "reach_in" in m and "reach_out" in m:
@@ -156,6 +156,14 @@ class Recorder:
     def close(self) -> None:
         self._client.loop_stop()
         self._client.disconnect()
+
+
+def _reason_key(reason: str) -> str:
+    """A decision's reason without its free text: `scene_invalid:sync_violation` stays,
+    `reapproval_dwell: withheld 0.21s ago < 0.30s` is `reapproval_dwell`."""
+    head, _, rest = reason.partition(":")
+    code = rest.split(":", 1)[0]
+    return f"{head}:{code}" if code and " " not in code else head
 
 
 def _rss_kb(pid: int) -> int:

@@ -207,11 +207,10 @@ def _shapely_segments(geoms: Sequence[Any], argument: str) -> tuple[FloatArray, 
     a, b = xy[~last], xy[~first]
     owner = part_owner[ring_part[ring_of[~last]]].astype(np.int64)
     keep = np.any(a != b, axis=1)
+    # Each geometry's points are one run, in order (every one has some: none is empty).
     point_owner = part_owner[ring_part[ring_of]]
-    lo = np.full((len(arr), 2), np.inf)
-    hi = np.full((len(arr), 2), -np.inf)
-    np.minimum.at(lo, point_owner, xy)
-    np.maximum.at(hi, point_owner, xy)
+    runs = np.flatnonzero(np.concatenate([[True], point_owner[1:] != point_owner[:-1]]))
+    lo, hi = np.minimum.reduceat(xy, runs, axis=0), np.maximum.reduceat(xy, runs, axis=0)
     return a[keep], b[keep], owner[keep], lo, hi
 
 
@@ -230,8 +229,9 @@ def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
         empty = np.zeros((0, 2))
         seg = _make_segments(empty, empty, np.zeros(0, dtype=np.int64))
         return CompiledObstacles(0, seg, empty, empty, np.zeros(1, dtype=np.int64))
-    if all(isinstance(g, (Polygon, MultiPolygon)) for g in polygons):
-        # (what the gate compiles for every robot at every new scene: vectorised)
+    if K > 1 and all(isinstance(g, (Polygon, MultiPolygon)) for g in polygons):
+        # What the gate compiles for every robot at every new scene: vectorised (a single
+        # polygon, as each band of a person's growth is, is quicker on the loop below).
         a, b, owner, lo, hi = _shapely_segments(polygons, "polygons[{i}]")
         starts = np.zeros(K + 1, dtype=np.int64)
         np.cumsum(np.bincount(owner, minlength=K), out=starts[1:])
@@ -286,16 +286,16 @@ def compile_corridor(geom: Any) -> CompiledCorridor:
         raise ReachInputError(
             "geom", "a Polygon or MultiPolygon (use corridor=None in the gate for 'unknown')", None
         )
-    if isinstance(geom, (Polygon, MultiPolygon)):
-        a, b, _, lo, hi = _shapely_segments([geom], "geom")
-        return CompiledCorridor(_make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), lo[0], hi[0],
-                                float(geom.area))
     rings = _rings_of(geom, "geom")
     a, b = _ring_segments(rings)
     pts = np.concatenate(rings, axis=0)
+    area = (
+        float(geom.area)
+        if isinstance(geom, (Polygon, MultiPolygon))
+        else float(Polygon(rings[0]).area)
+    )
     return CompiledCorridor(
-        _make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), pts.min(0), pts.max(0),
-        float(Polygon(rings[0]).area)
+        _make_segments(a, b, np.zeros(a.shape[0], dtype=np.int64)), pts.min(0), pts.max(0), area
     )
 
 
