@@ -48,7 +48,7 @@ def to_shapely_many(polys: Sequence[Polygon]) -> list[shapely.Polygon]:
     for i, p in enumerate(polys):
         if p.holes:
             out[i] = to_shapely(p)
-    return out  # type: ignore[return-value]
+    return out
 
 
 def polygon_contract(poly: shapely.Polygon) -> Polygon:
