@@ -214,6 +214,26 @@ def _shapely_segments(geoms: Sequence[Any], argument: str) -> tuple[FloatArray, 
     return a[keep], b[keep], owner[keep], lo, hi
 
 
+def _compile_obstacles_loop(polygons: Sequence[Any]) -> CompiledObstacles:
+    """`compile_obstacles` one polygon at a time, ring by ring (any input it takes; the
+    vectorised path must give what this gives, `tests/reach/test_compile_sets.py`)."""
+    a_all, b_all, owners = [], [], []
+    los, his = [], []
+    start = [0]
+    for i, geom in enumerate(polygons):
+        rings = _rings_of(geom, f"polygons[{i}]")
+        ra, rb = _ring_segments(rings)
+        a_all.append(ra)
+        b_all.append(rb)
+        owners.append(np.full(ra.shape[0], i, dtype=np.int64))
+        pts = np.concatenate(rings, axis=0)
+        los.append(pts.min(axis=0))
+        his.append(pts.max(axis=0))
+        start.append(start[-1] + ra.shape[0])
+    seg = _make_segments(np.concatenate(a_all), np.concatenate(b_all), np.concatenate(owners))
+    return CompiledObstacles(len(los), seg, np.array(los), np.array(his), np.array(start, dtype=np.int64))
+
+
 def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
     """Compile obstacles once per scene.
 
@@ -231,26 +251,12 @@ def compile_obstacles(polygons: Sequence[Any]) -> CompiledObstacles:
         return CompiledObstacles(0, seg, empty, empty, np.zeros(1, dtype=np.int64))
     if K > 1 and all(isinstance(g, (Polygon, MultiPolygon)) for g in polygons):
         # What the gate compiles for every robot at every new scene: vectorised (a single
-        # polygon, as each band of a person's growth is, is quicker on the loop below).
+        # polygon, as each band of a person's growth is, is quicker on the loop).
         a, b, owner, lo, hi = _shapely_segments(polygons, "polygons[{i}]")
         starts = np.zeros(K + 1, dtype=np.int64)
         np.cumsum(np.bincount(owner, minlength=K), out=starts[1:])
         return CompiledObstacles(K, _make_segments(a, b, owner), lo, hi, starts)
-    a_all, b_all, owners = [], [], []
-    los, his = [], []
-    start = [0]
-    for i, geom in enumerate(polygons):
-        rings = _rings_of(geom, f"polygons[{i}]")
-        ra, rb = _ring_segments(rings)
-        a_all.append(ra)
-        b_all.append(rb)
-        owners.append(np.full(ra.shape[0], i, dtype=np.int64))
-        pts = np.concatenate(rings, axis=0)
-        los.append(pts.min(axis=0))
-        his.append(pts.max(axis=0))
-        start.append(start[-1] + ra.shape[0])
-    seg = _make_segments(np.concatenate(a_all), np.concatenate(b_all), np.concatenate(owners))
-    return CompiledObstacles(K, seg, np.array(los), np.array(his), np.array(start, dtype=np.int64))
+    return _compile_obstacles_loop(polygons)
 
 
 def concat_obstacles(parts: Sequence[CompiledObstacles]) -> CompiledObstacles:

@@ -445,21 +445,3 @@ def reference_nominal_endpoints(state: FloatArray, inputs: FloatArray, horizon: 
     chord = v * horizon * np.sinc(w * horizon / (2.0 * np.pi))
     return np.asarray(state[:2] + np.stack([chord * np.cos(thm), chord * np.sin(thm)], axis=-1))
 
-
-def reference_compile_obstacles(polygons):  # type: ignore[no-untyped-def]
-    """`compile_obstacles` one polygon at a time, ring by ring (before it was vectorised)."""
-    from shared.reach.predicates import CompiledObstacles, _make_segments, _ring_segments, _rings_of
-
-    a_all, b_all, owners, los, his, start = [], [], [], [], [], [0]
-    for i, geom in enumerate(polygons):
-        rings = _rings_of(geom, f"polygons[{i}]")
-        a, b = _ring_segments(rings)
-        a_all.append(a)
-        b_all.append(b)
-        owners.append(np.full(a.shape[0], i, dtype=np.int64))
-        pts = np.concatenate(rings, axis=0)
-        los.append(pts.min(axis=0))
-        his.append(pts.max(axis=0))
-        start.append(start[-1] + a.shape[0])
-    seg = _make_segments(np.concatenate(a_all), np.concatenate(b_all), np.concatenate(owners))
-    return CompiledObstacles(len(los), seg, np.array(los), np.array(his), np.array(start, dtype=np.int64))

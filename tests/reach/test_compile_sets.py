@@ -1,7 +1,7 @@
 """The gate compiles every robot's obstacles and corridor at every new scene with a few
 vectorised shapely calls: the same segments, owners, boxes and offsets, bit for bit, as
-the polygon-by-polygon compilation it replaced (`tests/reach/_oracles.py`), and the same
-refusals."""
+the polygon-by-polygon compilation it replaced (kept for other inputs:
+`_compile_obstacles_loop`), and the same refusals."""
 
 from __future__ import annotations
 
@@ -11,8 +11,14 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from shared.reach import ReachInputError, compile_corridor, compile_obstacles
-from shared.reach.predicates import _make_segments, _ring_segments, _rings_of
-from tests.reach._oracles import reference_compile_obstacles
+from shared.reach.predicates import (
+    _compile_obstacles_loop,
+    _make_segments,
+    _ring_segments,
+    _rings_of,
+)
+
+reference_compile_obstacles = _compile_obstacles_loop
 
 
 def _random_polygons(seed: int) -> list[Polygon | MultiPolygon]:
