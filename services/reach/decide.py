@@ -22,6 +22,7 @@ withholds: none can approve what η_obs, η_cor and η_int refused.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
@@ -1202,10 +1203,12 @@ class TeamGate:
         self.invalid: tuple[str, float] | None = None  # (reason, frame stamp)
         #: The reasoner's failure that withdrew the last proposal (None: none withdrawn).
         self.proposal_invalid: str | None = None
-        self._static_sets: dict[tuple[int, str], RobotSets] = {}
+        #: (scene cycle id, robot) → its sets of the scene that do not depend on time and,
+        #: with dynamic obstacles, their stepwise inflation (kept together: the kept sets of
+        #: a dynamic scene hold no obstacles and are never used without it).
+        self._scene_sets: dict[tuple[int, str], tuple[RobotSets, StepwiseInflation | None]] = {}
         #: (scene cycle id, its obstacles' footprints) (`_scene_footprints`).
         self._footprints: tuple[int, tuple[ShapelyPolygon, ...]] | None = None
-        self._inflation: dict[tuple[int, str], StepwiseInflation] = {}
         self.withheld: dict[str, tuple[float, DecisionLabel]] = {}
         #: Per robot, when it was last withheld by anything but a reasoner's hold
         #: (`PROPOSAL_HOLDS`): the gate's own verdicts and fail-closed inputs.
@@ -1235,8 +1238,7 @@ class TeamGate:
 
     def forget_scene_sets(self) -> None:
         """Drop the sets compiled for the scenes so far (a new scene replaces them)."""
-        self._static_sets.clear()
-        self._inflation.clear()
+        self._scene_sets.clear()
         self._footprints = None
 
     def _scene_footprints(self, scene: GeometricScene) -> tuple[ShapelyPolygon, ...]:
@@ -1343,8 +1345,7 @@ class TeamGate:
         if scene is None or robot_id not in scene.robots:
             return None
         key = (scene.cycle_id, robot_id)
-        sets = self._static_sets.get(key) or self._compile_sets(scene, robot_id)
-        inflation = self._inflation.get(key)
+        sets, inflation = self._scene_sets.get(key) or self._compile_sets(scene, robot_id)
         if inflation is None:
             return sets
         # Only the dynamic obstacles' growth depends on `now` (rule 2).
@@ -1363,23 +1364,21 @@ class TeamGate:
             return
         for rid in self.robots:
             key = (scene.cycle_id, rid)
-            if rid in scene.robots and key not in self._static_sets:
-                try:
+            if rid in scene.robots and key not in self._scene_sets:
+                with contextlib.suppress(Exception):  # reported by that cycle (above)
                     self._compile_sets(scene, rid)
-                except Exception:  # noqa: BLE001 - reported by the cycle (above)
-                    self._static_sets.pop(key, None)
-                    self._inflation.pop(key, None)
 
-    def _compile_sets(self, scene: GeometricScene, robot_id: str) -> RobotSets:
-        """The robot's sets of `scene` that do not depend on time, kept for the scene; with
-        dynamic obstacles, also their stepwise inflation, which `robot_sets` takes at
-        each cycle's time (the obstacles kept here are then none: always replaced)."""
-        key = (scene.cycle_id, robot_id)
+    def _compile_sets(self, scene: GeometricScene, robot_id: str) -> tuple[RobotSets, StepwiseInflation | None]:
+        """The robot's sets of `scene` that do not depend on time and, with dynamic
+        obstacles, their stepwise inflation, which `robot_sets` takes at each cycle's time
+        (the sets' own obstacles are then none: always replaced); kept for the scene only
+        once both are built."""
         rc = scene.robots[robot_id]
         members = [o for o in scene.obstacles if o.obstacle_id in rc.inflated]
         ids = tuple(o.obstacle_id for o in members)
+        inflation = None
         if any(o.dynamic for o in scene.obstacles):
-            self._inflation[key] = StepwiseInflation(
+            inflation = StepwiseInflation(
                 members, rc, pedestrian_speed=self.pedestrian_speed, dt=self.cfg.dt,
                 band_steps=-(-self.cfg.steps // self.cfg.dynamic_bands), accel=self.pedestrian_accel)
             obstacles = compile_obstacles([])
@@ -1398,8 +1397,8 @@ class TeamGate:
         sets = RobotSets(obstacles=obstacles, obstacle_ids=ids, corridor=corridor,
                          raw_footprints=self._scene_footprints(scene),
                          corridor_shape=corridor_shape if corridor is not None else None)
-        self._static_sets[key] = sets
-        return sets
+        self._scene_sets[(scene.cycle_id, robot_id)] = (sets, inflation)
+        return sets, inflation
 
     def prepare_cycle(self, packet: SyncedPacket, now: float) -> TeamCycle:
         """Everything of one cycle that comes before the tubes, at one instant `now`: every
