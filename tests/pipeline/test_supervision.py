@@ -5,7 +5,6 @@ resumes after recovery; and at the end no agent exits while its robot moves."""
 from __future__ import annotations
 
 import datetime as dt
-import json
 import os
 import re
 import signal
@@ -19,6 +18,7 @@ import paho.mqtt.client as mqtt
 import pytest
 
 from contracts import AgentStatus, CommandPacket, Sigma
+from tests.jsonl import json_objects
 
 pytestmark = [pytest.mark.mqtt, pytest.mark.slow]
 
@@ -115,7 +115,7 @@ class Monitor:
 
 
 def _events(log: Path) -> list[dict]:
-    return [json.loads(ln) for ln in log.read_text().splitlines() if ln.startswith("{")]
+    return json_objects(log, only_objects=True)  # the agent may be mid-line: whole lines only
 
 
 def _wall(event: dict) -> float:

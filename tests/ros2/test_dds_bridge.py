@@ -27,6 +27,7 @@ from shared.bus import Message
 from shared.clock import SystemClock
 from shared.geometry.convert import MapPrior
 from shared.runtime import start_service
+from tests.jsonl import json_objects
 from tests.pipeline.harness import Stack
 
 pytestmark = [pytest.mark.mqtt, pytest.mark.dds]
@@ -100,9 +101,7 @@ class FakeRobotProcess:
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
 
     def commands(self, robot: str) -> list[dict[str, Any]]:
-        if not self.out.exists():
-            return []
-        rows = [json.loads(line) for line in self.out.read_text().splitlines() if line.strip()]
+        rows = json_objects(self.out)  # the fake robot may be mid-line: whole lines only
         return [r for r in rows if r["robot"] == robot]
 
     def moving(self, robot: str) -> bool:
