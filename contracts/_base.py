@@ -15,12 +15,12 @@ never hold one.
 
 from __future__ import annotations
 
-import json
 import math
+import numbers
 from typing import Annotated, Any, ClassVar, Self
 
-import orjson
 from pydantic import AllowInfNan, BaseModel, ConfigDict, Strict
+from pydantic_core import to_json
 
 #: A real, finite number: no NaN, no ±Inf, no string, no bool. Integers are accepted
 #: (JSON does not tell 1 from 1.0).
@@ -37,29 +37,25 @@ def refuse_non_finite(value: Any, where: str = "") -> Any:
     """Walk a free-form JSON value (dicts, lists, numbers) and refuse NaN/±Inf anywhere.
 
     For the few contract fields that carry free-form data (a decision's certificate).
-    Compiled encoders check the whole value first (a certificate has hundreds of numbers
-    and is built every cycle for every robot): orjson writes every non-finite float as
-    `null`, so its output without `null` held none (about 3 µs); output with a `null`
-    (a None, or the text) goes to the strict C encoder, which refuses a non-finite float
-    (about 30 µs). Only a value neither clears (or not JSON as such) is walked, which
-    decides and names where."""
+    A compiled encoder checks the whole value first (a certificate has hundreds of numbers
+    and is built every cycle for every robot, its `None`s included): pydantic's JSON
+    writer in `constants` mode writes every non-finite float as a `NaN`, `Infinity` or
+    `-Infinity` token, so output without either word held none (a few µs, against tens
+    for the strict stdlib encoder). Output with one (a non-finite float, or the word in a
+    string), and a value it cannot write, are walked, which decides and names where."""
     if not where:
         try:
-            if b"null" not in orjson.dumps(value):
-                return value
-            _STRICT_JSON.encode(value)
-            return value
+            out = to_json(value, inf_nan_mode="constants")
         except (TypeError, ValueError):
-            pass  # non-finite, or not JSON as such: walked below (only non-finite floats are refused)
+            out = None  # not JSON as such: walked below (only non-finite floats are refused)
+        if out is not None and b"NaN" not in out and b"Infinity" not in out:
+            return value
     return _walk_non_finite(value, where)
 
 
-#: `refuse_non_finite`'s strict encoder, built once (`json.dumps` builds one per call).
-_STRICT_JSON = json.JSONEncoder(allow_nan=False, check_circular=False, separators=(",", ":"))
-
-
 def _walk_non_finite(value: Any, where: str) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
+    # Any real number type (a numpy float32 too, which is no `float`), never a bool or int.
+    if isinstance(value, numbers.Real) and not isinstance(value, int) and not math.isfinite(value):
         raise ValueError(f"{where or 'value'} must be a finite number, got {value}")
     if isinstance(value, dict):
         for k, v in value.items():

@@ -16,7 +16,12 @@ Measured (after a warm-up, over `--seconds`):
   shows here, not in `decision_rate_hz`;
 - `translating_pct`, `withheld`: the share of decisions that approve driving (a moving
   label with v ≠ 0), and the others by reason: a fast gate for a team that stands still
-  is not the load this bench is about, and this says which it measured.
+  is not the load this bench is about, and this says which it measured;
+- `synced_hz`, `synced_decided_pct`, `dropped`: where decisions were lost, if they were:
+  the team packets the sync gate published, the share of them reach decided, and every
+  service's `dropped.*` counters grown over the window (from the 1 Hz heartbeats), e.g.
+  `reach/dropped.superseded.synced`: packets replaced in reach's mailbox before it took
+  them.
 
 The monitor reads only the fields it measures from each payload (orjson, no contract
 validation): it shares the cores with what it measures, and the robots' agents validate
@@ -115,9 +120,14 @@ class Recorder:
         self.e2e: list[float] = []
         self.in_time: list[bool] = []
         self.gate: list[float] = []
+        #: Cycle ids of the synced packets published while measuring (what reach was offered).
+        self.synced: set[int] = set()
+        #: The newest heartbeat counters of each service (`service/instance`).
+        self.health: dict[str, dict[str, int]] = {}
         c = mqtt.Client(callback_api_version=mqtt.CallbackAPIVersion.VERSION2, client_id="reachgate-bench-load",
                         protocol=mqtt.MQTTv5)
-        c.on_connect = lambda cl, *a: cl.subscribe([(T.ALL_DECISIONS, 0), (T.ALL_COMMANDS, 0)])
+        c.on_connect = lambda cl, *a: cl.subscribe([(T.ALL_DECISIONS, 0), (T.ALL_COMMANDS, 0), (T.SYNCED, 0),
+                                                    (T.ALL_HEALTH, 0)])
         c.on_message = self._on_message
         c.connect("127.0.0.1", port)
         c.loop_start()
@@ -125,6 +135,16 @@ class Recorder:
 
     def _on_message(self, client: Any, userdata: Any, msg: Any) -> None:
         now = time.time()
+        if msg.topic == T.SYNCED:
+            if self.measuring:
+                with self.lock:
+                    self.synced.add(orjson.loads(msg.payload)["cycle_id"])
+            return
+        if msg.topic.startswith("reachgate/health/"):
+            h = orjson.loads(msg.payload)
+            with self.lock:
+                self.health[f"{h['service']}/{h['instance']}"] = h["counters"]
+            return
         if msg.topic.startswith("reachgate/pipeline/decision/"):
             d = orjson.loads(msg.payload)
             self.seen.add(d["robot_id"])
@@ -153,9 +173,25 @@ class Recorder:
                     self.e2e.append(age * 1e3)
                     self.in_time.append(age <= p["T_valid"])
 
+    def counters(self) -> dict[str, dict[str, int]]:
+        with self.lock:
+            return {k: dict(v) for k, v in self.health.items()}
+
     def close(self) -> None:
         self._client.loop_stop()
         self._client.disconnect()
+
+
+def _dropped(before: dict[str, dict[str, int]], after: dict[str, dict[str, int]]) -> dict[str, int]:
+    """`dropped.*` counters of every service, grown over the window (from their 1 Hz
+    heartbeats: the window's edges are a second coarse), e.g. `reach/dropped.superseded.synced`."""
+    out = {}
+    for svc, counters in sorted(after.items()):
+        for name, value in sorted(counters.items()):
+            grown = value - before.get(svc, {}).get(name, 0)
+            if name.startswith("dropped.") and grown > 0:
+                out[f"{svc.split('/')[0]}/{name}"] = grown
+    return out
 
 
 def _reason_key(reason: str) -> str:
@@ -225,6 +261,7 @@ def run_load(n: int, seconds: float, *, warmup: float = 90.0, settle: float = 3.
             sup.tick()
             time.sleep(0.2)
         rss0 = {name: _rss_kb(c.proc.pid) for name, c in services.items() if c.proc is not None}
+        counters0 = rec.counters()
         rec.measuring = True
         t0 = time.monotonic()
         while time.monotonic() - t0 < seconds:
@@ -232,6 +269,7 @@ def run_load(n: int, seconds: float, *, warmup: float = 90.0, settle: float = 3.
             time.sleep(0.2)
         rec.measuring = False
         elapsed = time.monotonic() - t0
+        counters1 = rec.counters()
         rss1 = {name: _rss_kb(c.proc.pid) for name, c in services.items() if c.proc is not None}
         time.sleep(0.5)  # commands for the last decisions are still on their way
     finally:
@@ -244,6 +282,9 @@ def run_load(n: int, seconds: float, *, warmup: float = 90.0, settle: float = 3.
         lost = sum(1 for key in rec.decisions if key not in rec.commands)
         growth = [100.0 * (rss1[k] - rss0[k]) / rss0[k] for k in rss0 if rss0[k] and k in rss1]
         restarts = {c.name: c.restarts for c in sup.children if c.restarts}
+        # Which synced cycles reach decided: a cycle it never decided for any robot was
+        # replaced in its mailbox by a newer one (reach busy or not scheduled).
+        decided_cycles = {cycle for _, cycle in rec.decisions}
         return {
             "robots": n,
             "seconds": round(elapsed, 1),
@@ -257,6 +298,10 @@ def run_load(n: int, seconds: float, *, warmup: float = 90.0, settle: float = 3.
             "in_time_pct": round(100.0 * statistics.fmean(rec.in_time), 1) if rec.in_time else 0.0,
             "translating_pct": round(100.0 * statistics.fmean(rec.decisions.values()), 1) if rec.decisions else 0.0,
             "withheld": dict(sorted(rec.withheld.items(), key=lambda kv: -kv[1])),
+            "synced_hz": round(len(rec.synced) / elapsed, 2),
+            "synced_decided_pct": (round(100.0 * len(rec.synced & decided_cycles) / len(rec.synced), 1)
+                                   if rec.synced else 0.0),
+            "dropped": _dropped(counters0, counters1),
             "decisions_per_robot": per_robot,
             "restarts": restarts,
             "logs": str(tmp),

@@ -1282,6 +1282,14 @@ class TeamGate:
         if not at_most(about, now + self.future_allowance(self.camera_robot, now)):
             # It could never be cleared by a real scene: refuse it rather than hold forever.
             return "future_event"
+        if event.stage == "sync" and event.robots and event.frame_stamp is None:
+            # Robots the sync gate held on their own streams (`admit_robots`): what that
+            # stage governs here is their states, and the state packet already carries each
+            # as held (a set that grows with its age; the command service holds them too).
+            # The scene is not theirs: a frame is aligned on its own and fails with its
+            # frame_stamp. Invalidating it held the whole team for one robot's late sample
+            # (issue 16: at 8 robots most withheld decisions were `scene_invalid:sync_violation`).
+            return None
         if self.scene is None or about > self.scene.observed_at:
             self.invalid = (event.reason, about)
         return None

@@ -129,6 +129,7 @@ def test_a_decision_certificate_carrying_nan_is_refused():
     {"note": "null", "v": [float("nan")]},  # the text "null" beside a NaN: walked, refused
     {"t1": None, "deep": {"x": [[0.1, float("-inf")]]}},  # a JSON null beside an -inf
     {"v": [np.float64("nan")]},  # a numpy scalar
+    {"note": "Infinity", "v": [1.0, float("nan")]},  # the token as text beside a NaN
 ])
 def test_every_certificate_the_fast_check_cannot_clear_is_walked_and_a_non_finite_refused(cert):
     from contracts import Decision
@@ -139,6 +140,17 @@ def test_every_certificate_the_fast_check_cannot_clear_is_walked_and_a_non_finit
         Decision.model_validate({**base, "certificate": cert})
     finite = json.loads(json.dumps(cert).replace("NaN", "1.5").replace("-Infinity", "2.5"))
     assert Decision.model_validate({**base, "certificate": finite}).certificate == finite
+
+
+def test_a_numpy_float32_non_finite_in_a_certificate_is_refused():
+    """A float32 is no `float` subclass: JSON writers refuse the type, and the walk still
+    finds the non-finite number (it checks every real number type)."""
+    from contracts import Decision
+
+    base = {"cycle_id": 1, "robot_id": "go2", "stamp": 1.0, "label": "WAIT", "sigma": "UNSAFE",
+            "verdict": None, "reason": "x", "sensor_stamp": 1.0}
+    with pytest.raises(ValidationError, match="v.0. must be a finite number"):
+        Decision.model_validate({**base, "certificate": {"v": [np.float32("inf")]}})
 
 
 def test_contract_bytes_are_the_json_of_the_contract_dict():

@@ -31,6 +31,10 @@ def test_bench_load_prints_the_promised_keys_from_a_real_stack(tmp_path: Path):
     # `unobserved_space` and this was 0).
     assert res["translating_pct"] > 20.0, res["withheld"]
     assert "unobserved_space" not in res["withheld"], res["withheld"]
+    # Where decisions would be lost: the sync gate's packets were seen and reach decided
+    # most of them (3 robots: the machine is not the limit); drops are named counters.
+    assert res["synced_hz"] > 10.0 and res["synced_decided_pct"] > 50.0, res
+    assert all("/dropped." in k for k in res["dropped"]), res["dropped"]
     # The robots' agents and every service ran as separate processes with their own logs.
     for name in ("sync", "scene", "geometry", "reasoner", "reach", "command", "robots"):
         assert (tmp_path / f"{name}.log").exists(), name

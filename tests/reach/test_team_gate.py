@@ -122,6 +122,31 @@ def test_a_scene_failure_tied_to_no_frame_holds_every_robot_until_a_newer_scene(
     assert gate.scene_arrived(newer, now) is None and gate.invalid is None
 
 
+def test_a_sync_hold_of_named_robots_leaves_the_scene_to_the_others_and_a_frame_or_team_failure_does_not(lab):
+    # The sync gate holds a robot whose own streams are late (`admit_robots`): the event
+    # names it, and the state packet carries it as held. The scene stays valid for the
+    # team; a failure about a frame (frame_stamp) or the whole team (no robots) still
+    # invalidates it.
+    gate, now = _ready(lab), lab["now"]
+    robot_hold = FailureEvent(stage="sync", reason="sync_violation", stamp=now, robots=["svea"])
+    assert gate.event_arrived(robot_hold, "sync", now) is None and gate.invalid is None
+    # The next cycle decides on the scene as before the event (the held robot's own
+    # state would come held in the packet): no robot is withheld for the scene.
+    decided = _cycle(gate, _packet(lab, 1, now), now)
+    assert not any(d.reason.startswith("scene_invalid") for d in decided.values()), \
+        {r: d.reason for r, d in decided.items()}
+    assert any(d.sigma is Sigma.SAFE and d.label.moves for d in decided.values())
+    frame = robot_hold.model_copy(update={"robots": [], "frame_stamp": lab["scene"].observed_at + 0.01})
+    assert gate.event_arrived(frame, "sync", now) is None and gate.invalid == ("sync_violation", frame.frame_stamp)
+    gate.invalid = None
+    team = robot_hold.model_copy(update={"robots": []})
+    assert gate.event_arrived(team, "sync", now) is None and gate.invalid == ("sync_violation", now)
+    gate.invalid = None
+    # Naming robots frees no other stage: a geometry failure naming one still holds all.
+    geometry = FailureEvent(stage="geometry", reason="run_error", stamp=now, robots=["svea"])
+    assert gate.event_arrived(geometry, "geometry", now) is None and gate.invalid == ("run_error", now)
+
+
 def test_a_proposal_from_the_future_is_refused_and_would_never_open_the_gate(lab):
     # Only `now - stamp <= max age` was checked: a proposal stamped 10^6 s ahead never
     # went stale, and after 600 s of reasoner silence it still gave PROCEED.
