@@ -233,7 +233,12 @@ def select_best_unchecked(
     if penalty is not None:
         cost = cost + penalty
     costs, omegas = cost.tolist(), u[:, 1].tolist()
-    return min(safe, key=lambda i: (round(costs[i], 9), round(abs(omegas[i]), 9), i))
+    # Only candidates within 2e-9 of the cheapest can tie with it after rounding to 1e-9
+    # (round moves a value by at most 0.5e-9 and never reorders two): the exact key is
+    # taken over those, so the choice is the one over every SAFE candidate.
+    cheapest = min(costs[i] for i in safe)
+    near = [i for i in safe if costs[i] <= cheapest + 2e-9] or safe
+    return min(near, key=lambda i: (round(costs[i], 9), round(abs(omegas[i]), 9), i))
 
 
 #: Metres of progress one radian of remaining heading error is worth in `select_best`.

@@ -219,3 +219,42 @@ def test_public_api_is_sorted_and_importable() -> None:
 
     assert reach.__all__ == sorted(reach.__all__)
     assert all(hasattr(reach, name) for name in reach.__all__)
+
+
+def _select_best_over_all_safe(u, certificates, q, g, T, penalty=None):
+    """The ranking as it was written before the near-cheapest prefilter: the exact key
+    over every SAFE candidate (the oracle of `select_best_unchecked`)."""
+    from shared.reach.candidates import HEADING_COST, nominal_endpoints
+
+    safe = [i for i, c in enumerate(certificates) if c.verdict == "SAFE"]
+    if not safe:
+        return None
+    ends = nominal_endpoints(q, u, T)
+    d = g - ends
+    off = np.abs((np.arctan2(d[:, 1], d[:, 0]) - (q[2] + u[:, 1] * T) + np.pi) % (2.0 * np.pi) - np.pi)
+    cost = np.hypot(d[:, 0], d[:, 1]) + HEADING_COST * off + (0.0 if penalty is None else penalty)
+    costs, omegas = cost.tolist(), u[:, 1].tolist()
+    return min(safe, key=lambda i: (round(costs[i], 9), round(abs(omegas[i]), 9), i))
+
+
+def test_select_best_picks_what_the_full_ranking_picks_ties_and_near_ties_included() -> None:
+    """The ranking only ranks candidates within 2e-9 m of the cheapest: on inputs built
+    to tie (repeated and mirrored inputs, the goal dead ahead) and to nearly tie (costs
+    1e-9 apart through the penalty), it must pick what the ranking over all SAFE ones picks."""
+    from shared.reach.candidates import select_best_unchecked
+    from shared.reach.decision import Certificate
+
+    rng = np.random.default_rng(11)
+    values_v, values_w = np.array([0.0, 0.2, 0.4, -0.2]), np.array([0.0, 0.5, -0.5, 1.0, -1.0])
+    checked = 0
+    for _ in range(400):
+        b = int(rng.integers(1, 14))
+        u = np.column_stack([rng.choice(values_v, b), rng.choice(values_w, b)])
+        certs = [Certificate("SAFE" if rng.random() < 0.7 else "STOP", "x", True, True, True) for _ in range(b)]
+        q = np.array([0.0, 0.0, 0.0]) if rng.random() < 0.5 else rng.uniform(-1, 1, 3)
+        g = np.array([3.0, 0.0]) if rng.random() < 0.5 else rng.uniform(-4, 4, 2)
+        penalty = None if rng.random() < 0.5 else rng.integers(0, 4, b) * rng.choice([1e-9, 0.4e-9, 2.1e-9, 0.3])
+        want = _select_best_over_all_safe(u, certs, q, g, 1.5, penalty)
+        assert select_best_unchecked(u, certs, q, g, 1.5, penalty) == want
+        checked += want is not None
+    assert checked > 200
