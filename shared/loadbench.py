@@ -20,7 +20,7 @@ Measured (after a warm-up, over `--seconds`):
 - `synced_hz`, `synced_decided_pct`, `dropped`: where decisions were lost, if they were:
   the team packets the sync gate published, the share of them reach decided, and every
   service's `dropped.*` counters grown over the window (from the 1 Hz heartbeats), e.g.
-  `reach/dropped.superseded.synced`: packets replaced in reach's mailbox before it took
+  `reach/dropped.superseded.pipeline.synced`: packets replaced in reach's mailbox before it took
   them.
 
 The monitor reads only the fields it measures from each payload (orjson, no contract
@@ -184,7 +184,7 @@ class Recorder:
 
 def _dropped(before: dict[str, dict[str, int]], after: dict[str, dict[str, int]]) -> dict[str, int]:
     """`dropped.*` counters of every service, grown over the window (from their 1 Hz
-    heartbeats: the window's edges are a second coarse), e.g. `reach/dropped.superseded.synced`."""
+    heartbeats: the window's edges are a second coarse), e.g. `reach/dropped.superseded.pipeline.synced`."""
     out = {}
     for svc, counters in sorted(after.items()):
         for name, value in sorted(counters.items()):
