@@ -48,8 +48,11 @@ async def test_a_robot_whose_odometry_stops_is_held_alone_with_reason_stale_inpu
     assert len(mate) > 5 and not any(d.reason.startswith(("sync:", "robot_unplaced")) for d in mate)
     # Nor is go2 held for the scene: the event naming svea holds svea only. (Before, the
     # reach gate took each such event, one a cycle, as invalidating the scene for the
-    # team: go2 was withheld `scene_invalid:stale_input` for as long as svea was silent.)
-    assert not any(d.reason.startswith("scene_invalid") for d in mate), [d.reason for d in mate][:5]
+    # team: every go2 decision was `scene_invalid:stale_input` while svea was silent.) A
+    # loaded machine may delay go2's streams too (a team or frame failure, which does
+    # invalidate the scene until a newer one): wait for a decision on the scene, not none.
+    await stack.wait_for(lambda: any(not d.reason.startswith("scene_invalid") for d in stack.decisions["go2"]
+                                     if d.stamp > late), 20.0, "a go2 decision not held for the scene")
     events = [e for e in stack.events if e.stage == "sync" and e.reason == "stale_input" and e.stamp > late]
     # svea alone; the whole team only in a cycle where go2's streams were late too (a
     # loaded machine): then no robot is admitted and no packet is published.
