@@ -33,7 +33,7 @@ from services.reasoner.settings import ReasonerSettings
 from services.scene.settings import SceneSettings
 from services.sync.settings import SyncSettings
 from shared.model_grid import smart_resize
-from shared.reach import StopManoeuvre
+from shared.reach import StopManoeuvre, whole_steps
 from shared.team import (
     PLATFORM_STOP,
     PublishRates,
@@ -202,13 +202,13 @@ def longest_tube_s(settings: Settings) -> float:
     rs = settings.reach
     if rs.commit_s is None:
         return rs.steps * rs.dt
-    commit = max(1, math.ceil(rs.commit_s / rs.dt - 1e-9)) * rs.dt
+    commit = max(1, whole_steps(rs.commit_s, rs.dt)) * rs.dt
     stops = []
     for c in settings.robots.values():
         st = c.stop_manoeuvre
         man = StopManoeuvre(decel=st.decel, omega_decel=st.omega_decel, lag=st.lag_s)
         d = man.duration(c.v_max, c.omega_max, car_like=c.max_curvature is not None)
-        stops.append(math.ceil(d / rs.dt - 1e-9) * rs.dt)
+        stops.append(whole_steps(d, rs.dt) * rs.dt)
     return commit + max(stops, default=0.0)
 
 

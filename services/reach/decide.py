@@ -83,6 +83,7 @@ from shared.reach import (
     select_yield,
     verify_inputs,
     verify_robot,
+    whole_steps,
 )
 from shared.reach.candidates import select_best_unchecked
 from shared.team import RobotConfig
@@ -110,8 +111,7 @@ class RobotModel:
         v = max(c.v_max, abs(state.v))
         w = max(c.omega_max, abs(state.omega))
         # `stop_steps` of the one hull [−(v, ω), (v, ω)], in scalars: the same operations.
-        longest = self.stop.duration(v, w, car_like=c.max_curvature is not None)
-        stop = int(math.ceil(longest / cfg.dt - 1e-9))
+        stop = whole_steps(self.stop.duration(v, w, car_like=c.max_curvature is not None), cfg.dt)
         commit = commit_steps(cfg)
         if commit is not None:
             return commit + stop
@@ -272,7 +272,7 @@ def commit_steps(cfg: ReachSettings) -> int | None:
     """Steps of the execution phase (`commit_s` rounded up to whole steps), or None."""
     if cfg.commit_s is None:
         return None
-    return max(1, math.ceil(cfg.commit_s / cfg.dt - 1e-9))
+    return max(1, whole_steps(cfg.commit_s, cfg.dt))
 
 
 def reach_config(cfg: ReachSettings) -> ReachConfig:

@@ -48,7 +48,7 @@ from .predicates import (
     eta_obs,
     sets_intersect_sets,
 )
-from .stop import StopManoeuvre, input_schedule, stop_steps
+from .stop import StopManoeuvre, input_schedule, stop_steps, whole_steps
 from .tube import DEFAULT_DISTURBANCE, Tube, reach_tube
 from .unicycle import FP_PAD, UnicycleSets, unicycle_sets
 from .zonotope import (
@@ -136,4 +136,5 @@ __all__ = [
     "unicycle_sets",
     "verify_inputs",
     "verify_robot",
+    "whole_steps",
 ]

@@ -34,7 +34,7 @@ from .predicates import (
     eta_obs,
     slice_result,
 )
-from .stop import StopManoeuvre, input_schedule, stop_steps
+from .stop import StopManoeuvre, input_schedule, stop_steps, whole_steps
 from .tube import DEFAULT_DISTURBANCE, Tube, TubeBatch, reach_tube_unchecked, reach_tubes_unchecked
 from .unicycle import per_step_inputs
 
@@ -697,7 +697,7 @@ def _committed_schedule(q: FloatArray, spec: RobotReachSpec, commands: Sequence[
         du = np.broadcast_to((0.5 * (hi - lo) + d)[None], (n, 2))
         n_exec = None
     else:
-        n_exec = max(0, int(np.ceil((until - ts) / dt - 1e-9)))
+        n_exec = max(0, whole_steps(float(until - ts), dt))
         n = max(n_exec + stop_steps(lo, hi, spec.stop, dt, car_like=spec.max_curvature is not None),
                 min_steps, 1)
         uk, duk = input_schedule(lo, hi, (spec.dv, spec.domega), n_exec, n, dt, spec.stop,

@@ -83,15 +83,19 @@ def _hull(lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
     return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
 
+def whole_steps(seconds: float, dt: float) -> int:
+    """Steps of Δt that cover `seconds`, rounded up. A hair under the exact quotient still
+    needs the full step (rounding must not end a tube before standstill, nor a commitment
+    before its time); 1e-9 absorbs the float error of an exact multiple."""
+    return int(math.ceil(seconds / dt - 1e-9))
+
+
 def stop_steps(lo: ArrayLike, hi: ArrayLike, stop: StopManoeuvre, dt: float, *,
                car_like: bool = False) -> int:
     """Steps of Δt the stop phase needs for every candidate with execution hull [lo, hi] (B, 2)."""
     lo, hi = _hull(np.asarray(lo, np.float64), np.asarray(hi, np.float64))
     bound = np.maximum(-lo, hi)  # (B, 2)
-    longest = float(stop.durations(bound, car_like=car_like).max())
-    # A hair under the exact quotient still needs the full step (rounding must not end
-    # the tube before standstill).
-    return int(math.ceil(longest / dt - 1e-9))
+    return whole_steps(float(stop.durations(bound, car_like=car_like).max()), dt)
 
 
 def input_schedule(
