@@ -140,7 +140,7 @@ class Recorder:
                 with self.lock:
                     self.synced.add(orjson.loads(msg.payload)["cycle_id"])
             return
-        if msg.topic.startswith("reachgate/health/"):
+        if T.matches(T.ALL_HEALTH, msg.topic):
             h = orjson.loads(msg.payload)
             with self.lock:
                 self.health[f"{h['service']}/{h['instance']}"] = h["counters"]
@@ -189,8 +189,9 @@ def _dropped(before: dict[str, dict[str, int]], after: dict[str, dict[str, int]]
     for svc, counters in sorted(after.items()):
         for name, value in sorted(counters.items()):
             grown = value - before.get(svc, {}).get(name, 0)
-            if name.startswith("dropped.") and grown > 0:
-                out[f"{svc.split('/')[0]}/{name}"] = grown
+            if name.startswith("dropped.") and grown > 0:  # instances of one service summed
+                key = f"{svc.split('/')[0]}/{name}"
+                out[key] = out.get(key, 0) + grown
     return out
 
 
