@@ -112,11 +112,15 @@ def test_vocabulary_labels_are_matched_case_insensitively_and_non_text_labels_ar
             SceneObject.model_validate({"label": bad, "box": [1, 2, 30, 40]})
 
 
+#: A Decision without its certificate, for the certificate tests.
+_WAIT_DECISION = {"cycle_id": 1, "robot_id": "go2", "stamp": 1.0, "label": "WAIT", "sigma": "UNSAFE",
+                  "verdict": None, "reason": "x", "sensor_stamp": 1.0}
+
+
 def test_a_decision_certificate_carrying_nan_is_refused():
     from contracts import Decision
 
-    base = {"cycle_id": 1, "robot_id": "go2", "stamp": 1.0, "label": "WAIT", "sigma": "UNSAFE",
-            "verdict": None, "reason": "x", "sensor_stamp": 1.0}
+    base = _WAIT_DECISION
     Decision.model_validate_json(json.dumps({**base, "certificate": {"min_clearance": 0.4}}))
     # "For ever" (a standstill set's end) travels as None, never as inf.
     with pytest.raises(ValidationError):
@@ -134,8 +138,7 @@ def test_a_decision_certificate_carrying_nan_is_refused():
 def test_every_certificate_the_fast_check_cannot_clear_is_walked_and_a_non_finite_refused(cert):
     from contracts import Decision
 
-    base = {"cycle_id": 1, "robot_id": "go2", "stamp": 1.0, "label": "WAIT", "sigma": "UNSAFE",
-            "verdict": None, "reason": "x", "sensor_stamp": 1.0}
+    base = _WAIT_DECISION
     with pytest.raises(ValidationError):
         Decision.model_validate({**base, "certificate": cert})
     finite = json.loads(json.dumps(cert).replace("NaN", "1.5").replace("-Infinity", "2.5"))
@@ -147,8 +150,7 @@ def test_a_numpy_float32_non_finite_in_a_certificate_is_refused():
     finds the non-finite number (it checks every real number type)."""
     from contracts import Decision
 
-    base = {"cycle_id": 1, "robot_id": "go2", "stamp": 1.0, "label": "WAIT", "sigma": "UNSAFE",
-            "verdict": None, "reason": "x", "sensor_stamp": 1.0}
+    base = _WAIT_DECISION
     with pytest.raises(ValidationError, match="v.0. must be a finite number"):
         Decision.model_validate({**base, "certificate": {"v": [np.float32("inf")]}})
 
