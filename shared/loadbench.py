@@ -185,7 +185,7 @@ class Recorder:
 def _dropped(before: dict[str, dict[str, int]], after: dict[str, dict[str, int]]) -> dict[str, int]:
     """`dropped.*` counters of every service, grown over the window (from their 1 Hz
     heartbeats: the window's edges are a second coarse), e.g. `reach/dropped.superseded.pipeline.synced`."""
-    out = {}
+    out: dict[str, int] = {}
     for svc, counters in sorted(after.items()):
         for name, value in sorted(counters.items()):
             grown = value - before.get(svc, {}).get(name, 0)
